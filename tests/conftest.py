@@ -1,0 +1,50 @@
+"""Shared fixtures.
+
+``paper_vehicle_reference`` is the paper's case built directly from the printed numbers
+(Chavez & Schmidt 1994, "Numerical Results"; gamma = 1.43 and the geometry derived from
+L, tau1, tau2 as the project's model notes establish).  It is the test oracle for the case
+file, not a second source for the product.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hsv_casadi.parameters import (
+    Controls,
+    ElasticMode,
+    Engine,
+    Freestream,
+    Gas,
+    Geometry,
+    MassProperties,
+    OperatingPoint,
+    Vehicle,
+)
+
+DEG = math.pi / 180.0
+
+
+def build_paper_vehicle_reference() -> Vehicle:
+    return Vehicle(
+        name="chavez_schmidt_1994",
+        geometry=Geometry(length=150.0, tau1=14.0 * DEG, tau2=20.0 * DEG, x_cg=90.0, z_cg=11.25,
+                          x_cs=-52.5, z_cs=-11.25, S_cs=22.5),
+        mass=MassProperties(mass=500.0, Iyy=1.0e6, g=32.2),
+        elastic=ElasticMode(m_bar=40.0, omega=18.0, zeta=0.02, dtau1=DEG, dtau2=DEG),
+        gas=Gas(gamma=1.43, C_pN=2.0, R=1716.0),
+        engine=Engine(A_N=6.35, A_e=8.88),
+        nominal=OperatingPoint(
+            freestream=Freestream(mach=8.0, pressure=44.95, temperature=396.36, velocity=7820.45),
+            alpha=-2.0 * DEG,
+            controls=Controls(delta=30.02 * DEG, A_D=0.1482, T0=2000.0),
+        ),
+        altitude=85000.0,
+    )
+
+
+@pytest.fixture(scope="session")
+def paper_vehicle_reference() -> Vehicle:
+    return build_paper_vehicle_reference()
