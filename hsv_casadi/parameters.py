@@ -26,7 +26,8 @@ def _check(name: str, value: float, *, low: float | None = None, high: float | N
         lo = "(" if low_open else "["
         hi = ")" if high_open else "]"
         rng = f"{lo}{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}{hi}"
-        raise ParameterError(f"{name} = {value:g}{(' ' + unit) if unit else ''} is outside the allowed range {rng}{(' ' + unit) if unit else ''}")
+        u = f" {unit}" if unit else ""
+        raise ParameterError(f"{name} = {value:g}{u} is outside the allowed range {rng}{u}")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,194 @@
+"""Command-line interface: a thin layer over the public API.
+
+It parses, calls what a user would import, prints, and returns exit codes
+(CONVENTIONS.md): 0 success, 1 the computation has no answer (with the reason),
+2 bad input (one-line message). Never a traceback for either.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+
+from hsv_casadi import __version__
+from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.export import Report
+from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
+from hsv_casadi.units import parse_quantity
+
+PROG = "hsv-casadi"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message and exit code 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _positive_mach(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"--mach {text!r}: not a number") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"--mach {text}: the Mach number must be a positive finite number")
+    return value
+
+
+def _quantity(flag: str, dimension: str, unit: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        return parse_quantity(text, dimension, unit, what=flag)
+    return parse
+
+
+def _number(flag: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"{flag} {text!r}: not a number") from None
+        if not math.isfinite(value):
+            raise InputError(f"{flag} {text}: not a finite number")
+        return value
+    return parse
+
+
+def add_case_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--case", default=None, metavar="NAME|PATH",
+                   help="vehicle case file: a name in trim_cases/ or a path (default: chavez_schmidt_1994)")
+
+
+def add_output_options(p: argparse.ArgumentParser, formats: Sequence[str] = ("table", "json", "csv"),
+                       suffixes: str = ".json, .csv") -> None:
+    p.add_argument("--format", choices=formats, default="table", help="what to print on stdout (default: table)")
+    p.add_argument("--output", metavar="PATH", default=None,
+                   help=f"also write a file; the format follows the suffix ({suffixes})")
+
+
+def add_point_options(p: argparse.ArgumentParser) -> None:
+    """Operating-point overrides of the paper's fixed freestream (derivatives, modes)."""
+    p.add_argument("--mach", type=str, default=None,
+                   help="free-stream Mach number; keeps P_inf, T_inf and the case's speed of sound (V = M a)")
+    p.add_argument("--alpha", type=str, default=None, help="angle of attack (bare number: deg; or 0.01rad)")
+    p.add_argument("--delta", type=str, default=None, help="control-surface deflection (bare number: deg)")
+    p.add_argument("--ad", type=str, default=None, help="diffuser area ratio A_D, in (0, 1)")
+    p.add_argument("--t0", type=str, default=None,
+                   help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
+
+
+def load_vehicle(case: str | None) -> Vehicle:
+    from hsv_casadi.case_file import DEFAULT_CASE, load_case
+
+    return load_case(case or DEFAULT_CASE)
+
+
+def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
+    """The case's nominal point with the command-line overrides applied (validated)."""
+    nominal = vehicle.nominal
+    fs = nominal.freestream
+    if args.mach is not None:
+        fs = fs.with_mach(_positive_mach(args.mach))
+    alpha = nominal.alpha if args.alpha is None else parse_quantity(args.alpha, "angle", "deg", what="--alpha")
+    c = nominal.controls
+    delta = c.delta if args.delta is None else parse_quantity(args.delta, "angle", "deg", what="--delta")
+    A_D = c.A_D if args.ad is None else _number("--ad")(args.ad)
+    T0 = c.T0 if args.t0 is None else parse_quantity(args.t0, "temperature", "R", what="--t0")
+    if not 0.0 < A_D < 1.0:
+        raise InputError(f"--ad {A_D:g}: the diffuser area ratio A_D must be in (0, 1)")
+    if T0 < 0.0:
+        raise InputError(f"--t0 {T0:g} R: the total-temperature rise T0 must be >= 0")
+    if not abs(delta) < math.pi / 2:
+        raise InputError(f"--delta {math.degrees(delta):g} deg: must be within (-90, 90) deg")
+    if not abs(alpha) < math.pi / 2:
+        raise InputError(f"--alpha {math.degrees(alpha):g} deg: must be within (-90, 90) deg")
+    return replace(nominal, freestream=fs, alpha=alpha, controls=Controls(delta, A_D, T0))
+
+
+def _cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.derivatives import stability_derivatives
+    from hsv_casadi.model import build_model
+    from hsv_casadi.reports import derivatives_report
+
+    vehicle = load_vehicle(args.case)
+    point = operating_point(vehicle, args)
+    model = build_model(vehicle)
+    return derivatives_report(vehicle, stability_derivatives(model, point)), 0
+
+
+def _cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.analysis import modal_analysis
+    from hsv_casadi.derivatives import stability_derivatives
+    from hsv_casadi.model import build_model
+    from hsv_casadi.reports import modes_report
+    from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+
+    vehicle = load_vehicle(args.case)
+    point = operating_point(vehicle, args)
+    model = build_model(vehicle)
+    if args.model == "paper":
+        lin = paper_state_space(vehicle, stability_derivatives(model, point))
+    else:
+        model.evaluate(point)
+        lin = nonlinear_state_space(model, point)
+    return modes_report(vehicle, point, lin, modal_analysis(lin)), 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog=PROG, description="Trim and linearisation of air-breathing hypersonic vehicles "
+                     "(Chavez & Schmidt 1994 model) on CasADi.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    d = sub.add_parser("derivatives", help="stability and control derivatives in Table 5's layout",
+                       description="Stability and control derivatives (Table 5 layout: aero / thrust / exhaust / "
+                       "total, per deg, per deg/s, per R) from algorithmic Jacobians at the case's nominal "
+                       "point or an overridden one.")
+    add_case_option(d)
+    add_point_options(d)
+    add_output_options(d)
+    d.set_defaults(handler=_cmd_derivatives)
+
+    m = sub.add_parser("modes", help="open-loop eigenvalues, frequency, damping and eigenvectors",
+                       description="Open-loop modes of the linear model (Eqs. 73-81 by default) at the case's "
+                       "nominal point or an overridden one.")
+    add_case_option(m)
+    add_point_options(m)
+    m.add_argument("--model", choices=("paper", "nonlinear"), default="paper",
+                   help="paper: A_ss of Eqs. (73)-(81); nonlinear: df/dx of the full graph (default: paper)")
+    add_output_options(m)
+    m.set_defaults(handler=_cmd_modes)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    prefix = f"{PROG} {args.command}"
+    try:
+        report, code = args.handler(args)
+        sys.stdout.write(report.render(args.format).rstrip("\n") + "\n")
+        if args.output:
+            report.write(args.output)
+        return code
+    except PhysicsError as exc:
+        print(f"{prefix}: no answer: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:
+        print(f"{prefix}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prefix}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

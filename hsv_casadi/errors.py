@@ -1,0 +1,23 @@
+"""Exceptions shared by the package; the CLI maps them to exit codes (CONVENTIONS.md).
+
+Bad input (exit code 2) raises a ``ValueError`` subclass: ``InputError`` here, and
+``UnitError``, ``ParameterError``, ``CaseFileError``, ``AtmosphereError`` in their modules.
+A computation with no answer (exit code 1) raises ``PhysicsError``.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """An argument the user gave is malformed or contradictory (exit code 2)."""
+
+
+class PhysicsError(RuntimeError):
+    """The model has no valid answer at this point: the physics is out of range (exit code 1).
+
+    ``limit`` names the physical limit (e.g. ``"combustor thermal choking"``).
+    """
+
+    def __init__(self, message: str, limit: str = "") -> None:
+        super().__init__(message)
+        self.limit = limit

@@ -1,0 +1,234 @@
+"""Assemble the whole vehicle into named CasADi Functions, built once per vehicle.
+
+``build_model(vehicle)`` returns a :class:`VehicleModel` holding
+
+* ``forces(z, u, fs) -> aero, thrust, exhaust, total, stations, thrust_lbf_per_ft, checks``:
+  the loads (X, Z, M, Q) split into aerodynamic, engine-thrust and exhaust-gas parts at
+  z = [M_inf, alpha, q, eta, eta_dot], u = [delta, A_D, T0], fs = [P_inf, T_inf, a_inf];
+* ``forces_jacobian(z, u, fs)``: the algorithmic Jacobians of each part w.r.t. z and u,
+  the paper's stability and control derivatives (Eqs. 14-16, 50-52, 58-62);
+* ``f(x, u, p) -> xdot``: the nonlinear equations (63)-(66) and (72),
+  x = [h, u, alpha, theta, q, eta, eta_dot];
+* ``outputs(x, u, p)``: Mach, speed, dynamic pressure, freestream, loads, stations and
+  validity checks at a state, for trim and reporting.
+
+Freestream modes (CONVENTIONS.md): ``"fixed"`` takes P_inf, T_inf, a_inf in p (the paper's
+way; altitude does not enter f), ``"atmosphere"`` takes them from the US 1976 standard
+atmosphere at the altitude state h inside the graph. In both, p ends with the force
+uncertainty scale factors (k_aero, k_thrust, k_exhaust), default 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from hsv_casadi.errors import PhysicsError
+from hsv_casadi.model.aero import inlet_conditions, region1_loads
+from hsv_casadi.model.dynamics import rigid_body_rates, speed_from_state
+from hsv_casadi.model.engine import engine_chain, thrust_loads
+from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
+from hsv_casadi.model.nozzle import exhaust_loads
+from hsv_casadi.model.structure import elastic_acceleration
+from hsv_casadi.parameters import Limits, OperatingPoint, Vehicle
+
+STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
+STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "rad", "rad/s")
+CONTROLS = ("delta", "A_D", "T0")
+CONTROL_UNITS = ("rad", "-", "R")
+Z_NAMES = ("M", "alpha", "q", "eta", "eta_dot")
+LOADS = ("X", "Z", "M", "Q")
+LOAD_UNITS = ("lb/ft", "lb/ft", "ft*lb/ft", "ft*lb/ft")
+PARTS = ("aero", "thrust", "exhaust")
+FREESTREAM = ("P_inf", "T_inf", "a_inf")
+SCALES = ("k_aero", "k_thrust", "k_exhaust")
+STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
+STATION_UNITS = {"M": "-", "P": "psf", "T": "R"}
+CHECKS = (
+    "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression
+    "diffuser_start_margin",  # A_D A(M1) - 1 > 0
+    "A_D_unstart",  # the A_D below which the diffuser unstarts, 1/A(M1)
+    "choke_margin",  # 1 - c/G(1) > 0
+    "T0_choke",  # the T0 [R] at which the combustor chokes at this diffuser exit
+    "pressure_ratio",  # Pe/P_inf, > 1 for the under-expanded plume of Eq. 53
+    "diffuser_residual",  # Newton residuals of the area-Mach inversions
+    "nozzle_residual",
+)
+
+#: Largest |residual| of an area-Mach inversion accepted as converged.
+INVERSION_TOLERANCE = 1e-12
+
+
+def _loads(z, u, fs, vehicle: Vehicle):
+    """Symbolic loads, stations and checks at z, u, fs (the physics of files 01-03)."""
+    geo, el, gas, eng = vehicle.geometry, vehicle.elastic, vehicle.gas, vehicle.engine
+    mach, alpha, q, eta, eta_dot = (z[i] for i in range(5))
+    delta, A_D, T0 = u[0], u[1], u[2]
+    P_inf, T_inf, a_inf = fs[0], fs[1], fs[2]
+    V = mach * a_inf
+
+    aero = region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo, el, gas)
+    theta_L, M1, P1, T1 = inlet_conditions(mach, V, alpha, q, eta, P_inf, T_inf, geo, el, gas)
+    e = engine_chain(M1, P1, T1, A_D, T0, P_inf, eng, gas)
+    thrust = thrust_loads(e.thrust, geo.height - geo.z_cg)
+    exhaust = exhaust_loads(e.Pe, P_inf, eta, geo, el)
+
+    g = gas.gamma
+    c2 = 1.0 + g * e.M2**2
+    T0_choke = (rayleigh_choke_value(g) - rayleigh_G(e.M2, g)) * e.T2 * c2**2 / e.M2**2
+    stations = ca.vertcat(M1, P1, T1, e.M2, e.P2, e.T2, e.M3, e.P3, e.T3, e.Me, e.Pe, e.Te)
+    checks = ca.vertcat(
+        theta_L, e.diffuser_start_margin, 1.0 / area_ratio(M1, g), e.choke_margin, T0_choke,
+        e.Pe / P_inf, e.diffuser_residual, e.nozzle_residual,
+    )
+    return ca.vertcat(*aero), ca.vertcat(*thrust), ca.vertcat(*exhaust), stations, e.thrust, checks
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleModel:
+    """The named Functions of one vehicle (see the module docstring). Build with build_model."""
+
+    vehicle: Vehicle
+    freestream_mode: str
+    forces: ca.Function
+    forces_jacobian: ca.Function
+    f: ca.Function
+    outputs: ca.Function
+    p_names: tuple[str, ...]
+
+    def default_p(self, P_inf: float | None = None, T_inf: float | None = None,
+                  a_inf: float | None = None, scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
+        """The parameter vector p: freestream (fixed mode) then (k_aero, k_thrust, k_exhaust)."""
+        if self.freestream_mode == "fixed":
+            fs = self.vehicle.nominal.freestream
+            head = [fs.pressure if P_inf is None else P_inf,
+                    fs.temperature if T_inf is None else T_inf,
+                    fs.speed_of_sound if a_inf is None else a_inf]
+        else:
+            if P_inf is not None or T_inf is not None or a_inf is not None:
+                raise ValueError("the atmosphere model takes P_inf, T_inf, a_inf from the altitude state")
+            head = []
+        return np.array([*head, *scales], dtype=float)
+
+    def evaluate(self, point: OperatingPoint) -> Loads:
+        """Loads, stations and checks at an operating point; raises PhysicsError where invalid."""
+        z, u, fs = _point_args(point)
+        aero, thrust, exhaust, total, stations, th, checks = (
+            np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
+        checks_d = dict(zip(CHECKS, checks))
+        check_validity(checks_d, point=point)
+        return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations)), float(th[0]), checks_d)
+
+
+@dataclass(frozen=True)
+class Loads:
+    """Loads at an operating point, internal units: rows X [lb/ft], Z [lb/ft], M, Q [ft*lb/ft]."""
+
+    point: OperatingPoint
+    aero: np.ndarray
+    thrust: np.ndarray
+    exhaust: np.ndarray
+    total: np.ndarray
+    stations: dict[str, float]
+    thrust_force: float  #: engine thrust Th [lb/ft]
+    checks: dict[str, float]
+
+
+def _point_args(point: OperatingPoint):
+    fs = point.freestream
+    return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
+
+
+def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = None,
+                   limits: Limits | None = None) -> None:
+    """Raise PhysicsError naming the first physical limit that ``checks`` violate.
+
+    Without ``limits`` only the model's own validity is checked (theta_L > 0, started
+    diffuser, unchoked combustor, Pe/P_inf > 1, converged inversions); with ``limits`` the
+    case's margins are applied as well.
+    """
+    where = ""
+    if point is not None:
+        c = point.controls
+        where = (f" at M = {point.freestream.mach:g}, alpha = {math.degrees(point.alpha):g} deg, "
+                 f"A_D = {c.A_D:g}, T0 = {c.T0:g} R")
+    eps_theta = 0.0 if limits is None else limits.theta_L_min
+    if not checks["theta_L"] > eps_theta:
+        raise PhysicsError(
+            f"fore-body flow deflection theta_L = {math.degrees(checks['theta_L']):.3f} deg is not positive"
+            f"{where}: Newtonian compression (Eq. 7) needs the flow to impinge on the fore-body",
+            limit="newtonian fore-body")
+    if not checks["diffuser_start_margin"] > 0.0:
+        raise PhysicsError(
+            f"diffuser unstart{where}: A_D A(M1) = {checks['diffuser_start_margin'] + 1:.4f} <= 1, so the "
+            f"diffuser cannot pass the flow supersonically (needs A_D > {checks['A_D_unstart']:.4f})",
+            limit="diffuser unstart")
+    if not checks["choke_margin"] > 0.0:
+        raise PhysicsError(
+            f"combustor thermally choked{where}: the total-temperature rise exceeds the choking "
+            f"limit T0* = {checks['T0_choke']:.1f} R at this diffuser exit (Eq. 20, G(M3) > G(1))",
+            limit="combustor thermal choking")
+    if not checks["pressure_ratio"] > 1.0:
+        raise PhysicsError(
+            f"over-expanded exhaust{where}: Pe/P_inf = {checks['pressure_ratio']:.4f} <= 1, but the plume "
+            "model (Eq. 53) assumes an under-expanded exit",
+            limit="over-expanded exhaust")
+    worst = max(abs(checks["diffuser_residual"]), abs(checks["nozzle_residual"]))
+    if not worst <= INVERSION_TOLERANCE:
+        raise PhysicsError(
+            f"area-Mach inversion did not converge{where} (relative residual {worst:.2e}): "
+            "a Mach number is too close to 1", limit="area-Mach inversion")
+
+
+def build_model(vehicle: Vehicle, freestream: str = "fixed") -> VehicleModel:
+    """Build the vehicle's named Functions once. ``freestream`` is ``"fixed"`` or ``"atmosphere"``."""
+    if freestream not in ("fixed", "atmosphere"):
+        raise ValueError(f"freestream mode {freestream!r}: use 'fixed' or 'atmosphere'")
+    z = ca.SX.sym("z", 5)
+    u = ca.SX.sym("u", 3)
+    fs = ca.SX.sym("fs", 3)
+    aero, thrust, exhaust, stations, th, checks = _loads(z, u, fs, vehicle)
+    total = aero + thrust + exhaust
+    forces = ca.Function(
+        "forces", [z, u, fs], [aero, thrust, exhaust, total, stations, th, checks],
+        ["z", "u", "fs"], ["aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft", "checks"])
+    jac_outputs = [ca.jacobian(part, var) for part in (aero, thrust, exhaust) for var in (z, u)]
+    forces_jacobian = ca.Function(
+        "forces_jacobian", [z, u, fs], jac_outputs, ["z", "u", "fs"],
+        ["aero_z", "aero_u", "thrust_z", "thrust_u", "exhaust_z", "exhaust_u"])
+
+    x = ca.SX.sym("x", 7)
+    h, u_b, alpha, theta, q, eta, eta_dot = (x[i] for i in range(7))
+    if freestream == "fixed":
+        p = ca.SX.sym("p", 6)
+        P_inf, T_inf, a_inf = p[0], p[1], p[2]
+        p_names = (*FREESTREAM, *SCALES)
+    else:
+        from hsv_casadi.atmosphere import us1976
+
+        p = ca.SX.sym("p", 3)
+        T_inf, P_inf, _rho, a_inf = us1976(h)
+        p_names = SCALES
+    k = p[p.numel() - 3:]
+    V = speed_from_state(u_b, alpha)
+    mach = V / a_inf
+    zx = ca.vertcat(mach, alpha, q, eta, eta_dot)
+    fsx = ca.vertcat(P_inf, T_inf, a_inf)
+    aero_x, thrust_x, exhaust_x, _total, stations_x, th_x, checks_x = forces(zx, u, fsx)
+    loads = k[0] * aero_x + k[1] * thrust_x + k[2] * exhaust_x
+    rb = rigid_body_rates(u_b, alpha, theta, q, loads[0], loads[1], loads[2], vehicle.mass)
+    eta_ddot = elastic_acceleration(eta, eta_dot, loads[3], vehicle.elastic)
+    xdot = ca.vertcat(*rb, eta_dot, eta_ddot)
+    f = ca.Function("f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+    q_inf = 0.5 * vehicle.gas.gamma * mach**2 * P_inf
+    outputs = ca.Function(
+        "outputs", [x, u, p],
+        [mach, V, q_inf, fsx, k[0] * aero_x, k[1] * thrust_x, k[2] * exhaust_x, loads, stations_x, k[1] * th_x,
+         checks_x],
+        ["x", "u", "p"],
+        ["mach", "V", "q_inf", "fs", "aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft",
+         "checks"])
+    return VehicleModel(vehicle, freestream, forces, forces_jacobian, f, outputs, p_names)
