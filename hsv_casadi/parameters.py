@@ -9,6 +9,7 @@ naming the field, the value and the allowed range.  Variants are made with
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 
@@ -18,8 +19,9 @@ class ParameterError(ValueError):
 
 def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
            low_open: bool = True, high_open: bool = True, unit: str = "") -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ParameterError(f"{name} = {value!r}: must be a finite number")
+    value = float(value)
     bad_low = low is not None and (value <= low if low_open else value < low)
     bad_high = high is not None and (value >= high if high_open else value > high)
     if bad_low or bad_high:

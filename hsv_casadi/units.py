@@ -88,6 +88,10 @@ class UnitError(ValueError):
     """A value whose unit is missing, unknown or of the wrong dimension."""
 
 
+def _a(word: str) -> str:
+    return ("an " if word[:1] in "aeiou" else "a ") + word
+
+
 def units_of(dimension: str) -> list[str]:
     """The unit suffixes accepted for ``dimension``."""
     return [u for u, (d, _) in UNITS.items() if d == dimension]
@@ -98,14 +102,14 @@ def factor(unit: str, dimension: str, *, what: str = "value") -> float:
     unit = ALIASES.get(unit, unit)
     if unit not in UNITS:
         raise UnitError(
-            f"{what}: unknown unit {unit!r}; a {dimension.replace('_', ' ')} takes "
+            f"{what}: unknown unit {unit!r}; {_a(dimension.replace('_', ' '))} takes "
             + ", ".join(units_of(dimension))
         )
     dim, fac = UNITS[unit]
     if dim != dimension:
         raise UnitError(
-            f"{what}: unit {unit!r} is a {dim.replace('_', ' ')}, not a "
-            f"{dimension.replace('_', ' ')} ({', '.join(units_of(dimension))})"
+            f"{what}: unit {unit!r} is {_a(dim.replace('_', ' '))}, not "
+            f"{_a(dimension.replace('_', ' '))} ({', '.join(units_of(dimension))})"
         )
     return fac
 
@@ -132,7 +136,7 @@ def parse_quantity(text: str, dimension: str, default_unit: str, *, what: str = 
             f"(e.g. 12{default_unit})"
         )
     number, unit = match.groups()
-    value = float(number)
+    value = to_internal(float(number), unit or default_unit, dimension, what=f"{what} {text!r}")
     if not math.isfinite(value):
         raise UnitError(f"{what}: {text!r} is not a finite number")
-    return to_internal(value, unit or default_unit, dimension, what=what)
+    return value

@@ -48,3 +48,26 @@ def build_paper_vehicle_reference() -> Vehicle:
 @pytest.fixture(scope="session")
 def paper_vehicle_reference() -> Vehicle:
     return build_paper_vehicle_reference()
+
+
+@pytest.fixture(scope="session")
+def paper_vehicle() -> Vehicle:
+    """The shipped case file of the paper's vehicle."""
+    from hsv_casadi.case_file import load_case
+
+    return load_case("chavez_schmidt_1994")
+
+
+@pytest.fixture(scope="session")
+def paper_model(paper_vehicle):
+    """The fixed-freestream model graph of the paper's vehicle, built once per session."""
+    from hsv_casadi.model import build_model
+
+    return build_model(paper_vehicle)
+
+
+@pytest.fixture(scope="session")
+def paper_derivatives(paper_model, paper_vehicle):
+    from hsv_casadi.derivatives import stability_derivatives
+
+    return stability_derivatives(paper_model, paper_vehicle.nominal)

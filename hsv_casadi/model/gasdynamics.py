@@ -80,6 +80,7 @@ def supersonic_mach_from_rayleigh(c, gamma):
     infinite derivative that AD would turn into NaN) so the graph stays finite (M3 -> 1
     there); callers check the margin G(1) - c.
     """
+    c = ca.fmin(c, rayleigh_choke_value(gamma))
     disc = ca.fmax(1.0 - 2.0 * (gamma + 1.0) * c, 1e-16)
     return ca.sqrt(2.0 * c / ((1.0 - 2.0 * gamma * c) - ca.sqrt(disc)))
 
