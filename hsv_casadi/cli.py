@@ -163,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_options(m)
     m.set_defaults(handler=_cmd_modes)
 
+    from hsv_casadi.cli_trim import add_trim_commands
+
+    add_trim_commands(sub)
     return parser
 
 

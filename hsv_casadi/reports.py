@@ -121,3 +121,159 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     csv_rows = [[float(s.real), float(s.imag), float(abs(s)),
                  (float(-s.real / abs(s)) if abs(s) > 1e-9 else "")] for s in eig]
     return Report(table, payload, csv_header, csv_rows, {"A": lin.A, "B": lin.B, "eigenvalues": eig})
+
+
+def condition_json(c) -> dict:
+    return {
+        "source": c.source,
+        "mach": c.mach,
+        "altitude_ft": c.altitude,
+        "velocity_ft_per_s": c.velocity,
+        "pressure_psf": c.pressure,
+        "temperature_R": c.temperature,
+        "density_slug_per_ft3": c.density,
+        "speed_of_sound_ft_per_s": c.speed_of_sound,
+        "dynamic_pressure_psf": c.dynamic_pressure,
+    }
+
+
+def trim_values(tp) -> list[tuple[str, str, float, str]]:
+    """(json key, label, value, unit) of the trimmed states and controls, display units."""
+    d = math.degrees
+    V = tp.condition.velocity
+    return [
+        ("alpha_deg", "alpha", d(tp.alpha), "deg"),
+        ("theta_deg", "theta", d(tp.theta), "deg"),
+        ("flight_path_deg", "flight path", d(tp.theta - tp.alpha), "deg"),
+        ("q_deg_per_s", "q", d(tp.q), "deg/s"),
+        ("delta_deg", "delta", d(tp.delta), "deg"),
+        ("A_D", "A_D", tp.A_D, "-"),
+        ("T0_R", "T0", tp.T0, "R"),
+        ("eta", "eta", tp.eta, "- (dtau1 eta in rad)"),
+        ("eta_dot_per_s", "eta_dot", tp.eta_dot, "1/s"),
+        ("u_ft_per_s", "u (body axis)", tp.x[1], "ft/s"),
+        ("V_ft_per_s", "V", V, "ft/s"),
+        ("h_ft", "h", tp.h, "ft"),
+        ("thrust_lbf_per_ft", "thrust", tp.thrust, "lbf/ft"),
+        ("q_inf_psf", "q_inf (vehicle gamma)", tp.dynamic_pressure, "psf"),
+    ]
+
+
+def _margin_rows(vehicle, tp) -> list[list]:
+    lim = vehicle.limits
+    st = tp.stations
+    rows = [
+        ["diffuser exit supersonic", f"M2 = {st['M2']:.4g}", f">= {1 + lim.diffuser_margin:g}", tp.margins["diffuser"]],
+        ["combustor unchoked", f"M3 = {st['M3']:.4g}", f">= {1 + lim.choke_margin:g}", tp.margins["combustor"]],
+        ["plume under-expanded", f"Pe/P_inf = {st['Pe'] / tp.condition.pressure:.4g}",
+         f">= {1 + lim.plume_margin:g}", tp.margins["plume"]],
+        ["Newtonian fore-body", f"theta_L = {math.degrees(0.1 * tp.margins['forebody'] + lim.theta_L_min):.4g} deg",
+         f">= {math.degrees(lim.theta_L_min):g} deg", tp.margins["forebody"]],
+    ]
+    for name, value, lo, hi, unit, fac in (
+            ("delta", tp.delta, lim.delta_min, lim.delta_max, "deg", 180 / math.pi),
+            ("A_D", tp.A_D, lim.A_D_min, lim.A_D_max, "", 1.0),
+            ("T0", tp.T0, 0.0, lim.T0_max, "R", 1.0),
+            ("alpha", tp.alpha, lim.alpha_min, lim.alpha_max, "deg", 180 / math.pi)):
+        if f"{name}_min" in tp.margins:
+            m = min(tp.margins[f"{name}_min"], tp.margins[f"{name}_max"])
+            rows.append([f"{name} limits", f"{name} = {value * fac:.5g} {unit}".rstrip(),
+                         f"[{lo * fac:g}, {hi * fac:g}] {unit}".rstrip(), m])
+    return rows
+
+
+def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
+    c = tp.condition
+    src = ("US 1976 atmosphere" if c.source == "atmosphere" else "freestream set directly")
+    head = [
+        f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at M = {c.mach:.6g}, h = {c.altitude:,.0f} ft ({src})",
+        f"freestream: P = {c.pressure:.5g} psf, T = {c.temperature:.5g} R, a = {c.speed_of_sound:.6g} ft/s, "
+        f"V = {c.velocity:.6g} ft/s, q = rho V^2/2 = {c.dynamic_pressure:.5g} psf",
+        f"status: {tp.status}" + ("" if tp.converged else f": {tp.message}"),
+        f"scaled model residual {tp.residual_norm:.2e} (converged means <= 1e-9); solver {tp.method}: "
+        f"{tp.solver_status}, {tp.iterations} iterations, {tp.wall_time * 1e3:.1f} ms",
+        f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}"
+        + (f"; fixed: {', '.join(k for k in tp.spec.fixed if k not in ('h',))}" if len(tp.spec.fixed) > 1 else ""),
+    ]
+    if not tp.converged:
+        head.append("values below are the best point found, NOT a trim")
+    values = format_table(["quantity", "value", "unit"], [[lab, val, unit] for _, lab, val, unit in trim_values(tp)])
+    st = tp.stations
+    stations = format_table(
+        ["station", "M [-]", "P [psf]", "T [R]"],
+        [[name, st[f"M{k}"], st[f"P{k}"], st[f"T{k}"]] for name, k in
+         (("1 diffuser inlet", "1"), ("2 combustor inlet", "2"), ("3 combustor exit", "3"), ("e engine exit", "e"))])
+    margins = format_table(["constraint", "value", "limit", "margin (>= 0 holds)"], _margin_rows(vehicle, tp))
+    parts = [*head, "", values, "", "Engine stations", stations, "", "Constraints", margins]
+    payload = {
+        "status": tp.status,
+        "case": vehicle.name,
+        "mode": tp.spec.mode,
+        "objective": tp.spec.objective if tp.spec.degrees_of_freedom else "none",
+        "flight_condition": condition_json(c),
+        **{key: val for key, _, val, _ in trim_values(tp)},
+        "stations": {**{k: v for k, v in st.items() if k[0] == "M"},
+                     **{f"{k}_psf": v for k, v in st.items() if k[0] == "P"},
+                     **{f"{k}_R": v for k, v in st.items() if k[0] == "T"}},
+        "margins": tp.margins,
+        "active_constraints": list(tp.active_constraints),
+        "residual": tp.residual,
+        "residual_norm": tp.residual_norm,
+        "solver": {"method": tp.method, "status": tp.solver_status, "iterations": tp.iterations,
+                   "wall_time_s": tp.wall_time},
+    }
+    if not tp.converged:
+        payload["reason"] = tp.message
+    if lin is not None:
+        eig = np.linalg.eigvals(lin.A)
+        eig = eig[np.lexsort((eig.imag, np.abs(eig)))]
+        rows = []
+        for s in eig:
+            if s.imag < 0:
+                continue
+            wn = abs(s)
+            stab = "neutral" if wn < 1e-9 else ("stable" if s.real < 0 else "unstable")
+            rows.append([s.real, (f"±{s.imag:.6g}" if s.imag > 0 else "0"), wn,
+                         (f"{-s.real / wn:.4g}" if wn > 1e-9 else "-"), stab])
+        parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian, atmosphere in the graph)"
+                  if c.source == "atmosphere" else "Eigenvalues of the linearization at the trim (exact Jacobian)",
+                  format_table(["real [rad/s]", "imag [rad/s]", "omega_n [rad/s]", "zeta", "stability"], rows)]
+        payload["eigenvalues"] = [[float(s.real), float(s.imag)] for s in eig]
+        payload["eigenvalue_unit"] = "rad/s"
+    return Report("\n".join(parts), payload)
+
+
+def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
+    su = [f"{n} [{u}]" for n, u in zip(lin.states, lin.state_units)]
+    cu = [f"{n} [{u}]" for n, u in zip(lin.controls, lin.control_units)]
+    A = format_table(["A: d(row)/dt per", *su], [[s, *row] for s, row in zip(su, lin.A)], floatfmt="{:.5g}")
+    B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B)], floatfmt="{:.5g}")
+    c = tp.condition
+    text = "\n".join([
+        f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, M = {c.mach:.6g}, h = {c.altitude:,.0f} ft: "
+        "x_dot = A x + B u, y = x (C = I, D = 0)",
+        f"trim: alpha = {math.degrees(tp.alpha):.6g} deg, delta = {math.degrees(tp.delta):.6g} deg, "
+        f"A_D = {tp.A_D:.6g}, T0 = {tp.T0:.6g} R, eta = {tp.eta:.6g}; residual {tp.residual_norm:.1e}",
+        "", A, "", B])
+    payload = {
+        "status": tp.status,
+        "case": vehicle.name,
+        "flight_condition": condition_json(c),
+        "trim": {key: val for key, _, val, _ in trim_values(tp)},
+        "states": list(lin.states), "state_units": list(lin.state_units),
+        "controls": list(lin.controls), "control_units": list(lin.control_units),
+        "outputs": list(lin.states),
+        "A": lin.A, "B": lin.B, "C": lin.C, "D": lin.D,
+        "eigenvalues": [[float(s.real), float(s.imag)] for s in lin.eigenvalues()],
+    }
+    header, row = ["mach", "altitude_ft"], [c.mach, c.altitude]
+    for name, M, rows, cols in (("A", lin.A, lin.states, lin.states), ("B", lin.B, lin.states, lin.controls)):
+        for i, r in enumerate(rows):
+            for j, col in enumerate(cols):
+                header.append(f"{name}_{r}_{col}")
+                row.append(float(M[i, j]))
+    arrays = {"A": lin.A, "B": lin.B, "C": lin.C, "D": lin.D,
+              "states": np.array(lin.states), "state_units": np.array(lin.state_units),
+              "controls": np.array(lin.controls), "control_units": np.array(lin.control_units),
+              "x_trim": tp.x, "u_trim": tp.u, "mach": np.array(c.mach), "altitude_ft": np.array(c.altitude)}
+    return Report(text, payload, header, [row], arrays)

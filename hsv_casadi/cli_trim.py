@@ -1,0 +1,176 @@
+"""The ``trim`` and ``linearize`` commands: flight-condition options and their parsing."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from hsv_casadi.errors import InputError
+from hsv_casadi.export import Report
+from hsv_casadi.units import parse_quantity
+
+#: --fix names -> (dimension, default unit); None = dimensionless
+FIX_UNITS = {
+    "alpha": ("angle", "deg"), "theta": ("angle", "deg"), "delta": ("angle", "deg"),
+    "q": ("angular_rate", "deg_per_s"), "eta": (None, ""), "eta_dot": ("angular_rate", "rad_per_s"),
+    "A_D": (None, ""), "T0": ("temperature", "R"),
+}
+#: --target names -> (dimension, default unit)
+TARGET_UNITS = {
+    "speed": ("velocity", "ft_per_s"), "h_dot": ("velocity", "ft_per_s"), "u_dot": ("acceleration", "ft_per_s2"),
+    "alpha_dot": ("angular_rate", "deg_per_s"), "theta_dot": ("angular_rate", "deg_per_s"),
+    "q_dot": ("angular_acceleration", "deg_per_s2"), "eta_dot": ("angular_rate", "rad_per_s"),
+    "eta_ddot": ("angular_acceleration", "rad_per_s2"),
+}
+
+
+def _assignment(flag: str, text: str, table: dict) -> tuple[str, float]:
+    if "=" not in text:
+        raise InputError(f"{flag} {text!r}: expected NAME=VALUE (names: {', '.join(table)})")
+    name, value = (t.strip() for t in text.split("=", 1))
+    if name not in table:
+        raise InputError(f"{flag} {text!r}: unknown name {name!r}; names are {', '.join(table)}")
+    dimension, unit = table[name]
+    if dimension is None:
+        try:
+            number = float(value)
+        except ValueError:
+            raise InputError(f"{flag} {text!r}: {name} is dimensionless, give a plain number") from None
+        if not math.isfinite(number):
+            raise InputError(f"{flag} {text!r}: not a finite number")
+        return name, number
+    return name, parse_quantity(value, dimension, unit, what=f"{flag} {name}")
+
+
+def add_condition_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("flight condition (one of: --mach with --altitude, --velocity with --altitude, "
+                             "--mach with --dynamic-pressure, or --case-freestream)")
+    g.add_argument("--mach", help="free-stream Mach number")
+    g.add_argument("--altitude", help="geometric altitude, US 1976 atmosphere, 0-86 km (bare number: ft; 25.9km)")
+    g.add_argument("--velocity", help="true airspeed (bare number: ft/s; 2400m_per_s)")
+    g.add_argument("--dynamic-pressure", help="q = rho V^2/2 (bare number: psf; 95kPa); sets the altitude")
+    g.add_argument("--case-freestream", action="store_true",
+                   help="the case file's freestream set directly (P, T, V), as the paper does; --mach keeps P, T, a")
+    s = p.add_argument_group("trim specification")
+    s.add_argument("--flight-path", default="0deg", help="flight-path angle gamma (bare number: deg), default 0")
+    s.add_argument("--load-factor", default=None, help="steady pull-up at load factor n: q = g (n - cos gamma)/V")
+    s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a state or control: " + ", ".join(FIX_UNITS) + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
+    s.add_argument("--free", action="append", default=[], metavar="CONDITION",
+                   help="release a condition of the steady trim (e.g. u_dot for an accelerating point)")
+    s.add_argument("--target", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a derivative target: " + ", ".join(TARGET_UNITS) + " (e.g. u_dot=1ft_per_s2)")
+    s.add_argument("--objective", choices=("min-control", "min-fuel", "none"), default=None,
+                   help="for a trim with a free degree: min-control (closest to the case's nominal controls, "
+                        "default) or min-fuel (least T0); none requires a square specification")
+
+
+def flight_condition(vehicle, args):
+    from hsv_casadi.flight import FlightCondition
+
+    def number(flag, text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"{flag} {text!r}: not a number") from None
+        if not math.isfinite(value) or value <= 0:
+            raise InputError(f"{flag} {text}: must be a positive finite number")
+        return value
+
+    mach = None if args.mach is None else number("--mach", args.mach)
+    alt = None if args.altitude is None else parse_quantity(args.altitude, "length", "ft", what="--altitude")
+    vel = None if args.velocity is None else parse_quantity(args.velocity, "velocity", "ft_per_s", what="--velocity")
+    qbar = None if args.dynamic_pressure is None else parse_quantity(
+        args.dynamic_pressure, "pressure", "psf", what="--dynamic-pressure")
+    given = {k for k, v in (("mach", mach), ("altitude", alt), ("velocity", vel), ("dynamic-pressure", qbar)) if
+             v is not None}
+    if args.case_freestream:
+        if given - {"mach"}:
+            raise InputError("--case-freestream sets the freestream directly; it takes only --mach besides")
+        fs = vehicle.nominal.freestream if mach is None else vehicle.nominal.freestream.with_mach(mach)
+        return FlightCondition.from_freestream(fs, altitude=vehicle.altitude or 0.0)
+    if given == {"mach", "altitude"}:
+        return FlightCondition.from_mach_altitude(mach, alt)
+    if given == {"velocity", "altitude"}:
+        return FlightCondition.from_velocity_altitude(vel, alt)
+    if given == {"mach", "dynamic-pressure"}:
+        return FlightCondition.from_mach_dynamic_pressure(mach, qbar)
+    raise InputError("give the flight condition as --mach and --altitude, --velocity and --altitude, "
+                     f"--mach and --dynamic-pressure, or --case-freestream (got: {', '.join(sorted(given)) or 'none'})")
+
+
+def trim_spec(vehicle, condition, args):
+    from hsv_casadi.trim_spec import steady_spec
+
+    fix, targets = {}, {}
+    for text in args.fix:
+        name, value = _assignment("--fix", text, FIX_UNITS)
+        if name in fix and fix[name] != value:
+            raise InputError(f"--fix {name} given twice with different values")
+        fix[name] = value
+    for text in args.target:
+        name, value = _assignment("--target", text, TARGET_UNITS)
+        targets[name] = value
+    gamma = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
+    n = None
+    if args.load_factor is not None:
+        try:
+            n = float(args.load_factor)
+        except ValueError:
+            raise InputError(f"--load-factor {args.load_factor!r}: not a number") from None
+    objective = args.objective or "min-control"
+    return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
+                       targets=targets, objective=objective)
+
+
+def _solve(args):
+    from hsv_casadi.cli import load_vehicle
+    from hsv_casadi.trim import TrimSession, trimmer_for
+
+    vehicle = load_vehicle(args.case)
+    condition = flight_condition(vehicle, args)
+    spec = trim_spec(vehicle, condition, args)
+    session = TrimSession(vehicle)
+    model = session.model_for(condition)
+    return vehicle, model, trimmer_for(model).trim(condition, spec)
+
+
+def _cmd_trim(args) -> tuple[Report, int]:
+    from hsv_casadi.reports import trim_report
+    from hsv_casadi.trim import linearize
+
+    vehicle, model, tp = _solve(args)
+    lin = linearize(model, tp) if tp.converged else None
+    return trim_report(vehicle, tp, lin), (0 if tp.converged else 1)
+
+
+def _cmd_linearize(args) -> tuple[Report, int]:
+    from hsv_casadi.errors import PhysicsError
+    from hsv_casadi.reports import linear_report
+    from hsv_casadi.trim import linearize
+
+    vehicle, model, tp = _solve(args)
+    if not tp.converged:
+        raise PhysicsError(f"no trim to linearize about: {tp.message}", limit=tp.status)
+    return linear_report(vehicle, tp, linearize(model, tp)), 0
+
+
+def add_trim_commands(sub) -> None:
+    from hsv_casadi.cli import add_case_option, add_output_options
+
+    t = sub.add_parser("trim", help="trim at a flight condition (IPOPT) and show the linear modes",
+                       description="Trim the vehicle at a flight condition: level flight by default, climb/descent "
+                       "with --flight-path, pull-up with --load-factor, or a custom specification with --fix, "
+                       "--free and --target. Exit code 1 with the physical reason when no trim exists.")
+    add_case_option(t)
+    add_condition_options(t)
+    add_output_options(t, formats=("table", "json"), suffixes=".json")
+    t.set_defaults(handler=_cmd_trim)
+
+    lz = sub.add_parser("linearize", help="trim, then write A, B (C = I, D = 0) with names and units",
+                        description="Trim at the flight condition, then linearize there with algorithmic Jacobians. "
+                        "--output writes JSON, NPZ, MATLAB .mat or CSV by the suffix.")
+    add_case_option(lz)
+    add_condition_options(lz)
+    add_output_options(lz, formats=("table", "json", "csv"), suffixes=".json, .npz, .mat, .csv")
+    lz.set_defaults(handler=_cmd_linearize)

@@ -1,0 +1,101 @@
+"""Flight conditions: where the vehicle flies, resolved to altitude, speed and freestream.
+
+A condition is given as (Mach, altitude), (velocity, altitude) or (Mach, dynamic pressure)
+-- constant-q paths are how air-breathers fly -- with the US 1976 atmosphere, or as a
+freestream set directly (M, P, T, V), as the paper does. With the atmosphere the speed is
+V = M a(h) with the atmosphere's own speed of sound (gamma_air = 1.4), while the vehicle's
+gas dynamics keep the case's gamma (CONVENTIONS.md); the dynamic pressure here is the
+flight-mechanics q = rho V^2 / 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scipy.optimize import brentq
+
+from hsv_casadi.atmosphere import GAMMA_AIR, H_MAX_FT, H_MIN_FT, check_altitude, us1976
+from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.parameters import Freestream
+
+
+@dataclass(frozen=True)
+class FlightCondition:
+    """A resolved flight condition (internal units).
+
+    ``source`` is ``"atmosphere"`` (P, T, rho, a from US 1976 at ``altitude``) or ``"fixed"``
+    (the freestream set directly; ``altitude`` is then informational and f ignores it).
+    """
+
+    mach: float  #: M_inf [-]
+    altitude: float  #: geometric altitude h [ft]
+    velocity: float  #: V_inf [ft/s]
+    pressure: float  #: P_inf [psf]
+    temperature: float  #: T_inf [R]
+    density: float  #: rho_inf [slug/ft^3] (fixed freestream: P / (R_air T))
+    speed_of_sound: float  #: a_inf [ft/s]
+    source: str = "atmosphere"
+
+    @property
+    def dynamic_pressure(self) -> float:
+        """q = rho V^2 / 2 [psf]."""
+        return 0.5 * self.density * self.velocity**2
+
+    def freestream(self) -> Freestream:
+        return Freestream(self.mach, self.pressure, self.temperature, self.velocity)
+
+    @classmethod
+    def from_mach_altitude(cls, mach: float, altitude: float) -> FlightCondition:
+        _check_mach(mach)
+        check_altitude(altitude)
+        T, P, rho, a = us1976(altitude)
+        return cls(mach, altitude, mach * a, P, T, rho, a)
+
+    @classmethod
+    def from_velocity_altitude(cls, velocity: float, altitude: float) -> FlightCondition:
+        if not (math.isfinite(velocity) and velocity > 0.0):
+            raise InputError(f"velocity V = {velocity!r} ft/s: must be a positive finite speed")
+        check_altitude(altitude)
+        T, P, rho, a = us1976(altitude)
+        return cls(velocity / a, altitude, velocity, P, T, rho, a)
+
+    @classmethod
+    def from_mach_dynamic_pressure(cls, mach: float, dynamic_pressure: float) -> FlightCondition:
+        """The altitude at which rho V^2 / 2 = q at this Mach (q = gamma_air P M^2 / 2, monotone in h)."""
+        _check_mach(mach)
+        q = dynamic_pressure
+        if not (math.isfinite(q) and q > 0.0):
+            raise InputError(f"dynamic pressure q = {q!r} psf: must be a positive finite pressure")
+
+        def excess(h: float) -> float:
+            return 0.5 * GAMMA_AIR * us1976(h)[1] * mach**2 / q - 1.0
+
+        lo, hi = excess(H_MIN_FT), excess(H_MAX_FT)
+        if not lo >= 0.0 >= hi:
+            q_lo = 0.5 * GAMMA_AIR * us1976(H_MAX_FT)[1] * mach**2
+            q_hi = 0.5 * GAMMA_AIR * us1976(H_MIN_FT)[1] * mach**2
+            raise InputError(
+                f"dynamic pressure q = {q:g} psf at M = {mach:g} is not reached between 0 and 86 km "
+                f"(the atmosphere gives {q_lo:.4g} to {q_hi:.4g} psf at this Mach)")
+        h = brentq(excess, H_MIN_FT, H_MAX_FT, xtol=1e-9, rtol=4 * 2.2e-16)
+        return cls.from_mach_altitude(mach, h)
+
+    @classmethod
+    def from_freestream(cls, freestream: Freestream, altitude: float = 0.0, R_air: float | None = None
+                        ) -> FlightCondition:
+        """The freestream set directly (the paper's way): a = V/M, as in the model notes."""
+        from hsv_casadi.atmosphere import R_AIR
+
+        R = R_AIR if R_air is None else R_air
+        rho = freestream.pressure / (R * freestream.temperature)
+        return cls(freestream.mach, altitude, freestream.velocity, freestream.pressure, freestream.temperature,
+                   rho, freestream.speed_of_sound, source="fixed")
+
+
+def _check_mach(mach: float) -> None:
+    if not (math.isfinite(mach) and mach > 0.0):
+        raise InputError(f"Mach number M = {mach!r}: must be a positive finite number")
+    if mach < 1.0:
+        raise PhysicsError(f"Mach number M = {mach:g} is subsonic: the SCRAMjet and Newtonian models need "
+                           "hypersonic flow", limit="mach")

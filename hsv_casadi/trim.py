@@ -1,0 +1,470 @@
+"""Trim as a nonlinear program solved by IPOPT, built once per model.
+
+Decision vector: all states and controls w = [h, u, alpha, theta, q, eta, eta_dot, delta,
+A_D, T0], scaled (w = s * w_hat). A fixed variable has equal bounds (IPOPT turns it into a
+parameter), so fixing or freeing one needs no rebuild. Equality rows are the conditions of
+:mod:`hsv_casadi.trim_spec` in the scaled, dimensionless form of CONVENTIONS.md
+(u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2, eta_dot/omega1,
+theta_dot V/g; speed and h_dot relative to V); a released condition gets infinite bounds.
+Inequalities keep the point where the model is valid, with the case's margins:
+
+* diffuser started with a supersonic exit, M2 >= 1 + eps:  A_D A(M1) >= A(1 + eps);
+* combustor not thermally choked, M3 >= 1 + eps:           c <= G(1 + eps);
+* under-expanded plume:                                    Pe/P_inf >= 1 + eps;
+* Newtonian fore-body:                                     theta_L >= theta_L,min;
+
+and the actuator limits are bounds. Flight condition, targets, nominal controls, objective
+weights and the model parameters p are NLP parameters: one solver, many solves.
+
+After IPOPT a few minimum-norm Gauss-Newton steps on the active conditions polish the point
+to round-off; a warm start on a square problem tries those Newton steps first and falls back
+to IPOPT. Convergence is judged on the residual of f evaluated from the model itself.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from hsv_casadi.errors import PhysicsError
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.linearize import LinearModel, jacobian_model
+from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
+from hsv_casadi.model.vehicle import CHECKS, LOADS, STATIONS, VehicleModel, build_model
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.trim_spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec
+
+#: Max-norm of the scaled model residual below which a trim is converged (CONVENTIONS.md).
+RESIDUAL_TOLERANCE = 1e-9
+INEQUALITIES = ("diffuser", "combustor", "plume", "forebody")
+#: Variable scales of the scaled NLP (w = s * w_hat).
+SCALES = np.array([1e4, 1e3, 0.1, 0.1, 0.01, 1.0, 1.0, 0.1, 0.1, 1e3])
+#: Scales of the min-control objective (delta [rad], A_D, T0 [R]).
+CONTROL_SCALES = np.array([0.1, 0.1, 1e3])
+_IPOPT = {
+    "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
+    "ipopt.constr_viol_tol": 1e-12, "ipopt.acceptable_tol": 1e-9, "ipopt.acceptable_iter": 5,
+    "ipopt.max_iter": 100, "ipopt.mu_strategy": "adaptive",
+}
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """A trim result. Internal units; ``x`` = [h, u, alpha, theta, q, eta, eta_dot], ``u`` = [delta, A_D, T0]."""
+
+    condition: FlightCondition
+    spec: TrimSpec
+    x: np.ndarray
+    u: np.ndarray
+    p: np.ndarray  #: model parameters used (freestream in fixed mode, then k_aero, k_thrust, k_exhaust)
+    freestream_mode: str
+    mach: float  #: M_inf at the solution
+    dynamic_pressure: float  #: the model's q_inf = gamma M^2 P / 2 (vehicle gamma) [psf]
+    stations: dict[str, float]
+    thrust: float  #: engine thrust Th [lb/ft]
+    loads: dict[str, np.ndarray]  #: aero, thrust, exhaust, total: [X, Z, M, Q]
+    margins: dict[str, float]  #: >= 0 where the constraint holds (dimensionless, see Trimmer)
+    residual: dict[str, float]  #: scaled residual of each targeted condition, from f itself
+    residual_norm: float  #: max-norm of ``residual``
+    converged: bool
+    status: str  #: "converged" or the failure kind
+    message: str
+    active_constraints: tuple[str, ...]
+    solver_status: str
+    iterations: int
+    wall_time: float  #: [s]
+    method: str  #: "ipopt", "ipopt (warm)", "newton (warm)"
+    objective_value: float = float("nan")
+    notes: tuple[str, ...] = field(default=())
+
+    def __getattr__(self, name: str):
+        if name in VARIABLES:
+            i = VARIABLES.index(name)
+            return float(self.x[i] if i < 7 else self.u[i - 7])
+        raise AttributeError(name)
+
+    @property
+    def w(self) -> np.ndarray:
+        return np.concatenate([self.x, self.u])
+
+
+class Trimmer:
+    """The trim NLP and its helper Functions for one model, built once."""
+
+    def __init__(self, model: VehicleModel, *, scaled: bool = True) -> None:
+        self.model = model
+        self.vehicle: Vehicle = model.vehicle
+        self.scales = SCALES.copy() if scaled else np.ones(10)
+        self._build()
+
+    def _build(self) -> None:
+        v, model = self.vehicle, self.model
+        lim, mp, el = v.limits, v.mass, v.elastic
+        np_model = model.f.size1_in(2)
+        w_hat = ca.SX.sym("w_hat", 10)
+        w = w_hat * ca.DM(self.scales)
+        x, u = w[:7], w[7:]
+        P = ca.SX.sym("P", 1 + 8 + 3 + 2 + np_model)
+        V_c, tgt, u_nom, weights, p = P[0], P[1:9], P[9:12], P[12:14], P[14:]
+        xdot = model.f(x, u, p)
+        out = model.outputs(x, u, p)
+        names = model.outputs.name_out()
+        o = dict(zip(names, out))
+        V = o["V"]
+        g_acc, L = mp.g, v.geometry.length
+        rates = {
+            "speed": (V - tgt[0]) / V_c,
+            "h_dot": (xdot[0] - tgt[1]) / V_c,
+            "u_dot": (xdot[1] - tgt[2]) / g_acc,
+            "alpha_dot": V_c * (xdot[2] - tgt[3]) / g_acc,
+            "theta_dot": V_c * (xdot[3] - tgt[4]) / g_acc,
+            "q_dot": (xdot[4] - tgt[5]) * mp.Iyy / (mp.mass * g_acc * L),
+            "eta_dot": (xdot[5] - tgt[6]) / el.omega,
+            "eta_ddot": (xdot[6] - tgt[7]) / el.omega**2,
+        }
+        cond = ca.vertcat(*(rates[c] for c in CONDITIONS))
+        chk = dict(zip(CHECKS, ca.vertsplit(o["checks"])))
+        gam = v.gas.gamma
+        diffuser = (chk["diffuser_start_margin"] + 1.0) / area_ratio(1.0 + lim.diffuser_margin, gam) - 1.0
+        c_comb = rayleigh_choke_value(gam) * (1.0 - chk["choke_margin"])
+        combustor = 1.0 - c_comb / rayleigh_G(1.0 + lim.choke_margin, gam)
+        plume = chk["pressure_ratio"] - (1.0 + lim.plume_margin)
+        forebody = (chk["theta_L"] - lim.theta_L_min) / 0.1
+        ineq = ca.vertcat(diffuser, combustor, plume, forebody)
+        du = (u - u_nom) / ca.DM(CONTROL_SCALES)
+        J = weights[0] * ca.sumsqr(du) + weights[1] * u[2] / 1e3
+        nlp = {"x": w_hat, "p": P, "f": J, "g": ca.vertcat(cond, ineq)}
+        self.solver = ca.nlpsol("trim", "ipopt", nlp, _IPOPT)
+        # Feasibility phase: the force conditions move into a least-squares objective (their
+        # flags, 1 = targeted, are parameters) while the speed and flight path stay equalities
+        # and the validity constraints stay hard. It finds a trim IPOPT's first phase missed,
+        # and otherwise the valid point closest to trim, whose active constraints say why.
+        flags = ca.SX.sym("flags", len(CONDITIONS) - 2)
+        lsq = ca.sumsqr(flags * cond[2:]) + 1e-10 * J
+        self.feasibility = ca.nlpsol(
+            "trim_feasibility", "ipopt",
+            {"x": w_hat, "p": ca.vertcat(P, flags), "f": lsq, "g": ca.vertcat(cond[:2], ineq)},
+            {**_IPOPT, "ipopt.max_iter": 200})
+        self.residuals = ca.Function("trim_residuals", [w_hat, P], [cond, ineq, J], ["w_hat", "P"],
+                                     ["conditions", "inequalities", "objective"])
+        self.condition_jacobian = ca.Function("trim_condition_jacobian", [w_hat, P], [ca.jacobian(cond, w_hat)])
+        self.n_p_model = np_model
+
+    # -- parameters and bounds --------------------------------------------------------------
+    def _parameters(self, condition: FlightCondition, spec: TrimSpec, scales) -> np.ndarray:
+        tgt = np.array([spec.targets.get(c, 0.0) for c in CONDITIONS])
+        weights = {"min-control": (1.0, 0.0), "min-fuel": (0.0, 1.0), "none": (0.0, 0.0)}[spec.objective]
+        if spec.degrees_of_freedom == 0:
+            weights = (0.0, 0.0)
+        p_model = self._model_p(condition, scales)
+        nominal = self.vehicle.nominal.controls.as_list()
+        return np.concatenate([[condition.velocity], tgt, nominal, weights, p_model])
+
+    def _model_p(self, condition: FlightCondition, scales) -> np.ndarray:
+        if self.model.freestream_mode == "fixed":
+            if condition.source != "fixed":
+                raise ValueError("a fixed-freestream model trims only a condition set by its freestream")
+            return self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound, scales)
+        if condition.source != "atmosphere":
+            raise ValueError("the atmosphere model trims a condition given by altitude")
+        return self.model.default_p(scales=scales)
+
+    def _bounds(self, spec: TrimSpec, condition: FlightCondition) -> tuple[np.ndarray, np.ndarray]:
+        lim = self.vehicle.limits
+        V = condition.velocity
+        lo = np.array([-np.inf, 0.2 * V, lim.alpha_min, -math.pi / 2, -1.0, -lim.eta_max, -50.0,
+                       lim.delta_min, lim.A_D_min, 0.0])
+        hi = np.array([np.inf, 1.5 * V, lim.alpha_max, math.pi / 2, 1.0, lim.eta_max, 50.0,
+                       lim.delta_max, lim.A_D_max, lim.T0_max])
+        for name, value in spec.fixed.items():
+            i = VARIABLES.index(name)
+            lo[i] = hi[i] = value
+        return lo, hi
+
+    def _g_bounds(self, spec: TrimSpec) -> tuple[np.ndarray, np.ndarray]:
+        lbg = np.concatenate([[0.0 if c in spec.targets else -np.inf for c in CONDITIONS], np.zeros(4)])
+        ubg = np.concatenate([[0.0 if c in spec.targets else np.inf for c in CONDITIONS], np.full(4, np.inf)])
+        return lbg, ubg
+
+    # -- starting points --------------------------------------------------------------------
+    def _starts(self, spec: TrimSpec, condition: FlightCondition, P: np.ndarray, lo, hi):
+        """Starting points inside the valid region: the nominal controls pulled back from choking
+        and unstart, over a few angles of attack and heat fractions."""
+        nom = self.vehicle.nominal
+        gamma = spec.flight_path
+        for alpha0, frac in ((nom.alpha, 0.6), (0.0, 0.3), (-6 * math.pi / 180, 0.8)):
+            w = np.zeros(10)
+            w[0] = condition.altitude
+            w[2] = alpha0
+            w[3] = alpha0 + gamma
+            w[7:] = nom.controls.as_list()
+            for name, value in spec.fixed.items():
+                w[VARIABLES.index(name)] = value
+            w[3] = spec.fixed.get("theta", w[2] + gamma)
+            w[1] = condition.velocity * math.cos(w[2])
+            checks = self._checks(w, P)
+            if "A_D" not in spec.fixed:
+                w[8] = min(max(w[8], 1.5 * checks["A_D_unstart"], lo[8]), hi[8])
+                checks = self._checks(w, P)
+            if "T0" not in spec.fixed:
+                w[9] = min(w[9], frac * max(checks["T0_choke"], 0.0), hi[9])
+            yield np.clip(w, lo, hi)
+
+    def _checks(self, w, P) -> dict[str, float]:
+        out = self.model.outputs(w[:7], w[7:], P[14:])
+        return dict(zip(CHECKS, np.asarray(out[self.model.outputs.name_out().index("checks")]).ravel()))
+
+    # -- solving ----------------------------------------------------------------------------
+    def trim(self, condition: FlightCondition, spec: TrimSpec | None = None, *, warm_start: TrimPoint | None = None,
+             scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
+        """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective."""
+        spec = spec or steady_spec(self.vehicle, condition)
+        t_start = time.perf_counter()
+        P = self._parameters(condition, spec, scales)
+        lo, hi = self._bounds(spec, condition)
+        lbg, ubg = self._g_bounds(spec)
+        s = self.scales
+        best = None
+        if warm_start is not None:
+            w0 = warm_start.w.copy()
+            for name, value in spec.fixed.items():
+                w0[VARIABLES.index(name)] = value
+            w0[1] = condition.velocity * math.cos(w0[2])
+            w0 = np.clip(w0, lo, hi)
+            if spec.degrees_of_freedom == 0:
+                w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
+                if w_newton is not None:
+                    return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start,
+                                        "newton (warm)")
+            starts = [w0]
+            method = "ipopt (warm)"
+        else:
+            starts = self._starts(spec, condition, P, lo, hi)
+            method = "ipopt"
+        for w0 in starts:
+            result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
+            if result.converged:
+                return result
+            if best is None or _badness(result) < _badness(best):
+                best = result
+        # feasibility phase from the best point: either it finds the trim (then the optimality
+        # phase runs again from there) or it returns the closest valid point for the diagnosis
+        flags = np.array([1.0 if c in spec.targets else 0.0 for c in CONDITIONS[2:]])
+        sol = self.feasibility(x0=best.w / s, p=np.concatenate([P, flags]), lbx=lo / s, ubx=hi / s,
+                               lbg=np.concatenate([lbg[:2], lbg[8:]]), ubg=np.concatenate([ubg[:2], ubg[8:]]))
+        w_feas = np.asarray(sol["x"]).ravel()
+        stats = self.feasibility.stats()
+        feasible = self._result(condition, spec, w_feas * s, P, stats["return_status"], stats["iter_count"],
+                                t_start, "ipopt (feasibility)")
+        if feasible.residual_norm <= 1e-6:
+            result = self._solve(w_feas, P, spec, condition, lo, hi, lbg, ubg, t_start, "ipopt (after feasibility)")
+            if result.converged:
+                return result
+            if feasible.converged:
+                return feasible
+        return feasible if _badness(feasible) <= _badness(best) or best.residual["speed"] != 0 else best
+
+    def _solve(self, w0_hat, P, spec, condition, lo, hi, lbg, ubg, t_start, method) -> TrimPoint:
+        s = self.scales
+        sol = self.solver(x0=w0_hat, p=P, lbx=lo / s, ubx=hi / s, lbg=lbg, ubg=ubg)
+        stats = self.solver.stats()
+        w_hat = np.asarray(sol["x"]).ravel()
+        polished = self._newton(w_hat, P, spec, lo / s, hi / s, steps=4, require=False)
+        w = (w_hat if polished is None else polished) * s
+        return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method)
+
+    def _newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int, require: bool = True):
+        """Minimum-norm Gauss-Newton steps on the targeted conditions over the free variables.
+
+        Returns the new scaled point, or None if it did not converge to round-off inside the
+        bounds and inequality constraints (``require``) or made nothing better.
+        """
+        rows = [i for i, c in enumerate(CONDITIONS) if c in spec.targets]
+        cols = [i for i, v in enumerate(VARIABLES) if v not in spec.fixed]
+        w = np.array(w_hat, dtype=float)
+        r0 = float(np.max(np.abs(np.asarray(self.residuals(w, P)[0]).ravel()[rows]))) if rows else 0.0
+        r = r0
+        for _ in range(steps):
+            if r <= 1e-14:
+                break
+            res = np.asarray(self.residuals(w, P)[0]).ravel()[rows]
+            Jm = np.asarray(self.condition_jacobian(w, P))[np.ix_(rows, cols)]
+            step, *_ = np.linalg.lstsq(Jm, -res, rcond=None)
+            trial = w.copy()
+            trial[cols] += step
+            if not np.all(np.isfinite(trial)):
+                return None
+            r_new = float(np.max(np.abs(np.asarray(self.residuals(trial, P)[0]).ravel()[rows])))
+            if r_new >= r:
+                break
+            w, r = trial, r_new
+        ineq = np.asarray(self.residuals(w, P)[1]).ravel()
+        inside = np.all(w >= lo_hat - 1e-12) and np.all(w <= hi_hat + 1e-12) and np.all(ineq >= -1e-12)
+        if require:
+            return w if (inside and r <= 1e-12) else None
+        return w if (inside and r < r0) else None
+
+    def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:
+        x, u = w[:7], w[7:]
+        p_model = P[14:]
+        out = dict(zip(self.model.outputs.name_out(), self.model.outputs(x, u, p_model)))
+        xdot = np.asarray(self.model.f(x, u, p_model)).ravel()
+        cond, ineq, J = (np.asarray(v).ravel() for v in self.residuals(w / self.scales, P))
+        residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
+        rnorm = max((abs(v) for v in residual.values()), default=0.0)
+        checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel()))
+        margins = dict(zip(INEQUALITIES, (float(v) for v in ineq)))
+        margins.update(self._bound_margins(spec, w, condition))
+        active = tuple(k for k, val in margins.items() if val <= 1e-6)
+        valid = np.all(ineq >= -1e-9) and np.all(np.isfinite(xdot))
+        converged = bool(rnorm <= RESIDUAL_TOLERANCE and valid)
+        status, message = ("converged", "trimmed") if converged else _diagnose(
+            self.vehicle, condition, spec, residual, margins, checks, active, solver_status)
+        stations = dict(zip(STATIONS, (float(s) for s in np.asarray(out["stations"]).ravel())))
+        loads = {k: np.asarray(out[k], dtype=float).ravel() for k in ("aero", "thrust", "exhaust", "total")}
+        return TrimPoint(
+            condition=condition, spec=spec, x=np.array(x), u=np.array(u), p=np.array(p_model),
+            freestream_mode=self.model.freestream_mode, mach=float(out["mach"]),
+            dynamic_pressure=float(out["q_inf"]), stations=stations, thrust=float(out["thrust_lbf_per_ft"]),
+            loads=loads, margins=margins, residual=residual, residual_norm=rnorm, converged=converged,
+            status=status, message=message, active_constraints=active, solver_status=str(solver_status),
+            iterations=int(iterations), wall_time=time.perf_counter() - t_start, method=method,
+            objective_value=float(J[0]) if spec.degrees_of_freedom > 0 else float("nan"), notes=spec.notes)
+
+    def _bound_margins(self, spec: TrimSpec, w, condition) -> dict[str, float]:
+        lim = self.vehicle.limits
+        out = {}
+        for name, i, lo, hi in (("delta", 7, lim.delta_min, lim.delta_max), ("A_D", 8, lim.A_D_min, lim.A_D_max),
+                                ("T0", 9, 0.0, lim.T0_max), ("alpha", 2, lim.alpha_min, lim.alpha_max),
+                                ("eta", 5, -lim.eta_max, lim.eta_max)):
+            if name in spec.fixed:
+                continue
+            out[f"{name}_min"] = float((w[i] - lo) / self.scales[i]) if name != "T0" else float(w[i] / 1e3)
+            out[f"{name}_max"] = float((hi - w[i]) / self.scales[i])
+        return out
+
+
+def _badness(tp: TrimPoint) -> float:
+    viol = -min(0.0, *(tp.margins[k] for k in INEQUALITIES))
+    return tp.residual_norm + viol
+
+
+_PHYSICAL = {
+    "combustor": "the combustor chokes (M3 at 1 + margin)",
+    "diffuser": "the diffuser would unstart (M2 at 1 + margin)",
+    "plume": "the exhaust is over-expanded (Pe/P_inf at its limit: Pe < P_inf beyond it)",
+    "forebody": "the fore-body flow deflection reaches its minimum (Newtonian compression limit)",
+    "delta_min": "the control surface is at its lower limit",
+    "delta_max": "the control surface is at its upper limit",
+    "T0_max": "the combustor heat addition T0 is at its maximum",
+    "T0_min": "the combustor heat addition T0 is at zero",
+    "A_D_min": "the diffuser area ratio is at its lower limit",
+    "A_D_max": "the diffuser area ratio is at its upper limit",
+    "alpha_min": "alpha is at its lower limit",
+    "alpha_max": "alpha is at its upper limit",
+    "eta_min": "the elastic deflection is at its limit",
+    "eta_max": "the elastic deflection is at its limit",
+}
+
+
+def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solver_status) -> tuple[str, str]:
+    """A failure kind and a message in physical terms from the best point found."""
+    where = f"M = {condition.mach:.4g}, h = {condition.altitude:,.0f} ft"
+    worst = max(residual, key=lambda k: abs(residual[k])) if residual else ""
+    violated = [k for k in INEQUALITIES if margins[k] < -1e-9]
+    u_dot = residual.get("u_dot", 0.0) * vehicle.mass.g
+    drag_short = u_dot < 0 and abs(residual.get("u_dot", 0.0)) > RESIDUAL_TOLERANCE
+    limiting = [k for k in (*INEQUALITIES, *(k for k in margins if k not in INEQUALITIES)) if k in active]
+    if "combustor" in limiting and drag_short:
+        kind = "combustor-choked"
+        reason = f"the combustor chokes before thrust balances drag at {where}"
+    elif "plume" in limiting or "plume" in violated:
+        kind = "exhaust-over-expanded"
+        reason = (f"the exhaust is over-expanded at {where} (Pe/P_inf = {checks['pressure_ratio']:.3f}; "
+                  "the plume model needs Pe > P_inf)")
+    elif "combustor" in limiting or "combustor" in violated:
+        kind = "combustor-choked"
+        reason = f"the combustor chokes at {where} before the forces balance"
+    elif "diffuser" in limiting or "diffuser" in violated:
+        kind = "diffuser-unstart"
+        reason = f"the diffuser would unstart at {where} before the forces balance"
+    elif any(k.startswith("delta") for k in limiting):
+        kind = "control-limit"
+        reason = f"no {spec.mode} trim within the delta limits at {where}"
+    elif limiting:
+        kind = "limit"
+        reason = f"no {spec.mode} trim at {where}: " + "; ".join(_PHYSICAL.get(k, k) for k in limiting)
+    else:
+        kind = "not-converged"
+        reason = f"the solver found no {spec.mode} trim at {where} (IPOPT: {solver_status})"
+    detail = ""
+    if worst:
+        detail = f"; largest residual {worst} = {residual[worst]:.3g} (scaled)"
+        if "u_dot" in residual and abs(residual["u_dot"]) > RESIDUAL_TOLERANCE:
+            detail += f", u_dot = {u_dot:.4g} ft/s^2" + (" (thrust short of drag)" if u_dot < 0 else "")
+    act = f"; active constraints: {', '.join(limiting)}" if limiting else ""
+    return kind, reason + detail + act
+
+
+_TRIMMERS: dict[int, Trimmer] = {}
+
+
+def trimmer_for(model: VehicleModel) -> Trimmer:
+    """The cached Trimmer of a model (one NLP per model)."""
+    key = id(model)
+    if key not in _TRIMMERS or _TRIMMERS[key].model is not model:
+        _TRIMMERS[key] = Trimmer(model)
+    return _TRIMMERS[key]
+
+
+def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
+         warm_start: TrimPoint | None = None, **spec_options) -> TrimPoint:
+    """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`."""
+    if spec is None:
+        spec = steady_spec(model.vehicle, condition, **spec_options)
+    elif spec_options:
+        raise ValueError("give either spec or steady_spec options, not both")
+    return trimmer_for(model).trim(condition, spec, warm_start=warm_start)
+
+
+def require_converged(tp: TrimPoint) -> TrimPoint:
+    """Raise PhysicsError with the reason unless the trim converged."""
+    if not tp.converged:
+        raise PhysicsError(tp.message, limit=tp.status)
+    return tp
+
+
+def linearize(model: VehicleModel, trim_point: TrimPoint) -> LinearModel:
+    """A = df/dx, B = df/du at the trim point (algorithmic Jacobians), with named signals."""
+    if trim_point.freestream_mode != model.freestream_mode:
+        raise ValueError(f"trim point is from a {trim_point.freestream_mode}-freestream model, "
+                         f"this model is {model.freestream_mode}")
+    return jacobian_model(model, trim_point.x, trim_point.u, trim_point.p,
+                          description=f"df/dx, df/du at the {trim_point.spec.mode} trim, M = {trim_point.mach:.4g}, "
+                                      f"h = {trim_point.condition.altitude:,.0f} ft ({model.freestream_mode} freestream)")
+
+
+@dataclass
+class TrimSession:
+    """Models for both freestream modes of one vehicle, built on first use."""
+
+    vehicle: Vehicle
+
+    @cached_property
+    def atmosphere_model(self) -> VehicleModel:
+        return build_model(self.vehicle, freestream="atmosphere")
+
+    @cached_property
+    def fixed_model(self) -> VehicleModel:
+        return build_model(self.vehicle, freestream="fixed")
+
+    def model_for(self, condition: FlightCondition) -> VehicleModel:
+        return self.fixed_model if condition.source == "fixed" else self.atmosphere_model
+
+
+__all__ = ["LOADS", "TrimPoint", "TrimSession", "Trimmer", "linearize", "require_converged", "trim", "trimmer_for"]
