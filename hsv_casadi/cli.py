@@ -181,6 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.write(report.render(args.format).rstrip("\n") + "\n")
         if args.output:
             report.write(args.output)
+        if code and report.error:
+            print(f"{prefix}: no answer: {report.error}", file=sys.stderr)
         return code
     except PhysicsError as exc:
         print(f"{prefix}: no answer: {exc}", file=sys.stderr)

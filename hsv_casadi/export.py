@@ -30,6 +30,7 @@ class Report:
     csv_header: list[str] = field(default_factory=list)
     csv_rows: list[list] = field(default_factory=list)
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    error: str = ""  #: one-line reason printed on stderr when the command has no answer (exit 1)
 
     def json_text(self) -> str:
         return json.dumps(_jsonable(self.payload), indent=2, allow_nan=False) + "\n"

@@ -222,8 +222,10 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         "solver": {"method": tp.method, "status": tp.solver_status, "iterations": tp.iterations,
                    "wall_time_s": tp.wall_time},
     }
+    report_error = ""
     if not tp.converged:
         payload["reason"] = tp.message
+        report_error = tp.message
     if lin is not None:
         eig = np.linalg.eigvals(lin.A)
         eig = eig[np.lexsort((eig.imag, np.abs(eig)))]
@@ -240,7 +242,7 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
                   format_table(["real [rad/s]", "imag [rad/s]", "omega_n [rad/s]", "zeta", "stability"], rows)]
         payload["eigenvalues"] = [[float(s.real), float(s.imag)] for s in eig]
         payload["eigenvalue_unit"] = "rad/s"
-    return Report("\n".join(parts), payload)
+    return Report("\n".join(parts), payload, error=report_error)
 
 
 def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:

@@ -444,9 +444,10 @@ def linearize(model: VehicleModel, trim_point: TrimPoint) -> LinearModel:
     if trim_point.freestream_mode != model.freestream_mode:
         raise ValueError(f"trim point is from a {trim_point.freestream_mode}-freestream model, "
                          f"this model is {model.freestream_mode}")
-    return jacobian_model(model, trim_point.x, trim_point.u, trim_point.p,
-                          description=f"df/dx, df/du at the {trim_point.spec.mode} trim, M = {trim_point.mach:.4g}, "
-                                      f"h = {trim_point.condition.altitude:,.0f} ft ({model.freestream_mode} freestream)")
+    tp = trim_point
+    text = (f"df/dx, df/du at the {tp.spec.mode} trim, M = {tp.mach:.4g}, h = {tp.condition.altitude:,.0f} ft "
+            f"({model.freestream_mode} freestream)")
+    return jacobian_model(model, tp.x, tp.u, tp.p, description=text)
 
 
 @dataclass

@@ -1,0 +1,224 @@
+"""Trim with IPOPT: convergence on the model's own residual, the envelope, modes, warm starts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hsv_casadi.atmosphere import AtmosphereError
+from hsv_casadi.errors import InputError
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model import build_model
+from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, linearize
+from hsv_casadi.trim_spec import steady_spec
+
+DEG = math.pi / 180
+FAILURE_KINDS = {"combustor-choked", "exhaust-over-expanded", "diffuser-unstart", "control-limit", "limit"}
+
+
+@pytest.fixture(scope="module")
+def atm_model(paper_vehicle):
+    return build_model(paper_vehicle, freestream="atmosphere")
+
+
+@pytest.fixture(scope="module")
+def trimmer(atm_model):
+    return Trimmer(atm_model)
+
+
+@pytest.fixture(scope="module")
+def level(trimmer):
+    tp = trimmer.trim(FlightCondition.from_mach_altitude(8.0, 85000.0))
+    assert tp.converged, tp.message
+    return tp
+
+
+def conventions_residual(model, tp) -> np.ndarray:
+    """CONVENTIONS.md scaled residual, recomputed from f itself (independent of the NLP rows)."""
+    v = model.vehicle
+    xdot = np.asarray(model.f(tp.x, tp.u, tp.p)).ravel()
+    V = tp.condition.velocity
+    g, m, Iyy, L, w1 = v.mass.g, v.mass.mass, v.mass.Iyy, v.geometry.length, v.elastic.omega
+    return np.array([xdot[1] / g, V * xdot[2] / g, xdot[4] * Iyy / (m * g * L), xdot[6] / w1**2,
+                     xdot[5] / w1, V * (xdot[3] - tp.q) / g])
+
+
+def test_level_trim_at_mach8_85kft(level, atm_model):
+    assert level.status == "converged"
+    assert np.max(np.abs(conventions_residual(atm_model, level))) <= RESIDUAL_TOLERANCE
+    assert level.theta == pytest.approx(level.alpha, abs=1e-12)  # level: theta = alpha
+    assert level.q == 0.0
+    assert level.condition.velocity == pytest.approx(7847.6, abs=0.05)  # 00-overview section 8
+    assert all(level.margins[k] >= 0 for k in ("diffuser", "combustor", "plume", "forebody"))
+    assert level.stations["M3"] >= 1.05 and level.stations["M2"] >= 1.05
+    assert level.stations["Pe"] > level.condition.pressure
+
+
+def test_paper_freestream_trim(paper_vehicle):
+    model = build_model(paper_vehicle, freestream="fixed")
+    condition = FlightCondition.from_freestream(paper_vehicle.nominal.freestream, altitude=85000.0)
+    tp = Trimmer(model).trim(condition)
+    assert tp.converged, tp.message
+    assert np.max(np.abs(conventions_residual(model, tp))) <= RESIDUAL_TOLERANCE
+    assert tp.condition.pressure == 44.95 and tp.mach == pytest.approx(8.0, rel=1e-13)
+
+
+ENVELOPE = [(M, h) for M in (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0) for h in (60e3, 75e3, 90e3, 110e3)]
+
+
+@pytest.mark.parametrize(("mach", "altitude"), ENVELOPE)
+def test_envelope_point_converges_or_says_why(trimmer, atm_model, mach, altitude):
+    tp = trimmer.trim(FlightCondition.from_mach_altitude(mach, altitude))
+    if tp.converged:
+        assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
+        assert tp.residual_norm <= RESIDUAL_TOLERANCE
+        assert min(tp.margins[k] for k in ("diffuser", "combustor", "plume", "forebody")) >= -1e-9
+    else:
+        assert tp.status in FAILURE_KINDS, tp.message
+        assert tp.residual_norm > RESIDUAL_TOLERANCE or min(tp.margins.values()) < 0
+        assert f"M = {mach:g}" in tp.message
+
+
+def test_envelope_has_both_physical_failure_regions(trimmer):
+    choked = trimmer.trim(FlightCondition.from_mach_altitude(5.0, 110e3))
+    assert choked.status == "combustor-choked"
+    assert "combustor chokes before thrust balances drag" in choked.message
+    assert "thrust short of drag" in choked.message
+    over = trimmer.trim(FlightCondition.from_mach_altitude(10.0, 60e3))
+    assert over.status == "exhaust-over-expanded"
+    assert "over-expanded" in over.message and "Pe > P_inf" in over.message
+    assert "plume" in over.active_constraints
+
+
+def test_solve_ivp_stays_at_the_trim(level, atm_model):
+    """Independent check: integrate the nonlinear model 0.5 s from the trim (unstable in pitch)."""
+    f = atm_model.f
+
+    def rhs(_t, x):
+        return np.asarray(f(x, level.u, level.p)).ravel()
+
+    sol = solve_ivp(rhs, (0.0, 0.5), level.x, method="DOP853", rtol=1e-12, atol=1e-12)
+    assert sol.success
+    end = sol.y[:, -1]
+    dev = np.abs(end - level.x)
+    assert dev[0] <= 1e-6  # h [ft]
+    assert dev[1] <= 1e-6  # u [ft/s]
+    assert np.degrees(dev[2]) <= 1e-6 and np.degrees(dev[3]) <= 1e-6  # alpha, theta [deg]
+    assert np.degrees(dev[4]) <= 1e-6  # q [deg/s]
+    assert dev[5] <= 1e-6  # eta
+
+
+def _same(a, b):
+    np.testing.assert_allclose(a.w, b.w, rtol=1e-9, atol=1e-12)
+
+
+def test_warm_start_gives_the_cold_answer(trimmer, paper_vehicle):
+    target = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    cold = trimmer.trim(target)
+    neighbour = trimmer.trim(FlightCondition.from_mach_altitude(8.1, 86000.0))
+    warm = trimmer.trim(target, warm_start=neighbour)
+    assert warm.method == "ipopt (warm)" and warm.converged
+    _same(warm, cold)
+    # square problem: Newton on the conditions first
+    spec = steady_spec(paper_vehicle, target, fix={"T0": 1500.0})
+    cold_sq = trimmer.trim(target, spec)
+    warm_sq = trimmer.trim(target, spec, warm_start=neighbour)
+    assert warm_sq.method == "newton (warm)" and warm_sq.converged
+    _same(warm_sq, cold_sq)
+
+
+def test_scaling_does_not_change_the_answer(atm_model, trimmer):
+    unscaled = Trimmer(atm_model, scaled=False)
+    for mach, h in ((8.0, 85000.0), (10.0, 100000.0)):
+        condition = FlightCondition.from_mach_altitude(mach, h)
+        a, b = trimmer.trim(condition), unscaled.trim(condition)
+        assert a.converged and b.converged
+        _same(a, b)
+
+
+def test_objectives(trimmer, paper_vehicle, level):
+    c = level.condition
+    fuel = trimmer.trim(c, steady_spec(paper_vehicle, c, objective="min-fuel"))
+    assert fuel.converged and fuel.T0 < level.T0
+    fixed = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"A_D": 0.3}))
+    assert fixed.converged and fixed.A_D == 0.3 and fixed.spec.degrees_of_freedom == 0
+
+
+def test_climb_and_pull_up(trimmer, paper_vehicle, atm_model):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    climb = trimmer.trim(c, steady_spec(paper_vehicle, c, flight_path=2 * DEG))
+    assert climb.converged and climb.spec.mode == "climb"
+    assert climb.theta - climb.alpha == pytest.approx(2 * DEG, rel=1e-9)
+    xdot = np.asarray(atm_model.f(climb.x, climb.u, climb.p)).ravel()
+    assert xdot[0] == pytest.approx(c.velocity * math.sin(2 * DEG), rel=1e-9)
+    pull = trimmer.trim(c, steady_spec(paper_vehicle, c, load_factor=1.5))
+    assert pull.converged and pull.spec.mode == "pull-up"
+    assert pull.q == pytest.approx(32.2 * 0.5 / c.velocity, rel=1e-12)
+    xdot = np.asarray(atm_model.f(pull.x, pull.u, pull.p)).ravel()
+    assert xdot[3] == pytest.approx(pull.q, rel=1e-12)  # theta_dot = q
+    assert np.max(np.abs(conventions_residual(atm_model, pull))) <= RESIDUAL_TOLERANCE
+
+
+def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    spec = steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"], objective="min-control")
+    assert "u_dot" not in spec.targets
+    tp = trimmer.trim(c, spec)
+    assert tp.converged
+    xdot = np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()
+    assert xdot[1] > 0.1  # more heat than the level trim needs: the vehicle accelerates
+    target = steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"], targets={"u_dot": 0.5})
+    tp = trimmer.trim(c, target)
+    assert tp.converged
+    assert np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()[1] == pytest.approx(0.5, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"fix": {"T0": 2000.0, "A_D": 0.2, "delta": 20 * DEG}}, "over-determined"),
+        ({"objective": "none"}, "under-determined"),
+        ({"fix": {"alpha": -2 * DEG, "theta": 0.0}, "flight_path": 3 * DEG}, "inconsistent"),
+        ({"fix": {"h": 1000.0}}, "set by the flight condition"),
+        ({"fix": {"bogus": 1.0}}, "unknown name"),
+        ({"fix": {"A_D": 1.5}}, "outside the case's limits"),
+        ({"fix": {"q": 0.1}, "load_factor": 2.0}, "contradicts --load-factor"),
+        ({"free": ["speed"]}, "cannot be released"),
+        ({"targets": {"theta_dot": 0.1}}, "theta_dot = q identically"),
+    ],
+)
+def test_bad_specifications_are_refused(paper_vehicle, kwargs, words):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    with pytest.raises(InputError, match=words):
+        steady_spec(paper_vehicle, c, **kwargs)
+
+
+def test_flight_conditions():
+    a = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    b = FlightCondition.from_velocity_altitude(a.velocity, 85000.0)
+    assert b.mach == pytest.approx(8.0, rel=1e-14)
+    q = FlightCondition.from_mach_dynamic_pressure(8.0, a.dynamic_pressure)
+    assert q.altitude == pytest.approx(85000.0, rel=1e-9)
+    assert a.dynamic_pressure == pytest.approx(0.5 * 1.4 * a.pressure * 64.0, rel=1e-12)
+    with pytest.raises(AtmosphereError):
+        FlightCondition.from_mach_altitude(8.0, 300000.0)
+    with pytest.raises(InputError, match="positive"):
+        FlightCondition.from_mach_altitude(-1.0, 85000.0)
+    with pytest.raises(InputError, match="not reached"):
+        FlightCondition.from_mach_dynamic_pressure(8.0, 1e7)
+
+
+def test_linearize_at_the_trim(level, atm_model):
+    lin = linearize(atm_model, level)
+    assert lin.A.shape == (7, 7) and lin.B.shape == (7, 3)
+    assert lin.states == ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
+    assert lin.controls == ("delta", "A_D", "T0") and lin.control_units == ("rad", "-", "R")
+    assert np.abs(lin.A[1:, 0]).max() > 0  # exact altitude derivatives through the atmosphere
+    eig = lin.eigenvalues()
+    assert np.sum(eig.real > 1.0) == 1  # the unstable pitch/bending root remains
+    fixed = build_model(atm_model.vehicle, freestream="fixed")
+    with pytest.raises(ValueError, match="freestream"):
+        linearize(fixed, level)
