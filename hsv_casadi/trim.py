@@ -152,7 +152,15 @@ class Trimmer:
             {**_IPOPT, "ipopt.max_iter": 200})
         self.residuals = ca.Function("trim_residuals", [w_hat, P], [cond, ineq, J], ["w_hat", "P"],
                                      ["conditions", "inequalities", "objective"])
-        self.condition_jacobian = ca.Function("trim_condition_jacobian", [w_hat, P], [ca.jacobian(cond, w_hat)])
+        self.newton_system = ca.Function("trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
+                                         ["w_hat", "P"], ["conditions", "inequalities", "jacobian"])
+        lam = ca.SX.sym("lam", len(CONDITIONS))
+        lagrangian = J + ca.dot(lam, cond)
+        grad_L, _ = ca.gradient(lagrangian, w_hat), None
+        self.kkt_system = ca.Function(
+            "trim_kkt_system", [w_hat, lam, P],
+            [ca.gradient(J, w_hat), grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
+            ["w_hat", "lam", "P"], ["grad_J", "grad_L", "conditions", "inequalities", "jacobian", "hess_L"])
         self.n_p_model = np_model
 
     # -- parameters and bounds --------------------------------------------------------------
@@ -238,9 +246,11 @@ class Trimmer:
             w0 = np.clip(w0, lo, hi)
             if spec.degrees_of_freedom == 0:
                 w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
-                if w_newton is not None:
-                    return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start,
-                                        "newton (warm)")
+            else:
+                w_newton = self._kkt_newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
+            if w_newton is not None:
+                return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start,
+                                    "newton (warm)")
             starts = [w0]
             method = "ipopt (warm)"
         else:
@@ -281,33 +291,80 @@ class Trimmer:
     def _newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int, require: bool = True):
         """Minimum-norm Gauss-Newton steps on the targeted conditions over the free variables.
 
-        Returns the new scaled point, or None if it did not converge to round-off inside the
-        bounds and inequality constraints (``require``) or made nothing better.
+        One call of ``newton_system`` per step gives the conditions, the inequalities and the
+        Jacobian. Returns the new scaled point, or None if it did not converge to round-off
+        inside the bounds and inequality constraints (``require``) or improved nothing.
         """
         rows = [i for i, c in enumerate(CONDITIONS) if c in spec.targets]
         cols = [i for i, v in enumerate(VARIABLES) if v not in spec.fixed]
         w = np.array(w_hat, dtype=float)
-        r0 = float(np.max(np.abs(np.asarray(self.residuals(w, P)[0]).ravel()[rows]))) if rows else 0.0
-        r = r0
-        for _ in range(steps):
-            if r <= 1e-14:
+        r0 = best_r = np.inf
+        best = None
+        for k in range(steps + 1):
+            cond, ineq, jac = (np.asarray(v) for v in self.newton_system(w, P))
+            res = cond.ravel()[rows]
+            r = float(np.max(np.abs(res))) if rows else 0.0
+            if not np.isfinite(r) or r >= best_r:
                 break
-            res = np.asarray(self.residuals(w, P)[0]).ravel()[rows]
-            Jm = np.asarray(self.condition_jacobian(w, P))[np.ix_(rows, cols)]
-            step, *_ = np.linalg.lstsq(Jm, -res, rcond=None)
-            trial = w.copy()
-            trial[cols] += step
-            if not np.all(np.isfinite(trial)):
-                return None
-            r_new = float(np.max(np.abs(np.asarray(self.residuals(trial, P)[0]).ravel()[rows])))
-            if r_new >= r:
+            if k == 0:
+                r0 = r
+            best, best_r, best_ineq = w, r, ineq.ravel()
+            if r <= 1e-14 or k == steps:
                 break
-            w, r = trial, r_new
-        ineq = np.asarray(self.residuals(w, P)[1]).ravel()
-        inside = np.all(w >= lo_hat - 1e-12) and np.all(w <= hi_hat + 1e-12) and np.all(ineq >= -1e-12)
+            step, *_ = np.linalg.lstsq(jac[np.ix_(rows, cols)], -res, rcond=None)
+            w = w.copy()
+            w[cols] += step
+        if best is None:
+            return None
+        inside = (np.all(best >= lo_hat - 1e-12) and np.all(best <= hi_hat + 1e-12)
+                  and np.all(best_ineq >= -1e-12))
         if require:
-            return w if (inside and r <= 1e-12) else None
-        return w if (inside and r < r0) else None
+            return best if (inside and best_r <= 1e-12) else None
+        return best if (inside and best_r < r0) else None
+
+    def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int):
+        """Newton on the optimality conditions of the equality-constrained problem (warm start).
+
+        Valid where no inequality or bound is active, which is checked before and after; the
+        multipliers start from the least-squares estimate at the warm point. Returns the scaled
+        optimum, or None (then IPOPT solves from the same start). A point is accepted only with
+        the conditions at round-off, stationarity below 1e-10 and a positive definite reduced
+        Hessian, so it is the minimum IPOPT finds, not another stationary point.
+        """
+        rows = [i for i, c in enumerate(CONDITIONS) if c in spec.targets]
+        cols = [i for i, v in enumerate(VARIABLES) if v not in spec.fixed]
+        n, m = len(cols), len(rows)
+        w = np.array(w_hat, dtype=float)
+        lam = np.zeros(len(CONDITIONS))
+        gJ, _, _, _, jac, _ = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+        Jg = jac[np.ix_(rows, cols)]
+        lam[rows] = -np.linalg.lstsq(Jg.T, gJ.ravel()[cols], rcond=None)[0]
+        for _ in range(steps):
+            _, gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+            F = np.concatenate([gL.ravel()[cols], cond.ravel()[rows]])
+            Jg = jac[np.ix_(rows, cols)]
+            if np.max(np.abs(F[n:])) <= 1e-14 and np.max(np.abs(F[:n])) <= 1e-12:
+                break
+            K = np.block([[H[np.ix_(cols, cols)], Jg.T], [Jg, np.zeros((m, m))]])
+            try:
+                d = np.linalg.solve(K, -F)
+            except np.linalg.LinAlgError:
+                return None
+            w = w.copy()
+            w[cols] += d[:n]
+            lam[rows] += d[n:]
+        _, gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+        if not (np.max(np.abs(cond.ravel()[rows])) <= 1e-12 and np.max(np.abs(gL.ravel()[cols])) <= 1e-10):
+            return None
+        inside = (np.all(w[cols] >= lo_hat[cols] + 1e-6) and np.all(w[cols] <= hi_hat[cols] - 1e-6)
+                  and np.all(ineq.ravel() >= 1e-6))
+        if not inside:
+            return None
+        Jg = jac[np.ix_(rows, cols)]
+        _, sv, vt = np.linalg.svd(Jg)
+        Z = vt[int(np.sum(sv > 1e-12 * sv.max())):].T
+        reduced = Z.T @ H[np.ix_(cols, cols)] @ Z
+        return w if np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0) else None
 
     def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:
         x, u = w[:7], w[7:]

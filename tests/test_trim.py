@@ -120,8 +120,13 @@ def test_warm_start_gives_the_cold_answer(trimmer, paper_vehicle):
     cold = trimmer.trim(target)
     neighbour = trimmer.trim(FlightCondition.from_mach_altitude(8.1, 86000.0))
     warm = trimmer.trim(target, warm_start=neighbour)
-    assert warm.method == "ipopt (warm)" and warm.converged
+    assert warm.method == "newton (warm)" and warm.converged  # Newton on the optimality conditions
     _same(warm, cold)
+    # a neighbour whose min-control trim is far: IPOPT from the warm point, the same answer again
+    far = trimmer.trim(FlightCondition.from_mach_altitude(11.0, 100000.0))
+    warm_far = trimmer.trim(target, warm_start=far)
+    assert warm_far.converged
+    _same(warm_far, cold)
     # square problem: Newton on the conditions first
     spec = steady_spec(paper_vehicle, target, fix={"T0": 1500.0})
     cold_sq = trimmer.trim(target, spec)
