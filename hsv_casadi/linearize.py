@@ -39,6 +39,15 @@ class LinearModel:
     def eigenvalues(self) -> np.ndarray:
         return np.linalg.eigvals(self.A)
 
+    def to_control(self, name: str = "hsv"):
+        """A python-control ``StateSpace`` with the signal names kept (needs the ``control`` extra)."""
+        try:
+            import control
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("python-control is needed: pip install 'hsv-casadi[control]'") from exc
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.controls),
+                          outputs=list(self.states), name=name)
+
     def state(self, name: str) -> int:
         return self.states.index(name)
 

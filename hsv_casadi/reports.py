@@ -182,6 +182,24 @@ def _margin_rows(vehicle, tp) -> list[list]:
     return rows
 
 
+_DISPLAY = {"alpha": ("deg", 180 / math.pi), "theta": ("deg", 180 / math.pi), "delta": ("deg", 180 / math.pi),
+            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta_dot": ("1/s", 1.0)}
+
+
+def _fixed_text(spec) -> str:
+    parts = []
+    for name, value in spec.fixed.items():
+        unit, fac = _DISPLAY.get(name, ("", 1.0))
+        parts.append(f"{name} = {value * fac:.6g}{(' ' + unit) if unit else ''}")
+    return ", ".join(parts)
+
+
+def _released(spec) -> list[str]:
+    from hsv_casadi.trim_spec import CONDITIONS
+
+    return [c for c in CONDITIONS if c not in spec.targets and c != "theta_dot"]
+
+
 def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
     c = tp.condition
     src = ("US 1976 atmosphere" if c.source == "atmosphere" else "freestream set directly")
@@ -192,8 +210,8 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         f"status: {tp.status}" + ("" if tp.converged else f": {tp.message}"),
         f"scaled model residual {tp.residual_norm:.2e} (converged means <= 1e-9); solver {tp.method}: "
         f"{tp.solver_status}, {tp.iterations} iterations, {tp.wall_time * 1e3:.1f} ms",
-        f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}"
-        + (f"; fixed: {', '.join(k for k in tp.spec.fixed if k not in ('h',))}" if len(tp.spec.fixed) > 1 else ""),
+        f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}; "
+        f"fixed: {_fixed_text(tp.spec)}; released: {', '.join(_released(tp.spec)) or 'none'}",
     ]
     if not tp.converged:
         head.append("values below are the best point found, NOT a trim")

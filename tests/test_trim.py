@@ -227,3 +227,12 @@ def test_linearize_at_the_trim(level, atm_model):
     fixed = build_model(atm_model.vehicle, freestream="fixed")
     with pytest.raises(ValueError, match="freestream"):
         linearize(fixed, level)
+
+
+def test_python_control_export_keeps_names(level, atm_model):
+    lin = linearize(atm_model, level)
+    sys = lin.to_control()
+    assert list(sys.state_labels) == list(lin.states)
+    assert list(sys.input_labels) == ["delta", "A_D", "T0"]
+    np.testing.assert_array_equal(sys.A, lin.A)
+    np.testing.assert_allclose(np.sort_complex(sys.poles()), np.sort_complex(lin.eigenvalues()), rtol=1e-9)
