@@ -277,7 +277,9 @@ class Trimmer:
                 return result
             if feasible.converged:
                 return feasible
-        return feasible if _badness(feasible) <= _badness(best) or best.residual["speed"] != 0 else best
+        # the feasibility point honours the speed and every validity limit, so its active
+        # constraints and remaining force imbalance are the physical reason there is no trim
+        return feasible
 
     def _solve(self, w0_hat, P, spec, condition, lo, hi, lbg, ubg, t_start, method) -> TrimPoint:
         s = self.scales
