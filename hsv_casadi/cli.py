@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -16,8 +17,8 @@ from dataclasses import replace
 from hsv_casadi import __version__
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.export import Report
-from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
-from hsv_casadi.units import parse_quantity
+from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
+from hsv_casadi.units import UnitError, parse_quantity
 
 PROG = "hsv-casadi"
 
@@ -169,25 +170,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string, in any subcommand, that takes a value."""
+    out: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= _value_options(sub)
+        elif action.option_strings and action.nargs != 0:
+            out.update(action.option_strings)
+    return out
+
+
+def _join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
+    """``--alpha -1deg`` -> ``--alpha=-1deg``: argparse takes '-1deg' for an option otherwise."""
+    out: list[str] = []
+    args = list(argv)
+    i = 0
+    while i < len(args):
+        token = args[i]
+        if token in options and i + 1 < len(args) and re.match(r"^-\.?\d", args[i + 1]):
+            out.append(f"{token}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
+#: Exceptions that mean bad input (exit code 2); anything else is a bug and is not disguised.
+INPUT_ERRORS = (InputError, UnitError, ParameterError)
+
+
+def _input_errors() -> tuple[type[Exception], ...]:
+    from hsv_casadi.atmosphere import AtmosphereError
+    from hsv_casadi.case_file import CaseFileError
+
+    return (*INPUT_ERRORS, CaseFileError, AtmosphereError)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_values(argv, _value_options(parser)))
     except SystemExit as exc:
         return int(exc.code or 0)
     prefix = f"{PROG} {args.command}"
     try:
         report, code = args.handler(args)
-        sys.stdout.write(report.render(args.format).rstrip("\n") + "\n")
+        text = report.render(args.format)
         if args.output:
-            report.write(args.output)
+            report.write(args.output)  # a refused path fails before anything is printed
+        sys.stdout.write(text.rstrip("\n") + "\n")
         if code and report.error:
             print(f"{prefix}: no answer: {report.error}", file=sys.stderr)
         return code
     except PhysicsError as exc:
         print(f"{prefix}: no answer: {exc}", file=sys.stderr)
         return 1
-    except ValueError as exc:
+    except _input_errors() as exc:
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -14,6 +14,8 @@ FIX_UNITS = {
     "alpha": ("angle", "deg"), "theta": ("angle", "deg"), "delta": ("angle", "deg"),
     "q": ("angular_rate", "deg_per_s"), "eta": (None, ""), "eta_dot": ("angular_rate", "rad_per_s"),
     "A_D": (None, ""), "T0": ("temperature", "R"),
+    # parsed so that the specification can say where they are set (the flight condition)
+    "h": ("length", "ft"), "u": ("velocity", "ft_per_s"),
 }
 #: --target names -> (dimension, default unit)
 TARGET_UNITS = {
@@ -55,7 +57,8 @@ def add_condition_options(p: argparse.ArgumentParser) -> None:
     s.add_argument("--flight-path", default="0deg", help="flight-path angle gamma (bare number: deg), default 0")
     s.add_argument("--load-factor", default=None, help="steady pull-up at load factor n: q = g (n - cos gamma)/V")
     s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="fix a state or control: " + ", ".join(FIX_UNITS) + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
+                   help="fix a state or control: " + ", ".join(n for n in FIX_UNITS if n not in ("h", "u"))
+                        + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
     s.add_argument("--free", action="append", default=[], metavar="CONDITION",
                    help="release a condition of the steady trim (e.g. u_dot for an accelerating point)")
     s.add_argument("--target", action="append", default=[], metavar="NAME=VALUE",

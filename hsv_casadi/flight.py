@@ -59,6 +59,7 @@ class FlightCondition:
             raise InputError(f"velocity V = {velocity!r} ft/s: must be a positive finite speed")
         check_altitude(altitude)
         T, P, rho, a = us1976(altitude)
+        _check_mach(velocity / a)
         return cls(velocity / a, altitude, velocity, P, T, rho, a)
 
     @classmethod

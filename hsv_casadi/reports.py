@@ -149,8 +149,8 @@ def trim_values(tp) -> list[tuple[str, str, float, str]]:
         ("delta_deg", "delta", d(tp.delta), "deg"),
         ("A_D", "A_D", tp.A_D, "-"),
         ("T0_R", "T0", tp.T0, "R"),
-        ("eta", "eta", tp.eta, "- (dtau1 eta in rad)"),
-        ("eta_dot_per_s", "eta_dot", tp.eta_dot, "1/s"),
+        ("eta", "eta", tp.eta, "rad (fore-body slope change dtau1*eta)"),
+        ("eta_dot_per_s", "eta_dot", tp.eta_dot, "rad/s"),
         ("u_ft_per_s", "u (body axis)", tp.x[1], "ft/s"),
         ("V_ft_per_s", "V", V, "ft/s"),
         ("h_ft", "h", tp.h, "ft"),
@@ -183,7 +183,8 @@ def _margin_rows(vehicle, tp) -> list[list]:
 
 
 _DISPLAY = {"alpha": ("deg", 180 / math.pi), "theta": ("deg", 180 / math.pi), "delta": ("deg", 180 / math.pi),
-            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta_dot": ("1/s", 1.0)}
+            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta": ("rad", 1.0),
+            "eta_dot": ("rad/s", 1.0)}
 
 
 def _fixed_text(spec) -> str:

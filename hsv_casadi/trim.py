@@ -78,15 +78,25 @@ class TrimPoint:
     solver_status: str
     iterations: int
     wall_time: float  #: [s]
-    method: str  #: "ipopt", "ipopt (warm)", "newton (warm)"
+    method: str  #: "newton", "ipopt", "newton (warm)", "ipopt (warm)", "ipopt (feasibility)", ...
     objective_value: float = float("nan")
     notes: tuple[str, ...] = field(default=())
 
-    def __getattr__(self, name: str):
-        if name in VARIABLES:
-            i = VARIABLES.index(name)
-            return float(self.x[i] if i < 7 else self.u[i - 7])
-        raise AttributeError(name)
+    def value(self, name: str) -> float:
+        """A state or control by name (internal units); ``value("u")`` is the body-axis speed."""
+        i = VARIABLES.index(name)
+        return float(self.x[i] if i < 7 else self.u[i - 7])
+
+    # named access; the body-axis speed is value("u") since the field u holds the controls
+    h = property(lambda self: self.value("h"), doc="altitude [ft]")
+    alpha = property(lambda self: self.value("alpha"), doc="angle of attack [rad]")
+    theta = property(lambda self: self.value("theta"), doc="pitch attitude [rad]")
+    q = property(lambda self: self.value("q"), doc="pitch rate [rad/s]")
+    eta = property(lambda self: self.value("eta"), doc="elastic coordinate [rad-like]")
+    eta_dot = property(lambda self: self.value("eta_dot"), doc="elastic rate [1/s]")
+    delta = property(lambda self: self.value("delta"), doc="control-surface deflection [rad]")
+    A_D = property(lambda self: self.value("A_D"), doc="diffuser area ratio [-]")
+    T0 = property(lambda self: self.value("T0"), doc="combustor total-temperature rise [R]")
 
     @property
     def w(self) -> np.ndarray:
@@ -156,11 +166,12 @@ class Trimmer:
                                          ["w_hat", "P"], ["conditions", "inequalities", "jacobian"])
         lam = ca.SX.sym("lam", len(CONDITIONS))
         lagrangian = J + ca.dot(lam, cond)
-        grad_L, _ = ca.gradient(lagrangian, w_hat), None
+        grad_L = ca.gradient(lagrangian, w_hat)
+        self.objective_gradient = ca.Function("trim_objective_gradient", [w_hat, P], [ca.gradient(J, w_hat)])
         self.kkt_system = ca.Function(
             "trim_kkt_system", [w_hat, lam, P],
-            [ca.gradient(J, w_hat), grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
-            ["w_hat", "lam", "P"], ["grad_J", "grad_L", "conditions", "inequalities", "jacobian", "hess_L"])
+            [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"])
         self.n_p_model = np_model
 
     # -- parameters and bounds --------------------------------------------------------------
@@ -239,6 +250,9 @@ class Trimmer:
         s = self.scales
         best = None
         if warm_start is not None:
+            if warm_start.freestream_mode != self.model.freestream_mode:
+                raise ValueError(f"warm start is from a {warm_start.freestream_mode}-freestream trim, this "
+                                 f"trimmer's model is {self.model.freestream_mode}")
             w0 = warm_start.w.copy()
             for name, value in spec.fixed.items():
                 w0[VARIABLES.index(name)] = value
@@ -257,6 +271,11 @@ class Trimmer:
             starts = self._starts(spec, condition, P, lo, hi)
             method = "ipopt"
         for w0 in starts:
+            if spec.degrees_of_freedom == 0 and warm_start is None:
+                # a square problem needs no optimizer where Newton converges inside the limits
+                w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=15)
+                if w_newton is not None:
+                    return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start, "newton")
             result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
             if result.converged:
                 return result
@@ -327,7 +346,7 @@ class Trimmer:
     def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int):
         """Newton on the optimality conditions of the equality-constrained problem (warm start).
 
-        Valid where no inequality or bound is active, which is checked before and after; the
+        Valid where no inequality or bound is active, which is checked at the answer; the
         multipliers start from the least-squares estimate at the warm point. Returns the scaled
         optimum, or None (then IPOPT solves from the same start). A point is accepted only with
         the conditions at round-off, stationarity below 1e-10 and a positive definite reduced
@@ -338,16 +357,18 @@ class Trimmer:
         n, m = len(cols), len(rows)
         w = np.array(w_hat, dtype=float)
         lam = np.zeros(len(CONDITIONS))
-        gJ, _, _, _, jac, _ = (np.asarray(v) for v in self.kkt_system(w, lam, P))
-        Jg = jac[np.ix_(rows, cols)]
-        lam[rows] = -np.linalg.lstsq(Jg.T, gJ.ravel()[cols], rcond=None)[0]
-        for _ in range(steps):
-            _, gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+        _, ineq, jac = (np.asarray(v) for v in self.newton_system(w, P))
+        gJ = np.asarray(self.objective_gradient(w, P)).ravel()
+        lam[rows] = -np.linalg.lstsq(jac[np.ix_(rows, cols)].T, gJ[cols], rcond=None)[0]
+        for k in range(steps + 1):
+            gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
             F = np.concatenate([gL.ravel()[cols], cond.ravel()[rows]])
             Jg = jac[np.ix_(rows, cols)]
-            if np.max(np.abs(F[n:])) <= 1e-14 and np.max(np.abs(F[:n])) <= 1e-12:
+            Hc = H[np.ix_(cols, cols)]
+            done = np.max(np.abs(F[n:])) <= 1e-14 and np.max(np.abs(F[:n])) <= 1e-12
+            if done or k == steps or not np.all(np.isfinite(F)):
                 break
-            K = np.block([[H[np.ix_(cols, cols)], Jg.T], [Jg, np.zeros((m, m))]])
+            K = np.block([[Hc, Jg.T], [Jg, np.zeros((m, m))]])
             try:
                 d = np.linalg.solve(K, -F)
             except np.linalg.LinAlgError:
@@ -355,17 +376,15 @@ class Trimmer:
             w = w.copy()
             w[cols] += d[:n]
             lam[rows] += d[n:]
-        _, gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
-        if not (np.max(np.abs(cond.ravel()[rows])) <= 1e-12 and np.max(np.abs(gL.ravel()[cols])) <= 1e-10):
+        if not (np.max(np.abs(F[n:])) <= 1e-12 and np.max(np.abs(F[:n])) <= 1e-10):
             return None
         inside = (np.all(w[cols] >= lo_hat[cols] + 1e-6) and np.all(w[cols] <= hi_hat[cols] - 1e-6)
                   and np.all(ineq.ravel() >= 1e-6))
         if not inside:
             return None
-        Jg = jac[np.ix_(rows, cols)]
         _, sv, vt = np.linalg.svd(Jg)
         Z = vt[int(np.sum(sv > 1e-12 * sv.max())):].T
-        reduced = Z.T @ H[np.ix_(cols, cols)] @ Z
+        reduced = Z.T @ Hc @ Z
         return w if np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0) else None
 
     def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:

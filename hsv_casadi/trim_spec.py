@@ -116,6 +116,12 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
                              f"{math.degrees(fixed['q']):.6g} deg/s and theta_dot targeted at "
                              f"{math.degrees(tg['theta_dot']):.6g} deg/s")
         del tg["theta_dot"]
+    if "eta_dot" in tg and "eta_dot" in fixed:
+        # the condition d(eta)/dt = target is the state eta_dot itself: with it fixed, no unknown
+        if not math.isclose(tg["eta_dot"], fixed["eta_dot"], rel_tol=1e-12, abs_tol=1e-15):
+            raise InputError(f"inconsistent specification: d(eta)/dt = eta_dot identically, but eta_dot is fixed "
+                             f"at {fixed['eta_dot']:.6g} rad/s and d(eta)/dt targeted at {tg['eta_dot']:.6g} rad/s")
+        del tg["eta_dot"]
     if "alpha" in fixed and "theta" in fixed and "h_dot" in tg:
         sin_gamma = tg["h_dot"] / V
         gamma_fixed = fixed["theta"] - fixed["alpha"]
