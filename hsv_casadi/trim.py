@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import casadi as ca
@@ -106,10 +106,13 @@ class TrimPoint:
 class Trimmer:
     """The trim NLP and its helper Functions for one model, built once."""
 
-    def __init__(self, model: VehicleModel, *, scaled: bool = True) -> None:
+    def __init__(self, model: VehicleModel, *, scaled: bool = True, newton: bool = True) -> None:
+        """``scaled``: the variable scaling of SCALES (else 1); ``newton``: the Newton fast paths
+        before IPOPT (square problems, and optimality conditions where no constraint is active)."""
         self.model = model
         self.vehicle: Vehicle = model.vehicle
         self.scales = SCALES.copy() if scaled else np.ones(10)
+        self.use_newton = newton
         self._build()
 
     def _build(self) -> None:
@@ -162,12 +165,17 @@ class Trimmer:
             {**_IPOPT, "ipopt.max_iter": 200})
         self.residuals = ca.Function("trim_residuals", [w_hat, P], [cond, ineq, J], ["w_hat", "P"],
                                      ["conditions", "inequalities", "objective"])
+        # everything a TrimPoint reports, from the model's own f and outputs, in one call
+        self.report = ca.Function("trim_report", [w_hat, P], [*out, xdot, cond, ineq, J], ["w_hat", "P"],
+                                  [*names, "xdot", "conditions", "inequalities", "objective"])
         self.newton_system = ca.Function("trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
                                          ["w_hat", "P"], ["conditions", "inequalities", "jacobian"])
         lam = ca.SX.sym("lam", len(CONDITIONS))
         lagrangian = J + ca.dot(lam, cond)
         grad_L = ca.gradient(lagrangian, w_hat)
-        self.objective_gradient = ca.Function("trim_objective_gradient", [w_hat, P], [ca.gradient(J, w_hat)])
+        self.kkt_gradient = ca.Function(
+            "trim_kkt_gradient", [w_hat, lam, P], [grad_L, cond, ineq, ca.jacobian(cond, w_hat)],
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"])
         self.kkt_system = ca.Function(
             "trim_kkt_system", [w_hat, lam, P],
             [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
@@ -258,7 +266,9 @@ class Trimmer:
                 w0[VARIABLES.index(name)] = value
             w0[1] = condition.velocity * math.cos(w0[2])
             w0 = np.clip(w0, lo, hi)
-            if spec.degrees_of_freedom == 0:
+            if not self.use_newton:
+                w_newton = None
+            elif spec.degrees_of_freedom == 0:
                 w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
             else:
                 w_newton = self._kkt_newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
@@ -271,9 +281,8 @@ class Trimmer:
             starts = self._starts(spec, condition, P, lo, hi)
             method = "ipopt"
         for w0 in starts:
-            if spec.degrees_of_freedom == 0 and warm_start is None:
-                # a square problem needs no optimizer where Newton converges inside the limits
-                w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=15)
+            if warm_start is None and self.use_newton:
+                w_newton = self._cold_newton(w0, P, spec, lo, hi)
                 if w_newton is not None:
                     return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start, "newton")
             result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
@@ -343,6 +352,25 @@ class Trimmer:
             return best if (inside and best_r <= 1e-12) else None
         return best if (inside and best_r < r0) else None
 
+    def _cold_newton(self, w0, P, spec: TrimSpec, lo, hi):
+        """Newton without IPOPT from a cold start, where it is safe; None otherwise.
+
+        A square problem is Newton on its conditions. With one free degree and T0 free, T0 is
+        held at its starting value for a square Newton solve, and Newton on the optimality
+        conditions then runs from that trim (accepted only at a strict minimum with no
+        constraint active, as for a warm start).
+        """
+        s = self.scales
+        if spec.degrees_of_freedom == 0:
+            return self._newton(w0 / s, P, spec, lo / s, hi / s, steps=15)
+        if spec.degrees_of_freedom != 1 or "T0" in spec.fixed:
+            return None
+        held = replace(spec, fixed={**spec.fixed, "T0": float(w0[9])})
+        w_sq = self._newton(w0 / s, P, held, lo / s, hi / s, steps=15)
+        if w_sq is None:
+            return None
+        return self._kkt_newton(w_sq, P, spec, lo / s, hi / s, steps=12)
+
     def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int):
         """Newton on the optimality conditions of the equality-constrained problem (warm start).
 
@@ -357,17 +385,27 @@ class Trimmer:
         n, m = len(cols), len(rows)
         w = np.array(w_hat, dtype=float)
         lam = np.zeros(len(CONDITIONS))
-        _, ineq, jac = (np.asarray(v) for v in self.newton_system(w, P))
-        gJ = np.asarray(self.objective_gradient(w, P)).ravel()
-        lam[rows] = -np.linalg.lstsq(jac[np.ix_(rows, cols)].T, gJ[cols], rcond=None)[0]
+        gJ, _, _, jac = (np.asarray(v) for v in self.kkt_gradient(w, lam, P))  # at lam = 0: grad J
+        lam[rows] = -np.linalg.lstsq(jac[np.ix_(rows, cols)].T, gJ.ravel()[cols], rcond=None)[0]
+        Hc = None
+        F_norm = np.inf
         for k in range(steps + 1):
-            gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+            # chord method: the Hessian of the Lagrangian (the costly part) is re-evaluated only
+            # when the residual stops falling tenfold per step
+            if Hc is None:
+                gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
+                Hc = H[np.ix_(cols, cols)]
+            else:
+                gL, cond, ineq, jac = (np.asarray(v) for v in self.kkt_gradient(w, lam, P))
             F = np.concatenate([gL.ravel()[cols], cond.ravel()[rows]])
             Jg = jac[np.ix_(rows, cols)]
-            Hc = H[np.ix_(cols, cols)]
             done = np.max(np.abs(F[n:])) <= 1e-14 and np.max(np.abs(F[:n])) <= 1e-12
             if done or k == steps or not np.all(np.isfinite(F)):
                 break
+            if np.max(np.abs(F)) > 0.1 * F_norm:
+                H = np.asarray(self.kkt_system(w, lam, P)[4])
+                Hc = H[np.ix_(cols, cols)]
+            F_norm = np.max(np.abs(F))
             K = np.block([[Hc, Jg.T], [Jg, np.zeros((m, m))]])
             try:
                 d = np.linalg.solve(K, -F)
@@ -390,9 +428,8 @@ class Trimmer:
     def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:
         x, u = w[:7], w[7:]
         p_model = P[14:]
-        out = dict(zip(self.model.outputs.name_out(), self.model.outputs(x, u, p_model)))
-        xdot = np.asarray(self.model.f(x, u, p_model)).ravel()
-        cond, ineq, J = (np.asarray(v).ravel() for v in self.residuals(w / self.scales, P))
+        out = dict(zip(self.report.name_out(), self.report(w / self.scales, P)))
+        xdot, cond, ineq, J = (np.asarray(out[k]).ravel() for k in ("xdot", "conditions", "inequalities", "objective"))
         residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
         rnorm = max((abs(v) for v in residual.values()), default=0.0)
         checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel()))

@@ -135,13 +135,26 @@ def test_warm_start_gives_the_cold_answer(trimmer, paper_vehicle):
     _same(warm_sq, cold_sq)
 
 
-def test_scaling_does_not_change_the_answer(atm_model, trimmer):
-    unscaled = Trimmer(atm_model, scaled=False)
+def test_scaling_does_not_change_the_answer(atm_model, paper_vehicle):
+    """IPOPT alone (no Newton fast path), scaled and unscaled NLP: the same trim."""
+    scaled = Trimmer(atm_model, newton=False)
+    unscaled = Trimmer(atm_model, scaled=False, newton=False)
     for mach, h in ((8.0, 85000.0), (10.0, 100000.0)):
         condition = FlightCondition.from_mach_altitude(mach, h)
-        a, b = trimmer.trim(condition), unscaled.trim(condition)
-        assert a.converged and b.converged
-        _same(a, b)
+        for spec in (None, steady_spec(paper_vehicle, condition, fix={"T0": 1200.0})):
+            a, b = scaled.trim(condition, spec), unscaled.trim(condition, spec)
+            assert a.method == b.method == "ipopt" and a.converged and b.converged
+            _same(a, b)
+
+
+def test_newton_fast_paths_give_the_ipopt_answer(atm_model, trimmer, paper_vehicle):
+    ipopt_only = Trimmer(atm_model, newton=False)
+    for mach, h in ((8.0, 85000.0), (6.0, 70000.0), (12.0, 90000.0)):
+        condition = FlightCondition.from_mach_altitude(mach, h)
+        for spec in (None, steady_spec(paper_vehicle, condition, fix={"T0": 1200.0})):
+            fast, slow = trimmer.trim(condition, spec), ipopt_only.trim(condition, spec)
+            assert fast.method == "newton" and slow.method == "ipopt"
+            _same(fast, slow)
 
 
 def test_objectives(trimmer, paper_vehicle, level):
