@@ -60,7 +60,8 @@ def add_condition_options(p: argparse.ArgumentParser) -> None:
                    help="fix a state or control: " + ", ".join(n for n in FIX_UNITS if n not in ("h", "u"))
                         + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
     s.add_argument("--free", action="append", default=[], metavar="CONDITION",
-                   help="release a condition of the steady trim (e.g. u_dot for an accelerating point)")
+                   help="release a condition of the steady trim (e.g. u_dot for an accelerating point), or q "
+                        "(then --target theta_dot=... sets the pitch rate)")
     s.add_argument("--target", action="append", default=[], metavar="NAME=VALUE",
                    help="set a derivative target: " + ", ".join(TARGET_UNITS) + " (e.g. u_dot=1ft_per_s2)")
     s.add_argument("--objective", choices=("min-control", "min-fuel", "none"), default=None,

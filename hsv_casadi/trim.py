@@ -273,7 +273,7 @@ class Trimmer:
             else:
                 w_newton = self._kkt_newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
             if w_newton is not None:
-                return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start,
+                return self._result(condition, spec, w_newton[0] * s, P, "Newton converged", w_newton[1], t_start,
                                     "newton (warm)")
             starts = [w0]
             method = "ipopt (warm)"
@@ -284,7 +284,8 @@ class Trimmer:
             if warm_start is None and self.use_newton:
                 w_newton = self._cold_newton(w0, P, spec, lo, hi)
                 if w_newton is not None:
-                    return self._result(condition, spec, w_newton * s, P, "Solve_Succeeded", 0, t_start, "newton")
+                    return self._result(condition, spec, w_newton[0] * s, P, "Newton converged", w_newton[1],
+                                        t_start, "newton")
             result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
             if result.converged:
                 return result
@@ -315,15 +316,15 @@ class Trimmer:
         stats = self.solver.stats()
         w_hat = np.asarray(sol["x"]).ravel()
         polished = self._newton(w_hat, P, spec, lo / s, hi / s, steps=4, require=False)
-        w = (w_hat if polished is None else polished) * s
+        w = (w_hat if polished is None else polished[0]) * s
         return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method)
 
     def _newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int, require: bool = True):
         """Minimum-norm Gauss-Newton steps on the targeted conditions over the free variables.
 
         One call of ``newton_system`` per step gives the conditions, the inequalities and the
-        Jacobian. Returns the new scaled point, or None if it did not converge to round-off
-        inside the bounds and inequality constraints (``require``) or improved nothing.
+        Jacobian. Returns (scaled point, steps taken), or None if it did not converge to
+        round-off inside the bounds and inequality constraints (``require``) or improved nothing.
         """
         rows = [i for i, c in enumerate(CONDITIONS) if c in spec.targets]
         cols = [i for i, v in enumerate(VARIABLES) if v not in spec.fixed]
@@ -338,7 +339,7 @@ class Trimmer:
                 break
             if k == 0:
                 r0 = r
-            best, best_r, best_ineq = w, r, ineq.ravel()
+            best, best_r, best_ineq, best_k = w, r, ineq.ravel(), k
             if r <= 1e-14 or k == steps:
                 break
             step, *_ = np.linalg.lstsq(jac[np.ix_(rows, cols)], -res, rcond=None)
@@ -348,9 +349,8 @@ class Trimmer:
             return None
         inside = (np.all(best >= lo_hat - 1e-12) and np.all(best <= hi_hat + 1e-12)
                   and np.all(best_ineq >= -1e-12))
-        if require:
-            return best if (inside and best_r <= 1e-12) else None
-        return best if (inside and best_r < r0) else None
+        ok = (best_r <= 1e-12) if require else (best_r < r0)
+        return (best, best_k) if (inside and ok) else None
 
     def _cold_newton(self, w0, P, spec: TrimSpec, lo, hi):
         """Newton without IPOPT from a cold start, where it is safe; None otherwise.
@@ -366,17 +366,18 @@ class Trimmer:
         if spec.degrees_of_freedom != 1 or "T0" in spec.fixed:
             return None
         held = replace(spec, fixed={**spec.fixed, "T0": float(w0[9])})
-        w_sq = self._newton(w0 / s, P, held, lo / s, hi / s, steps=15)
-        if w_sq is None:
+        square = self._newton(w0 / s, P, held, lo / s, hi / s, steps=15)
+        if square is None:
             return None
-        return self._kkt_newton(w_sq, P, spec, lo / s, hi / s, steps=12)
+        optimum = self._kkt_newton(square[0], P, spec, lo / s, hi / s, steps=12)
+        return None if optimum is None else (optimum[0], square[1] + optimum[1])
 
     def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int):
         """Newton on the optimality conditions of the equality-constrained problem (warm start).
 
         Valid where no inequality or bound is active, which is checked at the answer; the
         multipliers start from the least-squares estimate at the warm point. Returns the scaled
-        optimum, or None (then IPOPT solves from the same start). A point is accepted only with
+        optimum and the steps taken, or None (then IPOPT solves from the same start). A point is accepted only with
         the conditions at round-off, stationarity below 1e-10 and a positive definite reduced
         Hessian, so it is the minimum IPOPT finds, not another stationary point.
         """
@@ -423,7 +424,7 @@ class Trimmer:
         _, sv, vt = np.linalg.svd(Jg)
         Z = vt[int(np.sum(sv > 1e-12 * sv.max())):].T
         reduced = Z.T @ Hc @ Z
-        return w if np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0) else None
+        return (w, k) if np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0) else None
 
     def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:
         x, u = w[:7], w[7:]

@@ -67,7 +67,8 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     """Level flight, climb/descent at ``flight_path`` [rad] or pull-up at ``load_factor``.
 
     ``fix`` fixes further variables (internal units); ``free`` releases standard conditions
-    (e.g. ``u_dot`` for an accelerating point); ``targets`` sets condition targets.
+    (e.g. ``u_dot`` for an accelerating point) or the pitch rate ``q`` (then a ``theta_dot``
+    target sets it); ``targets`` sets condition targets.
     """
     fix = dict(fix or {})
     targets_in = dict(targets or {})
@@ -82,9 +83,21 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
                              f"({'altitude' if name == 'h' else 'speed'}); give it there")
         if name not in FIXABLE:
             raise InputError(f"--fix {name}: unknown name; fixable: {', '.join(FIXABLE)}")
+    free_vars = tuple(n for n in free if n in VARIABLES)
+    free = tuple(n for n in free if n not in VARIABLES)
+    for name in free_vars:
+        if name != "q":
+            raise InputError(f"--free {name}: only q, which steady flight fixes, can be freed"
+                             + ("; h and u are the flight condition" if name in ("h", "u") else
+                                f"; {name} is already free unless --fix fixes it"))
+        if load_factor is not None:
+            raise InputError("--free q contradicts --load-factor, which sets q")
+        if "q" in fix:
+            raise InputError("--free q and --fix q contradict each other")
     for name in (*free, *targets_in):
         if name not in CONDITIONS:
-            raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)}")
+            raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)} "
+                             "(and --free q releases the pitch rate)")
     if "speed" in free:
         raise InputError("--free speed: the speed is the flight condition; it cannot be released")
 
@@ -100,9 +113,11 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
                              f"q = {math.degrees(q):.6g} deg/s")
         fixed["q"] = q
         mode = "pull-up" if q != 0.0 else mode
-    else:
+    elif "q" not in free_vars:
         fixed["q"] = fix.get("q", 0.0)
     fixed.update(fix)
+    if free or free_vars or targets_in:
+        mode = "custom"
 
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}

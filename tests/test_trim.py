@@ -180,6 +180,15 @@ def test_climb_and_pull_up(trimmer, paper_vehicle, atm_model):
     assert np.max(np.abs(conventions_residual(atm_model, pull))) <= RESIDUAL_TOLERANCE
 
 
+def test_custom_free_pitch_rate_with_a_theta_dot_target(trimmer, paper_vehicle, atm_model):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    spec = steady_spec(paper_vehicle, c, free=["q"], targets={"theta_dot": 0.1 * DEG})
+    assert spec.mode == "custom" and "q" not in spec.fixed
+    tp = trimmer.trim(c, spec)
+    assert tp.converged and tp.q == pytest.approx(0.1 * DEG, rel=1e-9)
+    assert np.max(np.abs(conventions_residual(atm_model, tp)[:5])) <= RESIDUAL_TOLERANCE
+
+
 def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     spec = steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"], objective="min-control")
@@ -206,6 +215,9 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
         ({"fix": {"q": 0.1}, "load_factor": 2.0}, "contradicts --load-factor"),
         ({"free": ["speed"]}, "cannot be released"),
         ({"targets": {"theta_dot": 0.1}}, "theta_dot = q identically"),
+        ({"free": ["alpha"]}, "only q"),
+        ({"free": ["q"], "load_factor": 1.2}, "contradicts --load-factor"),
+        ({"free": ["q"], "fix": {"q": 0.0}}, "contradict each other"),
     ],
 )
 def test_bad_specifications_are_refused(paper_vehicle, kwargs, words):
