@@ -145,6 +145,7 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
         _Key("T0_max", "temperature", "T0_max"),
         _Key("eta_max", _DIMENSIONLESS, "eta_max"),
         _Key("theta_L_min", "angle", "theta_L_min"),
+        _Key("plate_deflection_min", "angle", "plate_deflection_min"),
         _Key("alpha_min", "angle", "alpha_min"),
         _Key("alpha_max", "angle", "alpha_max"),
         _Key("diffuser_margin", _DIMENSIONLESS, "diffuser_margin"),
@@ -350,10 +351,23 @@ class _CaseReader:
         field = name.removeprefix(f"{table}.") if table != "nominal" else name
         spec = next((s for s in _SCHEMA[table] if s.field == field), None)
         if field in given:
-            return self.error(f"{table}.{given[field].key} = {given[field].raw!r}: {detail}")
+            as_written = self._range_as_written(given[field].key, spec, exc)
+            return self.error(f"{table}.{given[field].key} = {given[field].raw!r}: {detail}{as_written}")
         if spec is not None:
             return self.error(f"{table}.{spec.stem} (not set, default) = {detail}")
         return self.error(f"[{table}]: {exc}")
+
+    @staticmethod
+    def _range_as_written(key: str, spec: _Key | None, exc: ParameterError) -> str:
+        """The allowed range restated in the key's own unit, e.g. (-90, 90) deg for an _deg key."""
+        if spec is None or spec.dimension == _DIMENSIONLESS or (exc.low is None and exc.high is None):
+            return ""
+        unit = key[len(spec.stem) + 1:]
+        if not unit or unit == units.INTERNAL_UNIT.get(spec.dimension):
+            return ""
+        lo = "-inf" if exc.low is None else f"{units.from_internal(exc.low, unit, spec.dimension):g}"
+        hi = "inf" if exc.high is None else f"{units.from_internal(exc.high, unit, spec.dimension):g}"
+        return f", i.e. ({lo}, {hi}) {unit}"
 
     def _check_closure(self, geometry: Geometry, given: dict[str, _Given]) -> None:
         """Printed h, L1, L2 (optional) must agree with those derived from L, tau1, tau2."""

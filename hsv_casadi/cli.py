@@ -11,7 +11,7 @@ import argparse
 import math
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 
 from hsv_casadi import __version__
@@ -30,32 +30,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _positive_mach(text: str) -> float:
+def parse_number(flag: str, text: str) -> float:
+    """A plain finite number from the command line (dimensionless options)."""
     try:
         value = float(text)
     except ValueError:
-        raise InputError(f"--mach {text!r}: not a number") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise InputError(f"--mach {text}: the Mach number must be a positive finite number")
+        raise InputError(f"{flag} {text!r}: not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{flag} {text}: not a finite number")
     return value
 
 
-def _quantity(flag: str, dimension: str, unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        return parse_quantity(text, dimension, unit, what=flag)
-    return parse
+def parse_mach(text: str) -> float:
+    from hsv_casadi.flight import check_mach
 
-
-def _number(flag: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise InputError(f"{flag} {text!r}: not a number") from None
-        if not math.isfinite(value):
-            raise InputError(f"{flag} {text}: not a finite number")
-        return value
-    return parse
+    value = parse_number("--mach", text)
+    check_mach(value, what="--mach")
+    return value
 
 
 def add_case_option(p: argparse.ArgumentParser) -> None:
@@ -92,11 +83,11 @@ def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoin
     nominal = vehicle.nominal
     fs = nominal.freestream
     if args.mach is not None:
-        fs = fs.with_mach(_positive_mach(args.mach))
+        fs = fs.with_mach(parse_mach(args.mach))
     alpha = nominal.alpha if args.alpha is None else parse_quantity(args.alpha, "angle", "deg", what="--alpha")
     c = nominal.controls
     delta = c.delta if args.delta is None else parse_quantity(args.delta, "angle", "deg", what="--delta")
-    A_D = c.A_D if args.ad is None else _number("--ad")(args.ad)
+    A_D = c.A_D if args.ad is None else parse_number("--ad", args.ad)
     T0 = c.T0 if args.t0 is None else parse_quantity(args.t0, "temperature", "R", what="--t0")
     if not 0.0 < A_D < 1.0:
         raise InputError(f"--ad {A_D:g}: the diffuser area ratio A_D must be in (0, 1)")

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import math
 
+from hsv_casadi.cli import parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.export import Report
 from hsv_casadi.units import parse_quantity
@@ -12,18 +12,23 @@ from hsv_casadi.units import parse_quantity
 #: --fix names -> (dimension, default unit); None = dimensionless
 FIX_UNITS = {
     "alpha": ("angle", "deg"), "theta": ("angle", "deg"), "delta": ("angle", "deg"),
-    "q": ("angular_rate", "deg_per_s"), "eta": (None, ""), "eta_dot": ("angular_rate", "rad_per_s"),
-    "A_D": (None, ""), "T0": ("temperature", "R"),
+    "q": ("angular_rate", "deg_per_s"), "eta": (None, "-"), "eta_dot": (None, "1/s"),
+    "A_D": (None, "-"), "T0": ("temperature", "R"),
     # parsed so that the specification can say where they are set (the flight condition)
     "h": ("length", "ft"), "u": ("velocity", "ft_per_s"),
 }
 #: --target names -> (dimension, default unit)
 TARGET_UNITS = {
-    "speed": ("velocity", "ft_per_s"), "h_dot": ("velocity", "ft_per_s"), "u_dot": ("acceleration", "ft_per_s2"),
+    "h_dot": ("velocity", "ft_per_s"), "u_dot": ("acceleration", "ft_per_s2"),
     "alpha_dot": ("angular_rate", "deg_per_s"), "theta_dot": ("angular_rate", "deg_per_s"),
-    "q_dot": ("angular_acceleration", "deg_per_s2"), "eta_dot": ("angular_rate", "rad_per_s"),
-    "eta_ddot": ("angular_acceleration", "rad_per_s2"),
+    "q_dot": ("angular_acceleration", "deg_per_s2"), "eta_dot": (None, "1/s"), "eta_ddot": (None, "1/s^2"),
 }
+
+
+def _names_with_units(table: dict) -> str:
+    """``alpha [deg], ...``: each name with the unit a bare number is in."""
+    return ", ".join(f"{n} [{u.replace('_per_', '/').replace('s2', 's^2')}]" for n, (_, u) in table.items()
+                     if n not in ("h", "u"))
 
 
 def _assignment(flag: str, text: str, table: dict) -> tuple[str, float]:
@@ -34,13 +39,7 @@ def _assignment(flag: str, text: str, table: dict) -> tuple[str, float]:
         raise InputError(f"{flag} {text!r}: unknown name {name!r}; names are {', '.join(table)}")
     dimension, unit = table[name]
     if dimension is None:
-        try:
-            number = float(value)
-        except ValueError:
-            raise InputError(f"{flag} {text!r}: {name} is dimensionless, give a plain number") from None
-        if not math.isfinite(number):
-            raise InputError(f"{flag} {text!r}: not a finite number")
-        return name, number
+        return name, parse_number(f"{flag} {name}", value)
     return name, parse_quantity(value, dimension, unit, what=f"{flag} {name}")
 
 
@@ -57,13 +56,14 @@ def add_condition_options(p: argparse.ArgumentParser) -> None:
     s.add_argument("--flight-path", default="0deg", help="flight-path angle gamma (bare number: deg), default 0")
     s.add_argument("--load-factor", default=None, help="steady pull-up at load factor n: q = g (n - cos gamma)/V")
     s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="fix a state or control: " + ", ".join(n for n in FIX_UNITS if n not in ("h", "u"))
+                   help="fix a state or control; a bare number is in the unit shown: " + _names_with_units(FIX_UNITS)
                         + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
     s.add_argument("--free", action="append", default=[], metavar="CONDITION",
                    help="release a condition of the steady trim (e.g. u_dot for an accelerating point), or q "
                         "(then --target theta_dot=... sets the pitch rate)")
     s.add_argument("--target", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a derivative target: " + ", ".join(TARGET_UNITS) + " (e.g. u_dot=1ft_per_s2)")
+                   help="set a derivative target; a bare number is in the unit shown: "
+                        + _names_with_units(TARGET_UNITS) + " (e.g. u_dot=1ft_per_s2)")
     s.add_argument("--objective", choices=("min-control", "min-fuel", "none"), default=None,
                    help="for a trim with a free degree: min-control (closest to the case's nominal controls, "
                         "default) or min-fuel (least T0); none requires a square specification")
@@ -72,16 +72,7 @@ def add_condition_options(p: argparse.ArgumentParser) -> None:
 def flight_condition(vehicle, args):
     from hsv_casadi.flight import FlightCondition
 
-    def number(flag, text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise InputError(f"{flag} {text!r}: not a number") from None
-        if not math.isfinite(value) or value <= 0:
-            raise InputError(f"{flag} {text}: must be a positive finite number")
-        return value
-
-    mach = None if args.mach is None else number("--mach", args.mach)
+    mach = None if args.mach is None else parse_mach(args.mach)
     alt = None if args.altitude is None else parse_quantity(args.altitude, "length", "ft", what="--altitude")
     vel = None if args.velocity is None else parse_quantity(args.velocity, "velocity", "ft_per_s", what="--velocity")
     qbar = None if args.dynamic_pressure is None else parse_quantity(
@@ -118,13 +109,9 @@ def trim_spec(vehicle, condition, args):
     gamma = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
     n = None
     if args.load_factor is not None:
-        try:
-            n = float(args.load_factor)
-        except ValueError:
-            raise InputError(f"--load-factor {args.load_factor!r}: not a number") from None
-    objective = args.objective or "min-control"
+        n = parse_number("--load-factor", args.load_factor)
     return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
-                       targets=targets, objective=objective)
+                       targets=targets, objective=args.objective)
 
 
 def _solve(args):

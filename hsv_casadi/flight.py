@@ -95,9 +95,17 @@ class FlightCondition:
                    rho, freestream.speed_of_sound, source="fixed")
 
 
-def _check_mach(mach: float) -> None:
-    if not (math.isfinite(mach) and mach > 0.0):
-        raise InputError(f"Mach number M = {mach!r}: must be a positive finite number")
+#: Largest free-stream Mach number accepted: beyond it the input is taken as a unit slip.
+MACH_MAX = 40.0
+
+
+def check_mach(mach: float, what: str = "Mach number M") -> None:
+    """Bad input (exit 2) unless 0 < M <= MACH_MAX; no answer (exit 1) for subsonic M < 1."""
+    if not (math.isfinite(mach) and 0.0 < mach <= MACH_MAX):
+        raise InputError(f"{what} = {mach!r}: the Mach number must be positive and at most {MACH_MAX:g}")
     if mach < 1.0:
-        raise PhysicsError(f"Mach number M = {mach:g} is subsonic: the SCRAMjet and Newtonian models need "
-                           "hypersonic flow", limit="mach")
+        raise PhysicsError(f"{what} = {mach:g}: the Mach number is subsonic, and the SCRAMjet and Newtonian "
+                           "models need hypersonic flow", limit="mach")
+
+
+_check_mach = check_mach

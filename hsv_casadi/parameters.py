@@ -14,7 +14,16 @@ from dataclasses import dataclass, field
 
 
 class ParameterError(ValueError):
-    """A parameter outside its physical range; the message names it and the range."""
+    """A parameter outside its physical range; the message names it and the range.
+
+    ``field``, ``value``, ``low``, ``high`` and ``unit`` (internal) let a caller restate the
+    range in the units the user wrote (the case-file loader does).
+    """
+
+    def __init__(self, message: str, field: str = "", value: float | None = None, low: float | None = None,
+                 high: float | None = None, unit: str = "") -> None:
+        super().__init__(message)
+        self.field, self.value, self.low, self.high, self.unit = field, value, low, high, unit
 
 
 def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
@@ -29,7 +38,8 @@ def _check(name: str, value: float, *, low: float | None = None, high: float | N
         hi = ")" if high_open else "]"
         rng = f"{lo}{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}{hi}"
         u = f" {unit}" if unit else ""
-        raise ParameterError(f"{name} = {value:g}{u} is outside the allowed range {rng}{u}")
+        raise ParameterError(f"{name} = {value:g}{u} is outside the allowed range {rng}{u}", field=name,
+                             value=value, low=low, high=high, unit=unit)
 
 
 @dataclass(frozen=True)
@@ -235,6 +245,7 @@ class Limits:
     T0_max: float = 4000.0  #: [R]
     eta_max: float = 10.0  #: |eta| bound [rad-like]
     theta_L_min: float = math.radians(0.5)  #: fore-body flow deflection lower bound [rad]
+    plate_deflection_min: float = math.radians(0.5)  #: control-surface flow deflection alpha + delta [rad]
     alpha_min: float = math.radians(-10.0)  #: [rad]
     alpha_max: float = math.radians(10.0)  #: [rad]
     diffuser_margin: float = 0.05  #: M2 >= 1 + margin
@@ -242,15 +253,21 @@ class Limits:
     plume_margin: float = 0.0  #: Pe/P_inf >= 1 + margin
 
     def __post_init__(self) -> None:
-        _check("limits.delta_min", self.delta_min, low=-math.pi / 2, high=self.delta_max, unit="rad")
-        _check("limits.delta_max", self.delta_max, low=self.delta_min, high=math.pi / 2, unit="rad")
+        for name in ("delta_min", "delta_max", "alpha_min", "alpha_max"):
+            _check(f"limits.{name}", getattr(self, name), low=-math.pi / 2, high=math.pi / 2, unit="rad")
         _check("limits.A_D_min", self.A_D_min, low=0.0, high=1.0)
-        _check("limits.A_D_max", self.A_D_max, low=self.A_D_min, high=1.0)
+        _check("limits.A_D_max", self.A_D_max, low=0.0, high=1.0)
+        for lower, upper in (("delta_min", "delta_max"), ("alpha_min", "alpha_max"), ("A_D_min", "A_D_max")):
+            lo, hi = getattr(self, lower), getattr(self, upper)
+            if not lo < hi:
+                u = "" if lower == "A_D_min" else " rad"
+                raise ParameterError(f"limits.{upper} = {hi:g}{u} must be greater than limits.{lower} = {lo:g}{u}",
+                                     field=f"limits.{upper}", value=hi)
         _check("limits.T0_max", self.T0_max, low=0.0, unit="R")
         _check("limits.eta_max", self.eta_max, low=0.0)
-        _check("limits.theta_L_min", self.theta_L_min, low=-math.pi / 2, high=math.pi / 2, unit="rad")
-        _check("limits.alpha_min", self.alpha_min, low=-math.pi / 2, high=self.alpha_max, unit="rad")
-        _check("limits.alpha_max", self.alpha_max, low=self.alpha_min, high=math.pi / 2, unit="rad")
+        _check("limits.theta_L_min", self.theta_L_min, low=0.0, low_open=False, high=math.pi / 2, unit="rad")
+        _check("limits.plate_deflection_min", self.plate_deflection_min, low=0.0, low_open=False,
+               high=math.pi / 2, unit="rad")
         _check("limits.diffuser_margin", self.diffuser_margin, low=0.0, low_open=False, high=1.0)
         _check("limits.choke_margin", self.choke_margin, low=0.0, low_open=False, high=1.0)
         _check("limits.plume_margin", self.plume_margin, low=0.0, low_open=False, high=10.0)

@@ -149,8 +149,8 @@ def trim_values(tp) -> list[tuple[str, str, float, str]]:
         ("delta_deg", "delta", d(tp.delta), "deg"),
         ("A_D", "A_D", tp.A_D, "-"),
         ("T0_R", "T0", tp.T0, "R"),
-        ("eta", "eta", tp.eta, "rad (fore-body slope change dtau1*eta)"),
-        ("eta_dot_per_s", "eta_dot", tp.eta_dot, "rad/s"),
+        ("eta", "eta", tp.eta, "- (ramp slopes change by eta deg)"),
+        ("eta_dot_per_s", "eta_dot", tp.eta_dot, "1/s"),
         ("u_ft_per_s", "u (body axis)", tp.x[1], "ft/s"),
         ("V_ft_per_s", "V", V, "ft/s"),
         ("h_ft", "h", tp.h, "ft"),
@@ -159,32 +159,41 @@ def trim_values(tp) -> list[tuple[str, str, float, str]]:
     ]
 
 
-def _margin_rows(vehicle, tp) -> list[list]:
-    lim = vehicle.limits
-    st = tp.stations
+def margin_rows(vehicle, tp) -> list[dict]:
+    """One row per constraint: what it is, the value, the limit, the margin (>= 0 holds), the unit."""
+    from hsv_casadi.trim_spec import variable_ranges
+
+    lim, st, d = vehicle.limits, tp.stations, math.degrees
     rows = [
-        ["diffuser exit supersonic", f"M2 = {st['M2']:.4g}", f">= {1 + lim.diffuser_margin:g}", tp.margins["diffuser"]],
-        ["combustor unchoked", f"M3 = {st['M3']:.4g}", f">= {1 + lim.choke_margin:g}", tp.margins["combustor"]],
-        ["plume under-expanded", f"Pe/P_inf = {st['Pe'] / tp.condition.pressure:.4g}",
-         f">= {1 + lim.plume_margin:g}", tp.margins["plume"]],
-        ["Newtonian fore-body", f"theta_L = {math.degrees(0.1 * tp.margins['forebody'] + lim.theta_L_min):.4g} deg",
-         f">= {math.degrees(lim.theta_L_min):g} deg", tp.margins["forebody"]],
+        {"name": "diffuser", "constraint": "diffuser exit supersonic", "quantity": "M2", "value": st["M2"],
+         "limit": f">= {1 + lim.diffuser_margin:g}", "unit": "-"},
+        {"name": "combustor", "constraint": "combustor unchoked", "quantity": "M3", "value": st["M3"],
+         "limit": f">= {1 + lim.choke_margin:g}", "unit": "-"},
+        {"name": "plume", "constraint": "plume under-expanded", "quantity": "Pe/P_inf",
+         "value": st["Pe"] / tp.condition.pressure, "limit": f">= {1 + lim.plume_margin:g}", "unit": "-"},
+        {"name": "forebody", "constraint": "Newtonian fore-body", "quantity": "theta_L",
+         "value": d(tp.margins["forebody"] * math.pi / 180 + lim.theta_L_min), "limit": f">= {d(lim.theta_L_min):g}",
+         "unit": "deg"},
+        {"name": "control_surface", "constraint": "Newtonian control surface", "quantity": "alpha + delta",
+         "value": d(tp.alpha + tp.delta), "limit": f">= {d(lim.plate_deflection_min):g}", "unit": "deg"},
     ]
-    for name, value, lo, hi, unit, fac in (
-            ("delta", tp.delta, lim.delta_min, lim.delta_max, "deg", 180 / math.pi),
-            ("A_D", tp.A_D, lim.A_D_min, lim.A_D_max, "", 1.0),
-            ("T0", tp.T0, 0.0, lim.T0_max, "R", 1.0),
-            ("alpha", tp.alpha, lim.alpha_min, lim.alpha_max, "deg", 180 / math.pi)):
-        if f"{name}_min" in tp.margins:
-            m = min(tp.margins[f"{name}_min"], tp.margins[f"{name}_max"])
-            rows.append([f"{name} limits", f"{name} = {value * fac:.5g} {unit}".rstrip(),
-                         f"[{lo * fac:g}, {hi * fac:g}] {unit}".rstrip(), m])
+    for row in rows:
+        row["margin"] = tp.margins[row["name"]]
+    ranges = variable_ranges(vehicle, tp.condition)
+    for name in ("delta", "A_D", "T0", "alpha", "eta"):
+        if f"{name}_min" not in tp.margins:
+            continue
+        lo, hi, unit = ranges[name]
+        fac = 180 / math.pi if unit == "deg" else 1.0
+        rows.append({"name": name, "constraint": f"{name} limits", "quantity": name,
+                     "value": tp.value(name) * fac, "limit": f"[{lo * fac:g}, {hi * fac:g}]", "unit": unit,
+                     "margin": min(tp.margins[f"{name}_min"], tp.margins[f"{name}_max"])})
     return rows
 
 
 _DISPLAY = {"alpha": ("deg", 180 / math.pi), "theta": ("deg", 180 / math.pi), "delta": ("deg", 180 / math.pi),
-            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta": ("rad", 1.0),
-            "eta_dot": ("rad/s", 1.0)}
+            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta": ("", 1.0),
+            "eta_dot": ("1/s", 1.0)}
 
 
 def _fixed_text(spec) -> str:
@@ -222,7 +231,10 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         ["station", "M [-]", "P [psf]", "T [R]"],
         [[name, st[f"M{k}"], st[f"P{k}"], st[f"T{k}"]] for name, k in
          (("1 diffuser inlet", "1"), ("2 combustor inlet", "2"), ("3 combustor exit", "3"), ("e engine exit", "e"))])
-    margins = format_table(["constraint", "value", "limit", "margin (>= 0 holds)"], _margin_rows(vehicle, tp))
+    mrows = margin_rows(vehicle, tp)
+    margins = format_table(
+        ["constraint", "quantity", "value", "limit", "margin (>= 0 holds)", "unit"],
+        [[r["constraint"], r["quantity"], r["value"], r["limit"], r["margin"], r["unit"]] for r in mrows])
     parts = [*head, "", values, "", "Engine stations", stations, "", "Constraints", margins]
     payload = {
         "status": tp.status,
@@ -234,7 +246,7 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         "stations": {**{k: v for k, v in st.items() if k[0] == "M"},
                      **{f"{k}_psf": v for k, v in st.items() if k[0] == "P"},
                      **{f"{k}_R": v for k, v in st.items() if k[0] == "T"}},
-        "margins": tp.margins,
+        "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "limit", "margin", "unit")} for r in mrows},
         "active_constraints": list(tp.active_constraints),
         "residual": tp.residual,
         "residual_norm": tp.residual_norm,

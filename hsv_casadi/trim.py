@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -37,11 +38,19 @@ from hsv_casadi.linearize import LinearModel, jacobian_model
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
 from hsv_casadi.model.vehicle import CHECKS, LOADS, STATIONS, VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.trim_spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec
+from hsv_casadi.trim_spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
 
 #: Max-norm of the scaled model residual below which a trim is converged (CONVENTIONS.md).
 RESIDUAL_TOLERANCE = 1e-9
-INEQUALITIES = ("diffuser", "combustor", "plume", "forebody")
+INEQUALITIES = ("diffuser", "combustor", "plume", "forebody", "control_surface")
+#: What each reported margin measures (>= 0 holds) and its unit.
+MARGIN_DEFINITIONS: dict[str, tuple[str, str]] = {
+    "diffuser": ("M2 - (1 + diffuser_margin): started diffuser with a supersonic exit", "-"),
+    "combustor": ("M3 - (1 + choke_margin): combustor not thermally choked", "-"),
+    "plume": ("Pe/P_inf - (1 + plume_margin): under-expanded exhaust", "-"),
+    "forebody": ("theta_L - theta_L_min: Newtonian fore-body", "deg"),
+    "control_surface": ("alpha + delta - plate_deflection_min: Newtonian control surface", "deg"),
+}
 #: Variable scales of the scaled NLP (w = s * w_hat).
 SCALES = np.array([1e4, 1e3, 0.1, 0.1, 0.01, 1.0, 1.0, 0.1, 0.1, 1e3])
 #: Scales of the min-control objective (delta [rad], A_D, T0 [R]).
@@ -68,7 +77,7 @@ class TrimPoint:
     stations: dict[str, float]
     thrust: float  #: engine thrust Th [lb/ft]
     loads: dict[str, np.ndarray]  #: aero, thrust, exhaust, total: [X, Z, M, Q]
-    margins: dict[str, float]  #: >= 0 where the constraint holds (dimensionless, see Trimmer)
+    margins: dict[str, float]  #: >= 0 where the constraint holds; MARGIN_DEFINITIONS, bounds in deg, -, R
     residual: dict[str, float]  #: scaled residual of each targeted condition, from f itself
     residual_norm: float  #: max-norm of ``residual``
     converged: bool
@@ -148,7 +157,8 @@ class Trimmer:
         combustor = 1.0 - c_comb / rayleigh_G(1.0 + lim.choke_margin, gam)
         plume = chk["pressure_ratio"] - (1.0 + lim.plume_margin)
         forebody = (chk["theta_L"] - lim.theta_L_min) / 0.1
-        ineq = ca.vertcat(diffuser, combustor, plume, forebody)
+        control_surface = (chk["plate_deflection"] - lim.plate_deflection_min) / 0.1
+        ineq = ca.vertcat(diffuser, combustor, plume, forebody, control_surface)
         du = (u - u_nom) / ca.DM(CONTROL_SCALES)
         J = weights[0] * ca.sumsqr(du) + weights[1] * u[2] / 1e3
         nlp = {"x": w_hat, "p": P, "f": J, "g": ca.vertcat(cond, ineq)}
@@ -163,8 +173,6 @@ class Trimmer:
             "trim_feasibility", "ipopt",
             {"x": w_hat, "p": ca.vertcat(P, flags), "f": lsq, "g": ca.vertcat(cond[:2], ineq)},
             {**_IPOPT, "ipopt.max_iter": 200})
-        self.residuals = ca.Function("trim_residuals", [w_hat, P], [cond, ineq, J], ["w_hat", "P"],
-                                     ["conditions", "inequalities", "objective"])
         # everything a TrimPoint reports, from the model's own f and outputs, in one call
         self.report = ca.Function("trim_report", [w_hat, P], [*out, xdot, cond, ineq, J], ["w_hat", "P"],
                                   [*names, "xdot", "conditions", "inequalities", "objective"])
@@ -180,7 +188,6 @@ class Trimmer:
             "trim_kkt_system", [w_hat, lam, P],
             [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
             ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"])
-        self.n_p_model = np_model
 
     # -- parameters and bounds --------------------------------------------------------------
     def _parameters(self, condition: FlightCondition, spec: TrimSpec, scales) -> np.ndarray:
@@ -202,20 +209,18 @@ class Trimmer:
         return self.model.default_p(scales=scales)
 
     def _bounds(self, spec: TrimSpec, condition: FlightCondition) -> tuple[np.ndarray, np.ndarray]:
-        lim = self.vehicle.limits
-        V = condition.velocity
-        lo = np.array([-np.inf, 0.2 * V, lim.alpha_min, -math.pi / 2, -1.0, -lim.eta_max, -50.0,
-                       lim.delta_min, lim.A_D_min, 0.0])
-        hi = np.array([np.inf, 1.5 * V, lim.alpha_max, math.pi / 2, 1.0, lim.eta_max, 50.0,
-                       lim.delta_max, lim.A_D_max, lim.T0_max])
+        ranges = variable_ranges(self.vehicle, condition)
+        lo = np.array([ranges[v][0] for v in VARIABLES])
+        hi = np.array([ranges[v][1] for v in VARIABLES])
         for name, value in spec.fixed.items():
             i = VARIABLES.index(name)
             lo[i] = hi[i] = value
         return lo, hi
 
     def _g_bounds(self, spec: TrimSpec) -> tuple[np.ndarray, np.ndarray]:
-        lbg = np.concatenate([[0.0 if c in spec.targets else -np.inf for c in CONDITIONS], np.zeros(4)])
-        ubg = np.concatenate([[0.0 if c in spec.targets else np.inf for c in CONDITIONS], np.full(4, np.inf)])
+        n = len(INEQUALITIES)
+        lbg = np.concatenate([[0.0 if c in spec.targets else -np.inf for c in CONDITIONS], np.zeros(n)])
+        ubg = np.concatenate([[0.0 if c in spec.targets else np.inf for c in CONDITIONS], np.full(n, np.inf)])
         return lbg, ubg
 
     # -- starting points --------------------------------------------------------------------
@@ -248,11 +253,14 @@ class Trimmer:
 
     # -- solving ----------------------------------------------------------------------------
     def trim(self, condition: FlightCondition, spec: TrimSpec | None = None, *, warm_start: TrimPoint | None = None,
-             scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
-        """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective."""
-        spec = spec or steady_spec(self.vehicle, condition)
+             force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
+        """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective.
+
+        ``force_scales`` are the uncertainty factors (k_aero, k_thrust, k_exhaust) of the model's p.
+        """
+        spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
         t_start = time.perf_counter()
-        P = self._parameters(condition, spec, scales)
+        P = self._parameters(condition, spec, force_scales)
         lo, hi = self._bounds(spec, condition)
         lbg, ubg = self._g_bounds(spec)
         s = self.scales
@@ -295,7 +303,8 @@ class Trimmer:
         # phase runs again from there) or it returns the closest valid point for the diagnosis
         flags = np.array([1.0 if c in spec.targets else 0.0 for c in CONDITIONS[2:]])
         sol = self.feasibility(x0=best.w / s, p=np.concatenate([P, flags]), lbx=lo / s, ubx=hi / s,
-                               lbg=np.concatenate([lbg[:2], lbg[8:]]), ubg=np.concatenate([ubg[:2], ubg[8:]]))
+                               lbg=np.concatenate([lbg[:2], lbg[len(CONDITIONS):]]),
+                               ubg=np.concatenate([ubg[:2], ubg[len(CONDITIONS):]]))
         w_feas = np.asarray(sol["x"]).ravel()
         stats = self.feasibility.stats()
         feasible = self._result(condition, spec, w_feas * s, P, stats["return_status"], stats["iter_count"],
@@ -430,18 +439,21 @@ class Trimmer:
         x, u = w[:7], w[7:]
         p_model = P[14:]
         out = dict(zip(self.report.name_out(), self.report(w / self.scales, P)))
-        xdot, cond, ineq, J = (np.asarray(out[k]).ravel() for k in ("xdot", "conditions", "inequalities", "objective"))
+        cond, ineq, J = (np.asarray(out[k]).ravel() for k in ("conditions", "inequalities", "objective"))
         residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
-        rnorm = max((abs(v) for v in residual.values()), default=0.0)
+        rnorm = float(np.max(np.abs(list(residual.values())))) if residual else 0.0  # NaN propagates
         checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel()))
-        margins = dict(zip(INEQUALITIES, (float(v) for v in ineq)))
-        margins.update(self._bound_margins(spec, w, condition))
-        active = tuple(k for k, val in margins.items() if val <= 1e-6)
-        valid = np.all(ineq >= -1e-9) and np.all(np.isfinite(xdot))
-        converged = bool(rnorm <= RESIDUAL_TOLERANCE and valid)
+        stations_v = np.asarray(out["stations"]).ravel()
+        margins = self._margins(spec, w, condition, checks, stations_v)
+        scaled_bounds = self._bound_activity(spec, w, condition)
+        active = tuple([k for k, v in zip(INEQUALITIES, ineq) if v <= 1e-6]
+                       + [k for k, v in scaled_bounds.items() if v <= 1e-6])
+        finite = all(np.all(np.isfinite(np.asarray(out[k]))) for k in ("xdot", "stations", "total"))
+        valid = bool(np.all(ineq >= -1e-9)) and finite
+        converged = bool(np.isfinite(rnorm) and rnorm <= RESIDUAL_TOLERANCE and valid)
         status, message = ("converged", "trimmed") if converged else _diagnose(
             self.vehicle, condition, spec, residual, margins, checks, active, solver_status)
-        stations = dict(zip(STATIONS, (float(s) for s in np.asarray(out["stations"]).ravel())))
+        stations = dict(zip(STATIONS, (float(s) for s in stations_v)))
         loads = {k: np.asarray(out[k], dtype=float).ravel() for k in ("aero", "thrust", "exhaust", "total")}
         return TrimPoint(
             condition=condition, spec=spec, x=np.array(x), u=np.array(u), p=np.array(p_model),
@@ -452,16 +464,41 @@ class Trimmer:
             iterations=int(iterations), wall_time=time.perf_counter() - t_start, method=method,
             objective_value=float(J[0]) if spec.degrees_of_freedom > 0 else float("nan"), notes=spec.notes)
 
-    def _bound_margins(self, spec: TrimSpec, w, condition) -> dict[str, float]:
+    _BOUNDED = ("delta", "A_D", "T0", "alpha", "eta")
+
+    def _margins(self, spec: TrimSpec, w, condition, checks, stations) -> dict[str, float]:
+        """Distance to every constraint in natural units (MARGIN_DEFINITIONS, bounds in their
+        display units: deg, -, R); >= 0 where it holds."""
         lim = self.vehicle.limits
-        out = {}
-        for name, i, lo, hi in (("delta", 7, lim.delta_min, lim.delta_max), ("A_D", 8, lim.A_D_min, lim.A_D_max),
-                                ("T0", 9, 0.0, lim.T0_max), ("alpha", 2, lim.alpha_min, lim.alpha_max),
-                                ("eta", 5, -lim.eta_max, lim.eta_max)):
+        st = dict(zip(STATIONS, stations))
+        out = {
+            "diffuser": float(st["M2"] - (1.0 + lim.diffuser_margin)),
+            "combustor": float(st["M3"] - (1.0 + lim.choke_margin)),
+            "plume": float(checks["pressure_ratio"] - (1.0 + lim.plume_margin)),
+            "forebody": math.degrees(checks["theta_L"] - lim.theta_L_min),
+            "control_surface": math.degrees(checks["plate_deflection"] - lim.plate_deflection_min),
+        }
+        ranges = variable_ranges(self.vehicle, condition)
+        for name in self._BOUNDED:
             if name in spec.fixed:
                 continue
-            out[f"{name}_min"] = float((w[i] - lo) / self.scales[i]) if name != "T0" else float(w[i] / 1e3)
-            out[f"{name}_max"] = float((hi - w[i]) / self.scales[i])
+            lo, hi, unit = ranges[name]
+            fac = 180.0 / math.pi if unit == "deg" else 1.0
+            value = w[VARIABLES.index(name)]
+            out[f"{name}_min"] = float((value - lo) * fac)
+            out[f"{name}_max"] = float((hi - value) * fac)
+        return out
+
+    def _bound_activity(self, spec: TrimSpec, w, condition) -> dict[str, float]:
+        """Distances to the bounds in the NLP's scaled variables (to judge which are active)."""
+        ranges = variable_ranges(self.vehicle, condition)
+        out = {}
+        for name in self._BOUNDED:
+            if name not in spec.fixed:
+                i = VARIABLES.index(name)
+                lo, hi, _ = ranges[name]
+                out[f"{name}_min"] = float((w[i] - lo) / SCALES[i])
+                out[f"{name}_max"] = float((hi - w[i]) / SCALES[i])
         return out
 
 
@@ -527,15 +564,14 @@ def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solve
     return kind, reason + detail + act
 
 
-_TRIMMERS: dict[int, Trimmer] = {}
+_TRIMMERS: weakref.WeakKeyDictionary[VehicleModel, Trimmer] = weakref.WeakKeyDictionary()
 
 
 def trimmer_for(model: VehicleModel) -> Trimmer:
-    """The cached Trimmer of a model (one NLP per model)."""
-    key = id(model)
-    if key not in _TRIMMERS or _TRIMMERS[key].model is not model:
-        _TRIMMERS[key] = Trimmer(model)
-    return _TRIMMERS[key]
+    """The Trimmer of a model (one NLP per model), kept as long as the model lives."""
+    if model not in _TRIMMERS:
+        _TRIMMERS[model] = Trimmer(model)
+    return _TRIMMERS[model]
 
 
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,

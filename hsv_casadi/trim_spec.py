@@ -26,10 +26,9 @@ from hsv_casadi.model.vehicle import CONTROLS, STATES
 from hsv_casadi.parameters import Vehicle
 
 VARIABLES = STATES + CONTROLS
-VARIABLE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "rad", "rad/s", "rad", "-", "R")
 #: Conditions, in the order of the trim NLP's equality rows, with their target units.
 CONDITIONS = ("speed", "h_dot", "u_dot", "alpha_dot", "theta_dot", "q_dot", "eta_dot", "eta_ddot")
-CONDITION_UNITS = ("ft/s", "ft/s", "ft/s^2", "rad/s", "rad/s", "rad/s^2", "rad/s", "rad/s^2")
+CONDITION_UNITS = ("ft/s", "ft/s", "ft/s^2", "rad/s", "rad/s", "rad/s^2", "1/s", "1/s^2")
 OBJECTIVES = ("min-control", "min-fuel", "none")
 #: Variables a user may fix: h and u are set by the flight condition (altitude and speed).
 FIXABLE = ("alpha", "theta", "q", "eta", "eta_dot", *CONTROLS)
@@ -63,8 +62,11 @@ class TrimSpec:
 def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: float = 0.0,
                 load_factor: float | None = None, fix: Mapping[str, float] | None = None,
                 free: Iterable[str] = (), targets: Mapping[str, float] | None = None,
-                objective: str = "min-control") -> TrimSpec:
+                objective: str | None = None) -> TrimSpec:
     """Level flight, climb/descent at ``flight_path`` [rad] or pull-up at ``load_factor``.
+
+    ``objective`` chooses among trims when unknowns outnumber conditions (default
+    ``min-control``); naming one for a square specification is refused.
 
     ``fix`` fixes further variables (internal units); ``free`` releases standard conditions
     (e.g. ``u_dot`` for an accelerating point) or the pitch rate ``q`` (then a ``theta_dot``
@@ -73,7 +75,7 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     fix = dict(fix or {})
     targets_in = dict(targets or {})
     free = tuple(free)
-    if objective not in OBJECTIVES:
+    if objective is not None and objective not in OBJECTIVES:
         raise InputError(f"objective {objective!r}: use one of {', '.join(OBJECTIVES)}")
     if not (math.isfinite(flight_path) and abs(flight_path) < math.pi / 2):
         raise InputError(f"flight-path angle {math.degrees(flight_path):g} deg: must be within (-90, 90) deg")
@@ -98,8 +100,13 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
         if name not in CONDITIONS:
             raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)} "
                              "(and --free q releases the pitch rate)")
-    if "speed" in free:
-        raise InputError("--free speed: the speed is the flight condition; it cannot be released")
+    if "speed" in free or "speed" in targets_in:
+        raise InputError("the speed is the flight condition (--mach/--velocity/--dynamic-pressure); "
+                         "it can be neither released nor targeted")
+    if "h_dot" in targets_in and flight_path != 0.0:
+        raise InputError("--target h_dot and --flight-path both set the climb rate; give one")
+    for name, value in targets_in.items():
+        _check_target(name, value, condition.velocity)
 
     V, g = condition.velocity, vehicle.mass.g
     fixed = {"h": condition.altitude}
@@ -118,6 +125,9 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     fixed.update(fix)
     if free or free_vars or targets_in:
         mode = "custom"
+    if "q" in fixed and not abs(fixed["q"]) <= Q_MAX:
+        raise InputError(f"pitch rate q = {math.degrees(fixed['q']):.6g} deg/s is outside +-{math.degrees(Q_MAX):g} "
+                         "deg/s" + (f" (from --load-factor {load_factor:g})" if load_factor is not None else ""))
 
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}
@@ -145,32 +155,82 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
                 f"inconsistent specification: fixed theta - alpha = {math.degrees(gamma_fixed):.6g} deg but "
                 f"the flight path needs {math.degrees(math.asin(max(-1, min(1, sin_gamma)))):.6g} deg")
         del tg["h_dot"]
-    _check_fixed_values(vehicle, fixed)
     ordered = {name: tg[name] for name in CONDITIONS if name in tg}
+    n_free = sum(1 for v in VARIABLES if v not in fixed)
+    if objective is not None and objective != "none" and n_free == len(ordered):
+        raise InputError(f"--objective {objective}: the specification is square (as many conditions as "
+                         "unknowns), so there is nothing left to optimize; drop a --fix or the objective")
+    if objective is None:
+        objective = "min-control" if n_free > len(ordered) else "none"
     spec = TrimSpec(fixed=fixed, targets=ordered, objective=objective, mode=mode, flight_path=flight_path,
                     load_factor=load_factor)
-    return count(spec)
+    return validate(vehicle, condition, spec)
 
 
-def _check_fixed_values(vehicle: Vehicle, fixed: Mapping[str, float]) -> None:
-    lim = vehicle.limits
-    ranges = {
-        "alpha": (lim.alpha_min, lim.alpha_max, "rad"),
-        "delta": (lim.delta_min, lim.delta_max, "rad"),
+#: Largest |pitch rate| a trim may have [rad/s] (the NLP's bound).
+Q_MAX = 1.0
+#: Largest |eta_dot| [1/s] (the NLP's bound).
+ETA_DOT_MAX = 50.0
+
+
+def variable_ranges(vehicle: Vehicle, condition: FlightCondition) -> dict[str, tuple[float, float, str]]:
+    """(lower, upper, display unit) of every trim variable, internal units: the NLP's bounds.
+
+    The one table of trim limits: the NLP bounds, fixed-value checks and reports all read it.
+    """
+    lim, V = vehicle.limits, condition.velocity
+    return {
+        "h": (-math.inf, math.inf, "ft"),
+        "u": (0.2 * V, 1.5 * V, "ft/s"),
+        "alpha": (lim.alpha_min, lim.alpha_max, "deg"),
+        "theta": (-math.pi / 2, math.pi / 2, "deg"),
+        "q": (-Q_MAX, Q_MAX, "deg/s"),
+        "eta": (-lim.eta_max, lim.eta_max, "-"),
+        "eta_dot": (-ETA_DOT_MAX, ETA_DOT_MAX, "1/s"),
+        "delta": (lim.delta_min, lim.delta_max, "deg"),
         "A_D": (lim.A_D_min, lim.A_D_max, "-"),
         "T0": (0.0, lim.T0_max, "R"),
-        "eta": (-lim.eta_max, lim.eta_max, "-"),
     }
-    for name, value in fixed.items():
-        if not math.isfinite(value):
-            raise InputError(f"--fix {name}: {value!r} is not a finite number")
-        if name in ranges:
-            lo, hi, unit = ranges[name]
-            if not lo <= value <= hi:
-                if unit == "rad":
-                    raise InputError(f"--fix {name}={math.degrees(value):g}deg is outside the case's limits "
-                                     f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg")
-                raise InputError(f"--fix {name}={value:g} is outside the case's limits [{lo:g}, {hi:g}] {unit}")
+
+
+def _display(value: float, unit: str) -> str:
+    return f"{math.degrees(value):g} {unit}" if unit in ("deg", "deg/s") else f"{value:g} {unit}".rstrip(" -")
+
+
+def _check_target(name: str, value: float, V: float) -> None:
+    """Targets must be finite and of flight-mechanics size (a guard against unit slips)."""
+    limits = {"h_dot": V, "u_dot": 1e3, "alpha_dot": 1.0, "theta_dot": Q_MAX, "q_dot": 10.0,
+              "eta_dot": ETA_DOT_MAX, "eta_ddot": 1e4}
+    unit = CONDITION_UNITS[CONDITIONS.index(name)]
+    if not (math.isfinite(value) and abs(value) <= limits[name]):
+        raise InputError(f"--target {name}={value:g} {unit}: outside +-{limits[name]:g} {unit}")
+
+
+def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> TrimSpec:
+    """Check a specification against the flight condition and the limits, then count it.
+
+    Every spec is checked, hand-built ones too: h must be fixed at the condition's altitude
+    and the speed targeted at its speed (the result reports that condition), fixed values
+    must lie within the trim limits, and conditions are counted against unknowns.
+    """
+    if not math.isclose(spec.fixed.get("h", math.nan), condition.altitude, rel_tol=1e-12, abs_tol=1e-9):
+        raise InputError(f"the specification must fix h at the flight condition's altitude "
+                         f"{condition.altitude:g} ft (it fixes h = {spec.fixed.get('h')})")
+    if not math.isclose(spec.targets.get("speed", math.nan), condition.velocity, rel_tol=1e-12):
+        raise InputError(f"the specification must target the flight condition's speed {condition.velocity:g} ft/s "
+                         f"(it targets {spec.targets.get('speed')})")
+    unknown = [k for k in spec.fixed if k not in VARIABLES] + [k for k in spec.targets if k not in CONDITIONS]
+    if unknown:
+        raise InputError(f"unknown names in the specification: {', '.join(unknown)}")
+    ranges = variable_ranges(vehicle, condition)
+    for name, value in spec.fixed.items():
+        lo, hi, unit = ranges[name]
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise InputError(f"--fix {name}={_display(value, unit)} is outside the trim limits "
+                             f"[{_display(lo, unit)}, {_display(hi, unit)}]")
+    if spec.objective not in OBJECTIVES:
+        raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}")
+    return count(spec)
 
 
 def count(spec: TrimSpec) -> TrimSpec:

@@ -431,7 +431,8 @@ def test_diffuser_area_ratio_outside_zero_one(tmp_path: Path) -> None:
 
 def test_angle_out_of_range_shows_the_value_as_written(tmp_path: Path) -> None:
     assert mutated_error(tmp_path, "geometry", "forebody_angle_deg", 95.0).endswith(
-        ": geometry.forebody_angle_deg = 95.0: 1.65806 rad is outside the allowed range (0, 1.5708) rad")
+        ": geometry.forebody_angle_deg = 95.0: 1.65806 rad is outside the allowed range (0, 1.5708) rad, "
+        "i.e. (0, 90) deg")
 
 
 def test_mass_centre_below_the_section(tmp_path: Path) -> None:
@@ -448,7 +449,8 @@ def test_limit_conflicting_with_a_default(tmp_path: Path) -> None:
     document = shipped()
     document["limits"] = {"delta_max_deg": -40.0}
     message = case_error(write_case(tmp_path, document))
-    assert ": limits.delta_min (not set, default) = -0.523599 rad is outside the allowed range" in message
+    assert message.endswith(": limits.delta_max_deg = -40.0: -0.698132 rad must be greater than "
+                            "limits.delta_min = -0.523599 rad")
 
 
 def test_printed_height_that_does_not_match(tmp_path: Path) -> None:

@@ -118,7 +118,7 @@ def test_trim_table(cli):
         rows[name] = (float(value), unit)
     for name, unit in (("alpha", "deg"), ("theta", "deg"), ("delta", "deg"), ("A_D", "-"), ("T0", "R")):
         assert rows[name][1] == unit, (name, rows[name])
-    assert rows["eta"][1].startswith("rad")  # eta is handled like an angle in rad (one unit = 1 deg of slope)
+    assert rows["eta"][1].startswith("-")  # dimensionless generalized coordinate: one unit = 1 deg of slope
     assert rows["flight path"] == (0.0, "deg")
     assert 0.03 <= rows["A_D"][0] <= 0.99
     for station in ("1 diffuser inlet", "2 combustor inlet", "3 combustor exit", "e engine exit"):
@@ -153,7 +153,11 @@ def test_trim_json(level):
     assert level["thrust_lbf_per_ft"] > 0.0
     assert set(level["stations"]) >= {"M1", "M2", "M3", "Me", "P1_psf", "Pe_psf", "T3_R", "Te_R"}
     assert level["stations"]["M2"] > 1.0 and level["stations"]["M3"] > 1.0
-    assert all(m >= -1e-9 for m in level["margins"].values()), level["margins"]
+    assert all(m["margin"] >= -1e-9 for m in level["margins"].values()), level["margins"]
+    assert level["margins"]["combustor"]["quantity"] == "M3"
+    assert level["margins"]["combustor"]["value"] == pytest.approx(level["stations"]["M3"], rel=1e-14)
+    assert level["margins"]["combustor"]["margin"] == pytest.approx(level["stations"]["M3"] - 1.05, rel=1e-12)
+    assert level["margins"]["forebody"]["unit"] == "deg" and level["margins"]["T0"]["unit"] == "R"
     eig = level["eigenvalues"]
     assert len(eig) == 7 and all(len(p) == 2 for p in eig)
     assert level["eigenvalue_unit"] == "rad/s"

@@ -52,7 +52,13 @@ def test_level_trim_at_mach8_85kft(level, atm_model):
     assert level.theta == pytest.approx(level.alpha, abs=1e-12)  # level: theta = alpha
     assert level.q == 0.0
     assert level.condition.velocity == pytest.approx(7847.6, abs=0.05)  # 00-overview section 8
-    assert all(level.margins[k] >= 0 for k in ("diffuser", "combustor", "plume", "forebody"))
+    assert all(level.margins[k] >= 0 for k in ("diffuser", "combustor", "plume", "forebody", "control_surface"))
+    # margins in natural units: M2 - 1.05, M3 - 1.05, Pe/P_inf - 1, theta_L - 0.5 deg
+    assert level.margins["diffuser"] == pytest.approx(level.stations["M2"] - 1.05, rel=1e-14)
+    assert level.margins["combustor"] == pytest.approx(level.stations["M3"] - 1.05, rel=1e-14)
+    assert level.margins["plume"] == pytest.approx(level.stations["Pe"] / level.condition.pressure - 1.0, rel=1e-12)
+    assert level.margins["T0_max"] == pytest.approx(4000.0 - level.T0, rel=1e-14)
+    assert level.margins["delta_min"] == pytest.approx(math.degrees(level.delta) + 30.0, rel=1e-12)
     assert level.stations["M3"] >= 1.05 and level.stations["M2"] >= 1.05
     assert level.stations["Pe"] > level.condition.pressure
 
@@ -75,7 +81,7 @@ def test_envelope_point_converges_or_says_why(trimmer, atm_model, mach, altitude
     if tp.converged:
         assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
         assert tp.residual_norm <= RESIDUAL_TOLERANCE
-        assert min(tp.margins[k] for k in ("diffuser", "combustor", "plume", "forebody")) >= -1e-9
+        assert min(tp.margins[k] for k in ("diffuser", "combustor", "plume", "forebody", "control_surface")) >= -1e-9
     else:
         assert tp.status in FAILURE_KINDS, tp.message
         assert tp.residual_norm > RESIDUAL_TOLERANCE or min(tp.margins.values()) < 0
@@ -211,9 +217,15 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
         ({"fix": {"alpha": -2 * DEG, "theta": 0.0}, "flight_path": 3 * DEG}, "inconsistent"),
         ({"fix": {"h": 1000.0}}, "set by the flight condition"),
         ({"fix": {"bogus": 1.0}}, "unknown name"),
-        ({"fix": {"A_D": 1.5}}, "outside the case's limits"),
+        ({"fix": {"A_D": 1.5}}, "outside the trim limits"),
+        ({"fix": {"theta": 1e308}}, "outside the trim limits"),
+        ({"fix": {"q": 1e300}}, "outside"),
+        ({"targets": {"speed": 5000.0}}, "neither released nor targeted"),
+        ({"targets": {"h_dot": 0.0}, "flight_path": 3 * DEG}, "both set the climb rate"),
+        ({"targets": {"u_dot": 1e300}}, "outside"),
+        ({"fix": {"T0": 1500.0}, "objective": "min-fuel"}, "nothing left to optimize"),
         ({"fix": {"q": 0.1}, "load_factor": 2.0}, "contradicts --load-factor"),
-        ({"free": ["speed"]}, "cannot be released"),
+        ({"free": ["speed"]}, "neither released nor targeted"),
         ({"targets": {"theta_dot": 0.1}}, "theta_dot = q identically"),
         ({"free": ["alpha"]}, "only q"),
         ({"free": ["q"], "load_factor": 1.2}, "contradicts --load-factor"),
@@ -221,9 +233,26 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
     ],
 )
 def test_bad_specifications_are_refused(paper_vehicle, kwargs, words):
+    """Each is refused before solving, with a message that names the problem."""
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     with pytest.raises(InputError, match=words):
         steady_spec(paper_vehicle, c, **kwargs)
+
+
+def test_hand_built_specifications_are_validated(trimmer, paper_vehicle):
+    """A TrimSpec given to the API directly is checked like one from steady_spec."""
+    import dataclasses
+
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    good = steady_spec(paper_vehicle, c)
+    with pytest.raises(InputError, match="fix h at the flight condition"):
+        trimmer.trim(c, dataclasses.replace(good, fixed={k: v for k, v in good.fixed.items() if k != "h"}))
+    with pytest.raises(InputError, match="target the flight condition's speed"):
+        trimmer.trim(c, dataclasses.replace(good, targets={**good.targets, "speed": 5000.0}))
+    with pytest.raises(InputError, match="over-determined"):
+        trimmer.trim(c, dataclasses.replace(good, fixed={**good.fixed, "T0": 2000.0, "A_D": 0.2, "delta": 0.3}))
+    with pytest.raises(InputError, match="outside the trim limits"):
+        trimmer.trim(c, dataclasses.replace(good, fixed={**good.fixed, "T0": -1.0}))
 
 
 def test_flight_conditions():
@@ -239,6 +268,14 @@ def test_flight_conditions():
         FlightCondition.from_mach_altitude(-1.0, 85000.0)
     with pytest.raises(InputError, match="not reached"):
         FlightCondition.from_mach_dynamic_pressure(8.0, 1e7)
+    with pytest.raises(InputError, match="at most 40"):
+        FlightCondition.from_mach_altitude(1e200, 85000.0)
+    with pytest.raises(InputError, match="at most 40"):
+        FlightCondition.from_velocity_altitude(1e300, 85000.0)
+    from hsv_casadi.errors import PhysicsError
+
+    with pytest.raises(PhysicsError, match="subsonic"):
+        FlightCondition.from_velocity_altitude(100.0, 0.0)
 
 
 def test_linearize_at_the_trim(level, atm_model):

@@ -33,10 +33,13 @@ from hsv_casadi.model.engine import engine_chain, thrust_loads
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
-from hsv_casadi.parameters import Limits, OperatingPoint, Vehicle
+from hsv_casadi.parameters import OperatingPoint, Vehicle
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
-STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "rad", "rad/s")
+#: eta is the dimensionless generalized coordinate of the bending mode: the ramps' slopes change
+#: by dtau1*eta and dtau2*eta (pi/180 rad per unit for the paper's case, so one unit is 1 deg).
+#: Table 5 treats it like an angle in rad when it quotes derivatives "per deg".
+STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "-", "1/s")
 CONTROLS = ("delta", "A_D", "T0")
 CONTROL_UNITS = ("rad", "-", "R")
 Z_NAMES = ("M", "alpha", "q", "eta", "eta_dot")
@@ -56,6 +59,8 @@ CHECKS = (
     "pressure_ratio",  # Pe/P_inf, > 1 for the under-expanded plume of Eq. 53
     "diffuser_residual",  # Newton residuals of the area-Mach inversions
     "nozzle_residual",
+    "plate_deflection",  # alpha + delta [rad], > 0 for Newtonian compression on the control surface
+    "inlet_mach",  # M1, > 1 for the SCRAMjet
 )
 
 #: Largest |residual| of an area-Mach inversion accepted as converged.
@@ -82,7 +87,7 @@ def _loads(z, u, fs, vehicle: Vehicle):
     stations = ca.vertcat(M1, P1, T1, e.M2, e.P2, e.T2, e.M3, e.P3, e.T3, e.Me, e.Pe, e.Te)
     checks = ca.vertcat(
         theta_L, e.diffuser_start_margin, 1.0 / area_ratio(M1, g), e.choke_margin, T0_choke,
-        e.Pe / P_inf, e.diffuser_residual, e.nozzle_residual,
+        e.Pe / P_inf, e.diffuser_residual, e.nozzle_residual, alpha + delta, M1,
     )
     return ca.vertcat(*aero), ca.vertcat(*thrust), ca.vertcat(*exhaust), stations, e.thrust, checks
 
@@ -142,25 +147,31 @@ def _point_args(point: OperatingPoint):
     return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
 
 
-def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = None,
-                   limits: Limits | None = None) -> None:
+def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = None) -> None:
     """Raise PhysicsError naming the first physical limit that ``checks`` violate.
 
-    Without ``limits`` only the model's own validity is checked (theta_L > 0, started
-    diffuser, unchoked combustor, Pe/P_inf > 1, converged inversions); with ``limits`` the
-    case's margins are applied as well.
+    The model's own validity (the case's trim margins are the trim's business): 0 < theta_L
+    < 90 deg and alpha + delta > 0 (Newtonian surfaces), supersonic inlet (M1 > 1, i.e.
+    A(M1) > 1), started diffuser, unchoked combustor, Pe/P_inf > 1, converged inversions.
     """
     where = ""
     if point is not None:
         c = point.controls
         where = (f" at M = {point.freestream.mach:g}, alpha = {math.degrees(point.alpha):g} deg, "
                  f"A_D = {c.A_D:g}, T0 = {c.T0:g} R")
-    eps_theta = 0.0 if limits is None else limits.theta_L_min
-    if not checks["theta_L"] > eps_theta:
+    if not 0.0 < checks["theta_L"] < math.pi / 2:
         raise PhysicsError(
-            f"fore-body flow deflection theta_L = {math.degrees(checks['theta_L']):.3f} deg is not positive"
+            f"fore-body flow deflection theta_L = {math.degrees(checks['theta_L']):.3f} deg is outside (0, 90) deg"
             f"{where}: Newtonian compression (Eq. 7) needs the flow to impinge on the fore-body",
             limit="newtonian fore-body")
+    if not checks["plate_deflection"] > 0.0:
+        raise PhysicsError(
+            f"control-surface flow deflection alpha + delta = {math.degrees(checks['plate_deflection']):.3f} deg is "
+            f"not positive{where}: the Newtonian plate (Eqs. 10b-12b) needs the flow on its lower face",
+            limit="newtonian control surface")
+    if not checks["inlet_mach"] > 1.0:
+        raise PhysicsError(f"the engine-inlet flow is not supersonic{where} (Eq. 9): the SCRAMjet needs M1 > 1",
+                           limit="subsonic inlet")
     if not checks["diffuser_start_margin"] > 0.0:
         raise PhysicsError(
             f"diffuser unstart{where}: A_D A(M1) = {checks['diffuser_start_margin'] + 1:.4f} <= 1, so the "
