@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "point or an overridden one.")
     add_case_option(d)
     add_point_options(d)
-    add_output_options(d)
+    add_output_options(d, suffixes=".json, .csv, .npz, .mat")
     d.set_defaults(handler=_cmd_derivatives)
 
     m = sub.add_parser("modes", help="open-loop eigenvalues, frequency, damping and eigenvectors",
@@ -152,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_point_options(m)
     m.add_argument("--model", choices=("paper", "nonlinear"), default="paper",
                    help="paper: A_ss of Eqs. (73)-(81); nonlinear: df/dx of the full graph (default: paper)")
-    add_output_options(m)
+    add_output_options(m, suffixes=".json, .csv, .npz, .mat")
     m.set_defaults(handler=_cmd_modes)
 
     from hsv_casadi.cli_trim import add_trim_commands
@@ -211,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         report, code = args.handler(args)
         text = report.render(args.format)
-        if args.output:
+        if args.output is not None:
             report.write(args.output)  # a refused path fails before anything is printed
         sys.stdout.write(text.rstrip("\n") + "\n")
         if code and report.error:

@@ -155,7 +155,7 @@ def add_trim_commands(sub) -> None:
                        "--free and --target. Exit code 1 with the physical reason when no trim exists.")
     add_case_option(t)
     add_condition_options(t)
-    add_output_options(t, formats=("table", "json"), suffixes=".json")
+    add_output_options(t, formats=("table", "json", "csv"), suffixes=".json, .csv, .npz, .mat")
     t.set_defaults(handler=_cmd_trim)
 
     lz = sub.add_parser("linearize", help="trim, then write A, B (C = I, D = 0) with names and units",

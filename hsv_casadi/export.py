@@ -37,7 +37,7 @@ class Report:
 
     def csv_text(self) -> str:
         if not self.csv_rows:
-            raise InputError("this output has no CSV form; use .json")
+            raise InputError("--format/--output csv: this output has no CSV form; use json")
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(self.csv_header)
@@ -52,6 +52,8 @@ class Report:
         return self.table
 
     def write(self, path: str | Path) -> Path:
+        if not str(path).strip():
+            raise InputError("--output: empty path")
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in SUFFIXES:

@@ -13,6 +13,8 @@ from hsv_casadi.analysis import Mode
 from hsv_casadi.derivatives import Derivatives
 from hsv_casadi.export import Report, format_table
 from hsv_casadi.linearize import LinearModel
+from hsv_casadi.model.vehicle import CONTROLS as CONTROL_NAMES
+from hsv_casadi.model.vehicle import STATES as STATE_NAMES
 from hsv_casadi.parameters import OperatingPoint, Vehicle
 
 
@@ -59,16 +61,22 @@ def derivatives_report(vehicle: Vehicle, d: Derivatives) -> Report:
         "operating_point": point_json(d.point),
         "derivatives": {r["name"]: {k: r[k] for k in ("aero", "thrust", "exhaust", "total", "unit")} for r in rows},
     }
-    return Report(table, payload, header, body)
+    arrays = {"names": np.array([r["name"] for r in rows]), "units": np.array([r["unit"] for r in rows]),
+              **{part: np.array([r[part] for r in rows]) for part in ("aero", "thrust", "exhaust", "total")}}
+    return Report(table, payload, header, body, arrays)
 
 
 def _fmt_time(t: float | None) -> str:
     return "-" if t is None else f"{t:.4g}"
 
 
-def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, modes: list[Mode]) -> Report:
-    eig = np.linalg.eigvals(lin.A)
-    eig = eig[np.lexsort((eig.imag, np.abs(eig)))]
+def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
+    """All eigenvalues, by modulus then imaginary part (the order of the JSON lists)."""
+    eig = np.linalg.eigvals(A)
+    return eig[np.lexsort((eig.imag, np.abs(eig)))]
+
+
+def mode_table(modes: list[Mode]) -> str:
     header = ["mode", "real [rad/s]", "imag [rad/s]", "omega_n [rad/s]", "zeta", "t_double [s]", "t_half [s]",
               "stability"]
     body = []
@@ -77,6 +85,11 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
         body.append([str(i), s.real, (f"±{s.imag:.6g}" if m.is_pair else "0"), m.natural_frequency,
                      ("-" if math.isnan(m.damping_ratio) else f"{m.damping_ratio:.4g}"),
                      _fmt_time(m.time_to_double), _fmt_time(m.time_to_half), m.stability])
+    return format_table(header, body)
+
+
+def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, modes: list[Mode]) -> Report:
+    eig = sorted_eigenvalues(lin.A)
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]
     vec_body = []
@@ -90,7 +103,7 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
         f"Open-loop modes: {lin.description}",
         point_header(vehicle, point),
         "",
-        format_table(header, body),
+        mode_table(modes),
         "",
         "Eigenvectors (largest component = 1; complex entries as magnitude∠phase):",
         format_table(vec_header, vec_body),
@@ -258,22 +271,22 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         payload["reason"] = tp.message
         report_error = tp.message
     if lin is not None:
-        eig = np.linalg.eigvals(lin.A)
-        eig = eig[np.lexsort((eig.imag, np.abs(eig)))]
-        rows = []
-        for s in eig:
-            if s.imag < 0:
-                continue
-            wn = abs(s)
-            stab = "neutral" if wn < 1e-9 else ("stable" if s.real < 0 else "unstable")
-            rows.append([s.real, (f"±{s.imag:.6g}" if s.imag > 0 else "0"), wn,
-                         (f"{-s.real / wn:.4g}" if wn > 1e-9 else "-"), stab])
-        parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian, atmosphere in the graph)"
-                  if c.source == "atmosphere" else "Eigenvalues of the linearization at the trim (exact Jacobian)",
-                  format_table(["real [rad/s]", "imag [rad/s]", "omega_n [rad/s]", "zeta", "stability"], rows)]
+        from hsv_casadi.analysis import modal_analysis
+
+        eig = sorted_eigenvalues(lin.A)
+        parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian"
+                  + (", atmosphere in the graph)" if c.source == "atmosphere" else ")"),
+                  mode_table(modal_analysis(lin))]
         payload["eigenvalues"] = [[float(s.real), float(s.imag)] for s in eig]
         payload["eigenvalue_unit"] = "rad/s"
-    return Report("\n".join(parts), payload, error=report_error)
+    scalars = {"status": tp.status, "mach": c.mach, "altitude_ft": c.altitude,
+               **{key: val for key, _, val, _ in trim_values(tp)}, "residual_norm": tp.residual_norm,
+               **{f"margin_{r['name']}": r["margin"] for r in mrows}}
+    arrays = {"x_trim": tp.x, "u_trim": tp.u, "states": np.array(STATE_NAMES), "controls": np.array(CONTROL_NAMES),
+              **{k: np.array(v) for k, v in scalars.items() if k != "status"}, "status": np.array(tp.status)}
+    if lin is not None:
+        arrays.update({"A": lin.A, "B": lin.B, "eigenvalues": sorted_eigenvalues(lin.A)})
+    return Report("\n".join(parts), payload, list(scalars), [list(scalars.values())], arrays, error=report_error)
 
 
 def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:

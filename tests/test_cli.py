@@ -31,6 +31,7 @@ import scipy.io
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import FIG6, TABLE5
+from scipy.io import loadmat
 
 from hsv_casadi.cli import main
 from hsv_casadi.units import ALIASES, UNITS
@@ -237,14 +238,21 @@ def test_derivatives_output_csv_with_table_on_stdout(cli, tmp_path):
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".mat"])
-def test_derivatives_output_without_arrays_is_bad_input(cli, tmp_path, suffix):
+def test_derivatives_array_output(cli, tmp_path, suffix, nominal_json):
+    """NPZ/MAT hold the 32 rows in Table 5 order and units: names, units, aero, thrust, exhaust, total."""
     path = tmp_path / f"x{suffix}"
     run = cli("derivatives", "--output", str(path))
-    assert "Traceback" not in run.err
-    assert run.code == 2
-    lines = run.err.splitlines()
-    assert len(lines) == 1 and suffix in lines[0] and "--output" in lines[0], run.err
-    assert not path.exists()
+    assert run.code == 0 and run.err == ""
+    if suffix == ".npz":
+        data = dict(np.load(path))
+        names = [str(n) for n in data["names"]]
+    else:
+        data = loadmat(path)
+        names = [str(n).strip() for n in data["names"]]
+    assert names == list(TABLE5)
+    total = np.ravel(data["total"])
+    expected = [nominal_json["derivatives"][n]["total"] for n in names]
+    np.testing.assert_allclose(total, expected, rtol=1e-12)
 
 
 def test_derivatives_unknown_output_suffix_is_bad_input(cli, tmp_path):
@@ -254,7 +262,7 @@ def test_derivatives_unknown_output_suffix_is_bad_input(cli, tmp_path):
     assert len(lines) == 1 and ".txt" in lines[0], run.err
 
 
-@pytest.mark.parametrize("name", ["x.npz", "x.txt"])
+@pytest.mark.parametrize("name", ["x.txt", "x.nc", ""])
 def test_refused_output_prints_nothing_on_stdout(cli, tmp_path, name):
     run = cli("derivatives", "--format", "json", "--output", str(tmp_path / name))
     assert_one_line_failure(run, 2, "--output")

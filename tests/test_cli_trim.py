@@ -128,7 +128,7 @@ def test_trim_table(cli):
                        "Newtonian fore-body", "A_D limits", "T0 limits"):
         assert constraint in out
     assert "Eigenvalues of the linearization" in out
-    start = next(i for i, line in enumerate(lines) if line.startswith("real [rad/s]"))
+    start = next(i for i, line in enumerate(lines) if line.startswith("mode  real [rad/s]"))
     eig_rows = []
     for line in lines[start + 2:]:
         if not line.strip():
@@ -371,8 +371,18 @@ def test_fixed_eta_dot_zero_restates_the_steady_condition(cli):
     assert payload["A_D"] == pytest.approx(reference["A_D"], rel=1e-9)
 
 
-def test_trim_has_no_csv_form(cli):
-    assert_one_line_failure(cli("trim", *BASE, "--format", "csv"), 2, "--format", "csv")
+def test_trim_csv_and_array_outputs(cli, tmp_path):
+    run = cli("trim", *BASE, "--format", "csv")
+    assert run.code == 0
+    rows = list(csv.reader(io.StringIO(run.out)))
+    assert len(rows) == 2 and rows[0][0] == "status" and rows[1][0] == "converged"
+    record = dict(zip(*rows))
+    assert float(record["residual_norm"]) <= 1e-9 and "margin_combustor" in record
+    path = tmp_path / "trim.npz"
+    assert cli("trim", *BASE, "--output", str(path)).code == 0
+    data = np.load(path)
+    assert data["A"].shape == (7, 7) and data["x_trim"].shape == (7,)
+    assert float(data["alpha_deg"]) == pytest.approx(float(record["alpha_deg"]), rel=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
