@@ -45,11 +45,15 @@ def _assignment(flag: str, text: str, table: dict) -> tuple[str, float]:
 
 def add_condition_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("flight condition (one of: --mach with --altitude, --velocity with --altitude, "
-                             "--mach with --dynamic-pressure, or --case-freestream)")
+                             "--mach with --dynamic-pressure, --mach with --pressure and --temperature "
+                             "[and --velocity], or --case-freestream)")
     g.add_argument("--mach", help="free-stream Mach number")
     g.add_argument("--altitude", help="geometric altitude, US 1976 atmosphere, 0-86 km (bare number: ft; 25.9km)")
     g.add_argument("--velocity", help="true airspeed (bare number: ft/s; 2400m_per_s)")
     g.add_argument("--dynamic-pressure", help="q = rho V^2/2 (bare number: psf; 95kPa); sets the altitude")
+    g.add_argument("--pressure", help="free-stream pressure set directly, with --mach and --temperature "
+                   "(bare number: psf); optional --velocity sets V (else V = M sqrt(1.4 R T))")
+    g.add_argument("--temperature", help="free-stream temperature set directly (bare number: R)")
     g.add_argument("--case-freestream", action="store_true",
                    help="the case file's freestream set directly (P, T, V), as the paper does; --mach keeps P, T, a")
     s = p.add_argument_group("trim specification")
@@ -77,8 +81,17 @@ def flight_condition(vehicle, args):
     vel = None if args.velocity is None else parse_quantity(args.velocity, "velocity", "ft_per_s", what="--velocity")
     qbar = None if args.dynamic_pressure is None else parse_quantity(
         args.dynamic_pressure, "pressure", "psf", what="--dynamic-pressure")
-    given = {k for k, v in (("mach", mach), ("altitude", alt), ("velocity", vel), ("dynamic-pressure", qbar)) if
-             v is not None}
+    P = None if args.pressure is None else parse_quantity(args.pressure, "pressure", "psf", what="--pressure")
+    T = None if args.temperature is None else parse_quantity(args.temperature, "temperature", "R",
+                                                             what="--temperature")
+    given = {k for k, v in (("mach", mach), ("altitude", alt), ("velocity", vel), ("dynamic-pressure", qbar),
+                            ("pressure", P), ("temperature", T)) if v is not None}
+    if given & {"pressure", "temperature"}:
+        if not {"mach", "pressure", "temperature"} <= given or given - {"mach", "pressure", "temperature",
+                                                                         "velocity", "altitude"}:
+            raise InputError("a freestream set directly needs --mach, --pressure and --temperature "
+                             "(optionally --velocity, and --altitude as a label); no --dynamic-pressure")
+        return FlightCondition.from_freestream_values(mach, P, T, vel, altitude=alt)
     if args.case_freestream:
         if given - {"mach"}:
             raise InputError("--case-freestream sets the freestream directly; it takes only --mach besides")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hsv_casadi.model.vehicle import LOADS, PARTS, VehicleModel, _point_args
+from hsv_casadi.model.vehicle import LOAD_UNITS, LOADS, PARTS, VehicleModel, point_args
 from hsv_casadi.parameters import OperatingPoint
 
 #: Columns of the 4x8 derivative arrays: the five stability variables z, then the controls u.
@@ -23,7 +23,7 @@ COLUMN_LABELS = ("M", "alpha", "q", "eta", "etadot", "delta", "AD", "T0")
 #: Internal value x this factor = Table 5 value ("per deg", "per deg/s" for angle-like inputs).
 TABLE5_FACTOR = np.array([1.0, *(5 * [math.pi / 180.0]), 1.0, 1.0])
 _PER = ("", "/deg", "/(deg/s)", "/deg", "/(deg/s)", "/deg", "", "/R")
-_LOAD_UNIT = {"X": "lb/ft", "Z": "lb/ft", "M": "ft*lb/ft", "Q": "ft*lb/ft"}
+_LOAD_UNIT = dict(zip(LOADS, LOAD_UNITS))
 
 
 def row_order() -> list[tuple[int, int]]:
@@ -91,6 +91,6 @@ def stability_derivatives(model: VehicleModel, point: OperatingPoint, *, check: 
     """
     if check:
         model.evaluate(point)
-    J = [np.asarray(v, dtype=float) for v in model.forces_jacobian(*_point_args(point))]
+    J = [np.asarray(v, dtype=float) for v in model.forces_jacobian(*point_args(point))]
     parts = [np.hstack([J[2 * i], J[2 * i + 1]]) for i in range(3)]
     return Derivatives(point, *parts)

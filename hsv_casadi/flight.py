@@ -84,6 +84,22 @@ class FlightCondition:
         return cls.from_mach_altitude(mach, h)
 
     @classmethod
+    def from_freestream_values(cls, mach: float, pressure: float, temperature: float, velocity: float | None = None,
+                               altitude: float | None = None) -> FlightCondition:
+        """A freestream set directly; without ``velocity`` V = M sqrt(gamma_air R_air T)."""
+        from hsv_casadi.atmosphere import R_AIR
+
+        check_mach(mach)
+        for name, value, unit in (("pressure", pressure, "psf"), ("temperature", temperature, "R")):
+            if not (math.isfinite(value) and value > 0.0):
+                raise InputError(f"free-stream {name} = {value!r} {unit}: must be a positive finite number")
+        if velocity is None:
+            velocity = mach * math.sqrt(GAMMA_AIR * R_AIR * temperature)
+        check_mach(velocity / math.sqrt(GAMMA_AIR * R_AIR * temperature), what="Mach number from --velocity")
+        return cls.from_freestream(Freestream(mach, pressure, temperature, velocity),
+                                   altitude=0.0 if altitude is None else altitude)
+
+    @classmethod
     def from_freestream(cls, freestream: Freestream, altitude: float = 0.0, R_air: float | None = None
                         ) -> FlightCondition:
         """The freestream set directly (the paper's way): a = V/M, as in the model notes."""

@@ -136,6 +136,13 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     return Report(table, payload, csv_header, csv_rows, {"A": lin.A, "B": lin.B, "eigenvalues": eig})
 
 
+def where_text(c) -> str:
+    """``M = 8, h = 85,000 ft``; a freestream set directly has no altitude in the physics."""
+    if c.source == "fixed":
+        return f"M = {c.mach:.6g}" + (f" (stated altitude {c.altitude:,.0f} ft, not used)" if c.altitude else "")
+    return f"M = {c.mach:.6g}, h = {c.altitude:,.0f} ft"
+
+
 def condition_json(c) -> dict:
     return {
         "source": c.source,
@@ -227,7 +234,7 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
     c = tp.condition
     src = ("US 1976 atmosphere" if c.source == "atmosphere" else "freestream set directly")
     head = [
-        f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at M = {c.mach:.6g}, h = {c.altitude:,.0f} ft ({src})",
+        f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at {where_text(c)} ({src})",
         f"freestream: P = {c.pressure:.5g} psf, T = {c.temperature:.5g} R, a = {c.speed_of_sound:.6g} ft/s, "
         f"V = {c.velocity:.6g} ft/s, q = rho V^2/2 = {c.dynamic_pressure:.5g} psf",
         f"status: {tp.status}" + ("" if tp.converged else f": {tp.message}"),
@@ -296,7 +303,7 @@ def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
     B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B)], floatfmt="{:.5g}")
     c = tp.condition
     text = "\n".join([
-        f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, M = {c.mach:.6g}, h = {c.altitude:,.0f} ft: "
+        f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, {where_text(c)}: "
         "x_dot = A x + B u, y = x (C = I, D = 0)",
         f"trim: alpha = {math.degrees(tp.alpha):.6g} deg, delta = {math.degrees(tp.delta):.6g} deg, "
         f"A_D = {tp.A_D:.6g}, T0 = {tp.T0:.6g} R, eta = {tp.eta:.6g}; residual {tp.residual_norm:.1e}",

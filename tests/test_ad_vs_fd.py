@@ -10,7 +10,7 @@ import pytest
 
 from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.linearize import jacobian_model
-from hsv_casadi.model.vehicle import _point_args
+from hsv_casadi.model.vehicle import point_args
 from hsv_casadi.parameters import Controls
 
 DEG = math.pi / 180
@@ -38,7 +38,7 @@ def _central(fun, x0, h):
 def test_load_jacobians_match_central_differences(paper_model, paper_vehicle, index):
     point = list(_points(paper_vehicle.nominal))[index]
     d = stability_derivatives(paper_model, point)
-    z0, u0, fs = (np.array(a, dtype=float) for a in _point_args(point))
+    z0, u0, fs = (np.array(a, dtype=float) for a in point_args(point))
     y0 = np.concatenate([z0, u0])
     steps = np.array([1e-4, 1e-6, 1e-6, 1e-6, 1e-5, 1e-6, 1e-7, 1e-3])
 

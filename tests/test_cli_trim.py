@@ -518,3 +518,17 @@ def test_python_dash_m_trim(level):
     payload = json.loads(result.stdout)
     assert payload["status"] == "converged"
     assert payload["T0_R"] == pytest.approx(level["T0_R"], rel=1e-9)
+
+
+def test_freestream_set_directly(cli):
+    payload = trim_json(cli, "--mach", "8", "--pressure", "44.95psf", "--temperature", "396.36R",
+                        "--velocity", "7820.45")
+    fc = payload["flight_condition"]
+    assert fc["source"] == "fixed" and fc["pressure_psf"] == 44.95 and fc["temperature_R"] == 396.36
+    assert fc["speed_of_sound_ft_per_s"] == pytest.approx(7820.45 / 8, rel=1e-14)
+    paper = trim_json(cli, "--case-freestream")
+    assert payload["alpha_deg"] == pytest.approx(paper["alpha_deg"], rel=1e-9)
+    default_speed = trim_json(cli, "--mach", "8", "--pressure", "2152Pa", "--temperature", "220K")
+    assert default_speed["flight_condition"]["speed_of_sound_ft_per_s"] == pytest.approx(
+        (1.4 * 1716.5619 * 396.0) ** 0.5, rel=1e-6)
+    assert_one_line_failure(cli("trim", "--mach", "8", "--pressure", "44.95"), 2, "--temperature")

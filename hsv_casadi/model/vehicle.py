@@ -42,14 +42,12 @@ STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
 STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "-", "1/s")
 CONTROLS = ("delta", "A_D", "T0")
 CONTROL_UNITS = ("rad", "-", "R")
-Z_NAMES = ("M", "alpha", "q", "eta", "eta_dot")
 LOADS = ("X", "Z", "M", "Q")
 LOAD_UNITS = ("lb/ft", "lb/ft", "ft*lb/ft", "ft*lb/ft")
 PARTS = ("aero", "thrust", "exhaust")
 FREESTREAM = ("P_inf", "T_inf", "a_inf")
 SCALES = ("k_aero", "k_thrust", "k_exhaust")
 STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
-STATION_UNITS = {"M": "-", "P": "psf", "T": "R"}
 CHECKS = (
     "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression
     "diffuser_start_margin",  # A_D A(M1) - 1 > 0
@@ -120,7 +118,7 @@ class VehicleModel:
 
     def evaluate(self, point: OperatingPoint) -> Loads:
         """Loads, stations and checks at an operating point; raises PhysicsError where invalid."""
-        z, u, fs = _point_args(point)
+        z, u, fs = point_args(point)
         aero, thrust, exhaust, total, stations, th, checks = (
             np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
         checks_d = dict(zip(CHECKS, checks))
@@ -142,7 +140,8 @@ class Loads:
     checks: dict[str, float]
 
 
-def _point_args(point: OperatingPoint):
+def point_args(point: OperatingPoint):
+    """(z, u, fs) of the ``forces`` Functions at an operating point."""
     fs = point.freestream
     return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
 
