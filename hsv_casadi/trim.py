@@ -522,6 +522,7 @@ _PHYSICAL = {
     "alpha_max": "alpha is at its upper limit",
     "eta_min": "the elastic deflection is at its limit",
     "eta_max": "the elastic deflection is at its limit",
+    "control_surface": "the control surface reaches zero flow deflection (alpha + delta, Newtonian limit)",
 }
 
 
@@ -561,7 +562,16 @@ def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solve
         if "u_dot" in residual and abs(residual["u_dot"]) > RESIDUAL_TOLERANCE:
             detail += f", u_dot = {u_dot:.4g} ft/s^2" + (" (thrust short of drag)" if u_dot < 0 else "")
     act = f"; active constraints: {', '.join(limiting)}" if limiting else ""
-    return kind, reason + detail + act
+    given = ""
+    if spec.user_fixed:
+        ranges = variable_ranges(vehicle, condition)
+        given = "; with the fixed " + ", ".join(
+            f"{n} = {_display_value(spec.fixed[n], ranges[n][2])}" for n in spec.user_fixed)
+    return kind, reason + given + detail + act
+
+
+def _display_value(value: float, unit: str) -> str:
+    return f"{math.degrees(value):.6g} {unit}" if unit in ("deg", "deg/s") else f"{value:.6g} {unit}".rstrip(" -")
 
 
 _TRIMMERS: weakref.WeakKeyDictionary[VehicleModel, Trimmer] = weakref.WeakKeyDictionary()

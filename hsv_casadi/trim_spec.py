@@ -49,6 +49,7 @@ class TrimSpec:
     flight_path: float = 0.0  #: [rad]
     load_factor: float | None = None
     notes: tuple[str, ...] = field(default=())
+    user_fixed: tuple[str, ...] = ()  #: the variables the user fixed (beyond the mode's h, q)
 
     @property
     def free(self) -> tuple[str, ...]:
@@ -163,7 +164,7 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     if objective is None:
         objective = "min-control" if n_free > len(ordered) else "none"
     spec = TrimSpec(fixed=fixed, targets=ordered, objective=objective, mode=mode, flight_path=flight_path,
-                    load_factor=load_factor)
+                    load_factor=load_factor, user_fixed=tuple(fix))
     return validate(vehicle, condition, spec)
 
 

@@ -88,6 +88,28 @@ def test_envelope_point_converges_or_says_why(trimmer, atm_model, mach, altitude
         assert f"M = {mach:g}" in tp.message
 
 
+def test_envelope_regions(trimmer):
+    """The box's physics: choking at low Mach and high altitude, over-expansion at low altitude and
+    high Mach, trims in between; a regression that fails (or passes) everywhere is caught."""
+    statuses = {(m, h): trimmer.trim(FlightCondition.from_mach_altitude(m, h)) for m, h in ENVELOPE}
+    for (m, h), tp in statuses.items():
+        if h == 110e3 and m <= 7.0:
+            assert tp.status == "combustor-choked", (m, h, tp.message)
+        if h == 60e3 and m >= 7.0:
+            assert tp.status == "exhaust-over-expanded", (m, h, tp.message)
+        if not tp.converged:
+            assert "active constraints:" in tp.message, tp.message
+    assert sum(tp.converged for tp in statuses.values()) >= 15
+    assert all(statuses[(m, h)].converged for m in (8.0, 9.0, 10.0) for h in (75e3, 90e3, 110e3))
+
+
+def test_failure_message_names_the_fixed_values(trimmer, paper_vehicle):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"theta": 0.0}))
+    assert not tp.converged
+    assert "with the fixed theta = 0 deg" in tp.message
+
+
 def test_envelope_has_both_physical_failure_regions(trimmer):
     choked = trimmer.trim(FlightCondition.from_mach_altitude(5.0, 110e3))
     assert choked.status == "combustor-choked"
