@@ -145,3 +145,13 @@ def _jsonable(value: object) -> object:
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+def bench_main(doc: str, run, argv: list[str] | None = None) -> int:
+    """The command line of a benchmark script: ``--repeat N``, ``--output results.json``."""
+    args = parser(doc.splitlines()[0]).parse_args(argv)
+    check_output(args.output)
+    results = run(args.repeat)
+    if args.output:
+        write_json(args.output, results)
+    return 0

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import Timing, check_output, fmt_time, machine, measure, parser, print_table, ratio, write_json
+from _common import Timing, bench_main, fmt_time, machine, measure, print_table, ratio
 
 from hsv_casadi.case_file import load_case
 from hsv_casadi.derivatives import COLUMNS, row_name, stability_derivatives
@@ -242,12 +242,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
-    check_output(args.output)
-    results = run(args.repeat)
-    if args.output:
-        write_json(args.output, results)
-    return 0
+    return bench_main(__doc__, run, argv)
 
 
 if __name__ == "__main__":

@@ -75,7 +75,7 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
 def load_vehicle(case: str | None) -> Vehicle:
     from hsv_casadi.case_file import DEFAULT_CASE, load_case
 
-    return load_case(case or DEFAULT_CASE)
+    return load_case(DEFAULT_CASE if case is None else case)
 
 
 def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:

@@ -71,3 +71,19 @@ def paper_derivatives(paper_model, paper_vehicle):
     from hsv_casadi.derivatives import stability_derivatives
 
     return stability_derivatives(paper_model, paper_vehicle.nominal)
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run the CLI in-process; returns exit code, stdout and stderr as captured by capsys."""
+    from cli_run import Run
+
+    from hsv_casadi.cli import main
+
+    def run(*argv: str):
+        capsys.readouterr()
+        code = main(list(argv))
+        out, err = capsys.readouterr()
+        return Run(code, out, err)
+
+    return run

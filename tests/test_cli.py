@@ -12,7 +12,6 @@ thrust 3e-4, totals 3e-4 except X_alpha 1e-3 and X_eta 3e-3; structural zeros ex
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
@@ -21,19 +20,18 @@ import string
 import subprocess
 import sys
 import sysconfig
-from dataclasses import dataclass
 from pathlib import Path
 from shutil import which
 
 import numpy as np
 import pytest
 import scipy.io
+from cli_run import Run, invoke
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import FIG6, TABLE5
 from scipy.io import loadmat
 
-from hsv_casadi.cli import main
 from hsv_casadi.units import ALIASES, UNITS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -49,34 +47,6 @@ TABLE_HEADER = ["derivative", "unit", "aero", "thrust", "exhaust", "total"]
 
 # ---------------------------------------------------------------------------------------------
 # helpers
-
-
-@dataclass(frozen=True)
-class Run:
-    code: int
-    out: str
-    err: str
-
-
-def invoke(*argv: str) -> Run:
-    """``main(argv)`` with stdout/stderr captured (usable outside function-scoped fixtures)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return Run(code, out.getvalue(), err.getvalue())
-
-
-@pytest.fixture
-def cli(capsys):
-    """Run the CLI in-process; returns exit code, stdout and stderr as captured by capsys."""
-
-    def run(*argv: str) -> Run:
-        capsys.readouterr()
-        code = main(list(argv))
-        out, err = capsys.readouterr()
-        return Run(code, out, err)
-
-    return run
 
 
 def assert_one_line_failure(run: Run, code: int, *words: str) -> str:

@@ -9,7 +9,6 @@ on stdout); never a traceback.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
@@ -17,13 +16,11 @@ import math
 import re
 import subprocess
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 import scipy.io
-
-from hsv_casadi.cli import main
+from cli_run import Run, invoke
 
 FT_PER_M = 1.0 / 0.3048
 R_AIR_FT = 287.05287 * FT_PER_M**2 / 1.8  # ft^2/(s^2 R), = 1716.56
@@ -36,32 +33,6 @@ BASE = ("--mach", "8", "--altitude", "85000ft")
 
 # ---------------------------------------------------------------------------------------------
 # helpers
-
-
-@dataclass(frozen=True)
-class Run:
-    code: int
-    out: str
-    err: str
-
-
-def invoke(*argv: str) -> Run:
-    """``main(argv)`` with stdout/stderr captured (usable in module-scoped fixtures)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return Run(code, out.getvalue(), err.getvalue())
-
-
-@pytest.fixture
-def cli(capsys):
-    def run(*argv: str) -> Run:
-        capsys.readouterr()
-        code = main(list(argv))
-        out, err = capsys.readouterr()
-        return Run(code, out, err)
-
-    return run
 
 
 def trim_json(cli, *argv: str) -> dict:

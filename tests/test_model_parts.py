@@ -19,7 +19,7 @@ DEG = math.pi / 180
 def test_plume_functions_match_the_reference_across_the_series_switch(P):
     F, J = (float(v) for v in plume_functions(P))
     ref = analytic.plume_functions(P)
-    assert F == pytest.approx(ref.F, rel=2e-13) and J == pytest.approx(ref.J, rel=2e-13)
+    assert pytest.approx(ref.F, rel=2e-13) == F and pytest.approx(ref.J, rel=2e-13) == J
 
 
 def test_plume_function_derivatives_are_continuous_and_exact():
