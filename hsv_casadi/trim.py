@@ -63,6 +63,16 @@ _IPOPT = {
 
 
 @dataclass(frozen=True)
+class WarmData:
+    """What a warm start from a trim can reuse: multipliers of the conditions and the Hessian of
+    the Lagrangian in the scaled variables ``scales`` (a chord matrix; refreshed when it fails)."""
+
+    scales: np.ndarray
+    multipliers: np.ndarray | None
+    hessian: np.ndarray | None
+
+
+@dataclass(frozen=True)
 class TrimPoint:
     """A trim result. Internal units; ``x`` = [h, u, alpha, theta, q, eta, eta_dot], ``u`` = [delta, A_D, T0]."""
 
@@ -90,6 +100,8 @@ class TrimPoint:
     method: str  #: "newton", "ipopt", "newton (warm)", "ipopt (warm)", "ipopt (feasibility)", ...
     objective_value: float = float("nan")
     notes: tuple[str, ...] = field(default=())
+    #: solver state a later warm start reuses (multipliers, Hessian); not part of the result
+    warm_data: WarmData | None = field(default=None, compare=False, repr=False)
 
     def value(self, name: str) -> float:
         """A state or control by name (internal units); ``value("u")`` is the body-axis speed."""
@@ -110,6 +122,34 @@ class TrimPoint:
     @property
     def w(self) -> np.ndarray:
         return np.concatenate([self.x, self.u])
+
+
+class _Flat:
+    """A Function whose outputs come back as numpy arrays through one dense vector.
+
+    Converting each casadi output to numpy costs about as much as evaluating a small one; one
+    concatenated output and numpy views keep the Newton loops' overhead down.
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+        outs = fn(*args)
+        outs = outs if isinstance(outs, (list, tuple)) else [outs]
+        self.shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+        self.names = fn.name_out()
+        self.fn = fn
+        self.flat = ca.Function(fn.name() + "_flat", args, [ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs))])
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        v = np.asarray(self.flat(*args)).ravel()
+        out, k = [], 0
+        for r, c in self.shapes:
+            out.append(v[k:k + r * c].reshape((r, c), order="F"))
+            k += r * c
+        return out
+
+    def name_out(self) -> list[str]:
+        return self.names
 
 
 class Trimmer:
@@ -174,20 +214,21 @@ class Trimmer:
             {"x": w_hat, "p": ca.vertcat(P, flags), "f": lsq, "g": ca.vertcat(cond[:2], ineq)},
             {**_IPOPT, "ipopt.max_iter": 200})
         # everything a TrimPoint reports, from the model's own f and outputs, in one call
-        self.report = ca.Function("trim_report", [w_hat, P], [*out, xdot, cond, ineq, J], ["w_hat", "P"],
-                                  [*names, "xdot", "conditions", "inequalities", "objective"])
-        self.newton_system = ca.Function("trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
-                                         ["w_hat", "P"], ["conditions", "inequalities", "jacobian"])
+        self.report = _Flat(ca.Function("trim_report", [w_hat, P], [*out, xdot, cond, ineq, J], ["w_hat", "P"],
+                                        [*names, "xdot", "conditions", "inequalities", "objective"]))
+        self.newton_system = _Flat(ca.Function(
+            "trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
+            ["w_hat", "P"], ["conditions", "inequalities", "jacobian"]))
         lam = ca.SX.sym("lam", len(CONDITIONS))
         lagrangian = J + ca.dot(lam, cond)
         grad_L = ca.gradient(lagrangian, w_hat)
-        self.kkt_gradient = ca.Function(
+        self.kkt_gradient = _Flat(ca.Function(
             "trim_kkt_gradient", [w_hat, lam, P], [grad_L, cond, ineq, ca.jacobian(cond, w_hat)],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"])
-        self.kkt_system = ca.Function(
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"]))
+        self.kkt_system = _Flat(ca.Function(
             "trim_kkt_system", [w_hat, lam, P],
             [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"])
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"]))
 
     # -- parameters and bounds --------------------------------------------------------------
     def _parameters(self, condition: FlightCondition, spec: TrimSpec, scales) -> np.ndarray:
@@ -279,10 +320,10 @@ class Trimmer:
             elif spec.degrees_of_freedom == 0:
                 w_newton = self._newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
             else:
-                w_newton = self._kkt_newton(w0 / s, P, spec, lo / s, hi / s, steps=8)
+                w_newton = self._kkt_newton(w0 / s, P, spec, lo / s, hi / s, steps=8, warm=warm_start.warm_data)
             if w_newton is not None:
                 return self._result(condition, spec, w_newton[0] * s, P, "Newton converged", w_newton[1], t_start,
-                                    "newton (warm)")
+                                    "newton (warm)", warm=w_newton[2] if len(w_newton) > 2 else None)
             starts = [w0]
             method = "ipopt (warm)"
         else:
@@ -293,7 +334,7 @@ class Trimmer:
                 w_newton = self._cold_newton(w0, P, spec, lo, hi)
                 if w_newton is not None:
                     return self._result(condition, spec, w_newton[0] * s, P, "Newton converged", w_newton[1],
-                                        t_start, "newton")
+                                        t_start, "newton", warm=w_newton[2] if len(w_newton) > 2 else None)
             result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
             if result.converged:
                 return result
@@ -326,7 +367,9 @@ class Trimmer:
         w_hat = np.asarray(sol["x"]).ravel()
         polished = self._newton(w_hat, P, spec, lo / s, hi / s, steps=4, require=False)
         w = (w_hat if polished is None else polished[0]) * s
-        return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method)
+        lam = np.asarray(sol["lam_g"]).ravel()[:len(CONDITIONS)]
+        return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method,
+                            warm=WarmData(s.copy(), lam, None) if np.all(np.isfinite(lam)) else None)
 
     def _newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int, require: bool = True):
         """Minimum-norm Gauss-Newton steps on the targeted conditions over the free variables.
@@ -379,29 +422,35 @@ class Trimmer:
         if square is None:
             return None
         optimum = self._kkt_newton(square[0], P, spec, lo / s, hi / s, steps=12)
-        return None if optimum is None else (optimum[0], square[1] + optimum[1])
+        return None if optimum is None else (optimum[0], square[1] + optimum[1], optimum[2])
 
-    def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int):
+    def _kkt_newton(self, w_hat, P, spec: TrimSpec, lo_hat, hi_hat, steps: int, warm: WarmData | None = None):
         """Newton on the optimality conditions of the equality-constrained problem (warm start).
 
-        Valid where no inequality or bound is active, which is checked at the answer; the
-        multipliers start from the least-squares estimate at the warm point. Returns the scaled
-        optimum and the steps taken, or None (then IPOPT solves from the same start). A point is accepted only with
-        the conditions at round-off, stationarity below 1e-10 and a positive definite reduced
+        Valid where no inequality or bound is active, which is checked at the answer. The
+        multipliers start from the neighbour's (``warm``) or the least-squares estimate, and the
+        Hessian of the Lagrangian from the neighbour's: a chord method that re-evaluates it only
+        when the residual stops falling tenfold a step. Returns (scaled optimum, steps, WarmData)
+        or None (then IPOPT solves from the same start). A point is accepted only with the
+        conditions at round-off, stationarity below 1e-10 and a positive definite reduced
         Hessian, so it is the minimum IPOPT finds, not another stationary point.
         """
         rows = [i for i, c in enumerate(CONDITIONS) if c in spec.targets]
         cols = [i for i, v in enumerate(VARIABLES) if v not in spec.fixed]
         n, m = len(cols), len(rows)
         w = np.array(w_hat, dtype=float)
-        lam = np.zeros(len(CONDITIONS))
-        gJ, _, _, jac = (np.asarray(v) for v in self.kkt_gradient(w, lam, P))  # at lam = 0: grad J
-        lam[rows] = -np.linalg.lstsq(jac[np.ix_(rows, cols)].T, gJ.ravel()[cols], rcond=None)[0]
-        Hc = None
+        usable = warm is not None and np.array_equal(warm.scales, self.scales)
+        H = warm.hessian if usable else None
+        if usable and warm.multipliers is not None:
+            lam = warm.multipliers.copy()
+        else:
+            lam = np.zeros(len(CONDITIONS))
+            gJ, _, _, jac = (np.asarray(v) for v in self.kkt_gradient(w, lam, P))  # at lam = 0: grad J
+            lam[rows] = -np.linalg.lstsq(jac[np.ix_(rows, cols)].T, gJ.ravel()[cols], rcond=None)[0]
+        lam[[i for i in range(len(CONDITIONS)) if i not in rows]] = 0.0
+        Hc = None if H is None else H[np.ix_(cols, cols)]
         F_norm = np.inf
         for k in range(steps + 1):
-            # chord method: the Hessian of the Lagrangian (the costly part) is re-evaluated only
-            # when the residual stops falling tenfold per step
             if Hc is None:
                 gL, cond, ineq, jac, H = (np.asarray(v) for v in self.kkt_system(w, lam, P))
                 Hc = H[np.ix_(cols, cols)]
@@ -409,7 +458,7 @@ class Trimmer:
                 gL, cond, ineq, jac = (np.asarray(v) for v in self.kkt_gradient(w, lam, P))
             F = np.concatenate([gL.ravel()[cols], cond.ravel()[rows]])
             Jg = jac[np.ix_(rows, cols)]
-            done = np.max(np.abs(F[n:])) <= 1e-14 and np.max(np.abs(F[:n])) <= 1e-12
+            done = np.max(np.abs(F[n:])) <= 1e-13 and np.max(np.abs(F[:n])) <= 1e-11
             if done or k == steps or not np.all(np.isfinite(F)):
                 break
             if np.max(np.abs(F)) > 0.1 * F_norm:
@@ -424,7 +473,7 @@ class Trimmer:
             w = w.copy()
             w[cols] += d[:n]
             lam[rows] += d[n:]
-        if not (np.max(np.abs(F[n:])) <= 1e-12 and np.max(np.abs(F[:n])) <= 1e-10):
+        if not (np.max(np.abs(F[n:])) <= 1e-13 and np.max(np.abs(F[:n])) <= 1e-11):
             return None
         inside = (np.all(w[cols] >= lo_hat[cols] + 1e-6) and np.all(w[cols] <= hi_hat[cols] - 1e-6)
                   and np.all(ineq.ravel() >= 1e-6))
@@ -433,9 +482,12 @@ class Trimmer:
         _, sv, vt = np.linalg.svd(Jg)
         Z = vt[int(np.sum(sv > 1e-12 * sv.max())):].T
         reduced = Z.T @ Hc @ Z
-        return (w, k) if np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0) else None
+        if not np.all(np.linalg.eigvalsh(0.5 * (reduced + reduced.T)) > 0):
+            return None
+        return w, k, WarmData(self.scales.copy(), lam.copy(), H)
 
-    def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method) -> TrimPoint:
+    def _result(self, condition, spec, w, P, solver_status, iterations, t_start, method,
+                warm: WarmData | None = None) -> TrimPoint:
         x, u = w[:7], w[7:]
         p_model = P[14:]
         out = dict(zip(self.report.name_out(), self.report(w / self.scales, P)))
@@ -457,12 +509,13 @@ class Trimmer:
         loads = {k: np.asarray(out[k], dtype=float).ravel() for k in ("aero", "thrust", "exhaust", "total")}
         return TrimPoint(
             condition=condition, spec=spec, x=np.array(x), u=np.array(u), p=np.array(p_model),
-            freestream_mode=self.model.freestream_mode, mach=float(out["mach"]),
-            dynamic_pressure=float(out["q_inf"]), stations=stations, thrust=float(out["thrust_lbf_per_ft"]),
+            freestream_mode=self.model.freestream_mode, mach=float(out["mach"][0, 0]),
+            dynamic_pressure=float(out["q_inf"][0, 0]), stations=stations, thrust=float(out["thrust_lbf_per_ft"][0, 0]),
             loads=loads, margins=margins, residual=residual, residual_norm=rnorm, converged=converged,
             status=status, message=message, active_constraints=active, solver_status=str(solver_status),
             iterations=int(iterations), wall_time=time.perf_counter() - t_start, method=method,
-            objective_value=float(J[0]) if spec.degrees_of_freedom > 0 else float("nan"), notes=spec.notes)
+            objective_value=float(J[0]) if spec.degrees_of_freedom > 0 else float("nan"), notes=spec.notes,
+            warm_data=warm)
 
     _BOUNDED = ("delta", "A_D", "T0", "alpha", "eta")
 
