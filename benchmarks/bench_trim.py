@@ -318,7 +318,8 @@ class _EvaluationCounter:
         self.helpers: list[_Counting] = []
         self.derivative_helpers: list[_Counting] = []
         for name, fn in list(vars(self.trimmer).items()):
-            if isinstance(fn, ca.Function) and fn.class_name() != "IpoptInterface":
+            is_helper = isinstance(fn, ca.Function) and fn.class_name() != "IpoptInterface"
+            if is_helper or isinstance(getattr(fn, "flat", None), ca.Function):  # also the flattened helpers
                 counting = _Counting(fn)
                 setattr(self.trimmer, name, counting)
                 self.helpers.append(counting)
