@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from hsv_casadi import __version__
+from hsv_casadi.cli_options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.export import Report
 from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
@@ -30,37 +31,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def parse_number(flag: str, text: str) -> float:
-    """A plain finite number from the command line (dimensionless options)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{flag} {text!r}: not a number") from None
-    if not math.isfinite(value):
-        raise InputError(f"{flag} {text}: not a finite number")
-    return value
-
-
-def parse_mach(text: str) -> float:
-    from hsv_casadi.flight import check_mach
-
-    value = parse_number("--mach", text)
-    check_mach(value, what="--mach")
-    return value
-
-
-def add_case_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--case", default=None, metavar="NAME|PATH",
-                   help="vehicle case file: a name in trim_cases/ or a path (default: chavez_schmidt_1994)")
-
-
-def add_output_options(p: argparse.ArgumentParser, formats: Sequence[str] = ("table", "json", "csv"),
-                       suffixes: str = ".json, .csv") -> None:
-    p.add_argument("--format", choices=formats, default="table", help="what to print on stdout (default: table)")
-    p.add_argument("--output", metavar="PATH", default=None,
-                   help=f"also write a file; the format follows the suffix ({suffixes})")
-
-
 def add_point_options(p: argparse.ArgumentParser) -> None:
     """Operating-point overrides of the paper's fixed freestream (derivatives, modes)."""
     p.add_argument("--mach", type=str, default=None,
@@ -70,12 +40,6 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ad", type=str, default=None, help="diffuser area ratio A_D, in (0, 1)")
     p.add_argument("--t0", type=str, default=None,
                    help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
-
-
-def load_vehicle(case: str | None) -> Vehicle:
-    from hsv_casadi.case_file import DEFAULT_CASE, load_case
-
-    return load_case(DEFAULT_CASE if case is None else case)
 
 
 def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:

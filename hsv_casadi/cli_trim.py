@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from hsv_casadi.cli import parse_mach, parse_number
+from hsv_casadi.cli_options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.export import Report
 from hsv_casadi.units import parse_quantity
@@ -128,7 +128,6 @@ def trim_spec(vehicle, condition, args):
 
 
 def _solve(args):
-    from hsv_casadi.cli import load_vehicle
     from hsv_casadi.trim import TrimSession, trimmer_for
 
     vehicle = load_vehicle(args.case)
@@ -160,7 +159,6 @@ def _cmd_linearize(args) -> tuple[Report, int]:
 
 
 def add_trim_commands(sub) -> None:
-    from hsv_casadi.cli import add_case_option, add_output_options
 
     t = sub.add_parser("trim", help="trim at a flight condition (IPOPT) and show the linear modes",
                        description="Trim the vehicle at a flight condition: level flight by default, climb/descent "

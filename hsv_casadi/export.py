@@ -71,7 +71,9 @@ class Report:
             else:
                 from scipy.io import savemat
 
-                savemat(path, self.arrays)
+                # string arrays as cell arrays of char (MATLAB cellstr), not space-padded char matrices
+                savemat(path, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
+                               for k, v in ((k, np.asarray(v)) for k, v in self.arrays.items())})
         except OSError as exc:
             raise InputError(f"--output {path}: cannot write ({exc.strerror})") from exc
         return path

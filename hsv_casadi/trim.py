@@ -638,13 +638,17 @@ def trimmer_for(model: VehicleModel) -> Trimmer:
 
 
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
-         warm_start: TrimPoint | None = None, **spec_options) -> TrimPoint:
-    """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`."""
+         warm_start: TrimPoint | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0),
+         **spec_options) -> TrimPoint:
+    """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`.
+
+    ``force_scales`` = (k_aero, k_thrust, k_exhaust) scale the load parts (uncertainty studies).
+    """
     if spec is None:
         spec = steady_spec(model.vehicle, condition, **spec_options)
     elif spec_options:
         raise ValueError("give either spec or steady_spec options, not both")
-    return trimmer_for(model).trim(condition, spec, warm_start=warm_start)
+    return trimmer_for(model).trim(condition, spec, warm_start=warm_start, force_scales=force_scales)
 
 
 def require_converged(tp: TrimPoint) -> TrimPoint:

@@ -320,3 +320,15 @@ def test_python_control_export_keeps_names(level, atm_model):
     assert list(sys.input_labels) == ["delta", "A_D", "T0"]
     np.testing.assert_array_equal(sys.A, lin.A)
     np.testing.assert_allclose(np.sort_complex(sys.poles()), np.sort_complex(lin.eigenvalues()), rtol=1e-9)
+
+
+def test_force_scales_change_the_trim(atm_model):
+    """A 10 % thrust shortfall needs more heat to balance the same drag."""
+    from hsv_casadi.trim import trim
+
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    nominal = trim(atm_model, c)
+    weak = trim(atm_model, c, force_scales=(1.0, 0.9, 1.0))
+    assert nominal.converged and weak.converged
+    assert weak.T0 > nominal.T0
+    np.testing.assert_array_equal(weak.p, [1.0, 0.9, 1.0])
