@@ -22,3 +22,15 @@ def invoke(*argv: str) -> Run:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(list(argv))
     return Run(code, out.getvalue(), err.getvalue())
+
+
+def mat_strings(array) -> list[str]:
+    """A list of strings from a loaded .mat cellstr (object array of char arrays) or char matrix."""
+    import numpy as np
+
+    out = []
+    for item in np.asarray(array, dtype=object).ravel():
+        if isinstance(item, np.ndarray):
+            item = item.ravel()[0] if item.size else ""
+        out.append(str(item).strip())
+    return out

@@ -26,7 +26,7 @@ from shutil import which
 import numpy as np
 import pytest
 import scipy.io
-from cli_run import Run, invoke
+from cli_run import Run, invoke, mat_strings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import FIG6, TABLE5
@@ -218,7 +218,7 @@ def test_derivatives_array_output(cli, tmp_path, suffix, nominal_json):
         names = [str(n) for n in data["names"]]
     else:
         data = loadmat(path)
-        names = [str(n).strip() for n in data["names"]]
+        names = mat_strings(data["names"])
     assert names == list(TABLE5)
     total = np.ravel(data["total"])
     expected = [nominal_json["derivatives"][n]["total"] for n in names]

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.io
-from cli_run import Run, invoke
+from cli_run import Run, invoke, mat_strings
 
 FT_PER_M = 1.0 / 0.3048
 R_AIR_FT = 287.05287 * FT_PER_M**2 / 1.8  # ft^2/(s^2 R), = 1716.56
@@ -380,7 +380,7 @@ def lin_json(lin_files) -> dict:
 
 
 def _strings(array) -> list[str]:
-    return [str(s).strip() for s in np.asarray(array).ravel()]
+    return mat_strings(array)
 
 
 def _loaded(lin_files, fmt: str) -> dict:
