@@ -34,3 +34,15 @@ def mat_strings(array) -> list[str]:
             item = item.ravel()[0] if item.size else ""
         out.append(str(item).strip())
     return out
+
+
+def assert_one_line_failure(run: Run, code: int, *words: str) -> str:
+    """Exit ``code``, nothing on stdout, exactly one stderr line containing every word."""
+    assert "Traceback" not in run.err, run.err
+    assert run.code == code, (run.code, run.err)
+    assert run.out == "", run.out[:300]
+    lines = run.err.splitlines()
+    assert len(lines) == 1, run.err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    return lines[0]

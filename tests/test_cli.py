@@ -26,7 +26,7 @@ from shutil import which
 import numpy as np
 import pytest
 import scipy.io
-from cli_run import Run, invoke, mat_strings
+from cli_run import assert_one_line_failure, invoke, mat_strings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import FIG6, TABLE5
@@ -48,17 +48,6 @@ TABLE_HEADER = ["derivative", "unit", "aero", "thrust", "exhaust", "total"]
 # ---------------------------------------------------------------------------------------------
 # helpers
 
-
-def assert_one_line_failure(run: Run, code: int, *words: str) -> str:
-    """Exit ``code``, nothing on stdout, exactly one stderr line containing every word."""
-    assert "Traceback" not in run.err, run.err
-    assert run.code == code, (run.code, run.err)
-    assert run.out == "", run.out[:300]
-    lines = run.err.splitlines()
-    assert len(lines) == 1, run.err
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-    return lines[0]
 
 
 def assert_matches_table5(name: str, column: str, value: float) -> None:

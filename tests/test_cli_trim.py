@@ -20,7 +20,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.io
-from cli_run import Run, invoke, mat_strings
+from cli_run import assert_one_line_failure, invoke, mat_strings
 
 FT_PER_M = 1.0 / 0.3048
 R_AIR_FT = 287.05287 * FT_PER_M**2 / 1.8  # ft^2/(s^2 R), = 1716.56
@@ -45,16 +45,6 @@ def trim_json(cli, *argv: str) -> dict:
     assert payload["residual_norm"] <= 1e-9
     return payload
 
-
-def assert_one_line_failure(run: Run, code: int, *words: str) -> str:
-    assert "Traceback" not in run.err, run.err
-    assert run.code == code, (run.code, run.err)
-    assert run.out == "", run.out[:300]
-    lines = run.err.splitlines()
-    assert len(lines) == 1, run.err
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-    return lines[0]
 
 
 def speed_of_sound(temperature_R: float) -> float:
