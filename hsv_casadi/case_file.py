@@ -77,7 +77,8 @@ class _Key:
         """What the key takes, for messages: ``a length: length_ft, length_m, ...``."""
         if self.dimension == _DIMENSIONLESS:
             return "dimensionless, no unit suffix"
-        return f"a {self.dimension.replace('_', ' ')}: {', '.join(self.spellings())}"
+        word = self.dimension.replace("_", " ")
+        return f"{'an' if word[0] in 'aeiou' else 'a'} {word}: {', '.join(self.spellings())}"
 
 
 def _optional(*keys: _Key) -> tuple[_Key, ...]:

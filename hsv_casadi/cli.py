@@ -177,7 +177,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         text = report.render(args.format)
         if args.output is not None:
             report.write(args.output)  # a refused path fails before anything is printed
-        sys.stdout.write(text.rstrip("\n") + "\n")
+        try:
+            sys.stdout.write(text.rstrip("\n") + "\n")
+            sys.stdout.flush()
+        except OSError as exc:
+            print(f"{prefix}: cannot write the output to stdout ({exc.strerror})", file=sys.stderr)
+            return 1
         if code and report.error:
             print(f"{prefix}: no answer: {report.error}", file=sys.stderr)
         return code

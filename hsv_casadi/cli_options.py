@@ -13,6 +13,8 @@ from hsv_casadi.parameters import Vehicle
 def parse_number(flag: str, text: str) -> float:
     """A plain finite number from the command line (dimensionless options)."""
     try:
+        if "_" in text:
+            raise ValueError(text)
         value = float(text)
     except ValueError:
         raise InputError(f"{flag} {text!r}: not a number") from None

@@ -86,6 +86,8 @@ def flight_condition(vehicle, args):
                                                              what="--temperature")
     given = {k for k, v in (("mach", mach), ("altitude", alt), ("velocity", vel), ("dynamic-pressure", qbar),
                             ("pressure", P), ("temperature", T)) if v is not None}
+    if args.case_freestream and given - {"mach"}:
+        raise InputError("--case-freestream sets the freestream directly; it takes only --mach besides")
     if given & {"pressure", "temperature"}:
         if not {"mach", "pressure", "temperature"} <= given or given - {"mach", "pressure", "temperature",
                                                                          "velocity", "altitude"}:
@@ -118,6 +120,8 @@ def trim_spec(vehicle, condition, args):
         fix[name] = value
     for text in args.target:
         name, value = _assignment("--target", text, TARGET_UNITS)
+        if name in targets and targets[name] != value:
+            raise InputError(f"--target {name} given twice with different values")
         targets[name] = value
     gamma = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
     n = None

@@ -43,6 +43,13 @@ class FlightCondition:
         """q = rho V^2 / 2 [psf]."""
         return 0.5 * self.density * self.velocity**2
 
+    def describe(self) -> str:
+        """``M = 8, h = 85,000 ft``; a freestream set directly has no altitude in the physics."""
+        if self.source == "fixed":
+            return f"M = {self.mach:.6g}" + (f" (stated altitude {self.altitude:,.0f} ft, not used)"
+                                               if self.altitude else "")
+        return f"M = {self.mach:.6g}, h = {self.altitude:,.0f} ft"
+
     def freestream(self) -> Freestream:
         return Freestream(self.mach, self.pressure, self.temperature, self.velocity)
 
@@ -90,9 +97,10 @@ class FlightCondition:
         from hsv_casadi.atmosphere import R_AIR
 
         check_mach(mach)
-        for name, value, unit in (("pressure", pressure, "psf"), ("temperature", temperature, "R")):
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"free-stream {name} = {value!r} {unit}: must be a positive finite number")
+        for name, value, unit, lo, hi in (("pressure", pressure, "psf", 1e-4, 1e4),
+                                          ("temperature", temperature, "R", 50.0, 2000.0)):
+            if not (math.isfinite(value) and lo <= value <= hi):
+                raise InputError(f"free-stream {name} = {value!r} {unit}: outside [{lo:g}, {hi:g}] {unit}")
         if velocity is None:
             velocity = mach * math.sqrt(GAMMA_AIR * R_AIR * temperature)
         check_mach(velocity / math.sqrt(GAMMA_AIR * R_AIR * temperature), what="Mach number from --velocity")

@@ -136,13 +136,6 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     return Report(table, payload, csv_header, csv_rows, {"A": lin.A, "B": lin.B, "eigenvalues": eig})
 
 
-def where_text(c) -> str:
-    """``M = 8, h = 85,000 ft``; a freestream set directly has no altitude in the physics."""
-    if c.source == "fixed":
-        return f"M = {c.mach:.6g}" + (f" (stated altitude {c.altitude:,.0f} ft, not used)" if c.altitude else "")
-    return f"M = {c.mach:.6g}, h = {c.altitude:,.0f} ft"
-
-
 def condition_json(c) -> dict:
     return {
         "source": c.source,
@@ -176,7 +169,34 @@ def trim_values(tp) -> list[tuple[str, str, float, str]]:
         ("h_ft", "h", tp.h, "ft"),
         ("thrust_lbf_per_ft", "thrust", tp.thrust, "lbf/ft"),
         ("q_inf_psf", "q_inf (vehicle gamma)", tp.dynamic_pressure, "psf"),
+        *([("load_factor", "load factor n", tp.spec.load_factor, "-")] if tp.spec.load_factor is not None else []),
     ]
+
+
+_RATES = (  # name, index in xdot, display unit, key unit, factor, target condition
+    ("h_dot", 0, "ft/s", "ft_per_s", 1.0, "h_dot"),
+    ("u_dot", 1, "ft/s^2", "ft_per_s2", 1.0, "u_dot"),
+    ("alpha_dot", 2, "deg/s", "deg_per_s", 180 / math.pi, "alpha_dot"),
+    ("theta_dot", 3, "deg/s", "deg_per_s", 180 / math.pi, "theta_dot"),
+    ("q_dot", 4, "deg/s^2", "deg_per_s2", 180 / math.pi, "q_dot"),
+    ("eta_dot", 5, "1/s", "per_s", 1.0, "eta_dot"),
+    ("eta_ddot", 6, "1/s^2", "per_s2", 1.0, "eta_ddot"),
+)
+
+
+def rate_rows(tp) -> list[dict]:
+    """Every state derivative at the point with its target (or 'free' where released)."""
+    rows = []
+    for name, i, unit, key_unit, fac, cond in _RATES:
+        target = tp.spec.targets.get(cond)
+        if cond == "theta_dot" and target is None and "q" in tp.spec.fixed:
+            target = tp.spec.fixed["q"]  # theta_dot = q identically
+        if cond == "eta_dot" and target is None and "eta_dot" in tp.spec.fixed:
+            target = tp.spec.fixed["eta_dot"]
+        rows.append({"name": name, "value": float(tp.xdot[i] * fac), "unit": unit, "key_unit": key_unit,
+                     "target_value": None if target is None else float(target * fac),
+                     "target": "free" if target is None else f"{target * fac:.6g}"})
+    return rows
 
 
 def margin_rows(vehicle, tp) -> list[dict]:
@@ -234,7 +254,7 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
     c = tp.condition
     src = ("US 1976 atmosphere" if c.source == "atmosphere" else "freestream set directly")
     head = [
-        f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at {where_text(c)} ({src})",
+        f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at {c.describe()} ({src})",
         f"freestream: P = {c.pressure:.5g} psf, T = {c.temperature:.5g} R, a = {c.speed_of_sound:.6g} ft/s, "
         f"V = {c.velocity:.6g} ft/s, q = rho V^2/2 = {c.dynamic_pressure:.5g} psf",
         f"status: {tp.status}" + ("" if tp.converged else f": {tp.message}"),
@@ -251,11 +271,15 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         ["station", "M [-]", "P [psf]", "T [R]"],
         [[name, st[f"M{k}"], st[f"P{k}"], st[f"T{k}"]] for name, k in
          (("1 diffuser inlet", "1"), ("2 combustor inlet", "2"), ("3 combustor exit", "3"), ("e engine exit", "e"))])
+    rates = rate_rows(tp)
+    rate_table = format_table(["rate", "value", "target", "unit"],
+                              [[r["name"], r["value"], r["target"], r["unit"]] for r in rates])
     mrows = margin_rows(vehicle, tp)
     margins = format_table(
         ["constraint", "quantity", "value", "limit", "margin (>= 0 holds)", "unit"],
         [[r["constraint"], r["quantity"], r["value"], r["limit"], r["margin"], r["unit"]] for r in mrows])
-    parts = [*head, "", values, "", "Engine stations", stations, "", "Constraints", margins]
+    parts = [*head, "", values, "", "Rates at the point (f evaluated there; target 'free' = released)", rate_table,
+             "", "Engine stations", stations, "", "Constraints", margins]
     payload = {
         "status": tp.status,
         "case": vehicle.name,
@@ -266,6 +290,9 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         "stations": {**{k: v for k, v in st.items() if k[0] == "M"},
                      **{f"{k}_psf": v for k, v in st.items() if k[0] == "P"},
                      **{f"{k}_R": v for k, v in st.items() if k[0] == "T"}},
+        "load_factor": tp.spec.load_factor,
+        "rates": {f"{r['name']}_{r['key_unit']}": r["value"] for r in rates},
+        "targets": {f"{r['name']}_{r['key_unit']}": r["target_value"] for r in rates if r["target_value"] is not None},
         "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "limit", "margin", "unit")} for r in mrows},
         "active_constraints": list(tp.active_constraints),
         "residual": tp.residual,
@@ -303,7 +330,7 @@ def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
     B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B)], floatfmt="{:.5g}")
     c = tp.condition
     text = "\n".join([
-        f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, {where_text(c)}: "
+        f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, {c.describe()}: "
         "x_dot = A x + B u, y = x (C = I, D = 0)",
         f"trim: alpha = {math.degrees(tp.alpha):.6g} deg, delta = {math.degrees(tp.delta):.6g} deg, "
         f"A_D = {tp.A_D:.6g}, T0 = {tp.T0:.6g} R, eta = {tp.eta:.6g}; residual {tp.residual_norm:.1e}",

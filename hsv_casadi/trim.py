@@ -32,7 +32,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.errors import PhysicsError
+from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import LinearModel, jacobian_model
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
@@ -85,6 +85,7 @@ class TrimPoint:
     mach: float  #: M_inf at the solution
     dynamic_pressure: float  #: the model's q_inf = gamma M^2 P / 2 (vehicle gamma) [psf]
     stations: dict[str, float]
+    xdot: np.ndarray  #: f(x, u, p) at the point: [h_dot, u_dot, alpha_dot, theta_dot, q_dot, eta_dot, eta_ddot]
     thrust: float  #: engine thrust Th [lb/ft]
     loads: dict[str, np.ndarray]  #: aero, thrust, exhaust, total: [X, Z, M, Q]
     margins: dict[str, float]  #: >= 0 where the constraint holds; MARGIN_DEFINITIONS, bounds in deg, -, R
@@ -300,6 +301,9 @@ class Trimmer:
         ``force_scales`` are the uncertainty factors (k_aero, k_thrust, k_exhaust) of the model's p.
         """
         spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
+        if len(force_scales) != 3 or not all(math.isfinite(k) and k > 0.0 for k in force_scales):
+            raise InputError(f"force_scales = {tuple(force_scales)!r}: three positive finite factors "
+                             "(k_aero, k_thrust, k_exhaust)")
         t_start = time.perf_counter()
         P = self._parameters(condition, spec, force_scales)
         lo, hi = self._bounds(spec, condition)
@@ -510,7 +514,8 @@ class Trimmer:
         return TrimPoint(
             condition=condition, spec=spec, x=np.array(x), u=np.array(u), p=np.array(p_model),
             freestream_mode=self.model.freestream_mode, mach=float(out["mach"][0, 0]),
-            dynamic_pressure=float(out["q_inf"][0, 0]), stations=stations, thrust=float(out["thrust_lbf_per_ft"][0, 0]),
+            dynamic_pressure=float(out["q_inf"][0, 0]), stations=stations, xdot=np.asarray(out["xdot"]).ravel(),
+            thrust=float(out["thrust_lbf_per_ft"][0, 0]),
             loads=loads, margins=margins, residual=residual, residual_norm=rnorm, converged=converged,
             status=status, message=message, active_constraints=active, solver_status=str(solver_status),
             iterations=int(iterations), wall_time=time.perf_counter() - t_start, method=method,
@@ -579,14 +584,35 @@ _PHYSICAL = {
 }
 
 
+def _imbalances(residual: dict[str, float]) -> list[str]:
+    """The unbalanced equations of the best point, in physical terms (the larger ones first)."""
+    words = {
+        "u_dot": ("thrust exceeds drag", "thrust falls short of drag"),
+        "alpha_dot": ("lift falls short of weight", "lift exceeds weight"),
+        "q_dot": ("a nose-up pitching moment remains", "a nose-down pitching moment remains"),
+        "eta_ddot": ("the elastic mode is not in equilibrium",) * 2,
+        "eta_dot": ("the elastic mode is moving",) * 2,
+        "theta_dot": ("the pitch rate misses its target",) * 2,
+        "h_dot": ("the climb rate misses its target",) * 2,
+        "speed": ("the speed misses the flight condition",) * 2,
+    }
+    big = [k for k, v in residual.items() if abs(v) > RESIDUAL_TOLERANCE]
+    if not big:
+        return []
+    top = max(abs(residual[k]) for k in big)
+    big = sorted((k for k in big if abs(residual[k]) >= 0.1 * top), key=lambda k: -abs(residual[k]))
+    return [f"{words[k][0 if residual[k] > 0 else 1]} ({k} residual {residual[k]:.3g}, scaled)" for k in big]
+
+
 def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solver_status) -> tuple[str, str]:
-    """A failure kind and a message in physical terms from the best point found."""
-    where = f"M = {condition.mach:.4g}, h = {condition.altitude:,.0f} ft"
-    worst = max(residual, key=lambda k: abs(residual[k])) if residual else ""
+    """A failure kind and a message in physical terms from the best point found (the
+    feasibility phase's: the valid point closest to trim)."""
+    where = condition.describe()
     violated = [k for k in INEQUALITIES if margins[k] < -1e-9]
-    u_dot = residual.get("u_dot", 0.0) * vehicle.mass.g
-    drag_short = u_dot < 0 and abs(residual.get("u_dot", 0.0)) > RESIDUAL_TOLERANCE
+    u_res = residual.get("u_dot", 0.0)
+    drag_short = u_res < -RESIDUAL_TOLERANCE
     limiting = [k for k in (*INEQUALITIES, *(k for k in margins if k not in INEQUALITIES)) if k in active]
+    imbalance = _imbalances(residual)
     if "combustor" in limiting and drag_short:
         kind = "combustor-choked"
         reason = f"the combustor chokes before thrust balances drag at {where}"
@@ -606,20 +632,19 @@ def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solve
     elif limiting:
         kind = "limit"
         reason = f"no {spec.mode} trim at {where}: " + "; ".join(_PHYSICAL.get(k, k) for k in limiting)
+    elif imbalance:
+        kind = "no-balance"
+        reason = f"no {spec.mode} trim at {where}: the forces cannot be balanced"
     else:
         kind = "not-converged"
         reason = f"the solver found no {spec.mode} trim at {where} (IPOPT: {solver_status})"
-    detail = ""
-    if worst:
-        detail = f"; largest residual {worst} = {residual[worst]:.3g} (scaled)"
-        if "u_dot" in residual and abs(residual["u_dot"]) > RESIDUAL_TOLERANCE:
-            detail += f", u_dot = {u_dot:.4g} ft/s^2" + (" (thrust short of drag)" if u_dot < 0 else "")
-    act = f"; active constraints: {', '.join(limiting)}" if limiting else ""
     given = ""
     if spec.user_fixed:
         ranges = variable_ranges(vehicle, condition)
         given = "; with the fixed " + ", ".join(
             f"{n} = {_display_value(spec.fixed[n], ranges[n][2])}" for n in spec.user_fixed)
+    detail = f"; at the closest valid point {'; '.join(imbalance)}" if imbalance else ""
+    act = f"; active constraints: {', '.join(limiting)}" if limiting else ""
     return kind, reason + given + detail + act
 
 

@@ -120,11 +120,12 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
             raise InputError(f"--fix q contradicts --load-factor {load_factor:g}: the pull-up needs "
                              f"q = {math.degrees(q):.6g} deg/s")
         fixed["q"] = q
-        mode = "pull-up" if q != 0.0 else mode
+        if q != 0.0:
+            mode = "pull-up" if q > 0.0 else "push-over"
     elif "q" not in free_vars:
         fixed["q"] = fix.get("q", 0.0)
     fixed.update(fix)
-    if free or free_vars or targets_in:
+    if free or free_vars or targets_in or "q" in fix:
         mode = "custom"
     if "q" in fixed and not abs(fixed["q"]) <= Q_MAX:
         raise InputError(f"pitch rate q = {math.degrees(fixed['q']):.6g} deg/s is outside +-{math.degrees(Q_MAX):g} "
@@ -133,7 +134,9 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}
     for name in free:
-        tg.pop(name, None)
+        if name not in tg:
+            raise InputError(f"--free {name}: this trim does not hold {name}, so there is nothing to release")
+        tg.pop(name)
     tg.update(targets_in)
     if "theta_dot" in tg and "q" in fixed:
         # theta_dot = q identically: with q fixed this condition has no unknown
@@ -146,7 +149,7 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
         # the condition d(eta)/dt = target is the state eta_dot itself: with it fixed, no unknown
         if not math.isclose(tg["eta_dot"], fixed["eta_dot"], rel_tol=1e-12, abs_tol=1e-15):
             raise InputError(f"inconsistent specification: d(eta)/dt = eta_dot identically, but eta_dot is fixed "
-                             f"at {fixed['eta_dot']:.6g} rad/s and d(eta)/dt targeted at {tg['eta_dot']:.6g} rad/s")
+                             f"at {fixed['eta_dot']:.6g} 1/s and d(eta)/dt targeted at {tg['eta_dot']:.6g} 1/s")
         del tg["eta_dot"]
     if "alpha" in fixed and "theta" in fixed and "h_dot" in tg:
         sin_gamma = tg["h_dot"] / V

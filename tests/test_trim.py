@@ -103,6 +103,31 @@ def test_envelope_regions(trimmer):
     assert all(statuses[(m, h)].converged for m in (8.0, 9.0, 10.0) for h in (75e3, 90e3, 110e3))
 
 
+def test_failure_with_a_fixed_control_is_named_physically(trimmer, paper_vehicle):
+    """Too little heat at constant dynamic pressure: the forces cannot balance (not a solver failure)."""
+    c = FlightCondition.from_mach_dynamic_pressure(10.0, 2000.0)
+    tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"T0": 300.0}))
+    assert tp.status == "no-balance", tp.message
+    assert "the forces cannot be balanced; with the fixed T0 = 300 R" in tp.message
+    assert "thrust falls short of drag" in tp.message
+
+
+def test_rates_are_reported(trimmer, paper_vehicle):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"]))
+    assert tp.converged and tp.xdot[1] > 1.0  # the released u_dot is reported, not just dropped
+    with pytest.raises(InputError, match="nothing to release"):
+        steady_spec(paper_vehicle, c, free=["theta_dot"])
+
+
+def test_mode_labels(paper_vehicle):
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    assert steady_spec(paper_vehicle, c, load_factor=0.5).mode == "push-over"
+    assert steady_spec(paper_vehicle, c, load_factor=1.5).mode == "pull-up"
+    assert steady_spec(paper_vehicle, c, fix={"q": 0.001}).mode == "custom"
+    assert steady_spec(paper_vehicle, c, flight_path=-0.02).mode == "descent"
+
+
 def test_failure_message_names_the_fixed_values(trimmer, paper_vehicle):
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"theta": 0.0}))
@@ -114,7 +139,7 @@ def test_envelope_has_both_physical_failure_regions(trimmer):
     choked = trimmer.trim(FlightCondition.from_mach_altitude(5.0, 110e3))
     assert choked.status == "combustor-choked"
     assert "combustor chokes before thrust balances drag" in choked.message
-    assert "thrust short of drag" in choked.message
+    assert "thrust falls short of drag" in choked.message and "lift falls short of weight" in choked.message
     over = trimmer.trim(FlightCondition.from_mach_altitude(10.0, 60e3))
     assert over.status == "exhaust-over-expanded"
     assert "over-expanded" in over.message and "Pe > P_inf" in over.message
