@@ -16,6 +16,7 @@ from hsv_casadi.linearize import LinearModel
 from hsv_casadi.model.vehicle import CONTROLS as CONTROL_NAMES
 from hsv_casadi.model.vehicle import STATES as STATE_NAMES
 from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.trim_spec import MARGIN_DEFINITIONS, describe_fixed
 
 
 def point_json(point: OperatingPoint) -> dict:
@@ -219,6 +220,7 @@ def margin_rows(vehicle, tp) -> list[dict]:
     ]
     for row in rows:
         row["margin"] = tp.margins[row["name"]]
+        row["definition"], row["unit"] = MARGIN_DEFINITIONS[row["name"]]
     ranges = variable_ranges(vehicle, tp.condition)
     for name in ("delta", "A_D", "T0", "alpha", "eta"):
         if f"{name}_min" not in tp.margins:
@@ -229,19 +231,6 @@ def margin_rows(vehicle, tp) -> list[dict]:
                      "value": tp.value(name) * fac, "limit": f"[{lo * fac:g}, {hi * fac:g}]", "unit": unit,
                      "margin": min(tp.margins[f"{name}_min"], tp.margins[f"{name}_max"])})
     return rows
-
-
-_DISPLAY = {"alpha": ("deg", 180 / math.pi), "theta": ("deg", 180 / math.pi), "delta": ("deg", 180 / math.pi),
-            "q": ("deg/s", 180 / math.pi), "T0": ("R", 1.0), "h": ("ft", 1.0), "eta": ("", 1.0),
-            "eta_dot": ("1/s", 1.0)}
-
-
-def _fixed_text(spec) -> str:
-    parts = []
-    for name, value in spec.fixed.items():
-        unit, fac = _DISPLAY.get(name, ("", 1.0))
-        parts.append(f"{name} = {value * fac:.6g}{(' ' + unit) if unit else ''}")
-    return ", ".join(parts)
 
 
 def _released(spec) -> list[str]:
@@ -261,7 +250,7 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         f"scaled model residual {tp.residual_norm:.2e} (converged means <= 1e-9); solver {tp.method}: "
         f"{tp.solver_status}, {tp.iterations} iterations, {tp.wall_time * 1e3:.1f} ms",
         f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}; "
-        f"fixed: {_fixed_text(tp.spec)}; released: {', '.join(_released(tp.spec)) or 'none'}",
+        f"fixed: {describe_fixed(vehicle, tp.condition, tp.spec)}; released: {', '.join(_released(tp.spec)) or 'none'}",
     ]
     if not tp.converged:
         head.append("values below are the best point found, NOT a trim")
@@ -293,7 +282,8 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         "load_factor": tp.spec.load_factor,
         "rates": {f"{r['name']}_{r['key_unit']}": r["value"] for r in rates},
         "targets": {f"{r['name']}_{r['key_unit']}": r["target_value"] for r in rates if r["target_value"] is not None},
-        "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "limit", "margin", "unit")} for r in mrows},
+        "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "limit", "margin", "unit", "definition")
+                                if k in r} for r in mrows},
         "active_constraints": list(tp.active_constraints),
         "residual": tp.residual,
         "residual_norm": tp.residual_norm,

@@ -38,19 +38,19 @@ from hsv_casadi.linearize import LinearModel, jacobian_model
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
 from hsv_casadi.model.vehicle import CHECKS, LOADS, STATIONS, VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.trim_spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
+from hsv_casadi.trim_spec import (
+    CONDITIONS,
+    VARIABLES,
+    TrimSpec,
+    describe_fixed,
+    steady_spec,
+    validate,
+    variable_ranges,
+)
 
 #: Max-norm of the scaled model residual below which a trim is converged (CONVENTIONS.md).
 RESIDUAL_TOLERANCE = 1e-9
 INEQUALITIES = ("diffuser", "combustor", "plume", "forebody", "control_surface")
-#: What each reported margin measures (>= 0 holds) and its unit.
-MARGIN_DEFINITIONS: dict[str, tuple[str, str]] = {
-    "diffuser": ("M2 - (1 + diffuser_margin): started diffuser with a supersonic exit", "-"),
-    "combustor": ("M3 - (1 + choke_margin): combustor not thermally choked", "-"),
-    "plume": ("Pe/P_inf - (1 + plume_margin): under-expanded exhaust", "-"),
-    "forebody": ("theta_L - theta_L_min: Newtonian fore-body", "deg"),
-    "control_surface": ("alpha + delta - plate_deflection_min: Newtonian control surface", "deg"),
-}
 #: Variable scales of the scaled NLP (w = s * w_hat).
 SCALES = np.array([1e4, 1e3, 0.1, 0.1, 0.01, 1.0, 1.0, 0.1, 0.1, 1e3])
 #: Scales of the min-control objective (delta [rad], A_D, T0 [R]).
@@ -638,18 +638,10 @@ def _diagnose(vehicle, condition, spec, residual, margins, checks, active, solve
     else:
         kind = "not-converged"
         reason = f"the solver found no {spec.mode} trim at {where} (IPOPT: {solver_status})"
-    given = ""
-    if spec.user_fixed:
-        ranges = variable_ranges(vehicle, condition)
-        given = "; with the fixed " + ", ".join(
-            f"{n} = {_display_value(spec.fixed[n], ranges[n][2])}" for n in spec.user_fixed)
+    given = f"; with the fixed {describe_fixed(vehicle, condition, spec, spec.user_fixed)}" if spec.user_fixed else ""
     detail = f"; at the closest valid point {'; '.join(imbalance)}" if imbalance else ""
     act = f"; active constraints: {', '.join(limiting)}" if limiting else ""
     return kind, reason + given + detail + act
-
-
-def _display_value(value: float, unit: str) -> str:
-    return f"{math.degrees(value):.6g} {unit}" if unit in ("deg", "deg/s") else f"{value:.6g} {unit}".rstrip(" -")
 
 
 _TRIMMERS: weakref.WeakKeyDictionary[VehicleModel, Trimmer] = weakref.WeakKeyDictionary()

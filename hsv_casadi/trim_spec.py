@@ -30,6 +30,14 @@ VARIABLES = STATES + CONTROLS
 CONDITIONS = ("speed", "h_dot", "u_dot", "alpha_dot", "theta_dot", "q_dot", "eta_dot", "eta_ddot")
 CONDITION_UNITS = ("ft/s", "ft/s", "ft/s^2", "rad/s", "rad/s", "rad/s^2", "1/s", "1/s^2")
 OBJECTIVES = ("min-control", "min-fuel", "none")
+#: What each reported margin measures (>= 0 holds) and its unit.
+MARGIN_DEFINITIONS: dict[str, tuple[str, str]] = {
+    "diffuser": ("M2 - (1 + diffuser_margin): started diffuser with a supersonic exit", "-"),
+    "combustor": ("M3 - (1 + choke_margin): combustor not thermally choked", "-"),
+    "plume": ("Pe/P_inf - (1 + plume_margin): under-expanded exhaust", "-"),
+    "forebody": ("theta_L - theta_L_min: Newtonian fore-body", "deg"),
+    "control_surface": ("alpha + delta - plate_deflection_min: Newtonian control surface", "deg"),
+}
 #: Variables a user may fix: h and u are set by the flight condition (altitude and speed).
 FIXABLE = ("alpha", "theta", "q", "eta", "eta_dot", *CONTROLS)
 
@@ -197,8 +205,17 @@ def variable_ranges(vehicle: Vehicle, condition: FlightCondition) -> dict[str, t
     }
 
 
-def _display(value: float, unit: str) -> str:
-    return f"{math.degrees(value):g} {unit}" if unit in ("deg", "deg/s") else f"{value:g} {unit}".rstrip(" -")
+def display_value(value: float, unit: str) -> str:
+    """An internal value in the display unit of ``variable_ranges`` (rad shown as deg)."""
+    return f"{math.degrees(value):.6g} {unit}" if unit in ("deg", "deg/s") else f"{value:.6g} {unit}".rstrip(" -")
+
+
+def describe_fixed(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec,
+                   names: Iterable[str] | None = None) -> str:
+    """``h = 85000 ft, q = 0 deg/s, T0 = 1500 R``: the fixed values (or ``names`` of them)."""
+    ranges = variable_ranges(vehicle, condition)
+    return ", ".join(f"{n} = {display_value(spec.fixed[n], ranges[n][2])}"
+                     for n in (spec.fixed if names is None else names))
 
 
 def _check_target(name: str, value: float, V: float) -> None:
@@ -230,8 +247,8 @@ def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> Tr
     for name, value in spec.fixed.items():
         lo, hi, unit = ranges[name]
         if not (math.isfinite(value) and lo <= value <= hi):
-            raise InputError(f"--fix {name}={_display(value, unit)} is outside the trim limits "
-                             f"[{_display(lo, unit)}, {_display(hi, unit)}]")
+            raise InputError(f"--fix {name}={display_value(value, unit)} is outside the trim limits "
+                             f"[{display_value(lo, unit)}, {display_value(hi, unit)}]")
     if spec.objective not in OBJECTIVES:
         raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}")
     return count(spec)
