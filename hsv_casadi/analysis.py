@@ -95,5 +95,5 @@ def modal_analysis(model: LinearModel) -> list[Mode]:
             eigenvector=w,
             display_units=units,
         ))
-    modes.sort(key=lambda m: (m.natural_frequency, m.eigenvalue.real))
+    modes.sort(key=lambda m: (-m.eigenvalue.real, -m.eigenvalue.imag))  # docs/conventions.md order
     return modes

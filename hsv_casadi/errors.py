@@ -12,6 +12,13 @@ class InputError(ValueError):
     """An argument the user gave is malformed or contradictory (exit code 2)."""
 
 
+class FreestreamModeError(InputError):
+    """A model built for one freestream mode was given work for the other (exit code 2).
+
+    The message says which model to build instead (``build_model(vehicle, freestream=...)``).
+    """
+
+
 class PhysicsError(RuntimeError):
     """The model has no valid answer at this point: the physics is out of range (exit code 1).
 

@@ -12,12 +12,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
 from hsv_casadi.atmosphere import GAMMA_AIR, H_MAX_FT, H_MIN_FT, check_altitude, us1976
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.parameters import Freestream
+
+
+class FreestreamMode(StrEnum):
+    """Where a model, or a flight condition, takes its freestream from (docs/conventions.md).
+
+    ``FIXED``: P_inf, T_inf and a_inf are parameters of the graph, as in the paper (Table 5,
+    Fig. 6); altitude does not enter f. ``ATMOSPHERE``: h is a state and the US 1976
+    atmosphere inside the graph gives P_inf(h), T_inf(h), a_inf(h), so df/dh is exact.
+    A ``StrEnum``, so ``FreestreamMode.FIXED == "fixed"``.
+    """
+
+    FIXED = "fixed"
+    ATMOSPHERE = "atmosphere"
 
 
 @dataclass(frozen=True)
@@ -35,7 +49,7 @@ class FlightCondition:
     temperature: float  #: T_inf [R]
     density: float  #: rho_inf [slug/ft^3] (fixed freestream: P / (R_air T))
     speed_of_sound: float  #: a_inf [ft/s]
-    source: str = "atmosphere"
+    source: FreestreamMode = FreestreamMode.ATMOSPHERE
 
     @property
     def dynamic_pressure(self) -> float:
@@ -117,7 +131,7 @@ class FlightCondition:
         R = R_AIR if R_air is None else R_air
         rho = freestream.pressure / (R * freestream.temperature)
         return cls(freestream.mach, altitude, freestream.velocity, freestream.pressure, freestream.temperature,
-                   rho, freestream.speed_of_sound, source="fixed")
+                   rho, freestream.speed_of_sound, source=FreestreamMode.FIXED)
 
 
 #: Largest free-stream Mach number accepted: beyond it the input is taken as a unit slip.

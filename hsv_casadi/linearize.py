@@ -1,69 +1,198 @@
 """Exact linear models from algorithmic Jacobians of the nonlinear graph.
 
-``jacobian_model(model, x, u, p)`` evaluates A = df/dx and B = df/du of ``f(x, u, p)``
-(one Function built once per model, no finite differences) and keeps the signal names
-and units, so that a user can read ``A[state("q"), state("alpha")]``.
+``linearize(model, trim_point)`` evaluates A = df/dx and B = df/du of ``f(x, u, p)`` at a
+trim (one Function built once per model, no finite differences) and returns a
+:class:`LinearModel` that carries its operating point, the names and units of its states,
+inputs and outputs, and the coordinates it is in, so that a user can read
+``lin.A[lin.state("q"), lin.state("alpha")]`` and know what it means.
+
+``jacobian_model(model, x, u, p)`` does the same at any point (no trim needed), and
+:func:`linearize_batch` evaluates many points in one mapped call.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cache
+import weakref
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.frozen import frozen_array, same_arrays
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
 
+if TYPE_CHECKING:
+    from hsv_casadi.trim import TrimPoint
 
-@dataclass(frozen=True)
+#: The coordinates of the exact Jacobian of the nonlinear graph: the model's own states.
+EXACT_JACOBIAN = "exact Jacobian df/dx, df/du of the nonlinear graph"
+#: The coordinates of the paper's A_ss (Eqs. 73-81): eta scaled by dtau1, altitude only through c1.
+PAPER_STATE_SPACE = "paper A_ss (Eqs. 73-81)"
+
+
+@dataclass(frozen=True, eq=False)
 class LinearModel:
-    """x_dot = A x + B u (perturbations), with named signals. C = I, D = 0."""
+    """x_dot = A dx + B du about an operating point, with named signals; C = I, D = 0.
+
+    Immutable (its arrays are read-only) and picklable. ``==`` is identity; compare results
+    with :meth:`same_as`. ``coordinates`` says which linear model it is: the exact Jacobian of
+    the nonlinear graph (:data:`EXACT_JACOBIAN`) or the paper's A_ss (:data:`PAPER_STATE_SPACE`).
+    The operating point (``x0``, ``u0``, ``p``, ``xdot0``) is in the model's internal units;
+    ``xdot0`` is f(x0, u0, p), zero to round-off at a converged trim.
+    """
 
     A: np.ndarray
     B: np.ndarray
+    x0: np.ndarray = field(default_factory=lambda: frozen_array(np.full(len(STATES), np.nan)))
+    u0: np.ndarray = field(default_factory=lambda: frozen_array(np.full(len(CONTROLS), np.nan)))
+    p: np.ndarray = field(default_factory=lambda: frozen_array([]))
+    xdot0: np.ndarray = field(default_factory=lambda: frozen_array(np.full(len(STATES), np.nan)))
     states: tuple[str, ...] = STATES
     state_units: tuple[str, ...] = STATE_UNITS
     controls: tuple[str, ...] = CONTROLS
     control_units: tuple[str, ...] = CONTROL_UNITS
+    coordinates: str = EXACT_JACOBIAN
+    p_names: tuple[str, ...] = ()
     description: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "x0", "u0", "p", "xdot0"):
+            object.__setattr__(self, name, frozen_array(getattr(self, name)))
+        n, m = len(self.states), len(self.controls)
+        if self.A.shape != (n, n) or self.B.shape != (n, m):
+            raise InputError(f"LinearModel: A must be {n}x{n} and B {n}x{m} for the named signals, "
+                             f"got {self.A.shape} and {self.B.shape}")
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Output names: the states (C = I)."""
+        return self.states
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        return self.state_units
 
     @property
     def C(self) -> np.ndarray:
-        return np.eye(len(self.states))
+        return frozen_array(np.eye(len(self.states)))
 
     @property
     def D(self) -> np.ndarray:
-        return np.zeros((len(self.states), len(self.controls)))
+        return frozen_array(np.zeros((len(self.states), len(self.controls))))
 
     def eigenvalues(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A)
+        """Eigenvalues of A in the documented order (:func:`sorted_eigenvalues`)."""
+        return sorted_eigenvalues(self.A)
 
-    def to_control(self, name: str = "hsv"):
+    def same_as(self, other: LinearModel, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
+        """Same signals and coordinates, and every array equal within ``rtol`` (docs/conventions.md)."""
+        if not isinstance(other, LinearModel):
+            return False
+        labels = ("states", "state_units", "controls", "control_units", "coordinates", "p_names")
+        if any(getattr(self, k) != getattr(other, k) for k in labels):
+            return False
+        return all(same_arrays(getattr(self, k), getattr(other, k), rtol, atol)
+                   for k in ("A", "B", "x0", "u0", "p", "xdot0"))
+
+    def to_control(self, name: str = "hsv") -> Any:
         """A python-control ``StateSpace`` with the signal names kept (needs the ``control`` extra)."""
         try:
             import control
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError("python-control is needed: pip install 'hsv-casadi[control]'") from exc
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.controls),
-                          outputs=list(self.states), name=name)
+                          outputs=list(self.outputs), name=name)
 
     def state(self, name: str) -> int:
-        return self.states.index(name)
+        """The index of a state by name."""
+        return _index(self.states, name, "state")
 
     def control(self, name: str) -> int:
-        return self.controls.index(name)
+        """The index of a control (input) by name."""
+        return _index(self.controls, name, "control")
 
 
-@cache
-def _jacobian_function(f: ca.Function) -> ca.Function:
-    x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
-    xdot = f(x, u, p)
-    return ca.Function("f_jac", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)],
-                       ["x", "u", "p"], ["A", "B"])
+def _index(names: tuple[str, ...], name: str, what: str) -> int:
+    if name not in names:
+        raise InputError(f"unknown {what} {name!r}; the {what}s are {', '.join(names)}")
+    return names.index(name)
 
 
-def jacobian_model(model: VehicleModel, x, u, p, description: str = "") -> LinearModel:
-    """A = df/dx, B = df/du of the nonlinear model at (x, u, p), by algorithmic differentiation."""
-    A, B = _jacobian_function(model.f)(x, u, p)
-    return LinearModel(np.asarray(A, dtype=float), np.asarray(B, dtype=float), description=description)
+def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of A in the one order used everywhere: by decreasing real part, then by
+    decreasing imaginary part (a pair lists +j first); documented in docs/conventions.md."""
+    ev = np.linalg.eigvals(np.asarray(A, dtype=float))
+    order = np.lexsort((-np.round(ev.imag, 12), -np.round(ev.real, 12)))
+    return ev[order]
+
+
+_JACOBIANS: weakref.WeakKeyDictionary[VehicleModel, ca.Function] = weakref.WeakKeyDictionary()
+
+
+def jacobian_function(model: VehicleModel) -> ca.Function:
+    """The named Function ``f_jac(x, u, p) -> (A, B, xdot)`` of a model, built once per model."""
+    fn = _JACOBIANS.get(model)
+    if fn is None:
+        f = model.f
+        x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
+        xdot = f(x, u, p)
+        fn = ca.Function("f_jac", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u), xdot],
+                         ["x", "u", "p"], ["A", "B", "xdot"])
+        _JACOBIANS[model] = fn
+    return fn
+
+
+def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
+    """A = df/dx, B = df/du of the nonlinear model at (x, u, p), by algorithmic differentiation.
+
+    Any point will do (no trim needed); ``xdot0`` records f there.
+    """
+    A, B, xdot = jacobian_function(model)(x, u, p)
+    return LinearModel(np.asarray(A, dtype=float), np.asarray(B, dtype=float), x0=np.ravel(x), u0=np.ravel(u),
+                       p=np.ravel(p), xdot0=np.asarray(xdot, dtype=float).ravel(), p_names=model.p_names,
+                       description=description)
+
+
+def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: bool = False) -> LinearModel:
+    """A = df/dx, B = df/du at a trim point (algorithmic Jacobians), with named signals.
+
+    A trim that did not converge is refused with a :class:`~hsv_casadi.errors.PhysicsError`
+    naming its status, unless ``allow_unconverged=True`` (then the model is linearised where
+    the trim stopped, and ``xdot0`` shows how far from equilibrium that is).
+    """
+    tp = trim_point
+    if tp.freestream_mode != model.freestream_mode:
+        raise InputError(f"linearize(model, trim_point): the trim point is from a {tp.freestream_mode}-freestream "
+                         f"model, this model is {model.freestream_mode}; linearise with the model that trimmed it")
+    if not tp.converged and not allow_unconverged:
+        raise PhysicsError(f"linearize(model, trim_point): the trim did not converge (status {tp.status!r}: "
+                           f"{tp.message}); pass allow_unconverged=True to linearise there anyway",
+                           limit=tp.status)
+    text = (f"df/dx, df/du at the {tp.spec.mode} trim, M = {tp.mach:.4g}, h = {tp.condition.altitude:,.0f} ft "
+            f"({model.freestream_mode} freestream)")
+    return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
+
+
+def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).
+
+    Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units.
+    """
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    n = X.shape[0]
+    n_p = model.f.size1_in(2)
+    P = np.asarray(P, dtype=float)
+    P = np.broadcast_to(P, (n, n_p)) if P.ndim == 1 else np.atleast_2d(P)
+    nx, nu = len(STATES), len(CONTROLS)
+    if X.shape != (n, nx) or U.shape != (n, nu) or P.shape != (n, n_p):
+        raise InputError(f"linearize_batch: X must be (N, {nx}), U (N, {nu}) and P (N, {n_p}) or ({n_p},); "
+                         f"got {X.shape}, {U.shape}, {P.shape}")
+    if n == 0:
+        return np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
+    A, B, _ = jacobian_function(model).map(n)(X.T, U.T, P.T)
+    A = np.asarray(A, dtype=float).reshape(nx, n, nx).transpose(1, 0, 2)
+    B = np.asarray(B, dtype=float).reshape(nx, n, nu).transpose(1, 0, 2)
+    return A, B

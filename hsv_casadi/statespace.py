@@ -30,10 +30,14 @@ at constant body-axis u implies (tested).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hsv_casadi.derivatives import Derivatives
-from hsv_casadi.linearize import LinearModel, jacobian_model
+from hsv_casadi.errors import FreestreamModeError
+from hsv_casadi.flight import FreestreamMode
+from hsv_casadi.linearize import PAPER_STATE_SPACE, LinearModel, jacobian_model
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import OperatingPoint, Vehicle
 
@@ -76,8 +80,10 @@ def paper_state_space(vehicle: Vehicle, derivatives: Derivatives) -> LinearModel
     SS = np.hstack([c1 * S[:, :1], S])
     A = T1 + T2 @ SS @ T3
     B = T2 @ derivatives.control_matrix()
-    return LinearModel(A, B, PAPER_STATES, PAPER_STATE_UNITS,
-                       description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
+    dtau1 = el.dtau1
+    x0 = [0.0, u0 * math.cos(point.alpha), point.alpha, point.alpha, point.q, dtau1 * point.eta, dtau1 * point.eta_dot]
+    return LinearModel(A, B, x0=x0, u0=point.controls.as_list(), states=PAPER_STATES, state_units=PAPER_STATE_UNITS,
+                       coordinates=PAPER_STATE_SPACE, description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
 
 
 def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitude: float = 0.0) -> LinearModel:
@@ -87,8 +93,9 @@ def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitud
     eta, eta_dot] is mapped to the paper's [.., dtau1 eta, dtau1 eta_dot] by scaling the
     elastic rows and columns. ``altitude`` is irrelevant in the fixed-freestream graph.
     """
-    if model.freestream_mode != "fixed":
-        raise ValueError("nonlinear_state_space compares with the paper's fixed-freestream model")
+    if model.freestream_mode is not FreestreamMode.FIXED:
+        raise FreestreamModeError("nonlinear_state_space compares with the paper's fixed-freestream model; "
+                                  "build it with build_model(vehicle, freestream='fixed')")
     fs = point.freestream
     V = fs.mach * fs.speed_of_sound
     x = [altitude, V * np.cos(point.alpha), point.alpha, point.alpha, point.q, point.eta, point.eta_dot]
@@ -97,5 +104,8 @@ def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitud
     s = np.array([1, 1, 1, 1, 1, model.vehicle.elastic.dtau1, model.vehicle.elastic.dtau1])
     A = (s[:, None] * lin.A) / s[None, :]
     B = s[:, None] * lin.B
-    return LinearModel(A, B, PAPER_STATES, PAPER_STATE_UNITS,
+    x0 = s * lin.x0
+    return LinearModel(A, B, x0=x0, u0=lin.u0, p=lin.p, xdot0=s * lin.xdot0, states=PAPER_STATES,
+                       state_units=PAPER_STATE_UNITS, p_names=lin.p_names,
+                       coordinates="exact Jacobian of the nonlinear graph, eta scaled by dtau1 as in the paper",
                        description="df/dx, df/du of the nonlinear graph (fixed freestream)")

@@ -183,7 +183,7 @@ def test_derivatives_output_file_equals_stdout_form(cli, tmp_path, fmt):
 
 
 def test_derivatives_output_json_with_table_on_stdout(cli, tmp_path, nominal_json):
-    path = tmp_path / "sub" / "derivs.json"
+    path = tmp_path / "derivs.json"
     run = cli("derivatives", "--output", str(path))
     assert run.code == 0 and run.err == ""
     assert run.out.startswith("Stability and control derivatives")

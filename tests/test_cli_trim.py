@@ -85,8 +85,8 @@ def test_trim_table(cli):
     for station in ("1 diffuser inlet", "2 combustor inlet", "3 combustor exit", "e engine exit"):
         assert station in out
     assert "Constraints" in out and "margin (>= 0 holds)" in out
-    for constraint in ("diffuser exit supersonic", "combustor unchoked", "plume under-expanded",
-                       "Newtonian fore-body", "A_D limits", "T0 limits"):
+    for constraint in ("inlet_supersonic", "diffuser_started", "combustor_unchoked", "plume_underexpanded",
+                       "forebody_compression", "control_surface_compression", "A_D_min", "T0_max"):
         assert constraint in out
     assert "Eigenvalues of the linearization" in out
     start = next(i for i, line in enumerate(lines) if line.startswith("mode  real [rad/s]"))
@@ -115,10 +115,11 @@ def test_trim_json(level):
     assert set(level["stations"]) >= {"M1", "M2", "M3", "Me", "P1_psf", "Pe_psf", "T3_R", "Te_R"}
     assert level["stations"]["M2"] > 1.0 and level["stations"]["M3"] > 1.0
     assert all(m["margin"] >= -1e-9 for m in level["margins"].values()), level["margins"]
-    assert level["margins"]["combustor"]["quantity"] == "M3"
-    assert level["margins"]["combustor"]["value"] == pytest.approx(level["stations"]["M3"], rel=1e-14)
-    assert level["margins"]["combustor"]["margin"] == pytest.approx(level["stations"]["M3"] - 1.05, rel=1e-12)
-    assert level["margins"]["forebody"]["unit"] == "deg" and level["margins"]["T0"]["unit"] == "R"
+    assert level["margins"]["combustor_unchoked"]["quantity"] == "M3"
+    assert level["margins"]["combustor_unchoked"]["value"] == pytest.approx(level["stations"]["M3"], rel=1e-14)
+    assert level["margins"]["plume_underexpanded"]["margin"] == pytest.approx(
+        level["stations"]["Pe_psf"] / level["flight_condition"]["pressure_psf"] - 1.0, rel=1e-12)
+    assert level["margins"]["forebody_compression"]["unit"] == "deg" and level["margins"]["T0_max"]["unit"] == "R"
     eig = level["eigenvalues"]
     assert len(eig) == 7 and all(len(p) == 2 for p in eig)
     assert level["eigenvalue_unit"] == "rad/s"
@@ -132,7 +133,7 @@ def test_trim_flight_condition_uses_the_atmosphere_speed_of_sound(level):
     assert fc["velocity_ft_per_s"] == pytest.approx(7847.6, abs=0.05)
     assert fc["velocity_ft_per_s"] == pytest.approx(8.0 * fc["speed_of_sound_ft_per_s"], rel=1e-14)
     assert fc["speed_of_sound_ft_per_s"] == pytest.approx(speed_of_sound(fc["temperature_R"]), rel=1e-12)
-    assert fc["dynamic_pressure_psf"] == pytest.approx(
+    assert fc["dynamic_pressure_air_gamma_psf"] == pytest.approx(
         0.5 * fc["density_slug_per_ft3"] * fc["velocity_ft_per_s"] ** 2, rel=1e-12)
     assert level["V_ft_per_s"] == fc["velocity_ft_per_s"]
     assert level["h_ft"] == 85000.0
@@ -215,7 +216,7 @@ def test_dynamic_pressure_sets_the_altitude(cli):
     payload = trim_json(cli, "--dynamic-pressure", "2000psf", "--mach", "8")
     fc = payload["flight_condition"]
     assert fc["mach"] == 8.0
-    assert fc["dynamic_pressure_psf"] == pytest.approx(2000.0, rel=1e-9)
+    assert fc["dynamic_pressure_air_gamma_psf"] == pytest.approx(2000.0, rel=1e-9)
     # q = gamma_air P M^2 / 2 at the resolved altitude, which lies above 85,000 ft (q = 2076 psf there)
     assert 0.5 * GAMMA_AIR * fc["pressure_psf"] * 64.0 == pytest.approx(2000.0, rel=1e-9)
     assert 85000.0 < fc["altitude_ft"] < 87000.0
@@ -223,7 +224,7 @@ def test_dynamic_pressure_sets_the_altitude(cli):
 
 def test_dynamic_pressure_in_kpa(cli):
     payload = trim_json(cli, "--mach", "8", "--dynamic-pressure", "95kPa")
-    assert payload["flight_condition"]["dynamic_pressure_psf"] == pytest.approx(95000 / 47.88025898, rel=1e-8)
+    assert payload["flight_condition"]["dynamic_pressure_air_gamma_psf"] == pytest.approx(95000 / 47.88025898, rel=1e-8)
 
 
 def test_case_freestream(cli):
@@ -269,8 +270,14 @@ def test_no_trim_json(cli, argv, word):
     assert payload["residual_norm"] > 1e-9
 
 
-def test_no_trim_linearize(cli):
-    assert_one_line_failure(cli("linearize", "--mach", "5", "--altitude", "110000ft"), 1, "chokes")
+def test_no_trim_linearize(cli, tmp_path):
+    """No trim: exit 1, the failure report on stdout, one line on stderr, and no file written."""
+    out = tmp_path / "lin.json"
+    run = cli("linearize", "--mach", "5", "--altitude", "110000ft", "--format", "json", "--output", str(out))
+    assert run.code == 1 and "Traceback" not in run.err
+    assert json.loads(run.out)["status"] == "combustor-choked"
+    assert len(run.err.splitlines()) == 1 and "chokes" in run.err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_subsonic_mach_is_no_answer(cli):
@@ -338,7 +345,7 @@ def test_trim_csv_and_array_outputs(cli, tmp_path):
     rows = list(csv.reader(io.StringIO(run.out)))
     assert len(rows) == 2 and rows[0][0] == "status" and rows[1][0] == "converged"
     record = dict(zip(*rows))
-    assert float(record["residual_norm"]) <= 1e-9 and "margin_combustor" in record
+    assert float(record["residual_norm"]) <= 1e-9 and "margin_combustor_unchoked_nd" in record
     path = tmp_path / "trim.npz"
     assert cli("trim", *BASE, "--output", str(path)).code == 0
     data = np.load(path)

@@ -8,12 +8,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from hsv_casadi import analytic
 from hsv_casadi.atmosphere import AtmosphereError
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
+from hsv_casadi.linearize import linearize
 from hsv_casadi.model import build_model
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, linearize
-from hsv_casadi.trim_spec import steady_spec
+from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, margin_names
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.spec import steady_spec
 
 DEG = math.pi / 180
 FAILURE_KINDS = {"combustor-choked", "exhaust-over-expanded", "diffuser-unstart", "control-limit", "limit"}
@@ -39,11 +42,15 @@ def level(trimmer):
 def conventions_residual(model, tp) -> np.ndarray:
     """CONVENTIONS.md scaled residual, recomputed from f itself (independent of the NLP rows)."""
     v = model.vehicle
-    xdot = np.asarray(model.f(tp.x, tp.u, tp.p)).ravel()
+    xdot = np.asarray(model.f(tp.x, tp.controls, tp.p)).ravel()
     V = tp.condition.velocity
     g, m, Iyy, L, w1 = v.mass.g, v.mass.mass, v.mass.Iyy, v.geometry.length, v.elastic.omega
     return np.array([xdot[1] / g, V * xdot[2] / g, xdot[4] * Iyy / (m * g * L), xdot[6] / w1**2,
                      xdot[5] / w1, V * (xdot[3] - tp.q) / g])
+
+
+def level_vehicle_gamma(model):
+    return model.vehicle.gas.gamma
 
 
 def test_level_trim_at_mach8_85kft(level, atm_model):
@@ -52,13 +59,22 @@ def test_level_trim_at_mach8_85kft(level, atm_model):
     assert level.theta == pytest.approx(level.alpha, abs=1e-12)  # level: theta = alpha
     assert level.q == 0.0
     assert level.condition.velocity == pytest.approx(7847.6, abs=0.05)  # 00-overview section 8
-    assert all(level.margins[k] >= 0 for k in ("diffuser", "combustor", "plume", "forebody", "control_surface"))
-    # margins in natural units: M2 - 1.05, M3 - 1.05, Pe/P_inf - 1, theta_L - 0.5 deg
-    assert level.margins["diffuser"] == pytest.approx(level.stations["M2"] - 1.05, rel=1e-14)
-    assert level.margins["combustor"] == pytest.approx(level.stations["M3"] - 1.05, rel=1e-14)
-    assert level.margins["plume"] == pytest.approx(level.stations["Pe"] / level.condition.pressure - 1.0, rel=1e-12)
+    assert all(level.margins[k] >= 0 for k in TRIM_CONSTRAINTS)
+    # margins from the stations through the closed-form area and Rayleigh functions (analytic.py):
+    # A_D A(M1) = A(M2), so the diffuser margin is A(M2)/A(1.05) - 1; c = G(M3), so 1 - G(M3)/G(1.05)
+    gam = level_vehicle_gamma(atm_model)
+    st = level.stations
+    assert level.margins["diffuser_started"] == pytest.approx(
+        analytic.area_ratio(st["M2"], gam) / analytic.area_ratio(1.05, gam) - 1.0, rel=1e-10)
+    assert level.margins["combustor_unchoked"] == pytest.approx(
+        1.0 - analytic.rayleigh_G(st["M3"], gam) / analytic.rayleigh_G(1.05, gam), rel=1e-10)
+    assert level.margins["plume_underexpanded"] == pytest.approx(st["Pe"] / level.condition.pressure - 1.0,
+                                                                 rel=1e-12)
+    assert level.margins["inlet_supersonic"] == pytest.approx(st["M1"] - 1.0, rel=1e-14)
     assert level.margins["T0_max"] == pytest.approx(4000.0 - level.T0, rel=1e-14)
-    assert level.margins["delta_min"] == pytest.approx(math.degrees(level.delta) + 30.0, rel=1e-12)
+    assert level.margins["delta_min"] == pytest.approx(level.delta + math.radians(30.0), rel=1e-12)
+    # the same keys at every trim of the model, in internal units
+    assert tuple(level.margins) == margin_names(atm_model)
     assert level.stations["M3"] >= 1.05 and level.stations["M2"] >= 1.05
     assert level.stations["Pe"] > level.condition.pressure
 
@@ -81,7 +97,7 @@ def test_envelope_point_converges_or_says_why(trimmer, atm_model, mach, altitude
     if tp.converged:
         assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
         assert tp.residual_norm <= RESIDUAL_TOLERANCE
-        assert min(tp.margins[k] for k in ("diffuser", "combustor", "plume", "forebody", "control_surface")) >= -1e-9
+        assert min(tp.margins[k] for k in TRIM_CONSTRAINTS) >= -1e-9
     else:
         assert tp.status in FAILURE_KINDS, tp.message
         assert tp.residual_norm > RESIDUAL_TOLERANCE or min(tp.margins.values()) < 0
@@ -143,7 +159,7 @@ def test_envelope_has_both_physical_failure_regions(trimmer):
     over = trimmer.trim(FlightCondition.from_mach_altitude(10.0, 60e3))
     assert over.status == "exhaust-over-expanded"
     assert "over-expanded" in over.message and "Pe > P_inf" in over.message
-    assert "plume" in over.active_constraints
+    assert "plume_underexpanded" in over.active_constraints
 
 
 def test_solve_ivp_stays_at_the_trim(level, atm_model):
@@ -151,7 +167,7 @@ def test_solve_ivp_stays_at_the_trim(level, atm_model):
     f = atm_model.f
 
     def rhs(_t, x):
-        return np.asarray(f(x, level.u, level.p)).ravel()
+        return np.asarray(f(x, level.controls, level.p)).ravel()
 
     sol = solve_ivp(rhs, (0.0, 0.5), level.x, method="DOP853", rtol=1e-12, atol=1e-12)
     assert sol.success
@@ -248,12 +264,12 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
     assert "u_dot" not in spec.targets
     tp = trimmer.trim(c, spec)
     assert tp.converged
-    xdot = np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()
+    xdot = np.asarray(atm_model.f(tp.x, tp.controls, tp.p)).ravel()
     assert xdot[1] > 0.1  # more heat than the level trim needs: the vehicle accelerates
     target = steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"], targets={"u_dot": 0.5})
     tp = trimmer.trim(c, target)
     assert tp.converged
-    assert np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()[1] == pytest.approx(0.5, rel=1e-9)
+    assert np.asarray(atm_model.f(tp.x, tp.controls, tp.p)).ravel()[1] == pytest.approx(0.5, rel=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -271,11 +287,11 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
         ({"targets": {"h_dot": 0.0}, "flight_path": 3 * DEG}, "both set the climb rate"),
         ({"targets": {"u_dot": 1e300}}, "outside"),
         ({"fix": {"T0": 1500.0}, "objective": "min-fuel"}, "nothing left to optimize"),
-        ({"fix": {"q": 0.1}, "load_factor": 2.0}, "contradicts --load-factor"),
+        ({"fix": {"q": 0.1}, "load_factor": 2.0}, "contradicts load_factor"),
         ({"free": ["speed"]}, "neither released nor targeted"),
         ({"targets": {"theta_dot": 0.1}}, "theta_dot = q identically"),
         ({"free": ["alpha"]}, "only q"),
-        ({"free": ["q"], "load_factor": 1.2}, "contradicts --load-factor"),
+        ({"free": ["q"], "load_factor": 1.2}, "contradicts load_factor"),
         ({"free": ["q"], "fix": {"q": 0.0}}, "contradict each other"),
     ],
 )

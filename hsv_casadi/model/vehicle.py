@@ -10,12 +10,21 @@
 * ``f(x, u, p) -> xdot``: the nonlinear equations (63)-(66) and (72),
   x = [h, u, alpha, theta, q, eta, eta_dot];
 * ``outputs(x, u, p)``: Mach, speed, dynamic pressure, freestream, loads, stations and
-  validity checks at a state, for trim and reporting.
+  validity checks at a state, for trim and reporting;
+* ``constraints(x, u, p) -> g``: every validity margin of :mod:`hsv_casadi.model.limits`,
+  >= 0 where the model is valid.
 
-Freestream modes (CONVENTIONS.md): ``"fixed"`` takes P_inf, T_inf, a_inf in p (the paper's
-way; altitude does not enter f), ``"atmosphere"`` takes them from the US 1976 standard
-atmosphere at the altitude state h inside the graph. In both, p ends with the force
-uncertainty scale factors (k_aero, k_thrust, k_exhaust), default 1.
+``f`` is a pure, smooth graph, and it is physics only where ``constraints`` >= 0: outside,
+it still returns numbers (an unstarted diffuser, a choked combustor, an over-expanded plume
+are not modelled), so a trim, a sweep or an MPC must keep ``constraints`` >= 0 as
+constraints (docs/conventions.md, "Validity"). The model also carries the case's variable
+bounds (``bounds``) and scales (``scales``) as data.
+
+Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md):
+``FIXED`` takes P_inf, T_inf, a_inf in p (the paper's way; altitude does not enter f),
+``ATMOSPHERE`` takes them from the US 1976 standard atmosphere at the altitude state h
+inside the graph. In both, p ends with the force uncertainty scale factors (k_aero,
+k_thrust, k_exhaust), default 1.
 """
 
 from __future__ import annotations
@@ -26,11 +35,20 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.errors import PhysicsError
+from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
+from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.aero import inlet_conditions, region1_loads
 from hsv_casadi.model.dynamics import rigid_body_rates, speed_from_state
 from hsv_casadi.model.engine import engine_chain, thrust_loads
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value, rayleigh_G
+from hsv_casadi.model.limits import (
+    CONSTRAINT_TABLE,
+    CONSTRAINTS,
+    FIXED_FREESTREAM_CONSTRAINTS,
+    VARIABLE_SCALES,
+    constraint_margins,
+    variable_bounds,
+)
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
 from hsv_casadi.parameters import OperatingPoint, Vehicle
@@ -92,27 +110,50 @@ def _loads(z, u, fs, vehicle: Vehicle):
 
 @dataclass(frozen=True, eq=False)
 class VehicleModel:
-    """The named Functions of one vehicle (see the module docstring). Build with build_model."""
+    """The named Functions of one vehicle (see the module docstring). Build with build_model.
+
+    ``f`` is valid only where ``constraints`` >= 0. ``bounds`` maps every state and control
+    to its (lower, upper) limits and ``scales`` to its typical magnitude, internal units.
+    """
 
     vehicle: Vehicle
-    freestream_mode: str
+    freestream_mode: FreestreamMode
     forces: ca.Function
     forces_jacobian: ca.Function
     f: ca.Function
     outputs: ca.Function
+    constraints: ca.Function
     p_names: tuple[str, ...]
+    constraint_names: tuple[str, ...]
+    bounds: dict[str, tuple[float, float]]
+    scales: dict[str, float]
+
+    @property
+    def constraint_units(self) -> tuple[str, ...]:
+        """The unit of each margin of ``constraints``."""
+        return tuple(CONSTRAINT_TABLE[n][1] for n in self.constraint_names)
+
+    @property
+    def constraint_scales(self) -> tuple[float, ...]:
+        """The typical magnitude of each margin (an optimiser divides by it)."""
+        return tuple(CONSTRAINT_TABLE[n][2] for n in self.constraint_names)
+
+    @property
+    def constraint_definitions(self) -> dict[str, str]:
+        return {n: CONSTRAINT_TABLE[n][0] for n in self.constraint_names}
 
     def default_p(self, P_inf: float | None = None, T_inf: float | None = None,
                   a_inf: float | None = None, scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
         """The parameter vector p: freestream (fixed mode) then (k_aero, k_thrust, k_exhaust)."""
-        if self.freestream_mode == "fixed":
+        if self.freestream_mode is FreestreamMode.FIXED:
             fs = self.vehicle.nominal.freestream
             head = [fs.pressure if P_inf is None else P_inf,
                     fs.temperature if T_inf is None else T_inf,
                     fs.speed_of_sound if a_inf is None else a_inf]
         else:
             if P_inf is not None or T_inf is not None or a_inf is not None:
-                raise ValueError("the atmosphere model takes P_inf, T_inf, a_inf from the altitude state")
+                raise FreestreamModeError("default_p: an atmosphere model takes P_inf, T_inf, a_inf from the "
+                                          "altitude state; build_model(vehicle, freestream='fixed') takes them as p")
             head = []
         return np.array([*head, *scales], dtype=float)
 
@@ -193,10 +234,17 @@ def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = N
             "a Mach number is too close to 1", limit="area-Mach inversion")
 
 
-def build_model(vehicle: Vehicle, freestream: str = "fixed") -> VehicleModel:
-    """Build the vehicle's named Functions once. ``freestream`` is ``"fixed"`` or ``"atmosphere"``."""
-    if freestream not in ("fixed", "atmosphere"):
-        raise ValueError(f"freestream mode {freestream!r}: use 'fixed' or 'atmosphere'")
+def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.FIXED) -> VehicleModel:
+    """Build the vehicle's named Functions once.
+
+    ``freestream``: :class:`FreestreamMode` ``FIXED`` (``"fixed"``, the default: the paper's
+    freestream as parameters, for Table 5 and Fig. 6) or ``ATMOSPHERE`` (``"atmosphere"``: US
+    1976 at the altitude state, for trims at an altitude, linearisation, sweeps and MPC).
+    """
+    try:
+        mode = FreestreamMode(freestream)
+    except ValueError:
+        raise InputError(f"build_model(freestream={freestream!r}): use 'fixed' or 'atmosphere'") from None
     z = ca.SX.sym("z", 5)
     u = ca.SX.sym("u", 3)
     fs = ca.SX.sym("fs", 3)
@@ -212,7 +260,8 @@ def build_model(vehicle: Vehicle, freestream: str = "fixed") -> VehicleModel:
 
     x = ca.SX.sym("x", 7)
     h, u_b, alpha, theta, q, eta, eta_dot = (x[i] for i in range(7))
-    if freestream == "fixed":
+    atmosphere = mode is FreestreamMode.ATMOSPHERE
+    if not atmosphere:
         p = ca.SX.sym("p", 6)
         P_inf, T_inf, a_inf = p[0], p[1], p[2]
         p_names = (*FREESTREAM, *SCALES)
@@ -241,4 +290,9 @@ def build_model(vehicle: Vehicle, freestream: str = "fixed") -> VehicleModel:
         ["x", "u", "p"],
         ["mach", "V", "q_inf", "fs", "aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft",
          "checks"])
-    return VehicleModel(vehicle, freestream, forces, forces_jacobian, f, outputs, p_names)
+    checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x)))
+    names = CONSTRAINTS if atmosphere else FIXED_FREESTREAM_CONSTRAINTS
+    g = ca.vertcat(*constraint_margins(checks_d, h, vehicle.limits, vehicle.gas.gamma, atmosphere=atmosphere))
+    constraints = ca.Function("constraints", [x, u, p], [g], ["x", "u", "p"], ["g"])
+    return VehicleModel(vehicle, mode, forces, forces_jacobian, f, outputs, constraints, p_names, names,
+                        variable_bounds(vehicle.limits, atmosphere=atmosphere), dict(VARIABLE_SCALES))

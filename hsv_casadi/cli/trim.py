@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import re
+from typing import Any
 
-from hsv_casadi.cli_options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
-from hsv_casadi.export import Report
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.output.report import Report
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.trim.spec import TrimSpec
 from hsv_casadi.units import parse_quantity
 
 #: --fix names -> (dimension, default unit); None = dimensionless
@@ -25,13 +32,13 @@ TARGET_UNITS = {
 }
 
 
-def _names_with_units(table: dict) -> str:
+def _names_with_units(table: dict[str, tuple[str | None, str]]) -> str:
     """``alpha [deg], ...``: each name with the unit a bare number is in."""
     return ", ".join(f"{n} [{u.replace('_per_', '/').replace('s2', 's^2')}]" for n, (_, u) in table.items()
                      if n not in ("h", "u"))
 
 
-def _assignment(flag: str, text: str, table: dict) -> tuple[str, float]:
+def _assignment(flag: str, text: str, table: dict[str, tuple[str | None, str]]) -> tuple[str, float]:
     if "=" not in text:
         raise InputError(f"{flag} {text!r}: expected NAME=VALUE (names: {', '.join(table)})")
     name, value = (t.strip() for t in text.split("=", 1))
@@ -73,9 +80,7 @@ def add_condition_options(p: argparse.ArgumentParser) -> None:
                         "default) or min-fuel (least T0); none requires a square specification")
 
 
-def flight_condition(vehicle, args):
-    from hsv_casadi.flight import FlightCondition
-
+def flight_condition(vehicle: Vehicle, args: argparse.Namespace) -> FlightCondition:
     mach = None if args.mach is None else parse_mach(args.mach)
     alt = None if args.altitude is None else parse_quantity(args.altitude, "length", "ft", what="--altitude")
     vel = None if args.velocity is None else parse_quantity(args.velocity, "velocity", "ft_per_s", what="--velocity")
@@ -109,29 +114,62 @@ def flight_condition(vehicle, args):
                      f"--mach and --dynamic-pressure, or --case-freestream (got: {', '.join(sorted(given)) or 'none'})")
 
 
-def trim_spec(vehicle, condition, args):
-    from hsv_casadi.trim_spec import steady_spec
+def trim_spec(vehicle: Vehicle, condition: FlightCondition, args: argparse.Namespace) -> TrimSpec:
+    from hsv_casadi.trim.spec import steady_spec
 
-    fix, targets = {}, {}
+    fix: dict[str, float] = {}
+    targets: dict[str, float] = {}
     for text in args.fix:
         name, value = _assignment("--fix", text, FIX_UNITS)
-        if name in fix and fix[name] != value:
-            raise InputError(f"--fix {name} given twice with different values")
+        if name in fix:
+            raise InputError(f"--fix {name} given twice; give each variable once")
         fix[name] = value
     for text in args.target:
         name, value = _assignment("--target", text, TARGET_UNITS)
-        if name in targets and targets[name] != value:
-            raise InputError(f"--target {name} given twice with different values")
+        if name in targets:
+            raise InputError(f"--target {name} given twice; give each condition once")
         targets[name] = value
+    seen: set[str] = set()
+    for name in args.free:
+        if name in seen:
+            raise InputError(f"--free {name} given twice")
+        seen.add(name)
+        if name in targets:
+            raise InputError(f"--free {name} and --target {name}=... contradict each other: a released condition "
+                             "has no target")
     gamma = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
     n = None
     if args.load_factor is not None:
         n = parse_number("--load-factor", args.load_factor)
-    return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
-                       targets=targets, objective=args.objective)
+    try:
+        return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
+                           targets=targets, objective=args.objective)
+    except InputError as exc:
+        raise InputError(cli_wording(str(exc))) from None
 
 
-def _solve(args):
+#: The library's argument names (steady_spec) as the CLI's flags.
+_CLI_WORDS = (
+    (re.compile(r"fix=\{'(\w+)': \.\.\.\}"), r"--fix \1"),
+    (re.compile(r"fix\['(\w+)'\]"), r"--fix \1"),
+    (re.compile(r"free=\('(\w+)',\)"), r"--free \1"),
+    (re.compile(r"targets\['(\w+)'\]"), r"--target \1"),
+    (re.compile(r"\bload_factor=?"), "--load-factor "),
+    (re.compile(r"\bflight_path=\S+ rad \((\S+) deg\)"), r"--flight-path \1deg"),
+    (re.compile(r"\bflight_path\b"), "--flight-path"),
+    (re.compile(r"\bobjective='?([\w-]+)'?"), r"--objective \1"),
+    (re.compile(r"\(free\)"), "(--free)"),
+)
+
+
+def cli_wording(message: str) -> str:
+    """A steady_spec message in the CLI's terms (``fix={'h': ...}`` -> ``--fix h``)."""
+    for pattern, repl in _CLI_WORDS:
+        message = pattern.sub(repl, message)
+    return message.replace("--load-factor  ", "--load-factor ").replace("--load-factor ,", "--load-factor,")
+
+
+def _solve(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoint]:
     from hsv_casadi.trim import TrimSession, trimmer_for
 
     vehicle = load_vehicle(args.case)
@@ -142,27 +180,29 @@ def _solve(args):
     return vehicle, model, trimmer_for(model).trim(condition, spec)
 
 
-def _cmd_trim(args) -> tuple[Report, int]:
-    from hsv_casadi.reports import trim_report
-    from hsv_casadi.trim import linearize
+def _cmd_trim(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.cli.reports import trim_report
+    from hsv_casadi.linearize import linearize
 
     vehicle, model, tp = _solve(args)
     lin = linearize(model, tp) if tp.converged else None
     return trim_report(vehicle, tp, lin), (0 if tp.converged else 1)
 
 
-def _cmd_linearize(args) -> tuple[Report, int]:
-    from hsv_casadi.errors import PhysicsError
-    from hsv_casadi.reports import linear_report
-    from hsv_casadi.trim import linearize
+def _cmd_linearize(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.cli.reports import linear_report, trim_report
+    from hsv_casadi.linearize import linearize
 
     vehicle, model, tp = _solve(args)
     if not tp.converged:
-        raise PhysicsError(f"no trim to linearize about: {tp.message}", limit=tp.status)
+        # no linear model: the failure report in the chosen format, exit 1, no file
+        report = trim_report(vehicle, tp, None)
+        report.error = f"no trim to linearize about: {tp.message}"
+        return report, 1
     return linear_report(vehicle, tp, linearize(model, tp)), 0
 
 
-def add_trim_commands(sub) -> None:
+def add_trim_commands(sub: Any) -> None:
 
     t = sub.add_parser("trim", help="trim at a flight condition (IPOPT) and show the linear modes",
                        description="Trim the vehicle at a flight condition: level flight by default, climb/descent "

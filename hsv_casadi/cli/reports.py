@@ -1,6 +1,8 @@
 """Build the printable/serialisable reports of the CLI commands from result objects.
 
-Every table states its units; every JSON scalar key carries its unit (CONVENTIONS.md).
+Every table states its units; every JSON scalar key carries its unit, and every saved A/B
+its signal names, units and coordinates (docs/conventions.md). Reports receive physics from
+the result objects; they convert units and lay out, and compute nothing.
 """
 
 from __future__ import annotations
@@ -11,12 +13,13 @@ import numpy as np
 
 from hsv_casadi.analysis import Mode
 from hsv_casadi.derivatives import Derivatives
-from hsv_casadi.export import Report, format_table
-from hsv_casadi.linearize import LinearModel
-from hsv_casadi.model.vehicle import CONTROLS as CONTROL_NAMES
-from hsv_casadi.model.vehicle import STATES as STATE_NAMES
+from hsv_casadi.flight import FlightCondition, FreestreamMode
+from hsv_casadi.linearize import LinearModel, sorted_eigenvalues
+from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
+from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.parameters import OperatingPoint, Vehicle
-from hsv_casadi.trim_spec import MARGIN_DEFINITIONS, describe_fixed
+from hsv_casadi.trim.result import TrimPoint, margin_info
+from hsv_casadi.trim.spec import CONDITIONS, TrimSpec, describe_fixed
 
 
 def point_json(point: OperatingPoint) -> dict:
@@ -71,10 +74,17 @@ def _fmt_time(t: float | None) -> str:
     return "-" if t is None else f"{t:.4g}"
 
 
-def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
-    """All eigenvalues, by modulus then imaginary part (the order of the JSON lists)."""
-    eig = np.linalg.eigvals(A)
-    return eig[np.lexsort((eig.imag, np.abs(eig)))]
+def signal_arrays(lin: LinearModel) -> dict[str, np.ndarray]:
+    """A, B with their signal names, units and coordinates, for .npz/.mat files."""
+    return {"A": lin.A, "B": lin.B, "states": np.array(lin.states), "state_units": np.array(lin.state_units),
+            "controls": np.array(lin.controls), "control_units": np.array(lin.control_units),
+            "coordinates": np.array(lin.coordinates), "eigenvalues": sorted_eigenvalues(lin.A)}
+
+
+def signal_json(lin: LinearModel) -> dict[str, object]:
+    """The same for JSON."""
+    return {"states": list(lin.states), "state_units": list(lin.state_units), "controls": list(lin.controls),
+            "control_units": list(lin.control_units), "coordinates": lin.coordinates, "A": lin.A, "B": lin.B}
 
 
 def mode_table(modes: list[Mode]) -> str:
@@ -113,6 +123,8 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
         "case": vehicle.name,
         "operating_point": point_json(point),
         "model": lin.description,
+        **signal_json(lin),
+        "eigenvalue_order": EIGENVALUE_ORDER,
         "eigenvalues": [[float(s.real), float(s.imag)] for s in eig],
         "eigenvalue_unit": "rad/s",
         "modes": [
@@ -134,12 +146,16 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     csv_header = ["real_rad_per_s", "imag_rad_per_s", "natural_frequency_rad_per_s", "damping_ratio"]
     csv_rows = [[float(s.real), float(s.imag), float(abs(s)),
                  (float(-s.real / abs(s)) if abs(s) > 1e-9 else "")] for s in eig]
-    return Report(table, payload, csv_header, csv_rows, {"A": lin.A, "B": lin.B, "eigenvalues": eig})
+    return Report(table, payload, csv_header, csv_rows, signal_arrays(lin))
 
 
-def condition_json(c) -> dict:
+#: How every eigenvalue list is ordered (docs/conventions.md).
+EIGENVALUE_ORDER = "decreasing real part, then decreasing imaginary part"
+
+
+def condition_json(c: FlightCondition) -> dict[str, object]:
     return {
-        "source": c.source,
+        "source": str(c.source),
         "mach": c.mach,
         "altitude_ft": c.altitude,
         "velocity_ft_per_s": c.velocity,
@@ -147,11 +163,11 @@ def condition_json(c) -> dict:
         "temperature_R": c.temperature,
         "density_slug_per_ft3": c.density,
         "speed_of_sound_ft_per_s": c.speed_of_sound,
-        "dynamic_pressure_psf": c.dynamic_pressure,
+        "dynamic_pressure_air_gamma_psf": c.dynamic_pressure,
     }
 
 
-def trim_values(tp) -> list[tuple[str, str, float, str]]:
+def trim_values(tp: TrimPoint) -> list[tuple[str, str, float, str]]:
     """(json key, label, value, unit) of the trimmed states and controls, display units."""
     d = math.degrees
     V = tp.condition.velocity
@@ -165,11 +181,11 @@ def trim_values(tp) -> list[tuple[str, str, float, str]]:
         ("T0_R", "T0", tp.T0, "R"),
         ("eta", "eta", tp.eta, "- (ramp slopes change by eta deg)"),
         ("eta_dot_per_s", "eta_dot", tp.eta_dot, "1/s"),
-        ("u_ft_per_s", "u (body axis)", tp.x[1], "ft/s"),
+        ("u_ft_per_s", "u (body axis)", tp.u, "ft/s"),
         ("V_ft_per_s", "V", V, "ft/s"),
         ("h_ft", "h", tp.h, "ft"),
         ("thrust_lbf_per_ft", "thrust", tp.thrust, "lbf/ft"),
-        ("q_inf_psf", "q_inf (vehicle gamma)", tp.dynamic_pressure, "psf"),
+        ("q_inf_vehicle_gamma_psf", "q_inf (vehicle gamma)", tp.dynamic_pressure_vehicle_gamma, "psf"),
         *([("load_factor", "load factor n", tp.spec.load_factor, "-")] if tp.spec.load_factor is not None else []),
     ]
 
@@ -185,7 +201,7 @@ _RATES = (  # name, index in xdot, display unit, key unit, factor, target condit
 )
 
 
-def rate_rows(tp) -> list[dict]:
+def rate_rows(tp: TrimPoint) -> list[dict[str, object]]:
     """Every state derivative at the point with its target (or 'free' where released)."""
     rows = []
     for name, i, unit, key_unit, fac, cond in _RATES:
@@ -200,48 +216,52 @@ def rate_rows(tp) -> list[dict]:
     return rows
 
 
-def margin_rows(vehicle, tp) -> list[dict]:
-    """One row per constraint: what it is, the value, the limit, the margin (>= 0 holds), the unit."""
-    from hsv_casadi.trim_spec import variable_ranges
+def _quantity(tp: TrimPoint, name: str) -> tuple[str, float | None]:
+    """The physical quantity behind a margin, from the trim's stations, checks and state."""
+    st, ch, d = tp.stations, tp.checks, math.degrees
+    table: dict[str, tuple[str, float | None]] = {
+        "inlet_supersonic": ("M1", st["M1"]),
+        "diffuser_started": ("M2", st["M2"]),
+        "combustor_unchoked": ("M3", st["M3"]),
+        "plume_underexpanded": ("Pe/P_inf", ch["pressure_ratio"]),
+        "forebody_compression": ("theta_L [deg]", d(ch["theta_L"])),
+        "forebody_below_normal": ("theta_L [deg]", d(ch["theta_L"])),
+        "control_surface_compression": ("alpha + delta [deg]", d(ch["plate_deflection"])),
+        "altitude_above_floor": ("h [ft]", tp.h),
+        "altitude_below_ceiling": ("h [ft]", tp.h),
+    }
+    if name in table:
+        return table[name]
+    var = name.rsplit("_", 1)[0]
+    value = tp.value(var)
+    return (f"{var} [deg]", d(value)) if var in ("alpha", "delta") else (var, value)
 
-    lim, st, d = vehicle.limits, tp.stations, math.degrees
-    rows = [
-        {"name": "diffuser", "constraint": "diffuser exit supersonic", "quantity": "M2", "value": st["M2"],
-         "limit": f">= {1 + lim.diffuser_margin:g}", "unit": "-"},
-        {"name": "combustor", "constraint": "combustor unchoked", "quantity": "M3", "value": st["M3"],
-         "limit": f">= {1 + lim.choke_margin:g}", "unit": "-"},
-        {"name": "plume", "constraint": "plume under-expanded", "quantity": "Pe/P_inf",
-         "value": st["Pe"] / tp.condition.pressure, "limit": f">= {1 + lim.plume_margin:g}", "unit": "-"},
-        {"name": "forebody", "constraint": "Newtonian fore-body", "quantity": "theta_L",
-         "value": d(tp.margins["forebody"] * math.pi / 180 + lim.theta_L_min), "limit": f">= {d(lim.theta_L_min):g}",
-         "unit": "deg"},
-        {"name": "control_surface", "constraint": "Newtonian control surface", "quantity": "alpha + delta",
-         "value": d(tp.alpha + tp.delta), "limit": f">= {d(lim.plate_deflection_min):g}", "unit": "deg"},
-    ]
-    for row in rows:
-        row["margin"] = tp.margins[row["name"]]
-        row["definition"], row["unit"] = MARGIN_DEFINITIONS[row["name"]]
-    ranges = variable_ranges(vehicle, tp.condition)
-    for name in ("delta", "A_D", "T0", "alpha", "eta"):
-        if f"{name}_min" not in tp.margins:
-            continue
-        lo, hi, unit = ranges[name]
-        fac = 180 / math.pi if unit == "deg" else 1.0
-        rows.append({"name": name, "constraint": f"{name} limits", "quantity": name,
-                     "value": tp.value(name) * fac, "limit": f"[{lo * fac:g}, {hi * fac:g}]", "unit": unit,
-                     "margin": min(tp.margins[f"{name}_min"], tp.margins[f"{name}_max"])})
+
+def margin_rows(tp: TrimPoint) -> list[dict[str, object]]:
+    """One row per margin (the same set at every trim): the quantity, the margin (>= 0 holds)
+    in display units, the unit and the definition."""
+    rows: list[dict[str, object]] = []
+    for name, value in tp.margins.items():
+        definition, unit = margin_info(name)
+        shown, shown_unit = (math.degrees(value), "deg") if unit == "rad" else (value, unit)
+        quantity, q_value = _quantity(tp, name)
+        rows.append({"name": name, "quantity": quantity, "value": q_value, "margin": shown, "unit": shown_unit,
+                     "definition": definition, "key": f"{name}_{_unit_key(shown_unit)}"})
     return rows
 
 
-def _released(spec) -> list[str]:
-    from hsv_casadi.trim_spec import CONDITIONS
+def _unit_key(unit: str) -> str:
+    """A unit as a key suffix: deg, R, ft, dimensionless as 'nd'."""
+    return {"-": "nd", "deg": "deg", "R": "R", "ft": "ft"}[unit]
 
+
+def _released(spec: TrimSpec) -> list[str]:
     return [c for c in CONDITIONS if c not in spec.targets and c != "theta_dot"]
 
 
-def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
+def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Report:
     c = tp.condition
-    src = ("US 1976 atmosphere" if c.source == "atmosphere" else "freestream set directly")
+    src = ("US 1976 atmosphere" if c.source is FreestreamMode.ATMOSPHERE else "freestream set directly")
     head = [
         f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at {c.describe()} ({src})",
         f"freestream: P = {c.pressure:.5g} psf, T = {c.temperature:.5g} R, a = {c.speed_of_sound:.6g} ft/s, "
@@ -263,10 +283,10 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
     rates = rate_rows(tp)
     rate_table = format_table(["rate", "value", "target", "unit"],
                               [[r["name"], r["value"], r["target"], r["unit"]] for r in rates])
-    mrows = margin_rows(vehicle, tp)
+    mrows = margin_rows(tp)
     margins = format_table(
-        ["constraint", "quantity", "value", "limit", "margin (>= 0 holds)", "unit"],
-        [[r["constraint"], r["quantity"], r["value"], r["limit"], r["margin"], r["unit"]] for r in mrows])
+        ["constraint", "quantity", "value", "margin (>= 0 holds)", "unit"],
+        [[r["name"], r["quantity"], r["value"], r["margin"], r["unit"]] for r in mrows])
     parts = [*head, "", values, "", "Rates at the point (f evaluated there; target 'free' = released)", rate_table,
              "", "Engine stations", stations, "", "Constraints", margins]
     payload = {
@@ -282,10 +302,10 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
         "load_factor": tp.spec.load_factor,
         "rates": {f"{r['name']}_{r['key_unit']}": r["value"] for r in rates},
         "targets": {f"{r['name']}_{r['key_unit']}": r["target_value"] for r in rates if r["target_value"] is not None},
-        "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "limit", "margin", "unit", "definition")
-                                if k in r} for r in mrows},
+        "margins": {r["name"]: {k: r[k] for k in ("quantity", "value", "margin", "unit", "definition")}
+                    for r in mrows},
         "active_constraints": list(tp.active_constraints),
-        "residual": tp.residual,
+        "residual": dict(tp.residual),
         "residual_norm": tp.residual_norm,
         "solver": {"method": tp.method, "status": tp.solver_status, "iterations": tp.iterations,
                    "wall_time_s": tp.wall_time},
@@ -299,21 +319,25 @@ def trim_report(vehicle: Vehicle, tp, lin: LinearModel | None) -> Report:
 
         eig = sorted_eigenvalues(lin.A)
         parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian"
-                  + (", atmosphere in the graph)" if c.source == "atmosphere" else ")"),
+                  + (", atmosphere in the graph)" if c.source is FreestreamMode.ATMOSPHERE else ")"),
                   mode_table(modal_analysis(lin))]
+        payload["linear_model"] = signal_json(lin)
+        payload["eigenvalue_order"] = EIGENVALUE_ORDER
         payload["eigenvalues"] = [[float(s.real), float(s.imag)] for s in eig]
         payload["eigenvalue_unit"] = "rad/s"
     scalars = {"status": tp.status, "mach": c.mach, "altitude_ft": c.altitude,
                **{key: val for key, _, val, _ in trim_values(tp)}, "residual_norm": tp.residual_norm,
-               **{f"margin_{r['name']}": r["margin"] for r in mrows}}
-    arrays = {"x_trim": tp.x, "u_trim": tp.u, "states": np.array(STATE_NAMES), "controls": np.array(CONTROL_NAMES),
+               **{f"margin_{r['key']}": r["margin"] for r in mrows}}
+    arrays = {"x_trim": tp.x, "controls_trim": tp.controls, "states": np.array(STATES),
+              "state_units": np.array(STATE_UNITS), "controls": np.array(CONTROLS),
+              "control_units": np.array(CONTROL_UNITS),
               **{k: np.array(v) for k, v in scalars.items() if k != "status"}, "status": np.array(tp.status)}
     if lin is not None:
-        arrays.update({"A": lin.A, "B": lin.B, "eigenvalues": sorted_eigenvalues(lin.A)})
+        arrays.update(signal_arrays(lin))
     return Report("\n".join(parts), payload, list(scalars), [list(scalars.values())], arrays, error=report_error)
 
 
-def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
+def linear_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel) -> Report:
     su = [f"{n} [{u}]" for n, u in zip(lin.states, lin.state_units)]
     cu = [f"{n} [{u}]" for n, u in zip(lin.controls, lin.control_units)]
     A = format_table(["A: d(row)/dt per", *su], [[s, *row] for s, row in zip(su, lin.A)], floatfmt="{:.5g}")
@@ -330,10 +354,12 @@ def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
         "case": vehicle.name,
         "flight_condition": condition_json(c),
         "trim": {key: val for key, _, val, _ in trim_values(tp)},
-        "states": list(lin.states), "state_units": list(lin.state_units),
-        "controls": list(lin.controls), "control_units": list(lin.control_units),
-        "outputs": list(lin.states),
-        "A": lin.A, "B": lin.B, "C": lin.C, "D": lin.D,
+        **signal_json(lin),
+        "outputs": list(lin.outputs),
+        "C": lin.C, "D": lin.D,
+        "operating_point": {"x0": lin.x0, "u0": lin.u0, "p": lin.p, "p_names": list(lin.p_names),
+                            "xdot0": lin.xdot0},
+        "eigenvalue_order": EIGENVALUE_ORDER,
         "eigenvalues": [[float(s.real), float(s.imag)] for s in lin.eigenvalues()],
     }
     header, row = ["mach", "altitude_ft"], [c.mach, c.altitude]
@@ -342,8 +368,7 @@ def linear_report(vehicle: Vehicle, tp, lin: LinearModel) -> Report:
             for j, col in enumerate(cols):
                 header.append(f"{name}_{r}_{col}")
                 row.append(float(M[i, j]))
-    arrays = {"A": lin.A, "B": lin.B, "C": lin.C, "D": lin.D,
-              "states": np.array(lin.states), "state_units": np.array(lin.state_units),
-              "controls": np.array(lin.controls), "control_units": np.array(lin.control_units),
-              "x_trim": tp.x, "u_trim": tp.u, "mach": np.array(c.mach), "altitude_ft": np.array(c.altitude)}
+    arrays = {**signal_arrays(lin), "C": lin.C, "D": lin.D, "x0": lin.x0, "u0": lin.u0, "p": lin.p,
+              "p_names": np.array(lin.p_names), "xdot0": lin.xdot0,
+              "mach": np.array(c.mach), "altitude_ft": np.array(c.altitude)}
     return Report(text, payload, header, [row], arrays)

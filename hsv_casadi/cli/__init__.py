@@ -1,33 +1,55 @@
 """Command-line interface: a thin layer over the public API.
 
 It parses, calls what a user would import, prints, and returns exit codes
-(CONVENTIONS.md): 0 success, 1 the computation has no answer (with the reason),
-2 bad input (one-line message). Never a traceback for either.
+(docs/conventions.md): 0 success, 1 the computation has no answer (with the reason),
+2 bad input (one-line message). Never a traceback for either; a computation with no
+answer writes no file; Ctrl-C prints one line. What CasADi or IPOPT print while the
+command runs is held back (it is not the user's output).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import re
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any, NoReturn
 
 from hsv_casadi import __version__
-from hsv_casadi.cli_options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.export import Report
+from hsv_casadi.output.report import Report
 from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
 from hsv_casadi.units import UnitError, parse_quantity
 
 PROG = "hsv-casadi"
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message and exit code 2."""
+class _StoreOnce(argparse.Action):
+    """``store``, but an option given twice is an error (the last one would win silently)."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        seen = namespace.__dict__.setdefault("_given", set())
+        if self.dest in seen:
+            parser.error(f"{option_string} given twice; give it once")
+        seen.add(self.dest)
+        setattr(namespace, self.dest, values)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message and exit code 2, and no repeated options."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
@@ -65,9 +87,10 @@ def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoin
 
 
 def _cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
+    """Table 5 at the case's nominal point or an overridden one."""
+    from hsv_casadi.cli.reports import derivatives_report
     from hsv_casadi.derivatives import stability_derivatives
     from hsv_casadi.model import build_model
-    from hsv_casadi.reports import derivatives_report
 
     vehicle = load_vehicle(args.case)
     point = operating_point(vehicle, args)
@@ -77,9 +100,9 @@ def _cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
 
 def _cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.analysis import modal_analysis
+    from hsv_casadi.cli.reports import modes_report
     from hsv_casadi.derivatives import stability_derivatives
     from hsv_casadi.model import build_model
-    from hsv_casadi.reports import modes_report
     from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 
     vehicle = load_vehicle(args.case)
@@ -119,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_options(m, suffixes=".json, .csv, .npz, .mat")
     m.set_defaults(handler=_cmd_modes)
 
-    from hsv_casadi.cli_trim import add_trim_commands
+    from hsv_casadi.cli.trim import add_trim_commands
 
     add_trim_commands(sub)
     return parser
@@ -165,6 +188,15 @@ def _input_errors() -> tuple[type[Exception], ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0, 1 no answer, 2 bad input, 130 interrupted)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
@@ -172,11 +204,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     prefix = f"{PROG} {args.command}"
+    held_back = io.StringIO()
     try:
-        report, code = args.handler(args)
-        text = report.render(args.format)
         if args.output is not None:
-            report.write(args.output)  # a refused path fails before anything is printed
+            check_output_path(args.output)  # refused before any work
+        with contextlib.redirect_stdout(held_back):
+            report, code = args.handler(args)
+        text = report.render(args.format)
+        if args.output is not None and code == 0:
+            report.write(args.output)  # atomic; a refused path fails before anything is printed
         try:
             sys.stdout.write(text.rstrip("\n") + "\n")
             sys.stdout.flush()
@@ -195,6 +231,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
+
+
+def check_output_path(path: str) -> None:
+    """Refuse an --output path that cannot be written, before the computation (exit 2)."""
+    from pathlib import Path
+
+    from hsv_casadi.output.atomic import check_target
+    from hsv_casadi.output.report import SUFFIXES
+
+    p = check_target(path, what="--output")
+    if p.suffix.lower() not in SUFFIXES:
+        raise InputError(f"--output {p}: unknown suffix {Path(path).suffix!r}; use one of {', '.join(SUFFIXES)}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model.limits import ETA_DOT_MAX, Q_MAX, variable_bounds
 from hsv_casadi.model.vehicle import CONTROLS, STATES
 from hsv_casadi.parameters import Vehicle
 
@@ -85,35 +86,36 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     targets_in = dict(targets or {})
     free = tuple(free)
     if objective is not None and objective not in OBJECTIVES:
-        raise InputError(f"objective {objective!r}: use one of {', '.join(OBJECTIVES)}")
+        raise InputError(f"objective={objective!r}: use one of {', '.join(OBJECTIVES)}")
     if not (math.isfinite(flight_path) and abs(flight_path) < math.pi / 2):
-        raise InputError(f"flight-path angle {math.degrees(flight_path):g} deg: must be within (-90, 90) deg")
+        raise InputError(f"flight_path={flight_path!r} rad ({math.degrees(flight_path):g} deg): "
+                         "must be within (-90, 90) deg")
     for name in fix:
         if name in ("h", "u"):
-            raise InputError(f"--fix {name}: {name} is set by the flight condition "
+            raise InputError(f"fix={{{name!r}: ...}}: {name} is set by the flight condition "
                              f"({'altitude' if name == 'h' else 'speed'}); give it there")
         if name not in FIXABLE:
-            raise InputError(f"--fix {name}: unknown name; fixable: {', '.join(FIXABLE)}")
+            raise InputError(f"fix={{{name!r}: ...}}: unknown name; fixable: {', '.join(FIXABLE)}")
     free_vars = tuple(n for n in free if n in VARIABLES)
     free = tuple(n for n in free if n not in VARIABLES)
     for name in free_vars:
         if name != "q":
-            raise InputError(f"--free {name}: only q, which steady flight fixes, can be freed"
+            raise InputError(f"free=({name!r},): only q, which steady flight fixes, can be freed"
                              + ("; h and u are the flight condition" if name in ("h", "u") else
-                                f"; {name} is already free unless --fix fixes it"))
+                                f"; {name} is already free unless fix fixes it"))
         if load_factor is not None:
-            raise InputError("--free q contradicts --load-factor, which sets q")
+            raise InputError("free=('q',) contradicts load_factor, which sets q")
         if "q" in fix:
-            raise InputError("--free q and --fix q contradict each other")
+            raise InputError("free=('q',) and fix={'q': ...} contradict each other")
     for name in (*free, *targets_in):
         if name not in CONDITIONS:
             raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)} "
-                             "(and --free q releases the pitch rate)")
+                             "(and free=('q',) releases the pitch rate)")
     if "speed" in free or "speed" in targets_in:
-        raise InputError("the speed is the flight condition (--mach/--velocity/--dynamic-pressure); "
+        raise InputError("the speed is set by the flight condition (its Mach number, velocity or dynamic pressure); "
                          "it can be neither released nor targeted")
     if "h_dot" in targets_in and flight_path != 0.0:
-        raise InputError("--target h_dot and --flight-path both set the climb rate; give one")
+        raise InputError("targets['h_dot'] and flight_path both set the climb rate; give one")
     for name, value in targets_in.items():
         _check_target(name, value, condition.velocity)
 
@@ -122,10 +124,10 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     mode = "level" if flight_path == 0.0 else ("climb" if flight_path > 0 else "descent")
     if load_factor is not None:
         if not (math.isfinite(load_factor) and 0.0 < load_factor <= 10.0):
-            raise InputError(f"load factor n = {load_factor!r}: must be in (0, 10]")
+            raise InputError(f"load_factor={load_factor!r}: the load factor must be in (0, 10]")
         q = g * (load_factor - math.cos(flight_path)) / V
         if "q" in fix and not math.isclose(fix["q"], q, rel_tol=1e-12, abs_tol=1e-15):
-            raise InputError(f"--fix q contradicts --load-factor {load_factor:g}: the pull-up needs "
+            raise InputError(f"fix={{'q': ...}} contradicts load_factor={load_factor:g}: the pull-up needs "
                              f"q = {math.degrees(q):.6g} deg/s")
         fixed["q"] = q
         if q != 0.0:
@@ -137,13 +139,13 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
         mode = "custom"
     if "q" in fixed and not abs(fixed["q"]) <= Q_MAX:
         raise InputError(f"pitch rate q = {math.degrees(fixed['q']):.6g} deg/s is outside +-{math.degrees(Q_MAX):g} "
-                         "deg/s" + (f" (from --load-factor {load_factor:g})" if load_factor is not None else ""))
+                         "deg/s" + (f" (from load_factor={load_factor:g})" if load_factor is not None else ""))
 
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}
     for name in free:
         if name not in tg:
-            raise InputError(f"--free {name}: this trim does not hold {name}, so there is nothing to release")
+            raise InputError(f"free=({name!r},): this trim does not hold {name}, so there is nothing to release")
         tg.pop(name)
     tg.update(targets_in)
     if "theta_dot" in tg and "q" in fixed:
@@ -170,8 +172,9 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     ordered = {name: tg[name] for name in CONDITIONS if name in tg}
     n_free = sum(1 for v in VARIABLES if v not in fixed)
     if objective is not None and objective != "none" and n_free == len(ordered):
-        raise InputError(f"--objective {objective}: the specification is square (as many conditions as "
-                         "unknowns), so there is nothing left to optimize; drop a --fix or the objective")
+        raise InputError(f"objective={objective!r}: the specification is square (as many conditions as "
+                         "unknowns), so there is nothing left to optimize; fix one variable fewer or drop "
+                         "the objective")
     if objective is None:
         objective = "min-control" if n_free > len(ordered) else "none"
     spec = TrimSpec(fixed=fixed, targets=ordered, objective=objective, mode=mode, flight_path=flight_path,
@@ -179,30 +182,21 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     return validate(vehicle, condition, spec)
 
 
-#: Largest |pitch rate| a trim may have [rad/s] (the NLP's bound).
-Q_MAX = 1.0
-#: Largest |eta_dot| [1/s] (the NLP's bound).
-ETA_DOT_MAX = 50.0
+#: The display unit of each trim variable (values are internal: rad shown as deg).
+DISPLAY_UNITS = {"h": "ft", "u": "ft/s", "alpha": "deg", "theta": "deg", "q": "deg/s", "eta": "-",
+                 "eta_dot": "1/s", "delta": "deg", "A_D": "-", "T0": "R"}
 
 
 def variable_ranges(vehicle: Vehicle, condition: FlightCondition) -> dict[str, tuple[float, float, str]]:
     """(lower, upper, display unit) of every trim variable, internal units: the NLP's bounds.
 
-    The one table of trim limits: the NLP bounds, fixed-value checks and reports all read it.
+    The model's bounds (:func:`hsv_casadi.model.limits.variable_bounds`, the case's
+    ``[limits]``) with the speed kept near the condition's (0.2 V to 1.5 V); the one table
+    that the NLP bounds, fixed-value checks and margins all read.
     """
-    lim, V = vehicle.limits, condition.velocity
-    return {
-        "h": (-math.inf, math.inf, "ft"),
-        "u": (0.2 * V, 1.5 * V, "ft/s"),
-        "alpha": (lim.alpha_min, lim.alpha_max, "deg"),
-        "theta": (-math.pi / 2, math.pi / 2, "deg"),
-        "q": (-Q_MAX, Q_MAX, "deg/s"),
-        "eta": (-lim.eta_max, lim.eta_max, "-"),
-        "eta_dot": (-ETA_DOT_MAX, ETA_DOT_MAX, "1/s"),
-        "delta": (lim.delta_min, lim.delta_max, "deg"),
-        "A_D": (lim.A_D_min, lim.A_D_max, "-"),
-        "T0": (0.0, lim.T0_max, "R"),
-    }
+    bounds = variable_bounds(vehicle.limits, atmosphere=False)
+    bounds["u"] = (0.2 * condition.velocity, 1.5 * condition.velocity)
+    return {name: (lo, hi, DISPLAY_UNITS[name]) for name, (lo, hi) in bounds.items()}
 
 
 def display_value(value: float, unit: str) -> str:
@@ -224,7 +218,7 @@ def _check_target(name: str, value: float, V: float) -> None:
               "eta_dot": ETA_DOT_MAX, "eta_ddot": 1e4}
     unit = CONDITION_UNITS[CONDITIONS.index(name)]
     if not (math.isfinite(value) and abs(value) <= limits[name]):
-        raise InputError(f"--target {name}={value:g} {unit}: outside +-{limits[name]:g} {unit}")
+        raise InputError(f"targets[{name!r}] = {value:g} {unit}: outside +-{limits[name]:g} {unit}")
 
 
 def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> TrimSpec:
@@ -247,7 +241,7 @@ def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> Tr
     for name, value in spec.fixed.items():
         lo, hi, unit = ranges[name]
         if not (math.isfinite(value) and lo <= value <= hi):
-            raise InputError(f"--fix {name}={display_value(value, unit)} is outside the trim limits "
+            raise InputError(f"fix[{name!r}] = {display_value(value, unit)} is outside the trim limits "
                              f"[{display_value(lo, unit)}, {display_value(hi, unit)}]")
     if spec.objective not in OBJECTIVES:
         raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}")
@@ -260,9 +254,9 @@ def count(spec: TrimSpec) -> TrimSpec:
     if n_cond > n_free:
         raise InputError(
             f"over-determined trim: {n_cond} conditions ({', '.join(spec.targets)}) for {n_free} free unknowns "
-            f"({', '.join(spec.free) or 'none'}); unfix a variable or release a condition (--free)")
+            f"({', '.join(spec.free) or 'none'}); unfix a variable or release a condition (free)")
     if n_cond < n_free and spec.objective == "none":
         raise InputError(
             f"under-determined trim: {n_free} free unknowns ({', '.join(spec.free)}) for {n_cond} conditions; "
-            f"fix {n_free - n_cond} more (--fix) or choose --objective min-control|min-fuel")
+            f"fix {n_free - n_cond} more or choose objective='min-control' or 'min-fuel'")
     return spec

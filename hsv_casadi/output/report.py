@@ -1,8 +1,9 @@
 """Reports and file output: one object renders as a table, JSON, CSV, NPZ or MATLAB file.
 
-``--output PATH`` picks the format from the suffix (CONVENTIONS.md): ``.json``, ``.csv``,
-``.npz``, ``.mat`` (scipy.io.savemat). A report that has no arrays cannot be written as
-NPZ/MAT, and one without rows cannot be CSV; both are refused with a clear message.
+:meth:`Report.write` picks the format from the path's suffix (docs/conventions.md):
+``.json``, ``.csv``, ``.npz``, ``.mat`` (scipy.io.savemat), written atomically
+(:mod:`hsv_casadi.output.atomic`). A report that has no arrays cannot be written as NPZ/MAT,
+and one without rows cannot be CSV; both are refused with a clear message.
 """
 
 from __future__ import annotations
@@ -13,10 +14,12 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from hsv_casadi.errors import InputError
+from hsv_casadi.output.atomic import check_target, write_atomic
 
 SUFFIXES = (".json", ".csv", ".npz", ".mat")
 
@@ -26,9 +29,9 @@ class Report:
     """What a command produces: a readable table, a JSON payload, CSV rows and arrays."""
 
     table: str
-    payload: dict
+    payload: dict[str, Any]
     csv_header: list[str] = field(default_factory=list)
-    csv_rows: list[list] = field(default_factory=list)
+    csv_rows: list[list[Any]] = field(default_factory=list)
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     error: str = ""  #: one-line reason printed on stderr when the command has no answer (exit 1)
 
@@ -37,7 +40,7 @@ class Report:
 
     def csv_text(self) -> str:
         if not self.csv_rows:
-            raise InputError("--format/--output csv: this output has no CSV form; use json")
+            raise InputError("csv: this output has no CSV form; use json")
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(self.csv_header)
@@ -51,35 +54,42 @@ class Report:
             return self.csv_text()
         return self.table
 
-    def write(self, path: str | Path) -> Path:
-        if not str(path).strip():
-            raise InputError("--output: empty path")
-        path = Path(path)
-        suffix = path.suffix.lower()
+    def check_path(self, path: str | Path) -> Path:
+        """Refuse (InputError) a path this report cannot be written to, before any work."""
+        p = check_target(path)
+        suffix = p.suffix.lower()
         if suffix not in SUFFIXES:
-            raise InputError(f"--output {path}: unknown suffix {path.suffix!r}; use one of {', '.join(SUFFIXES)}")
+            raise InputError(f"output path {p}: unknown suffix {p.suffix!r}; use one of {', '.join(SUFFIXES)}")
         if suffix in (".npz", ".mat") and not self.arrays:
-            raise InputError(f"--output {path}: this output has no arrays for {suffix}; use .json or .csv")
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
+            raise InputError(f"output path {p}: this output has no arrays for {suffix}; use .json or .csv")
+        if suffix == ".csv" and not self.csv_rows:
+            raise InputError(f"output path {p}: this output has no CSV form; use .json")
+        return p
+
+    def write(self, path: str | Path) -> Path:
+        """Write the report atomically, its format from the suffix."""
+        p = self.check_path(path)
+        suffix = p.suffix.lower()
+
+        def dump(tmp: Path) -> None:
             if suffix == ".json":
-                path.write_text(self.json_text())
+                tmp.write_text(self.json_text())
             elif suffix == ".csv":
-                path.write_text(self.csv_text())
+                tmp.write_text(self.csv_text())
             elif suffix == ".npz":
-                np.savez(path, **self.arrays)
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **self.arrays)
             else:
                 from scipy.io import savemat
 
                 # string arrays as cell arrays of char (MATLAB cellstr), not space-padded char matrices
-                savemat(path, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
-                               for k, v in ((k, np.asarray(v)) for k, v in self.arrays.items())})
-        except OSError as exc:
-            raise InputError(f"--output {path}: cannot write ({exc.strerror})") from exc
-        return path
+                savemat(tmp, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
+                              for k, v in ((k, np.asarray(v)) for k, v in self.arrays.items())})
+
+        return write_atomic(p, dump)
 
 
-def _jsonable(obj):
+def _jsonable(obj: Any) -> Any:
     """Plain JSON types; non-finite floats become null (never NaN in JSON)."""
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}
@@ -97,7 +107,7 @@ def _jsonable(obj):
     return obj
 
 
-def format_table(header: list[str], rows: list[list], *, floatfmt: str = "{:.6g}") -> str:
+def format_table(header: list[str], rows: list[list[Any]], *, floatfmt: str = "{:.6g}") -> str:
     """A plain aligned text table (right-aligned numbers)."""
     cells = [[c if isinstance(c, str) else floatfmt.format(c) for c in row] for row in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)]

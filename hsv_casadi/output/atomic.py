@@ -1,0 +1,62 @@
+"""Atomic file writes: a temporary file beside the target, then a rename (docs/conventions.md).
+
+A write that fails or is interrupted midway leaves no truncated file and never damages a
+file already at the path; a missing parent directory, a directory given as the path and an
+unwritable place are bad input with one clear line.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from hsv_casadi.errors import InputError
+
+
+def check_target(path: str | os.PathLike[str], what: str = "output path") -> Path:
+    """The path, refused (InputError) when it cannot be a new or replaced regular file."""
+    text = os.fspath(path)
+    if not str(text).strip():
+        raise InputError(f"{what}: empty path")
+    p = Path(text)
+    if p.is_dir():
+        raise InputError(f"{what} {p}: is a directory; give a file name")
+    parent = p.parent
+    if not parent.is_dir():
+        raise InputError(f"{what} {p}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {p}: the directory {parent} is not writable")
+    if p.exists() and not p.is_file():
+        raise InputError(f"{what} {p}: not a regular file")
+    return p
+
+
+def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], None], what: str = "output path") -> Path:
+    """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    On any failure (an exception inside ``write``, Ctrl-C) the temporary file is removed and
+    ``path`` is untouched. OSErrors become one-line :class:`InputError`s.
+    """
+    p = check_target(path, what)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part" + p.suffix, dir=p.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        if p.exists():
+            with contextlib.suppress(OSError):
+                os.chmod(tmp, p.stat().st_mode & 0o777)
+        else:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, p)
+    except OSError as exc:
+        raise InputError(f"{what} {p}: cannot write ({exc.strerror or exc})") from exc
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+    return p

@@ -1,0 +1,258 @@
+"""Trim: the public functions and the solver sequence (Newton paths, IPOPT, feasibility phase).
+
+A trim at a flight condition tries, in order: the Newton fast paths (a warm start from a
+neighbour, or a cold square solve; :mod:`hsv_casadi.trim.newton`), IPOPT from a few starts
+inside the valid region (:mod:`hsv_casadi.trim.nlp`), then a feasibility phase whose point,
+the valid one closest to trim, explains a failure (:mod:`hsv_casadi.trim.diagnosis`). After
+IPOPT a few minimum-norm Gauss-Newton steps polish the point to round-off. Convergence is
+judged on the residual of f evaluated from the model itself (docs/conventions.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+from collections.abc import Iterator
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
+from hsv_casadi.flight import FlightCondition, FreestreamMode
+from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.trim.diagnosis import badness
+from hsv_casadi.trim.layout import N_W, W
+from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
+from hsv_casadi.trim.result import TrimPoint, assemble
+from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
+
+_OBJECTIVE_WEIGHTS = {"min-control": (1.0, 0.0), "min-fuel": (0.0, 1.0), "none": (0.0, 0.0)}
+
+
+def check_freestream_mode(model: VehicleModel, condition: FlightCondition) -> None:
+    """Refuse a condition the model cannot fly (bad input, exit 2), saying what to build instead."""
+    if model.freestream_mode is condition.source:
+        return
+    if model.freestream_mode is FreestreamMode.FIXED:
+        raise FreestreamModeError(
+            f"this model takes its freestream as parameters (freestream='fixed'), but the condition "
+            f"{condition.describe()} comes from the US 1976 atmosphere; build the model with "
+            "build_model(vehicle, freestream='atmosphere') to trim at an altitude")
+    raise FreestreamModeError(
+        f"this model takes its freestream from the atmosphere at its altitude state (freestream='atmosphere'), "
+        f"but the condition {condition.describe()} sets P, T and V directly; build the model with "
+        "build_model(vehicle, freestream='fixed') for a freestream set directly")
+
+
+class Trimmer:
+    """The trim NLP and its helper Functions for one model, built once; many trims."""
+
+    def __init__(self, model: VehicleModel, *, scaled: bool = True, newton: bool = True) -> None:
+        """``scaled``: the model's variable scales (else 1); ``newton``: the Newton fast paths
+        before IPOPT (square problems, and optimality conditions where no constraint is active)."""
+        self.model = model
+        self.vehicle: Vehicle = model.vehicle
+        self.scales = np.array([model.scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
+        self.use_newton = newton
+        self.fns = TrimFunctions(model, self.scales)
+
+    # -- parameters and bounds --------------------------------------------------------------
+    def parameters(self, condition: FlightCondition, spec: TrimSpec,
+                   force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
+        """The NLP parameter vector P at a condition (:class:`~hsv_casadi.trim.layout.ParameterLayout`)."""
+        check_freestream_mode(self.model, condition)
+        targets = [spec.targets.get(c, 0.0) for c in CONDITIONS]
+        weights = _OBJECTIVE_WEIGHTS[spec.objective] if spec.degrees_of_freedom > 0 else (0.0, 0.0)
+        if self.model.freestream_mode is FreestreamMode.FIXED:
+            p_model = self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound,
+                                           force_scales)
+        else:
+            p_model = self.model.default_p(scales=force_scales)
+        nominal = self.vehicle.nominal.controls.as_list()
+        return self.fns.layout.pack(condition.velocity, targets, nominal, weights, p_model)
+
+    def bounds(self, spec: TrimSpec, condition: FlightCondition) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) of w: the model's bounds, the speed near the condition's, fixed values pinned."""
+        ranges = variable_ranges(self.vehicle, condition)
+        lo = np.array([ranges[v][0] for v in VARIABLES])
+        hi = np.array([ranges[v][1] for v in VARIABLES])
+        for name, value in spec.fixed.items():
+            lo[W[name]] = hi[W[name]] = value
+        return lo, hi
+
+    @staticmethod
+    def g_bounds(spec: TrimSpec) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the NLP's rows: targeted conditions = 0, released ones free, margins >= 0."""
+        n = len(TRIM_CONSTRAINTS)
+        lbg = np.concatenate([[0.0 if c in spec.targets else -np.inf for c in CONDITIONS], np.zeros(n)])
+        ubg = np.concatenate([[0.0 if c in spec.targets else np.inf for c in CONDITIONS], np.full(n, np.inf)])
+        return lbg, ubg
+
+    # -- starting points --------------------------------------------------------------------
+    def _starts(self, spec: TrimSpec, condition: FlightCondition, P: np.ndarray, lo: np.ndarray,
+                hi: np.ndarray) -> Iterator[np.ndarray]:
+        """Starting points inside the valid region: the nominal controls pulled back from choking
+        and unstart, over a few angles of attack and heat fractions."""
+        nom = self.vehicle.nominal
+        gamma = spec.flight_path
+        for alpha0, frac in ((nom.alpha, 0.6), (0.0, 0.3), (-6 * math.pi / 180, 0.8)):
+            w = np.zeros(N_W)
+            w[W["h"]] = condition.altitude
+            w[W["alpha"]] = alpha0
+            w[W["delta"]:W["T0"] + 1] = nom.controls.as_list()
+            for name, value in spec.fixed.items():
+                w[W[name]] = value
+            w[W["theta"]] = spec.fixed.get("theta", w[W["alpha"]] + gamma)
+            w[W["u"]] = condition.velocity * math.cos(w[W["alpha"]])
+            checks = self.fns.checks(self.model, w, P)
+            if "A_D" not in spec.fixed:
+                w[W["A_D"]] = min(max(w[W["A_D"]], 1.5 * checks["A_D_unstart"], lo[W["A_D"]]), hi[W["A_D"]])
+                checks = self.fns.checks(self.model, w, P)
+            if "T0" not in spec.fixed:
+                w[W["T0"]] = min(w[W["T0"]], frac * max(checks["T0_choke"], 0.0), hi[W["T0"]])
+            yield np.clip(w, lo, hi)
+
+    def _result(self, condition: FlightCondition, spec: TrimSpec, w: np.ndarray, P: np.ndarray,
+                solver_status: str, iterations: int, t_start: float, method: str,
+                warm: WarmData | None = None) -> TrimPoint:
+        return assemble(self.model, self.fns, condition, spec, w, P, solver_status, iterations, t_start, method,
+                        warm)
+
+    # -- solving ----------------------------------------------------------------------------
+    def trim(self, condition: FlightCondition, spec: TrimSpec | None = None, *, warm_start: TrimPoint | None = None,
+             force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
+        """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective.
+
+        ``force_scales`` are the uncertainty factors (k_aero, k_thrust, k_exhaust) of the model's p.
+        """
+        spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
+        if len(force_scales) != 3 or not all(math.isfinite(k) and k > 0.0 for k in force_scales):
+            raise InputError(f"force_scales = {tuple(force_scales)!r}: three positive finite factors "
+                             "(k_aero, k_thrust, k_exhaust)")
+        t_start = time.perf_counter()
+        P = self.parameters(condition, spec, tuple(force_scales))  # type: ignore[arg-type]
+        lo, hi = self.bounds(spec, condition)
+        lbg, ubg = self.g_bounds(spec)
+        s = self.scales
+        best = None
+        if warm_start is not None:
+            if warm_start.freestream_mode != self.model.freestream_mode:
+                raise FreestreamModeError(f"warm_start is from a {warm_start.freestream_mode}-freestream trim, "
+                                          f"this model is {self.model.freestream_mode}")
+            w0 = warm_start.w.copy()
+            for name, value in spec.fixed.items():
+                w0[W[name]] = value
+            w0[W["u"]] = condition.velocity * math.cos(w0[W["alpha"]])
+            w0 = np.clip(w0, lo, hi)
+            if not self.use_newton:
+                w_newton = None
+            elif spec.degrees_of_freedom == 0:
+                w_newton = newton(self.fns, w0 / s, P, spec, lo / s, hi / s, steps=8)
+            else:
+                w_newton = kkt_newton(self.fns, w0 / s, P, spec, lo / s, hi / s, steps=8,
+                                      warm=warm_start.warm_data)
+            if w_newton is not None:
+                return self._result(condition, spec, w_newton.w_hat * s, P, "Newton converged", w_newton.steps,
+                                    t_start, "newton (warm)", warm=w_newton.warm)
+            starts = [w0]
+            method = "ipopt (warm)"
+        else:
+            starts = self._starts(spec, condition, P, lo, hi)
+            method = "ipopt"
+        for w0 in starts:
+            if warm_start is None and self.use_newton:
+                w_newton = cold_newton(self.fns, w0, P, spec, lo, hi)
+                if w_newton is not None:
+                    return self._result(condition, spec, w_newton.w_hat * s, P, "Newton converged", w_newton.steps,
+                                        t_start, "newton", warm=w_newton.warm)
+            result = self._solve(w0 / s, P, spec, condition, lo, hi, lbg, ubg, t_start, method)
+            if result.converged:
+                return result
+            if best is None or badness(result) < badness(best):
+                best = result
+        # feasibility phase from the best point: either it finds the trim (then the optimality
+        # phase runs again from there) or it returns the closest valid point for the diagnosis
+        flags = np.array([1.0 if c in spec.targets else 0.0 for c in CONDITIONS[2:]])
+        sol = self.fns.feasibility(x0=best.w / s, p=np.concatenate([P, flags]), lbx=lo / s, ubx=hi / s,
+                               lbg=np.concatenate([lbg[:2], lbg[len(CONDITIONS):]]),
+                               ubg=np.concatenate([ubg[:2], ubg[len(CONDITIONS):]]))
+        w_feas = np.asarray(sol["x"]).ravel()
+        stats = self.fns.feasibility.stats()
+        feasible = self._result(condition, spec, w_feas * s, P, stats["return_status"], stats["iter_count"],
+                                t_start, "ipopt (feasibility)")
+        if feasible.residual_norm <= 1e-6:
+            result = self._solve(w_feas, P, spec, condition, lo, hi, lbg, ubg, t_start, "ipopt (after feasibility)")
+            if result.converged:
+                return result
+            if feasible.converged:
+                return feasible
+        # the feasibility point honours the speed and every validity limit, so its active
+        # constraints and remaining force imbalance are the physical reason there is no trim
+        return feasible
+
+    def _solve(self, w0_hat: np.ndarray, P: np.ndarray, spec: TrimSpec, condition: FlightCondition, lo: np.ndarray,
+               hi: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, t_start: float, method: str) -> TrimPoint:
+        s = self.scales
+        sol = self.fns.solver(x0=w0_hat, p=P, lbx=lo / s, ubx=hi / s, lbg=lbg, ubg=ubg)
+        stats = self.fns.solver.stats()
+        w_hat = np.asarray(sol["x"]).ravel()
+        polished = newton(self.fns, w_hat, P, spec, lo / s, hi / s, steps=4, require=False)
+        w = (w_hat if polished is None else polished.w_hat) * s
+        lam = np.asarray(sol["lam_g"]).ravel()[:len(CONDITIONS)]
+        return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method,
+                            warm=WarmData(s.copy(), lam, None) if np.all(np.isfinite(lam)) else None)
+
+_TRIMMERS: weakref.WeakKeyDictionary[VehicleModel, Trimmer] = weakref.WeakKeyDictionary()
+
+
+def trimmer_for(model: VehicleModel) -> Trimmer:
+    """The Trimmer of a model (one NLP per model), kept as long as the model lives."""
+    if model not in _TRIMMERS:
+        _TRIMMERS[model] = Trimmer(model)
+    return _TRIMMERS[model]
+
+
+def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
+         warm_start: TrimPoint | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0),
+         **spec_options: Any) -> TrimPoint:
+    """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`.
+
+    ``force_scales`` = (k_aero, k_thrust, k_exhaust) scale the load parts (uncertainty studies).
+    """
+    if spec is None:
+        spec = steady_spec(model.vehicle, condition, **spec_options)
+    elif spec_options:
+        raise InputError(f"trim(): give either spec or the steady_spec options ({', '.join(spec_options)}), "
+                         "not both")
+    return trimmer_for(model).trim(condition, spec, warm_start=warm_start, force_scales=force_scales)
+
+
+def require_converged(tp: TrimPoint) -> TrimPoint:
+    """Raise PhysicsError with the reason unless the trim converged."""
+    if not tp.converged:
+        raise PhysicsError(tp.message, limit=tp.status)
+    return tp
+
+
+@dataclass
+class TrimSession:
+    """Models for both freestream modes of one vehicle, built on first use."""
+
+    vehicle: Vehicle
+
+    @cached_property
+    def atmosphere_model(self) -> VehicleModel:
+        return build_model(self.vehicle, freestream="atmosphere")
+
+    @cached_property
+    def fixed_model(self) -> VehicleModel:
+        return build_model(self.vehicle, freestream="fixed")
+
+    def model_for(self, condition: FlightCondition) -> VehicleModel:
+        """The model whose freestream mode fits the condition."""
+        return self.fixed_model if condition.source is FreestreamMode.FIXED else self.atmosphere_model
