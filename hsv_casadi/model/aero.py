@@ -1,7 +1,7 @@
 """Region I: Newtonian fore-body, upper surface and control surface (paper Eqs. 7-13).
 
 Chavez & Schmidt (1994), Eqs. (7)-(13) with the local flow angle of Fig. 5 as reconstructed
-in the model notes (01-geometry-aero sections 4-6). Body axes at the mass centre, x forward,
+in docs/model/01-geometry-aero.md §§4-6. Body axes at the mass centre, x forward,
 z down, moment positive nose-up; everything per unit width.
 """
 
@@ -20,7 +20,7 @@ FOREBODY_QUADRATURE_NODES = 16
 
 
 def forebody_flow(V, alpha, q, eta, eta_dot, s1, geo: Geometry, el: ElasticMode):
-    """Relative-wind components normal and tangential to the fore-body at s1 (01 section 4).
+    """Relative-wind components normal and tangential to the fore-body at s1 (docs/model/01-geometry-aero.md §4).
 
     v_n(s1) = V sin(alpha + tau) + q [(h - zbar) sin tau + (L1 - xbar) cos tau - s1] - dtau1 eta_dot s1
     v_t     = V cos(alpha + tau) + q [(h - zbar) cos tau - (L1 - xbar) sin tau]
@@ -77,7 +77,7 @@ def region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo: Geometry, 
 
 
 def inlet_conditions(mach, V, alpha, q, eta, P_inf, T_inf, geo: Geometry, el: ElasticMode, gas: Gas):
-    """Engine-inlet state at the apex, s1 = 0 (Eqs. 7-9 with the theta_L of 02 section 4.1).
+    """Engine-inlet state at the apex, s1 = 0 (Eqs. 7-9 with the theta_L of docs/model/02-engine.md §4.1).
 
     P1 = P_inf [1 + gamma M^2 C_pN sin^2 theta_L / 2],  T1 = T_inf [1 + k M^2 sin^2 theta_L],
     M1 = M cos theta_L / sqrt(1 + k M^2 sin^2 theta_L),  k = (gamma - 1)/2.

@@ -1,8 +1,11 @@
 """Longitudinal rigid-body equations of motion (paper Eqs. 63-66), body axes.
 
+Chavez & Schmidt (1994), Eqs. (63)-(66) as restated in docs/model/04-dynamics.md §1; axes and
+signs of docs/model/01-geometry-aero.md §1.
+
 States h [ft], u [ft/s] (body-axis forward speed), alpha [rad], theta [rad], q [rad/s].
 The body-axis downward speed is w = u tan(alpha) and the speed V = u / cos(alpha); the
-paper's linearisation (Eqs. 67-71) replaces these by u0 = V and drops w0, cos/sin theta0
+paper's linearisation (Eqs. 67-71, docs/model/04-dynamics.md §2) replaces these by u0 = V and drops w0, cos/sin theta0
 terms, which the model keeps exactly.
 """
 

@@ -1,7 +1,7 @@
 """The SCRAMjet: isentropic diffuser, Rayleigh combustor, isentropic internal nozzle, thrust.
 
-Chavez & Schmidt (1994), Eqs. (17)-(25) and (37), as restated in the model notes
-(02-engine sections 5-8). Station 1 = diffuser inlet, 2 = combustor inlet, 3 = combustor
+Chavez & Schmidt (1994), Eqs. (17)-(25) and (37), as restated in
+docs/model/02-engine.md §§5-8. Station 1 = diffuser inlet, 2 = combustor inlet, 3 = combustor
 exit, e = engine exit. All Mach inversions take the supersonic branch.
 """
 
@@ -84,7 +84,7 @@ def engine_chain(M1, P1, T1, A_D, T0, P_inf, eng: Engine, gas: Gas) -> EngineSta
 
 
 def thrust_loads(thrust, hz):
-    """Thrust loads (Table 3): X_T = Th, Z_T = 0, M_T = (h - zbar) Th, Q_T = 0.
+    """Thrust loads (Table 3; docs/model/02-engine.md §8): X_T = Th, Z_T = 0, M_T = (h - zbar) Th, Q_T = 0.
 
     The thrust acts along +x through the apex, (h - zbar) [ft] below the mass centre; the
     thrust line does not rotate with eta.

@@ -1,6 +1,6 @@
 """Region II: the external nozzle / afterbody exhaust plume (paper Eqs. 53-57).
 
-Chavez & Schmidt (1994), Eqs. (53)-(57) as restated in the model notes (03-external-nozzle).
+Chavez & Schmidt (1994), Eqs. (53)-(57) as restated in docs/model/03-external-nozzle.md.
 The afterbody pressure falls from the engine-exit pressure Pe to P_inf along the ramp,
 p(s2) = Pe / [1 + (s2/l2)(Pe/P_inf - 1)] (Eq. 53); its integrals give the pressure-ratio
 functions F(P) and J(P) of P = Pe/P_inf.
@@ -12,13 +12,13 @@ import casadi as ca
 
 from hsv_casadi.parameters import ElasticMode, Geometry
 
-#: |P - 1| below which the power series replaces the 0/0 direct formulas (03 section 3).
+#: |P - 1| below which the power series replaces the 0/0 direct formulas (docs/model/03-external-nozzle.md §3).
 SERIES_SWITCH = 0.05
 _SERIES_TERMS = 10
 
 
 def plume_functions(P):
-    """F(P) = P ln P / (P - 1) and J(P) = P/(P - 1) [1 - ln P / (P - 1)] (03 section 3).
+    """F(P) = P ln P / (P - 1) and J(P) = P/(P - 1) [1 - ln P / (P - 1)] (docs/model/03-external-nozzle.md §3).
 
     Both are 0/0 at P = 1 (removable). For |P - 1| < 0.05 the series
     F = 1 + sum (-1)^(n+1) e^n / (n (n+1)),  J = 1/2 + sum (-1)^(n+1) e^n / ((n+1)(n+2)),

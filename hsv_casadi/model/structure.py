@@ -1,4 +1,4 @@
-"""The elastic bending mode (paper Eq. 72)."""
+"""The elastic bending mode (paper Eq. 72; docs/model/04-dynamics.md §1)."""
 
 from __future__ import annotations
 
