@@ -2,8 +2,8 @@
 
 Chavez & Schmidt (1994), Eqs. (7)-(9), (17)-(62), Tables 1-4.  This module is the
 independent cross-check of the algorithmic derivatives of the model graph: it never imports
-``hsv_casadi.model`` or casadi, and it evaluates the printed closed forms (as repaired in the
-project's model notes) with ordinary floating point.  The area-Mach inversions use
+``hsv_casadi.model`` or casadi, and it evaluates the printed closed forms (as repaired in
+docs/model/) with ordinary floating point.  The area-Mach inversions use
 ``scipy.optimize.brentq`` on the supersonic bracket; being a reference, robustness matters
 more here than a code-generable graph.
 
@@ -40,7 +40,7 @@ COLUMNS = ("M", "alpha", "q", "eta", "eta_dot", "delta", "A_D", "T0")
 PER_DEGREE_COLUMNS = ("alpha", "q", "eta", "eta_dot", "delta")
 
 _DEG = math.pi / 180.0
-#: |P - 1| below which the plume functions are evaluated by their series (03 section 3).
+#: |P - 1| below which the plume functions are evaluated by their series (docs/model/03-external-nozzle.md §3).
 PLUME_SERIES_RADIUS = 0.05
 #: Terms kept in each plume series (truncation error below 1e-13 at the radius).
 PLUME_SERIES_TERMS = 10
@@ -70,7 +70,7 @@ class EngineStations(NamedTuple):
 def area_ratio(M: float, gamma: float) -> float:
     """Isentropic area function A/A* = (1/M) [2/(gamma+1) (1 + k M^2)]^((gamma+1)/(2(gamma-1))).
 
-    02 section 5 (the paper's Eqs. (17), (23) are its square); k = (gamma-1)/2, M the Mach number.
+    docs/model/02-engine.md §5 (the paper's Eqs. (17), (23) are its square); k = (gamma-1)/2, M the Mach number.
     """
     k = 0.5 * (gamma - 1.0)
     return (2.0 / (gamma + 1.0) * (1.0 + k * M * M)) ** ((gamma + 1.0) / (2.0 * (gamma - 1.0))) / M
@@ -80,7 +80,7 @@ def supersonic_mach(area: float, gamma: float) -> float:
     """Supersonic root M > 1 of A(M)/A* = ``area`` (brentq on [1, asymptotic upper bound]).
 
     The large-M asymptote A ~ C M^(2/(gamma-1)), C = [(gamma-1)/(gamma+1)]^((gamma+1)/(2(gamma-1))),
-    lies below A(M) everywhere, so M0 = (area/C)^((gamma-1)/2) is above the root (02 section 5).
+    lies below A(M) everywhere, so M0 = (area/C)^((gamma-1)/2) is above the root (docs/model/02-engine.md §5).
     Raises ValueError when ``area`` <= 1 (no supersonic solution: unstart or choking).
     """
     if not area > 1.0:
@@ -92,7 +92,7 @@ def supersonic_mach(area: float, gamma: float) -> float:
 
 
 def rayleigh_G(M: float, gamma: float) -> float:
-    """Rayleigh-line function G(M) = M^2 (1 + k M^2) / (1 + gamma M^2)^2 (02 section 6)."""
+    """Rayleigh-line function G(M) = M^2 (1 + k M^2) / (1 + gamma M^2)^2 (docs/model/02-engine.md §6)."""
     k = 0.5 * (gamma - 1.0)
     return M * M * (1.0 + k * M * M) / (1.0 + gamma * M * M) ** 2
 
@@ -134,7 +134,7 @@ def diffuser(s1: Station, A_D: float, gamma: float) -> Station:
 
 
 def combustor(s2: Station, T0: float, gamma: float) -> Station:
-    """Constant-area Rayleigh combustor, Eqs. (20)-(22), closed-form supersonic root (02 section 6).
+    """Constant-area Rayleigh combustor, Eqs. (20)-(22), closed-form supersonic root (docs/model/02-engine.md §6).
 
     c = G(M2) + M2^2 T0 / (T2 (1 + gamma M2^2)^2);
     M3^2 = 2c / [(1 - 2 gamma c) - sqrt(1 - 2 (gamma+1) c)];
@@ -165,7 +165,7 @@ def internal_nozzle(s3: Station, A_N: float, gamma: float) -> Station:
 
 def engine_stations(vehicle: Vehicle, M_inf: float, theta_L: float, A_D: float, T0: float,
                     P_inf: float, T_inf: float) -> EngineStations:
-    """Stations 1, 2, 3, e of the SCRAMjet for inlet deflection ``theta_L`` [rad] (02 sections 4-7)."""
+    """Stations 1, 2, 3, e of the SCRAMjet for inlet deflection ``theta_L`` [rad] (docs/model/02-engine.md §§4-7)."""
     gamma = vehicle.gas.gamma
     s1 = inlet_conditions(M_inf, theta_L, P_inf, T_inf, gamma, vehicle.gas.C_pN)
     s2 = diffuser(s1, A_D, gamma)
@@ -187,7 +187,7 @@ def thrust(vehicle: Vehicle, stations: EngineStations, A_D: float, P_inf: float)
 
 
 def inlet_flow_angle(vehicle: Vehicle, point: OperatingPoint) -> float:
-    """theta_L = tau1 + dtau1 eta + atan2(w, u) at the inlet [rad] (02 section 4.1).
+    """theta_L = tau1 + dtau1 eta + atan2(w, u) at the inlet [rad] (docs/model/02-engine.md §4.1).
 
     u = V cos(alpha) + q (h - zbar), w = V sin(alpha) + q (L1 - xbar), V = M_inf a_inf.
     """
@@ -201,7 +201,8 @@ def inlet_flow_angle(vehicle: Vehicle, point: OperatingPoint) -> float:
 def dtheta_L_dq(vehicle: Vehicle, point: OperatingPoint) -> float:
     """d theta_L / d q at the inlet = -[(h - zbar) sin alpha - (L1 - xbar) cos alpha] / V_inf [s].
 
-    Tables 3, 4 (02 section 4.1, 03 section 5); evaluated at the point's alpha and V_inf.
+    Tables 3, 4 (docs/model/02-engine.md §4.1, docs/model/03-external-nozzle.md §5); evaluated at the point's
+    alpha and V_inf.
     """
     return -_K(vehicle, point.alpha) / point.freestream.velocity
 
@@ -234,7 +235,7 @@ def inlet_sensitivities(M_inf: float, theta_L: float, P_inf: float, T_inf: float
 
 
 def _a(M: float, k: float) -> float:
-    """a(M) = M / (1 + k M^2), the notation of 02 section 9."""
+    """a(M) = M / (1 + k M^2), the notation of docs/model/02-engine.md §9."""
     return M / (1.0 + k * M * M)
 
 
@@ -245,7 +246,7 @@ def diffuser_matrices(s1: Station, s2: Station, A_D: float, gamma: float) -> tup
     dM2/dA_D = M2 (1 + k M2^2) / [A_D (M2^2 - 1)],
     dP2/dM1 = gamma P2 [a(M1) - a(M2) dM2/dM1], dP2/dP1 = P2/P1, dP2/dA_D = -gamma P2 a(M2) dM2/dA_D,
     dT2/dM1 = (gamma-1) T2 [a(M1) - a(M2) dM2/dM1], dT2/dT1 = T2/T1,
-    dT2/dA_D = -(gamma-1) T2 a(M2) dM2/dA_D (02 section 9.1).
+    dT2/dA_D = -(gamma-1) T2 a(M2) dM2/dA_D (docs/model/02-engine.md §9.1).
     """
     k = 0.5 * (gamma - 1.0)
     M1, P1, T1 = s1
@@ -269,7 +270,7 @@ def diffuser_matrices(s1: Station, s2: Station, A_D: float, gamma: float) -> tup
 def combustor_matrices(s2: Station, s3: Station, T0: float, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     """[B] (3x3) and [B_c] (3x1): d(M3, P3, T3)/d(M2, P2, T2) and /dT0, Eqs. (29)-(31).
 
-    With c2 = 1 + gamma M2^2, c3 = 1 + gamma M3^2 (02 section 9.2):
+    With c2 = 1 + gamma M2^2, c3 = 1 + gamma M3^2 (docs/model/02-engine.md §9.2):
     dM3/dM2 = M2 c3^3 [(M2^2 - 1) + (gamma M2^2 - 1) T0/T2] / [M3 c2^3 (M3^2 - 1)],
     dM3/dT2 = M2^2 c3^3 T0 / [2 M3 (M3^2 - 1) c2^2 T2^2], dM3/dT0 = -(T2/T0) dM3/dT2
     (written here as M2^2 c3^3 / [2 M3 (M3^2 - 1) c2^2 T2] with the sign, valid at T0 = 0 too),
@@ -300,7 +301,7 @@ def combustor_matrices(s2: Station, s3: Station, T0: float, gamma: float) -> tup
 
 
 def nozzle_matrix(s3: Station, se: Station, gamma: float) -> np.ndarray:
-    """[N] (3x3): d(Me, Pe, Te)/d(M3, P3, T3), Eqs. (32)-(33) (02 section 9.3).
+    """[N] (3x3): d(Me, Pe, Te)/d(M3, P3, T3), Eqs. (32)-(33) (docs/model/02-engine.md §9.3).
 
     dMe/dM3 = Me (1 + k Me^2)(M3^2 - 1) / [M3 (1 + k M3^2)(Me^2 - 1)],
     dPe/dM3 = gamma Pe [a(M3) - a(Me) dMe/dM3], dPe/dP3 = Pe/P3,
@@ -320,7 +321,7 @@ def nozzle_matrix(s3: Station, se: Station, gamma: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class EngineSensitivities:
-    """The engine chain at one point and its sensitivity matrices (02 section 9, Table 2).
+    """The engine chain at one point and its sensitivity matrices (docs/model/02-engine.md §9, Table 2).
 
     Rows and columns of the 3-vectors and matrices are ordered (M, P, T).  [E] = [N][B][D],
     [E_c] = [[N][B][D_c], [N][B_c]] (Eqs. (34)-(36)); [F] = [T_i] + [T_e][E],
@@ -388,7 +389,7 @@ class EngineSensitivities:
 
 def engine_sensitivities(vehicle: Vehicle, M_inf: float, theta_L: float, A_D: float, T0: float,
                          P_inf: float, T_inf: float) -> EngineSensitivities:
-    """Stations, thrust and every sensitivity matrix of 02 section 9 at one engine input.
+    """Stations, thrust and every sensitivity matrix of docs/model/02-engine.md §9 at one engine input.
 
     [T_i] = [-2 gamma P1 M1 A1/b, -(gamma M1^2 + 1) A1/b, 0], A1/b = (A_e/b)/(A_D A_N);
     [T_e] = [2 gamma Pe Me A_e/b, (gamma Me^2 + 1) A_e/b, 0];
@@ -421,7 +422,7 @@ def engine_sensitivities(vehicle: Vehicle, M_inf: float, theta_L: float, A_D: fl
 # ------------------------------------------------------------------------------------------
 
 class PlumeFunctions(NamedTuple):
-    """The pressure-ratio functions of 03 section 3 at P = Pe/P_inf."""
+    """The pressure-ratio functions of docs/model/03-external-nozzle.md §3 at P = Pe/P_inf."""
 
     F: float  #: P ln P / (P - 1)
     J: float  #: P [(P - 1) - ln P] / (P - 1)^2
@@ -430,7 +431,7 @@ class PlumeFunctions(NamedTuple):
 
 
 def plume_functions(P: float, method: Literal["auto", "series", "direct"] = "auto") -> PlumeFunctions:
-    """F, J, I_P, L_P of the exhaust pressure ratio P = Pe/P_inf, 03 section 3 (Eqs. (54)-(62)).
+    """F, J, I_P, L_P of the exhaust pressure ratio P = Pe/P_inf, docs/model/03-external-nozzle.md §3 (Eqs. (54)-(62)).
 
     ``"auto"`` uses the power series in eps = P - 1 (``PLUME_SERIES_TERMS`` terms) for
     |eps| < ``PLUME_SERIES_RADIUS`` (the removable 0/0 at P = 1) and the direct formulas
@@ -507,7 +508,7 @@ def _col(name: str) -> int:
 def aero_derivatives(vehicle: Vehicle, point: OperatingPoint) -> np.ndarray:
     """Region-I (fore-body and control surface) derivatives, Table 1 (Eqs. (14)-(16)); 4x8.
 
-    Shorthand (01 section 8): theta = tau1 + alpha, sigma = alpha + delta,
+    Shorthand (docs/model/01-geometry-aero.md §8): theta = tau1 + alpha, sigma = alpha + delta,
     K = (h - zbar) sin alpha - (L1 - xbar) cos alpha, R = l1^2/2 - (L1 - xbar) L1 - (h - zbar) h,
     R' = 2/3 l1^2 - (L1 - xbar) L1 - (h - zbar) h, Lambda = L1 (L1 - xbar) + h (h - zbar),
     rho_cs = x_cs cos delta - z_cs sin delta, S = S_cs/b, q_inf = gamma/2 M_inf^2 P_inf,
@@ -608,7 +609,7 @@ def exhaust_derivatives(vehicle: Vehicle, point: OperatingPoint,
     With P = Pe/P_inf and the pressure coefficients c_X = h I_P, c_Z = -L2 I_P,
     c_M = [(h - zbar) h - (L1 - xbar) L2] I_P - l2^2 L_P, c_Q = dtau2 l2^2 L_P and the
     geometric terms g_X = dtau2 L2 P_inf F, g_Z = dtau2 h P_inf F,
-    g_M = dtau2 P_inf F [(h - zbar) L2 + (L1 - xbar) h], g_Q = 0 (03 section 5):
+    g_M = dtau2 P_inf F [(h - zbar) L2 + (L1 - xbar) h], g_Q = 0 (docs/model/03-external-nozzle.md §5):
     Y_M = c_Y dPe/dM_inf, Y_alpha = c_Y dPe/dtheta_L, Y_q = c_Y dtheta_L/dq dPe/dtheta_L,
     Y_eta = c_Y dtau1 dPe/dtheta_L + g_Y, Y_{A_D, T0} = c_Y dPe/d(A_D, T0); eta_dot, delta: 0.
     """

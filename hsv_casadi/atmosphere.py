@@ -20,7 +20,7 @@ converted once, below, with the factors of :mod:`hsv_casadi.units`; the kernel t
 internal units only.  The base pressures P_b are computed from Eqs. 33a/33b layer by layer
 (not copied from the rounded Table 4), so P is continuous across every layer boundary.
 
-Gas constant: R = 287.05287 J/(kg K) is the value CONVENTIONS.md mandates, ICAO 1993's
+Gas constant: R = 287.05287 J/(kg K) is the value docs/conventions.md mandates, ICAO 1993's
 R*/M0 with M0 = 28.964420 kg/kmol.  The 1976 standard's own R*/M0 = 8314.32/28.9644 is
 287.05307, 7e-7 larger; its printed base pressures (Table 4: 22632.06, 5474.889, 868.0187,
 110.9063, 66.93887, 3.956420 Pa) therefore lie above the ones computed here by up to 7e-6
@@ -53,7 +53,7 @@ from hsv_casadi.units import FT_PER_M, PSF_PER_PA, RANKINE_PER_KELVIN
 
 #: gamma, ratio of specific heats of air [-] (US 1976, the speed of sound of Eq. 50).
 GAMMA_AIR = 1.4
-#: R, gas constant of air: 287.05287 J/(kg K) = 1716.56 ft^2/(s^2 R) (CONVENTIONS.md; ICAO 1993).
+#: R, gas constant of air: 287.05287 J/(kg K) = 1716.56 ft^2/(s^2 R) (docs/conventions.md; ICAO 1993).
 R_AIR = 287.05287 * FT_PER_M**2 / RANKINE_PER_KELVIN
 #: g0, sea-level gravitational acceleration: 9.80665 m/s^2 [ft/s^2].
 G0 = 9.80665 * FT_PER_M

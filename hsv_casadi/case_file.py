@@ -10,7 +10,8 @@ every problem is reported as a one-line :class:`CaseFileError` naming the file, 
 (``table.key``), the value and what is allowed.
 
 Cases are found by file stem in the repository's ``trim_cases/`` (a clone or editable
-install) or, after a regular install, in the copy packaged as ``hsv_casadi/trim_cases``.
+install) or, after a regular install, in the copy packaged as ``hsv_casadi/trim_cases``
+(docs/conventions.md §10).
 """
 
 from __future__ import annotations

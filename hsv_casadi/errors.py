@@ -1,4 +1,4 @@
-"""Exceptions shared by the package; the CLI maps them to exit codes (CONVENTIONS.md).
+"""Exceptions shared by the package; the CLI maps them to exit codes (docs/conventions.md).
 
 Bad input (exit code 2) raises a ``ValueError`` subclass: ``InputError`` here, and
 ``UnitError``, ``ParameterError``, ``CaseFileError``, ``AtmosphereError`` in their modules.

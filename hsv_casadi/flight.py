@@ -4,7 +4,7 @@ A condition is given as (Mach, altitude), (velocity, altitude) or (Mach, dynamic
 -- constant-q paths are how air-breathers fly -- with the US 1976 atmosphere, or as a
 freestream set directly (M, P, T, V), as the paper does. With the atmosphere the speed is
 V = M a(h) with the atmosphere's own speed of sound (gamma_air = 1.4), while the vehicle's
-gas dynamics keep the case's gamma (CONVENTIONS.md); the dynamic pressure here is the
+gas dynamics keep the case's gamma (docs/conventions.md); the dynamic pressure here is the
 flight-mechanics q = rho V^2 / 2.
 """
 
@@ -111,7 +111,7 @@ class FlightCondition:
     @classmethod
     def from_freestream(cls, freestream: Freestream, altitude: float = 0.0, R_air: float | None = None
                         ) -> FlightCondition:
-        """The freestream set directly (the paper's way): a = V/M, as in the model notes."""
+        """The freestream set directly (the paper's way): a = V/M, as in docs/model/00-overview.md §8."""
         from hsv_casadi.atmosphere import R_AIR
 
         R = R_AIR if R_air is None else R_air

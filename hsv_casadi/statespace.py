@@ -1,5 +1,7 @@
 """The paper's linear state-space model, Eqs. (73)-(81), and the exact Jacobian beside it.
 
+Chavez & Schmidt (1994), Eqs. (73)-(81) as restated in docs/model/04-dynamics.md §§3-5.
+
 ``paper_state_space`` builds A_ss and B_ss exactly as Chavez & Schmidt (1994) do, from the
 total stability and control derivatives: x = [dh, du, dalpha, dtheta, dq, dtau1 deta,
 dtau1 deta_dot], u = [ddelta, dA_D, dT0],
@@ -19,7 +21,7 @@ point, in the same coordinates):
   force coefficient and ignores g sin(theta0)/u0; the graph keeps them, with u the body-axis
   speed (V = u / cos alpha);
 * equilibrium: the paper's point is not an equilibrium (it lifts 2.4 times the weight,
-  model notes 00 section 9), so the graph's alpha_dot row carries the nonzero u_dot, w_dot
+  docs/model/00-overview.md §9), so the graph's alpha_dot row carries the nonzero u_dot, w_dot
   terms of d[(u w_dot - w u_dot)/V^2] that the paper's perturbation equations omit.
 
 The q_dot and eta_ddot rows, which have no kinematic terms, agree to round-off in the q,

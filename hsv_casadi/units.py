@@ -4,7 +4,7 @@ Inside hsv_casadi every number is in the paper's US customary system
 (Chavez & Schmidt 1994): ft, s, slug, lbf, degree Rankine, psf, angles in rad,
 and everything per ft of vehicle width.  Case files and command-line values carry a
 unit suffix (``85000ft``, ``25.9km``, ``3deg``, ``2000R``); this module turns them
-into internal values and back.
+into internal values and back (docs/conventions.md §3).
 
 Each unit maps to ``(dimension, factor)`` with ``internal = factor * value``.
 Temperatures are absolute scales (R, K) only, so the same factor serves a
