@@ -30,7 +30,7 @@ _QUANTUM = 2.0**40
 #: The warm-up iterate never goes below this; it keeps the graph finite where no supersonic
 #: root exists (the validity margins report that case, they do not rely on it).
 _M_FLOOR = 1.0 + 1e-9
-#: kappa * beta of the residual H = sqrt(F (F + kappa)) (``_log_area_start``): the crossover
+#: kappa * beta of the residual H = sqrt(F (F + kappa)) (``_log_area_warmup``): the crossover
 #: between its near-sonic and hypersonic linear regimes, chosen for the fewest steps.
 _KAPPA_BETA = 3.0
 
