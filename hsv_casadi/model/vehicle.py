@@ -20,7 +20,7 @@ are not modelled), so a trim, a sweep or an MPC must keep ``constraints`` >= 0 a
 constraints (docs/conventions.md, "Validity"). The model also carries the case's variable
 bounds (``bounds``) and scales (``scales``) as data.
 
-Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md):
+Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md §2):
 ``FIXED`` takes P_inf, T_inf, a_inf in p (the paper's way; altitude does not enter f),
 ``ATMOSPHERE`` takes them from the US 1976 standard atmosphere at the altitude state h
 inside the graph. In both, p ends with the force uncertainty scale factors (k_aero,
@@ -84,7 +84,10 @@ INVERSION_TOLERANCE = 1e-12
 
 
 def _loads(z, u, fs, vehicle: Vehicle):
-    """Symbolic loads, stations and checks at z, u, fs (the physics of files 01-03)."""
+    """Symbolic loads, stations and checks at z, u, fs.
+
+    The physics of docs/model/01-geometry-aero.md to docs/model/03-external-nozzle.md.
+    """
     geo, el, gas, eng = vehicle.geometry, vehicle.elastic, vehicle.gas, vehicle.engine
     mach, alpha, q, eta, eta_dot = (z[i] for i in range(5))
     delta, A_D, T0 = u[0], u[1], u[2]
@@ -250,10 +253,11 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     fs = ca.SX.sym("fs", 3)
     aero, thrust, exhaust, stations, th, checks = _loads(z, u, fs, vehicle)
     total = aero + thrust + exhaust
+    # ca.cse shares common subexpressions: f 1,198 -> 757 instructions (benchmarks/bench_graph.py)
     forces = ca.Function(
-        "forces", [z, u, fs], [aero, thrust, exhaust, total, stations, th, checks],
+        "forces", [z, u, fs], ca.cse([aero, thrust, exhaust, total, stations, th, checks]),
         ["z", "u", "fs"], ["aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft", "checks"])
-    jac_outputs = [ca.jacobian(part, var) for part in (aero, thrust, exhaust) for var in (z, u)]
+    jac_outputs = ca.cse([ca.jacobian(part, var) for part in (aero, thrust, exhaust) for var in (z, u)])
     forces_jacobian = ca.Function(
         "forces_jacobian", [z, u, fs], jac_outputs, ["z", "u", "fs"],
         ["aero_z", "aero_u", "thrust_z", "thrust_u", "exhaust_z", "exhaust_u"])
@@ -281,18 +285,18 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     rb = rigid_body_rates(u_b, alpha, theta, q, loads[0], loads[1], loads[2], vehicle.mass)
     eta_ddot = elastic_acceleration(eta, eta_dot, loads[3], vehicle.elastic)
     xdot = ca.vertcat(*rb, eta_dot, eta_ddot)
-    f = ca.Function("f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+    f = ca.Function("f", [x, u, p], [ca.cse(xdot)], ["x", "u", "p"], ["xdot"])
     q_inf = 0.5 * vehicle.gas.gamma * mach**2 * P_inf
     outputs = ca.Function(
         "outputs", [x, u, p],
-        [mach, V, q_inf, fsx, k[0] * aero_x, k[1] * thrust_x, k[2] * exhaust_x, loads, stations_x, k[1] * th_x,
-         checks_x],
+        ca.cse([mach, V, q_inf, fsx, k[0] * aero_x, k[1] * thrust_x, k[2] * exhaust_x, loads, stations_x,
+                k[1] * th_x, checks_x]),
         ["x", "u", "p"],
         ["mach", "V", "q_inf", "fs", "aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft",
          "checks"])
     checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x)))
     names = CONSTRAINTS if atmosphere else FIXED_FREESTREAM_CONSTRAINTS
     g = ca.vertcat(*constraint_margins(checks_d, h, vehicle.limits, vehicle.gas.gamma, atmosphere=atmosphere))
-    constraints = ca.Function("constraints", [x, u, p], [g], ["x", "u", "p"], ["g"])
+    constraints = ca.Function("constraints", [x, u, p], [ca.cse(g)], ["x", "u", "p"], ["g"])
     return VehicleModel(vehicle, mode, forces, forces_jacobian, f, outputs, constraints, p_names, names,
                         variable_bounds(vehicle.limits, atmosphere=atmosphere), dict(VARIABLE_SCALES))
