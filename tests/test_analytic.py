@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -459,7 +457,27 @@ def test_engine_limits_raise(vehicle: Vehicle) -> None:
 
 
 def test_module_is_independent_of_casadi_and_the_model() -> None:
-    code = ("import sys, hsv_casadi.analytic; "
-            "print(any(m == 'casadi' or m.startswith(('casadi.', 'hsv_casadi.model')) for m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    """analytic.py and every hsv_casadi module it imports, transitively, import neither casadi nor
+    the model graph: the closed forms are an independent cross-check of AD."""
+    import ast
+    from pathlib import Path
+
+    root = Path(analytic.__file__).resolve().parent
+    seen, todo = set(), ["hsv_casadi.analytic"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        rel = name.split(".")[1:]
+        path = root.joinpath(*rel).with_suffix(".py")
+        if not path.exists():
+            path = root.joinpath(*rel, "__init__.py")
+        for node in ast.walk(ast.parse(path.read_text())):
+            mods = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                    else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            for mod in mods:
+                assert mod != "casadi" and not mod.startswith(("casadi.", "hsv_casadi.model")), (name, mod)
+                if mod.startswith("hsv_casadi."):
+                    todo.append(mod)
+    assert "hsv_casadi.parameters" in seen

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
+from hsv_casadi.frozen import FrozenDict
 from hsv_casadi.model.limits import ETA_DOT_MAX, Q_MAX, variable_bounds
 from hsv_casadi.model.vehicle import CONTROLS, STATES
 from hsv_casadi.parameters import Vehicle
@@ -59,6 +60,11 @@ class TrimSpec:
     load_factor: float | None = None
     notes: tuple[str, ...] = field(default=())
     user_fixed: tuple[str, ...] = ()  #: the variables the user fixed (beyond the mode's h, q)
+
+    def __post_init__(self) -> None:
+        # immutable and picklable like the results built from it
+        object.__setattr__(self, "fixed", FrozenDict(dict(self.fixed)))
+        object.__setattr__(self, "targets", FrozenDict(dict(self.targets)))
 
     @property
     def free(self) -> tuple[str, ...]:
