@@ -1,0 +1,69 @@
+"""Discrete models: the RK4 step of the nonlinear graph against solve_ivp and against the exact
+zero-order hold of the linearisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import hsv_casadi as hsv
+from hsv_casadi.mpc import discretize, discretize_linear
+
+
+@pytest.fixture(scope="module")
+def setup(paper_vehicle):
+    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+    tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
+    return model, tp
+
+
+def test_a_trim_is_a_fixed_point(setup):
+    model, tp = setup
+    F = discretize(model, 0.02).F
+    x_next = np.asarray(F(tp.x, tp.controls, tp.p)).ravel()
+    np.testing.assert_allclose(x_next, tp.x, rtol=0, atol=1e-9 * np.maximum(1.0, np.abs(tp.x)))
+
+
+def test_rk4_step_matches_solve_ivp(setup):
+    model, tp = setup
+    x0 = np.array(tp.x)
+    x0[2] += np.radians(0.5)
+    x0[4] += 0.01
+    dt = 0.02
+    F = discretize(model, dt, substeps=2).F
+    x_rk4 = np.asarray(F(x0, tp.controls, tp.p)).ravel()
+
+    def rhs(_t, x):
+        return np.asarray(model.f(x, tp.controls, tp.p)).ravel()
+
+    ref = solve_ivp(rhs, (0.0, dt), x0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    scale = np.maximum(np.abs(x0 - ref), 1e-12)
+    assert np.max(np.abs(x_rk4 - ref) / np.maximum(np.abs(ref), 1.0)) < 1e-9
+    assert np.all(np.abs(x_rk4 - ref) <= 1e-4 * scale + 1e-9 * np.maximum(np.abs(ref), 1.0))
+
+
+def test_rk4_jacobian_converges_to_the_exact_zero_order_hold(setup):
+    """A_d, B_d of the RK4 step differ from expm of the linear model by O(dt^4) per step."""
+    model, tp = setup
+    lin = hsv.linearize(model, tp)
+    zoh = discretize_linear(lin, 0.02)
+    errors = []
+    for k in (1, 2, 4):
+        A_d, B_d, _ = (np.asarray(v) for v in discretize(model, 0.02, substeps=k).F_jac(tp.x, tp.controls, tp.p))
+        errors.append(max(np.max(np.abs(A_d - zoh.A_d)) / np.max(np.abs(zoh.A_d)),
+                          np.max(np.abs(B_d - zoh.B_d)) / np.max(np.abs(zoh.B_d))))
+    assert errors[0] < 1e-4
+    assert errors[1] < errors[0] / 8 and errors[2] < errors[1] / 8  # fourth order: 16x per halving
+
+
+def test_bad_sample_times_are_refused(setup):
+    model, tp = setup
+    with pytest.raises(hsv.InputError, match="sample time"):
+        discretize(model, 0.0)
+    with pytest.raises(hsv.InputError, match="substeps"):
+        discretize(model, 0.02, substeps=0)
+    with pytest.raises(hsv.InputError, match="rk4"):
+        discretize(model, 0.02, method="rk45")  # type: ignore[arg-type]
+    with pytest.raises(hsv.InputError, match="sample time"):
+        discretize_linear(hsv.linearize(model, tp), float("nan"))
