@@ -288,7 +288,7 @@ def _evaluate(values: np.ndarray, *, as_dm: bool) -> tuple[Any, Any, Any, Any]:
     """Evaluate the cached Function at every element of ``values``, keeping its shape."""
     if values.size == 0:
         empty = np.zeros(values.shape)
-        outputs = [empty.copy() for _ in range(4)]
+        outputs: list[Any] = [empty.copy() for _ in range(4)]
     else:
         row = ca.DM(values.reshape(1, -1))
         outputs = [np.asarray(out.full()).reshape(values.shape) for out in atmosphere_function()(row)]

@@ -76,7 +76,7 @@ class Derivatives:
         rows = []
         for r, c in row_order():
             fac = TABLE5_FACTOR[c]
-            entry = {"name": row_name(r, c), "unit": row_unit(r, c)}
+            entry: dict[str, str | float] = {"name": row_name(r, c), "unit": row_unit(r, c)}
             for p in (*PARTS, "total"):
                 entry[p] = float(self.part(p)[r, c] * fac)
             rows.append(entry)

@@ -31,8 +31,8 @@ class FrozenDict(dict[str, _V]):
         raise TypeError(f"{type(self).__name__} is immutable")
 
     __setitem__ = __delitem__ = _refuse
-    clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
-    __ior__ = _refuse  # type: ignore[assignment]
+    clear = pop = popitem = setdefault = update = _refuse
+    __ior__ = _refuse
 
     def __reduce__(self) -> tuple[Any, tuple[dict[str, _V]]]:
         return (type(self), (dict(self),))

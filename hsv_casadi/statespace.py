@@ -84,8 +84,9 @@ def paper_state_space(vehicle: Vehicle, derivatives: Derivatives) -> LinearModel
     B = T2 @ derivatives.control_matrix()
     dtau1 = el.dtau1
     x0 = [0.0, u0 * math.cos(point.alpha), point.alpha, point.alpha, point.q, dtau1 * point.eta, dtau1 * point.eta_dot]
-    return LinearModel(A, B, x0=x0, u0=point.controls.as_list(), states=PAPER_STATES, state_units=PAPER_STATE_UNITS,
-                       coordinates=PAPER_STATE_SPACE, description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
+    return LinearModel(A, B, x0=np.array(x0), u0=np.array(point.controls.as_list()), states=PAPER_STATES,
+                       state_units=PAPER_STATE_UNITS, coordinates=PAPER_STATE_SPACE,
+                       description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
 
 
 def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitude: float = 0.0) -> LinearModel:

@@ -8,6 +8,7 @@ the result objects; they convert units and lay out, and compute nothing.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -289,7 +290,7 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
         [[r["name"], r["quantity"], r["value"], r["margin"], r["unit"]] for r in mrows])
     parts = [*head, "", values, "", "Rates at the point (f evaluated there; target 'free' = released)", rate_table,
              "", "Engine stations", stations, "", "Constraints", margins]
-    payload = {
+    payload: dict[str, Any] = {
         "status": tp.status,
         "case": vehicle.name,
         "mode": tp.spec.mode,

@@ -98,6 +98,7 @@ def flight_condition(vehicle: Vehicle, args: argparse.Namespace) -> FlightCondit
                                                                          "velocity", "altitude"}:
             raise InputError("a freestream set directly needs --mach, --pressure and --temperature "
                              "(optionally --velocity, and --altitude as a label); no --dynamic-pressure")
+        assert mach is not None and P is not None and T is not None  # checked above
         return FlightCondition.from_freestream_values(mach, P, T, vel, altitude=alt)
     if args.case_freestream:
         if given - {"mach"}:
@@ -105,10 +106,13 @@ def flight_condition(vehicle: Vehicle, args: argparse.Namespace) -> FlightCondit
         fs = vehicle.nominal.freestream if mach is None else vehicle.nominal.freestream.with_mach(mach)
         return FlightCondition.from_freestream(fs, altitude=vehicle.altitude or 0.0)
     if given == {"mach", "altitude"}:
+        assert mach is not None and alt is not None
         return FlightCondition.from_mach_altitude(mach, alt)
     if given == {"velocity", "altitude"}:
+        assert vel is not None and alt is not None
         return FlightCondition.from_velocity_altitude(vel, alt)
     if given == {"mach", "dynamic-pressure"}:
+        assert mach is not None and qbar is not None
         return FlightCondition.from_mach_dynamic_pressure(mach, qbar)
     raise InputError("give the flight condition as --mach and --altitude, --velocity and --altitude, "
                      f"--mach and --dynamic-pressure, or --case-freestream (got: {', '.join(sorted(given)) or 'none'})")

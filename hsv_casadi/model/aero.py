@@ -7,6 +7,8 @@ z down, moment positive nose-up; everything per unit width.
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
@@ -19,7 +21,8 @@ from hsv_casadi.parameters import ElasticMode, Gas, Geometry
 FOREBODY_QUADRATURE_NODES = 16
 
 
-def forebody_flow(V, alpha, q, eta, eta_dot, s1, geo: Geometry, el: ElasticMode):
+def forebody_flow(V: Any, alpha: Any, q: Any, eta: Any, eta_dot: Any, s1: Any, geo: Geometry,
+                  el: ElasticMode) -> tuple[Any, Any]:
     """Relative-wind components normal and tangential to the fore-body at s1 (docs/model/01-geometry-aero.md §4).
 
     v_n(s1) = V sin(alpha + tau) + q [(h - zbar) sin tau + (L1 - xbar) cos tau - s1] - dtau1 eta_dot s1
@@ -34,7 +37,8 @@ def forebody_flow(V, alpha, q, eta, eta_dot, s1, geo: Geometry, el: ElasticMode)
     return v_n, v_t
 
 
-def region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo: Geometry, el: ElasticMode, gas: Gas):
+def region1_loads(mach: Any, V: Any, alpha: Any, q: Any, eta: Any, eta_dot: Any, delta: Any, P_inf: Any,
+                  geo: Geometry, el: ElasticMode, gas: Gas) -> tuple[Any, Any, Any, Any]:
     """Aerodynamic X_A, Z_A, M_A, Q_A (Eqs. 10a-13, 10b-12b) [lb/ft, lb/ft, ft*lb/ft, ft*lb/ft].
 
     F1 = P_inf l1 + q_inf C_pN I0,  G1 = P_inf l1^2 / 2 + q_inf C_pN I1 with
@@ -76,7 +80,8 @@ def region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo: Geometry, 
     return X_A, Z_A, M_A, Q_A
 
 
-def inlet_conditions(mach, V, alpha, q, eta, P_inf, T_inf, geo: Geometry, el: ElasticMode, gas: Gas):
+def inlet_conditions(mach: Any, V: Any, alpha: Any, q: Any, eta: Any, P_inf: Any, T_inf: Any, geo: Geometry,
+                     el: ElasticMode, gas: Gas) -> tuple[Any, Any, Any, Any]:
     """Engine-inlet state at the apex, s1 = 0 (Eqs. 7-9 with the theta_L of docs/model/02-engine.md §4.1).
 
     P1 = P_inf [1 + gamma M^2 C_pN sin^2 theta_L / 2],  T1 = T_inf [1 + k M^2 sin^2 theta_L],

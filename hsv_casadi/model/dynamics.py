@@ -11,17 +11,20 @@ terms, which the model keeps exactly.
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 from hsv_casadi.parameters import MassProperties
 
 
-def speed_from_state(u, alpha):
+def speed_from_state(u: Any, alpha: Any) -> Any:
     """Airspeed V = u / cos(alpha) [ft/s] (no wind)."""
     return u / ca.cos(alpha)
 
 
-def rigid_body_rates(u, alpha, theta, q, X, Z, M, mp: MassProperties):
+def rigid_body_rates(u: Any, alpha: Any, theta: Any, q: Any, X: Any, Z: Any, M: Any,
+                     mp: MassProperties) -> tuple[Any, Any, Any, Any, Any]:
     """(h_dot, u_dot, alpha_dot, theta_dot, q_dot) from Eqs. (63)-(66).
 
     h_dot = V sin(theta - alpha)                        (63)

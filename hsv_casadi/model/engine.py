@@ -7,7 +7,7 @@ exit, e = engine exit. All Mach inversions take the supersonic branch.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from hsv_casadi.model.gasdynamics import (
     area_ratio,
@@ -23,23 +23,23 @@ from hsv_casadi.parameters import Engine, Gas
 class EngineState(NamedTuple):
     """Station values and the validity margins of one engine evaluation."""
 
-    M2: object
-    P2: object
-    T2: object
-    M3: object
-    P3: object
-    T3: object
-    Me: object
-    Pe: object
-    Te: object
-    thrust: object
-    diffuser_start_margin: object  #: A_D A(M1) - 1 > 0: the diffuser passes the flow supersonically
-    choke_margin: object  #: 1 - c / G(1) > 0: the combustor is not thermally choked
-    diffuser_residual: object  #: A(M2) / [A_D A(M1)] - 1 of the Newton inversion
-    nozzle_residual: object  #: A(Me) / [A_N A(M3)] - 1 of the Newton inversion
+    M2: Any
+    P2: Any
+    T2: Any
+    M3: Any
+    P3: Any
+    T3: Any
+    Me: Any
+    Pe: Any
+    Te: Any
+    thrust: Any
+    diffuser_start_margin: Any  #: A_D A(M1) - 1 > 0: the diffuser passes the flow supersonically
+    choke_margin: Any  #: 1 - c / G(1) > 0: the combustor is not thermally choked
+    diffuser_residual: Any  #: A(M2) / [A_D A(M1)] - 1 of the Newton inversion
+    nozzle_residual: Any  #: A(Me) / [A_N A(M3)] - 1 of the Newton inversion
 
 
-def engine_chain(M1, P1, T1, A_D, T0, P_inf, eng: Engine, gas: Gas) -> EngineState:
+def engine_chain(M1: Any, P1: Any, T1: Any, A_D: Any, T0: Any, P_inf: Any, eng: Engine, gas: Gas) -> EngineState:
     """Diffuser, combustor, nozzle and thrust per unit width.
 
     Diffuser (Eqs. 17-19): A(M2) = A_D A(M1),  P2 = P1 r^(gamma/(gamma-1)),  T2 = T1 r,
@@ -83,7 +83,7 @@ def engine_chain(M1, P1, T1, A_D, T0, P_inf, eng: Engine, gas: Gas) -> EngineSta
     )
 
 
-def thrust_loads(thrust, hz):
+def thrust_loads(thrust: Any, hz: Any) -> tuple[Any, Any, Any, Any]:
     """Thrust loads (Table 3; docs/model/02-engine.md §8): X_T = Th, Z_T = 0, M_T = (h - zbar) Th, Q_T = 0.
 
     The thrust acts along +x through the apex, (h - zbar) [ft] below the mass centre; the

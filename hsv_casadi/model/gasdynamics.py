@@ -13,6 +13,8 @@ returns an iterate (CONVENTIONS.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 #: Newton steps of the area-Mach inversion taken on the log-area residual from the explicit
@@ -35,7 +37,7 @@ _M_FLOOR = 1.0 + 1e-9
 _KAPPA_BETA = 3.0
 
 
-def area_ratio(M, gamma):
+def area_ratio(M: Any, gamma: Any) -> Any:
     """Isentropic area function A/A* (Eq. 17 written with A* constant).
 
     A(M) = (1/M) [2/(gamma+1) (1 + k M^2)]^((gamma+1)/(2(gamma-1))), k = (gamma-1)/2.
@@ -45,7 +47,7 @@ def area_ratio(M, gamma):
     return (2.0 / (gamma + 1.0) * (1.0 + k * M**2)) ** e / M
 
 
-def _log_area_warmup(t, gamma, steps: int):
+def _log_area_warmup(t: Any, gamma: Any, steps: int) -> Any:
     """u = ln M^2 near the supersonic root of A(M) = t (t >= 1): explicit start, Newton steps.
 
     With N = M^2 - 1 = expm1(u) and beta = (gamma-1)/(gamma+1), 2 ln A = F(u) =
@@ -74,8 +76,8 @@ def _log_area_warmup(t, gamma, steps: int):
     return u
 
 
-def supersonic_mach_from_area_ratio(target, gamma, steps: int = AREA_MACH_NEWTON_STEPS,
-                                    warmup: int = AREA_MACH_WARMUP_STEPS):
+def supersonic_mach_from_area_ratio(target: Any, gamma: Any, steps: int = AREA_MACH_NEWTON_STEPS,
+                                    warmup: int = AREA_MACH_WARMUP_STEPS) -> tuple[Any, Any]:
     """Supersonic root M > 1 of A(M) = target (>= 1): explicit start, then unrolled Newton.
 
     1. ``warmup`` Newton steps in u = ln M^2 on a residual linear at both ends of the
@@ -107,18 +109,18 @@ def supersonic_mach_from_area_ratio(target, gamma, steps: int = AREA_MACH_NEWTON
     return M, area_ratio(M, gamma) / target - 1.0
 
 
-def rayleigh_G(M, gamma):
+def rayleigh_G(M: Any, gamma: Any) -> Any:
     """Rayleigh function G(M) = M^2 (1 + k M^2) / (1 + gamma M^2)^2 (02-engine section 6)."""
     k = 0.5 * (gamma - 1.0)
     return M**2 * (1.0 + k * M**2) / (1.0 + gamma * M**2) ** 2
 
 
-def rayleigh_choke_value(gamma):
+def rayleigh_choke_value(gamma: Any) -> Any:
     """G(1) = 1 / (2 (gamma + 1)): the largest G a supersonic Rayleigh flow can reach."""
     return 1.0 / (2.0 * (gamma + 1.0))
 
 
-def supersonic_mach_from_rayleigh(c, gamma):
+def supersonic_mach_from_rayleigh(c: Any, gamma: Any) -> Any:
     """Supersonic root of G(M3) = c (Eq. 20), closed form.
 
     G(M) = c is a quadratic in x = M^2: (k - c gamma^2) x^2 + (1 - 2 c gamma) x - c = 0, whose
@@ -133,7 +135,7 @@ def supersonic_mach_from_rayleigh(c, gamma):
     return ca.sqrt(2.0 * c / ((1.0 - 2.0 * gamma * c) - ca.sqrt(disc)))
 
 
-def isentropic_ratio(M_from, M_to, gamma):
+def isentropic_ratio(M_from: Any, M_to: Any, gamma: Any) -> Any:
     """Static temperature ratio T_to/T_from = (1 + k M_from^2) / (1 + k M_to^2) at constant T_t."""
     k = 0.5 * (gamma - 1.0)
     return (1.0 + k * M_from**2) / (1.0 + k * M_to**2)

@@ -8,6 +8,8 @@ functions F(P) and J(P) of P = Pe/P_inf.
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 from hsv_casadi.parameters import ElasticMode, Geometry
@@ -17,7 +19,7 @@ SERIES_SWITCH = 0.05
 _SERIES_TERMS = 10
 
 
-def plume_functions(P):
+def plume_functions(P: Any) -> tuple[Any, Any]:
     """F(P) = P ln P / (P - 1) and J(P) = P/(P - 1) [1 - ln P / (P - 1)] (docs/model/03-external-nozzle.md §3).
 
     Both are 0/0 at P = 1 (removable). For |P - 1| < 0.05 the series
@@ -43,7 +45,7 @@ def plume_functions(P):
     return ca.if_else(near, F_series, F_direct), ca.if_else(near, J_series, J_direct)
 
 
-def exhaust_loads(Pe, P_inf, eta, geo: Geometry, el: ElasticMode):
+def exhaust_loads(Pe: Any, P_inf: Any, eta: Any, geo: Geometry, el: ElasticMode) -> tuple[Any, Any, Any, Any]:
     """Exhaust X_E, Z_E, M_E, Q_E (Eqs. 54-57) [lb/ft, lb/ft, ft*lb/ft, ft*lb/ft].
 
     X_E = P_inf l2 F sin tau2',  Z_E = -P_inf l2 F cos tau2',

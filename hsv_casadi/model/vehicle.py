@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -83,7 +84,7 @@ CHECKS = (
 INVERSION_TOLERANCE = 1e-12
 
 
-def _loads(z, u, fs, vehicle: Vehicle):
+def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, Any, ca.SX]:
     """Symbolic loads, stations and checks at z, u, fs.
 
     The physics of docs/model/01-geometry-aero.md to docs/model/03-external-nozzle.md.
@@ -184,7 +185,7 @@ class Loads:
     checks: dict[str, float]
 
 
-def point_args(point: OperatingPoint):
+def point_args(point: OperatingPoint) -> tuple[list[float], list[float], list[float]]:
     """(z, u, fs) of the ``forces`` Functions at an operating point."""
     fs = point.freestream
     return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
@@ -268,7 +269,7 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     if not atmosphere:
         p = ca.SX.sym("p", 6)
         P_inf, T_inf, a_inf = p[0], p[1], p[2]
-        p_names = (*FREESTREAM, *SCALES)
+        p_names: tuple[str, ...] = (*FREESTREAM, *SCALES)
     else:
         from hsv_casadi.atmosphere import us1976
 

@@ -78,7 +78,7 @@ class Report:
                 tmp.write_text(self.csv_text())
             elif suffix == ".npz":
                 with open(tmp, "wb") as fh:
-                    np.savez(fh, **self.arrays)
+                    np.savez(fh, **self.arrays)  # type: ignore[arg-type]  # numpy stub: **kwds could be allow_pickle
             else:
                 from scipy.io import savemat
 

@@ -108,8 +108,8 @@ def kkt_newton(fns: TrimFunctions, w_hat: np.ndarray, P: np.ndarray, spec: TrimS
     n, m = len(cols), len(rows)
     w = np.array(w_hat, dtype=float)
     usable = warm is not None and np.array_equal(warm.scales, fns.scales)
-    H = warm.hessian if usable else None
-    if usable and warm.multipliers is not None:
+    H = warm.hessian if usable and warm is not None else None
+    if usable and warm is not None and warm.multipliers is not None:
         lam = warm.multipliers.copy()
     else:
         lam = np.zeros(len(CONDITIONS))

@@ -44,7 +44,7 @@ class FlatFunction:
 
     def __init__(self, fn: ca.Function) -> None:
         args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-        outs = fn(*args)
+        outs: ca.SX | list[ca.SX] | tuple[ca.SX, ...] = fn(*args)  # a tuple when fn has several outputs
         outs = outs if isinstance(outs, (list, tuple)) else [outs]
         self.shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
         self.names: list[str] = fn.name_out()

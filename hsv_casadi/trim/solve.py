@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -159,7 +159,7 @@ class Trimmer:
             if w_newton is not None:
                 return self._result(condition, spec, w_newton.w_hat * s, P, "Newton converged", w_newton.steps,
                                     t_start, "newton (warm)", warm=w_newton.warm)
-            starts = [w0]
+            starts: Iterable[np.ndarray] = [w0]
             method = "ipopt (warm)"
         else:
             starts = self._starts(spec, condition, P, lo, hi)
@@ -177,6 +177,7 @@ class Trimmer:
                 best = result
         # feasibility phase from the best point: either it finds the trim (then the optimality
         # phase runs again from there) or it returns the closest valid point for the diagnosis
+        assert best is not None  # starts is never empty
         flags = np.array([1.0 if c in spec.targets else 0.0 for c in CONDITIONS[2:]])
         sol = self.fns.feasibility(x0=best.w / s, p=np.concatenate([P, flags]), lbx=lo / s, ubx=hi / s,
                                lbg=np.concatenate([lbg[:2], lbg[len(CONDITIONS):]]),
