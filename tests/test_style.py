@@ -21,6 +21,14 @@ def test_ruff_is_clean():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+def test_mypy_is_clean():
+    """``mypy hsv_casadi`` (settings in pyproject.toml: every def annotated) finds nothing."""
+    pytest.importorskip("mypy")  # part of the [test] extra
+    result = subprocess.run([sys.executable, "-m", "mypy", "hsv_casadi"], cwd=ROOT,
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
 def test_package_does_not_read_shared_folder():
     """The project is self-contained: nothing in it reads ../shared."""
     for path in [*ROOT.joinpath("hsv_casadi").rglob("*.py"), *ROOT.joinpath("tests").rglob("*.py")]:
