@@ -51,7 +51,7 @@ def graph_key(fn: ca.Function, compiler: str) -> str:
     """The cache key of a Function: its serialised graph, the CasADi version, compiler and flags."""
     h = hashlib.sha256()
     h.update(fn.serialize().encode())
-    h.update(ca.__version__.encode())
+    h.update(ca.CasadiMeta.version().encode())
     h.update(os.path.basename(compiler).encode())
     h.update(" ".join(CFLAGS).encode())
     return h.hexdigest()[:24]
