@@ -103,7 +103,7 @@ class Problem:
         return self.xdot(x, u)[[1, 2, 4, 6]] * self.scale4
 
     def residual(self, x, u) -> dict[str, float]:
-        """OUR scaled residual of every targeted condition (CONVENTIONS.md), from f (not counted)."""
+        """OUR scaled residual of every targeted condition (docs/conventions.md §4), from f (not counted)."""
         mp, el = self.vehicle.mass, self.vehicle.elastic
         xd = np.asarray(self.model.f(x, u, self.p), dtype=float).ravel()
         V = x[1] / math.cos(x[2])

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import bench_linearize
 import bench_model
 import bench_trim
 from _common import check_output, machine, parser, write_json
@@ -24,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     check_output(args.output)
     results = {"machine": machine()}
     t0 = time.perf_counter()
-    for name, module in (("model", bench_model), ("trim", bench_trim)):
+    for name, module in (("model", bench_model), ("trim", bench_trim), ("linearize", bench_linearize)):
         print(f"\n=== {name} ===")
         t = time.perf_counter()
         results[name] = module.run(args.repeat)
