@@ -1,0 +1,57 @@
+"""README.md's "Python API" section is runnable: every ```python block, in order, in one namespace.
+
+The blocks run in a fresh interpreter (a subprocess), as a user would run them: the lazy
+exports of ``hsv_casadi`` depend on what was imported before, and the rest of the test session
+imports the submodules directly. A failing block is reported with its number and first line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SECTION = "## Python API"
+
+_RUNNER = """
+import json, sys, traceback
+blocks = json.loads(sys.stdin.read())
+namespace = {"__name__": "__readme__"}
+for i, block in enumerate(blocks, 1):
+    try:
+        exec(compile(block, f"README.md, Python API block {i}", "exec"), namespace)
+    except BaseException:
+        print(f"block {i} failed: {block.strip().splitlines()[0]!r}", file=sys.stderr)
+        traceback.print_exc()
+        sys.exit(1)
+print(f"ran {len(blocks)} blocks")
+"""
+
+
+def api_blocks(text: str) -> list[str]:
+    """The ```python blocks between the "Python API" heading and the next level-2 heading."""
+    start = text.index(SECTION)
+    end = text.find("\n## ", start + len(SECTION))
+    section = text[start:] if end < 0 else text[start:end]
+    return re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)
+
+
+def test_api_section_uses_only_the_public_names():
+    blocks = api_blocks((ROOT / "README.md").read_text())
+    assert blocks, "README.md has no ```python block in its Python API section"
+    code = "\n".join(blocks)
+    assert "import hsv_casadi as hsv" in code
+    assert not re.search(r"from hsv_casadi|import hsv_casadi\.", code), "only `hsv.name` may be used"
+
+
+def test_api_section_runs():
+    blocks = api_blocks((ROOT / "README.md").read_text())
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    result = subprocess.run([sys.executable, "-c", _RUNNER], input=json.dumps(blocks), cwd=ROOT, env=env,
+                            capture_output=True, text=True, timeout=60, check=False)
+    assert result.returncode == 0, result.stderr[-4000:]
+    assert f"ran {len(blocks)} blocks" in result.stdout
