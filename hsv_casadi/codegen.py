@@ -6,6 +6,7 @@ under ``$HSV_CASADI_CACHE`` (else ``$XDG_CACHE_HOME/hsv_casadi``, else
 ``~/.cache/hsv_casadi``) and keyed by the Function's serialised graph, the CasADi version
 and the compiler flags. Where no C compiler is found, or compiling fails, it returns ``fn``
 itself (the SX virtual machine) and says so once on stderr: everything still works, slower.
+``HSV_CASADI_CODEGEN=0`` turns generated C off.
 
 Compilation writes to a temporary file beside the cache entry and renames it, so parallel
 workers and interrupted builds never load a half-written library.
@@ -37,6 +38,11 @@ def cache_dir() -> Path:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "hsv_casadi"
+
+
+def codegen_enabled() -> bool:
+    """False when ``HSV_CASADI_CODEGEN=0``: then every Function runs on the SX virtual machine."""
+    return os.environ.get("HSV_CASADI_CODEGEN", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
 def find_compiler() -> str | None:
