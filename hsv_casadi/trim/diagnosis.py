@@ -82,9 +82,14 @@ def diagnose(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, resid
     dynamic pressure), and only then the limits and imbalances that remain.
     """
     where = condition.describe()
+    # validity constraints to IPOPT's tolerance; variable bounds to its bound relaxation
     violated = [k for k in TRIM_CONSTRAINTS if margins[k] < -1e-9]
+    violated += [k for k in margins if k not in TRIM_CONSTRAINTS and margins[k] < -1e-6]
     drag_short = residual.get("u_dot", 0.0) < -RESIDUAL_TOLERANCE
     lift_short = residual.get("alpha_dot", 0.0) > RESIDUAL_TOLERANCE
+    # lift the dominant shortfall: at the alpha limit, or (thin air) most of the weight uncarried
+    lift_dominant = lift_short and residual["alpha_dot"] >= abs(residual.get("u_dot", 0.0)) and (
+        "alpha_max" in active or residual["alpha_dot"] >= 0.5)
     limiting = [k for k in (*TRIM_CONSTRAINTS, *(k for k in margins if k not in TRIM_CONSTRAINTS)) if k in active]
     imbalance = imbalances(residual)
     blocking = set(limiting) | set(violated)
@@ -96,6 +101,19 @@ def diagnose(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, resid
         kind = "inlet-unstarted"
         reason = (f"the inlet cannot start at {where}: the diffuser unstarts even at the largest area ratio "
                   f"A_D = {vehicle.limits.A_D_max:g} (it needs A_D > {checks['A_D_unstart']:.4f})")
+    elif {"diffuser_started", "combustor_unchoked", "T0_min"} <= blocking:
+        # the diffuser delivers the flow at its start limit and the combustor is already at its
+        # choke limit with no heat added: any heat addition unstarts the inlet (low Mach)
+        kind = "inlet-unstarted"
+        reason = (f"the inlet cannot start at {where}: the diffuser exit is at its start limit "
+                  f"(M2 = {1 + vehicle.limits.diffuser_margin:g}) and the combustor "
+                  "chokes with no heat added (T0 = 0), so the SCRAMjet cannot run started "
+                  f"(inlet M1 = {checks['inlet_mach']:.3f})")
+    elif lift_dominant:
+        kind = "lift-limit"
+        at_alpha = "even at the largest angle of attack " if "alpha_max" in active else ""
+        reason = (f"lift cannot balance the weight at {where}: {at_alpha}the dynamic pressure "
+                  f"({condition.dynamic_pressure:.4g} psf) is too low")
     elif "combustor_unchoked" in limiting and drag_short:
         kind = "combustor-choked"
         reason = f"the combustor chokes before thrust balances drag at {where}"
@@ -103,10 +121,6 @@ def diagnose(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, resid
         kind = "exhaust-over-expanded"
         reason = (f"the exhaust is over-expanded at {where} (Pe/P_inf = {checks['pressure_ratio']:.3f}; "
                   "the plume model needs Pe > P_inf)")
-    elif lift_short and "alpha_max" in limiting:
-        kind = "lift-limit"
-        reason = (f"lift cannot balance the weight at {where}: even at the largest angle of attack the dynamic "
-                  f"pressure ({condition.dynamic_pressure:.4g} psf) is too low")
     elif "combustor_unchoked" in blocking:
         kind = "combustor-choked"
         reason = f"the combustor chokes at {where} before the forces balance"
