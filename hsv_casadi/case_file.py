@@ -49,6 +49,10 @@ DEFAULT_CASE = "chavez_schmidt_1994"
 #: Largest relative difference allowed between a printed geometry value (h, L1, L2) and
 #: the value derived from L, tau1, tau2.
 CLOSURE_TOLERANCE = 1e-3
+#: Largest relative difference allowed between [freestream] V and M sqrt(gamma R T) with the
+#: case's gas constants: the paper sets its freestream directly and is 0.9% off with its own
+#: gamma = 1.43 (docs/conventions.md), while a wrong Mach, speed or temperature is far more.
+FREESTREAM_TOLERANCE = 0.02
 
 _REPO_ROOT = Path(__file__).resolve().parent.parent
 _DIMENSIONLESS = "dimensionless"
@@ -192,6 +196,10 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[Traversable, str]:
     is_path = (isinstance(name_or_path, os.PathLike) or "/" in text or os.sep in text
                or text.endswith(".toml") or Path(text).is_file())
     available = ", ".join(list_cases()) or "none"
+    if is_path and text.endswith(".toml") and "/" not in text and os.sep not in text and not Path(text).exists():
+        packaged = _case_dir() / text
+        if packaged.is_file():  # ``chavez_schmidt_1994.toml``: the packaged case by its file name
+            return packaged, text.removesuffix(".toml")
     if is_path:
         path = Path(text)
         if not path.is_file():
@@ -213,7 +221,7 @@ def load_case(name_or_path: str | os.PathLike[str] = DEFAULT_CASE) -> Vehicle:
     file, name = _resolve(name_or_path)
     try:
         with file.open("rb") as stream:
-            document = tomllib.load(stream)
+            document = tomllib.loads(stream.read().decode("utf-8-sig"))  # a UTF-8 BOM is accepted
     except tomllib.TOMLDecodeError as exc:
         raise CaseFileError(f"{file}: TOML syntax error: {exc}") from exc
     except (OSError, UnicodeDecodeError) as exc:
@@ -245,11 +253,13 @@ class _CaseReader:
 
         mass = self._build("mass", self._table("mass"), MassProperties)
         elastic = self._build("elastic", self._table("elastic"), ElasticMode)
-        gas = self._build("gas", self._table("gas"), Gas)
+        gas_in = self._table("gas")
+        gas = self._build("gas", gas_in, Gas)
         engine = self._build("engine", self._table("engine"), Engine)
 
         freestream_in = self._table("freestream")
         freestream = self._build("freestream", freestream_in, Freestream, exclude=("altitude",))
+        self._check_freestream(freestream, gas, freestream_in, gas_in)
         altitude = freestream_in["altitude"].value if "altitude" in freestream_in else None
 
         nominal_in = self._table("nominal")
@@ -392,6 +402,22 @@ class _CaseReader:
                     f"geometry.{printed.key} = {printed.raw!r} differs by {relative:.3%} from "
                     f"{derived:.7g} {ft}, derived from length, forebody_angle and afterbody_angle "
                     f"(allowed {CLOSURE_TOLERANCE:.1%})")
+
+
+    def _check_freestream(self, fs: Freestream, gas: Gas, given: dict[str, _Given], gas_in: dict[str, _Given]
+                          ) -> None:
+        """[freestream] V must agree with M sqrt(gamma R T), gamma and R the case's [gas] values."""
+        speed = fs.mach * math.sqrt(gas.gamma * gas.R * fs.temperature)
+        relative = abs(fs.velocity - speed) / speed
+        if relative > FREESTREAM_TOLERANCE:
+            def key(table: str, g: dict[str, _Given], field: str) -> str:
+                return f"{table}.{g[field].key} = {g[field].raw!r}" if field in g else f"{table}.{field} (default)"
+
+            raise self.error(
+                f"{key('freestream', given, 'velocity')} contradicts {key('freestream', given, 'mach')} and "
+                f"{key('freestream', given, 'temperature')}: M sqrt(gamma R T) = {speed:.6g} ft/s with "
+                f"{key('gas', gas_in, 'gamma')} and {key('gas', gas_in, 'R')}, a difference of {relative:.1%} "
+                f"(allowed {FREESTREAM_TOLERANCE:.0%})")
 
 
 def _suggest(word: str, choices: list[str], template: str) -> str:
