@@ -31,6 +31,13 @@ def check_target(path: str | os.PathLike[str], what: str = "output path") -> Pat
         raise InputError(f"{what} {p}: the directory {parent} is not writable")
     if p.exists() and not p.is_file():
         raise InputError(f"{what} {p}: not a regular file")
+    try:  # the access check passes for root everywhere: try a temporary file beside the target
+        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+    except OSError as exc:
+        raise InputError(f"{what} {p}: cannot write in the directory {parent} ({exc.strerror or exc})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
     return p
 
 
@@ -41,7 +48,10 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], None], wh
     ``path`` is untouched. OSErrors become one-line :class:`InputError`s.
     """
     p = check_target(path, what)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part" + p.suffix, dir=p.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part" + p.suffix, dir=p.parent)
+    except OSError as exc:
+        raise InputError(f"{what} {p}: cannot write ({exc.strerror or exc})") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
