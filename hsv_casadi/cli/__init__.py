@@ -3,8 +3,8 @@
 It parses, calls what a user would import, prints, and returns exit codes
 (docs/conventions.md): 0 success, 1 the computation has no answer (with the reason),
 2 bad input (one-line message). Never a traceback for either; a computation with no
-answer writes no file; Ctrl-C prints one line. What CasADi or IPOPT print while the
-command runs is held back (it is not the user's output).
+answer writes no file; Ctrl-C prints one line. What CasADi or IPOPT print or warn (on
+stdout or stderr) while the command runs is held back (it is not the user's output).
 """
 
 from __future__ import annotations
@@ -208,7 +208,8 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         if args.output is not None:
             check_output_path(args.output)  # refused before any work
-        with contextlib.redirect_stdout(held_back):
+        # CasADi prints and warns through Python's sys.stdout and sys.stderr: neither is shown
+        with contextlib.redirect_stdout(held_back), contextlib.redirect_stderr(held_back):
             report, code = args.handler(args)
         text = report.render(args.format)
         if args.output is not None and code == 0:
