@@ -118,7 +118,7 @@ class FlightCondition:
                 raise InputError(f"free-stream {name} = {value!r} {unit}: outside [{lo:g}, {hi:g}] {unit}")
         if velocity is None:
             velocity = mach * math.sqrt(GAMMA_AIR * R_AIR * temperature)
-        check_mach(velocity / math.sqrt(GAMMA_AIR * R_AIR * temperature), what="Mach number from --velocity")
+        check_mach(velocity / math.sqrt(GAMMA_AIR * R_AIR * temperature), what="Mach number from velocity")
         return cls.from_freestream(Freestream(mach, pressure, temperature, velocity),
                                    altitude=0.0 if altitude is None else altitude)
 
