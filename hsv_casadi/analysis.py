@@ -73,7 +73,9 @@ def _display(model: LinearModel) -> tuple[np.ndarray, tuple[str, ...]]:
 
 
 def modal_analysis(model: LinearModel) -> list[Mode]:
-    """Modes of ``model.A`` ordered by natural frequency (one entry per complex pair)."""
+    """Modes of ``model.A`` in the documented eigenvalue order (one entry per complex pair, its
+    +j member): decreasing real part, then decreasing imaginary part, as
+    :func:`hsv_casadi.linearize.sorted_eigenvalues`."""
     values, vectors = np.linalg.eig(model.A)
     factors, units = _display(model)
     modes = []
@@ -95,5 +97,6 @@ def modal_analysis(model: LinearModel) -> list[Mode]:
             eigenvector=w,
             display_units=units,
         ))
-    modes.sort(key=lambda m: (-m.eigenvalue.real, -m.eigenvalue.imag))  # docs/conventions.md order
+    # docs/conventions.md order, rounded as sorted_eigenvalues does
+    modes.sort(key=lambda m: (-round(m.eigenvalue.real, 12), -round(m.eigenvalue.imag, 12)))
     return modes
