@@ -1,0 +1,543 @@
+"""Bad input and output, found by trying (docs/conventions.md).
+
+Every case: its exit code (0, 1 no answer, 2 bad input, 130 interrupted), exactly one stderr
+line naming the problem, no traceback, and no file left behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.io
+from cli_run import assert_one_line_failure, invoke, mat_strings
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hsv_casadi.cli as cli_module
+from hsv_casadi.atmosphere import AtmosphereError
+from hsv_casadi.case_file import CaseFileError, load_case
+from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.linearize import sorted_eigenvalues
+from hsv_casadi.output import report as report_module
+from hsv_casadi.output.atomic import write_atomic
+from hsv_casadi.trim import trim as api_trim  # hsv.trim; the attribute is the subpackage once that is imported
+
+BASE = ("--mach", "8", "--altitude", "85000ft")
+CASE_FILE = Path(__file__).resolve().parents[1] / "trim_cases" / "chavez_schmidt_1994.toml"
+STATES = ["h", "u", "alpha", "theta", "q", "eta", "eta_dot"]
+CONTROLS = ["delta", "A_D", "T0"]
+
+
+def one_line(run, code: int, *words: str) -> str:
+    """Exit ``code``, no traceback, exactly one stderr line containing every word (stdout free)."""
+    assert "Traceback" not in run.err, run.err
+    assert run.code == code, (run.code, run.err)
+    lines = run.err.splitlines()
+    assert len(lines) == 1, run.err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. atomic writes and refused output paths
+
+
+@pytest.mark.parametrize("interrupt", [RuntimeError("disk full"), KeyboardInterrupt()])
+def test_write_failing_midway_leaves_nothing(tmp_path, interrupt):
+    target = tmp_path / "out.json"
+
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(b'{"half": ')
+        raise interrupt
+
+    with pytest.raises(type(interrupt)):
+        write_atomic(target, write)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("interrupt", [RuntimeError("disk full"), KeyboardInterrupt()])
+def test_write_failing_midway_keeps_the_good_file(tmp_path, interrupt):
+    target = tmp_path / "out.json"
+    target.write_text('{"good": true}\n')
+
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(b'{"half": ')
+        raise interrupt
+
+    with pytest.raises(type(interrupt)):
+        write_atomic(target, write)
+    assert target.read_text() == '{"good": true}\n'
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".json"])
+def test_cli_interrupted_while_writing(tmp_path, monkeypatch, suffix):
+    """Ctrl-C inside the file writer: exit 130, one line, the old file intact, no temp file."""
+    target = tmp_path / f"d{suffix}"
+    target.write_bytes(b"GOOD")
+
+    def broken(fh, **arrays):
+        fh.write(b"PK\x03\x04 half")
+        raise KeyboardInterrupt
+
+    if suffix == ".npz":
+        monkeypatch.setattr(report_module.np, "savez", broken)
+    else:
+        real = Path.write_text
+
+        def half(self, text, *args, **kwargs):
+            real(self, text[:10], *args, **kwargs)
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(Path, "write_text", half)
+    run = invoke("derivatives", "--output", str(target))
+    assert_one_line_failure(run, 130, "interrupted")
+    assert target.read_bytes() == b"GOOD"
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+def test_cli_write_error_midway(tmp_path, monkeypatch):
+    """An OSError inside the writer (disk full): exit 2, one line, the old file intact."""
+    target = tmp_path / "d.npz"
+    target.write_bytes(b"GOOD")
+
+    def broken(fh, **arrays):
+        fh.write(b"PK half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(report_module.np, "savez", broken)
+    run = invoke("derivatives", "--output", str(target))
+    assert_one_line_failure(run, 2, str(target), "No space left on device")
+    assert target.read_bytes() == b"GOOD"
+    assert [p.name for p in tmp_path.iterdir()] == ["d.npz"]
+
+
+def test_output_missing_directory():
+    run = invoke("derivatives", "--output", "/nonexistent/dir/x.json")
+    assert_one_line_failure(run, 2, "/nonexistent/dir", "does not exist")
+    assert not Path("/nonexistent").exists()
+
+
+def test_output_is_a_directory(tmp_path):
+    run = invoke("trim", *BASE, "--output", str(tmp_path))
+    assert_one_line_failure(run, 2, str(tmp_path), "is a directory")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root passes the access check")
+def test_output_unwritable_directory(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        run = invoke("derivatives", "--output", str(locked / "x.json"))
+        assert_one_line_failure(run, 2, str(locked), "not writable")
+        assert list(locked.iterdir()) == []
+    finally:
+        locked.chmod(0o700)
+
+
+@pytest.mark.parametrize("path, words", [
+    ("/proc/x.json", ("/proc/x.json",)),  # passes the access check as root; the write itself fails
+    ("/proc/version", ("/proc/version",)),
+    ("/proc/self/x.json", ("/proc/self/x.json",)),
+])
+def test_output_in_proc(path, words):
+    run = invoke("derivatives", "--output", path)
+    assert_one_line_failure(run, 2, *words)
+    assert not Path(path).exists() or path == "/proc/version"
+
+
+@pytest.mark.parametrize("command", ["trim", "linearize"])
+@pytest.mark.parametrize("fmt", ["json", "csv", "table"])
+def test_no_answer_writes_no_file_but_prints_the_report(tmp_path, command, fmt):
+    out = tmp_path / "r.json"
+    run = invoke(command, "--mach", "2", "--altitude", "60000ft", "--format", fmt, "--output", str(out))
+    one_line(run, 1, "no answer", "inlet")
+    assert list(tmp_path.iterdir()) == []
+    if fmt == "json":
+        assert json.loads(run.out)["status"] == "inlet-unstarted"
+    elif fmt == "csv":
+        rows = list(csv.DictReader(io.StringIO(run.out)))
+        assert rows[0]["status"] == "inlet-unstarted"
+    else:
+        assert "status: inlet-unstarted" in run.out and "NOT a trim" in run.out
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("--free", "u_dot", "--target", "u_dot=1"), ("--free u_dot", "--target u_dot")),
+    (("--free", "u_dot", "--free", "u_dot"), ("--free u_dot", "twice")),
+    (("--mach", "7"), ("--mach", "twice")),
+    (("--altitude", "80000ft"), ("--altitude", "twice")),
+])
+def test_contradicting_or_repeated_flags(tmp_path, argv, words):
+    out = tmp_path / "t.json"
+    run = invoke("trim", *BASE, *argv, "--output", str(out))
+    assert_one_line_failure(run, 2, *words)
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. failure reasons name the dominant physics
+
+
+@pytest.fixture(scope="module")
+def atm_model():
+    from hsv_casadi import build_model
+
+    return build_model(load_case(), freestream="atmosphere")
+
+
+@pytest.mark.parametrize("mach, altitude_ft", [(1.2, 30e3), (2.0, 60e3), (3.0, 60e3), (3.0, 80e3)])
+def test_low_mach_inlet_cannot_start(atm_model, mach, altitude_ft):
+    tp = api_trim(atm_model, FlightCondition.from_mach_altitude(mach, altitude_ft))
+    assert tp.status in ("inlet-subsonic", "inlet-unstarted"), tp.message
+    assert tp.message.startswith("the inlet cannot start") and "chokes before thrust" not in tp.message
+
+
+def test_mach_1_inlet_subsonic(atm_model):
+    tp = api_trim(atm_model, FlightCondition.from_mach_altitude(1.0, 60e3))
+    assert tp.status == "inlet-subsonic", tp.message
+    assert "not supersonic" in tp.message
+
+
+def test_cli_mach_2_inlet():
+    run = invoke("trim", "--mach", "2", "--altitude", "60000ft")
+    line = one_line(run, 1, "no answer", "the inlet cannot start at M = 2")
+    assert "the combustor chokes before" not in line
+    assert "status: inlet-unstarted" in run.out
+
+
+@pytest.mark.parametrize("altitude_ft", [85000 / 0.3048, 150e3])
+def test_lift_limit(atm_model, altitude_ft):
+    tp = api_trim(atm_model, FlightCondition.from_mach_altitude(8.0, altitude_ft))
+    assert tp.status == "lift-limit", tp.message
+    assert tp.message.startswith("lift cannot balance the weight") and "dynamic pressure" in tp.message
+
+
+def test_cli_lift_limit_85km():
+    run = invoke("trim", "--mach", "8", "--altitude", "85000m", "--format", "json")
+    one_line(run, 1, "lift cannot balance the weight", "0.417 psf")
+    assert json.loads(run.out)["status"] == "lift-limit"
+
+
+def test_closest_valid_point_is_valid(atm_model):
+    """'closest valid point' only where every validity margin holds; otherwise 'best point found'."""
+    from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+
+    for mach, h in ((2.0, 60e3), (3.0, 60e3), (8.0, 40e3), (8.0, 150e3), (1.2, 30e3)):
+        tp = api_trim(atm_model, FlightCondition.from_mach_altitude(mach, h))
+        valid = min(tp.margins[k] for k in TRIM_CONSTRAINTS) >= -1e-9
+        if "closest valid point" in tp.message:
+            assert valid, (mach, h, tp.message)
+        if not valid:
+            assert "best point found (it violates" in tp.message, (mach, h, tp.message)
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. keys, saved A/B, margin columns, eigenvalue order
+
+
+@pytest.fixture(scope="module")
+def trim_json():
+    run = invoke("trim", *BASE, "--format", "json")
+    assert run.code == 0, run.err
+    return json.loads(run.out)
+
+
+def test_dynamic_pressure_keys(trim_json):
+    assert "q_inf_vehicle_gamma_psf" in trim_json
+    assert "dynamic_pressure_air_gamma_psf" in trim_json["flight_condition"]
+    assert not any(k in ("q_psf", "dynamic_pressure_psf", "q_inf_psf") for k in trim_json)
+    run = invoke("trim", *BASE, "--format", "csv")
+    header = next(csv.reader(io.StringIO(run.out)))
+    assert "q_inf_vehicle_gamma_psf" in header
+
+
+def test_csv_margin_columns_carry_units():
+    run = invoke("trim", *BASE, "--format", "csv")
+    header = next(csv.reader(io.StringIO(run.out)))
+    margins = [h for h in header if h.startswith("margin_")]
+    assert margins
+    assert all(re.fullmatch(r"margin_\w+_(nd|deg|R|ft)", h) for h in margins), margins
+    assert {"margin_alpha_max_deg", "margin_T0_max_R", "margin_A_D_min_nd", "margin_combustor_unchoked_nd",
+            "margin_altitude_above_floor_ft"} <= set(margins)
+
+
+def _load(path: Path) -> dict:
+    if path.suffix == ".json":
+        d = json.loads(path.read_text())
+        return d.get("linear_model", d)
+    if path.suffix == ".npz":
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    return scipy.io.loadmat(path)
+
+
+def _strings(d: dict, key: str, suffix: str) -> list[str]:
+    if suffix == ".mat":
+        return mat_strings(d[key])
+    if suffix == ".npz":
+        return [str(s) for s in np.asarray(d[key]).ravel()]
+    return list(d[key])
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat", ".json"])
+@pytest.mark.parametrize("command", ["modes", "trim", "linearize"])
+def test_saved_A_B_carry_names_units_coordinates(tmp_path, command, suffix):
+    out = tmp_path / f"ab{suffix}"
+    argv = (command, "--output", str(out)) + (() if command == "modes" else BASE)
+    run = invoke(*argv)
+    assert run.code == 0, run.err
+    d = _load(out)
+    A, B = np.asarray(d["A"], dtype=float), np.asarray(d["B"], dtype=float)
+    assert A.shape == (7, 7) and B.shape == (7, 3)
+    states, controls = _strings(d, "states", suffix), _strings(d, "controls", suffix)
+    assert controls == CONTROLS and len(states) == 7
+    if command != "modes":  # modes of the paper's model use its own coordinates (dtau1_eta, ...)
+        assert states == STATES
+    assert len(_strings(d, "state_units", suffix)) == 7 and len(_strings(d, "control_units", suffix)) == 3
+    coords = d["coordinates"]
+    coords = coords if isinstance(coords, str) else " ".join(mat_strings(coords) if suffix == ".mat" else
+                                                                [str(np.asarray(coords))])
+    assert coords.strip()
+
+
+def _pairs(values) -> list[complex]:
+    return [complex(r, i) for r, i in values]
+
+
+def _assert_documented_order(eig: list[complex]) -> None:
+    keys = [(-round(s.real, 12), -round(s.imag, 12)) for s in eig]
+    assert keys == sorted(keys), eig
+
+
+@pytest.mark.parametrize("argv", [("modes",), ("modes", "--model", "nonlinear"), ("trim", *BASE),
+                                  ("linearize", *BASE)])
+def test_eigenvalue_order_in_json(argv):
+    run = invoke(*argv, "--format", "json")
+    assert run.code == 0, run.err
+    d = json.loads(run.out)
+    eig = _pairs(d["eigenvalues"])
+    assert d["eigenvalue_order"] == "decreasing real part, then decreasing imaginary part"
+    _assert_documented_order(eig)
+    A = np.asarray(d["A"] if "A" in d else d["linear_model"]["A"])
+    np.testing.assert_allclose(np.array(eig), sorted_eigenvalues(A), rtol=1e-9, atol=1e-12)
+    if "modes" in d:
+        _assert_documented_order([complex(*m["eigenvalue"]) for m in d["modes"]])
+
+
+@pytest.mark.parametrize("argv", [("modes",), ("trim", *BASE)])
+def test_eigenvalue_order_in_tables(argv):
+    run = invoke(*argv)
+    assert run.code == 0, run.err
+    rows = re.findall(r"^\d+\s+(-?[\d.]+(?:e[+-]\d+)?)\s+(±[\d.]+(?:e[+-]\d+)?|0)\s", run.out, flags=re.M)
+    values = [complex(float(r), float(i.lstrip("±"))) for r, i in rows]
+    assert len(values) >= 3
+    _assert_documented_order(values)
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. case files
+
+
+def test_case_name_with_toml_suffix(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # not an existing path here
+    assert load_case("chavez_schmidt_1994.toml") == load_case("chavez_schmidt_1994")
+    run = invoke("derivatives", "--case", "chavez_schmidt_1994.toml")
+    assert run.code == 0 and "case chavez_schmidt_1994" in run.out
+
+
+def test_unknown_case_name_with_toml_suffix(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    run = invoke("derivatives", "--case", "no_such_case.toml")
+    assert_one_line_failure(run, 2, "no_such_case.toml", "not found")
+
+
+def test_case_file_with_bom(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + CASE_FILE.read_bytes())
+    vehicle = load_case(path)
+    assert vehicle.nominal == load_case().nominal
+    run = invoke("derivatives", "--case", str(path))
+    assert run.code == 0, run.err
+
+
+@pytest.mark.parametrize("key, value", [("mach", "6.0"), ("velocity_ft_per_s", "2383.6"),
+                                        ("temperature_R", "600.0")])
+def test_freestream_contradiction_refused(tmp_path, key, value):
+    text = CASE_FILE.read_text()
+    new, n = re.subn(rf"(?m)^{key} = \S+", f"{key} = {value}", text.split("[nominal]")[0])
+    assert n == 1
+    path = tmp_path / "bad.toml"
+    path.write_text(new + "[nominal]" + text.split("[nominal]", 1)[1])
+    with pytest.raises(CaseFileError) as exc:
+        load_case(path)
+    msg = str(exc.value)
+    for word in ("freestream.velocity_ft_per_s", "freestream.mach", "freestream.temperature_R",
+                 "ratio_of_specific_heats", "gas_constant", value):
+        assert word in msg, (word, msg)
+    run = invoke("derivatives", "--case", str(path))
+    assert_one_line_failure(run, 2, "contradicts", f"{key} = {value}")
+
+
+def test_packaged_freestream_within_tolerance():
+    v = load_case()
+    fs = v.nominal.freestream
+    off = abs(fs.velocity / (fs.mach * math.sqrt(v.gas.gamma * v.gas.R * fs.temperature)) - 1.0)
+    assert 0.005 < off < 0.02  # the paper's own 0.9 % (gamma = 1.43), accepted
+
+
+# ---------------------------------------------------------------------------------------------
+# 5. Ctrl-C, and CasADi's prints and warnings held back
+
+
+def test_ctrl_c_in_handler(monkeypatch):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_module, "_cmd_derivatives", interrupted)
+    run = invoke("derivatives")
+    assert_one_line_failure(run, 130, "interrupted")
+
+
+def test_casadi_output_held_back(monkeypatch):
+    import sys
+
+    import casadi as ca
+
+    real = cli_module._cmd_derivatives
+
+    def noisy(args):
+        x = ca.MX.sym("x")
+        ca.Function("f", [x], [x.printme(3)])(2.0)  # CasADi prints on sys.stdout
+        s = ca.SX.sym("s")  # a CasADi WARNING on sys.stderr
+        ca.nlpsol("s", "ipopt", {"x": s, "f": (s - 1) ** 2},
+                  {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})(x0=5, lbx=0, ubx=1)
+        print("plain print")
+        print("plain stderr", file=sys.stderr)
+        return real(args)
+
+    monkeypatch.setattr(cli_module, "_cmd_derivatives", noisy)
+    run = invoke("derivatives")
+    assert run.code == 0 and run.err == "", run.err
+    assert "|>" not in run.out and "plain" not in run.out and run.out.startswith("Stability")
+
+
+def test_casadi_output_held_back_on_failure(monkeypatch):
+    import sys
+
+    def noisy(args):
+        print("CasADi - WARNING(noise)", file=sys.stderr)
+        raise PhysicsError("the combustor chokes")
+
+    monkeypatch.setattr(cli_module, "_cmd_derivatives", noisy)
+    run = invoke("derivatives")
+    assert_one_line_failure(run, 1, "no answer: the combustor chokes")
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. short decimals in tables and headers
+
+LONG = re.compile(r"\d\.\d*(0000000|9999999)\d")
+
+
+@pytest.mark.parametrize("argv, shown", [
+    (("trim", *BASE, "--fix", "T0=2000R"), "T0 = 2000 R"),
+    (("trim", *BASE, "--fix", "delta=30.02deg"), "delta = 30.02 deg"),
+    (("derivatives", "--alpha", "2.02"), "alpha = 2.02 deg"),
+    (("modes", "--alpha", "2.02", "--delta", "30.02"), "delta = 30.02 deg"),
+])
+def test_tables_print_short_decimals(argv, shown):
+    run = invoke(*argv)
+    assert run.code in (0, 1), run.err
+    assert shown in run.out
+    assert not LONG.search(run.out), LONG.search(run.out)
+    assert not LONG.search(run.err)
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. library messages in API terms; property tests of input validation
+
+
+def test_flight_messages_use_argument_names():
+    with pytest.raises(InputError) as exc:
+        FlightCondition.from_freestream_values(8.0, 45.0, 400.0, velocity=1e6)
+    assert "from velocity" in str(exc.value) and "--" not in str(exc.value)
+
+
+def test_library_messages_have_no_flags():
+    root = Path(__file__).resolve().parents[1] / "hsv_casadi"
+    offenders = []
+    for path in root.rglob("*.py"):
+        if "cli" in path.relative_to(root).parts:
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if re.search(r"""f?["'][^"'#]*\s--[a-z][\w-]*""", line) and not line.lstrip().startswith("#"):
+                offenders.append(f"{path.name}:{n}: {line.strip()}")
+    docstring_ok = [o for o in offenders if "``--" in o or "-- constant-q" in o]
+    assert [o for o in offenders if o not in docstring_ok] == []
+
+
+BAD_TEXT = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "NaN", "+inf", "1e400", "-1e400", "", " ", "abc", "1_0", "--"]),
+    st.floats(max_value=0.0, allow_nan=False, allow_infinity=False).map(repr),
+    st.floats(min_value=1e3, allow_nan=False, allow_infinity=False).map(repr),
+)
+BAD_ALTITUDE = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "NaN", "1e400", "", "abc", "-1ft", "87km", "1e9"]),
+    st.floats(max_value=-1e-3, allow_nan=False, allow_infinity=False).map(repr),
+    st.floats(min_value=86e3 / 0.3048 + 1.0, allow_nan=False, allow_infinity=False).map(repr),
+)
+FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@FAST
+@given(text=BAD_TEXT)
+def test_bad_mach_text_exit_2(text):
+    run = invoke("trim", "--mach", text, "--altitude", "85000ft")
+    assert_one_line_failure(run, 2, "--mach")
+
+
+@FAST
+@given(text=BAD_ALTITUDE)
+def test_bad_altitude_text_exit_2(text):
+    run = invoke("trim", "--mach", "8", "--altitude", text)
+    assert_one_line_failure(run, 2, "altitude")
+
+
+NUMBERS = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@settings(max_examples=200, deadline=None)
+@given(mach=NUMBERS, altitude=NUMBERS)
+def test_flight_condition_raises_only_documented_errors(mach, altitude):
+    try:
+        c = FlightCondition.from_mach_altitude(mach, altitude)
+    except (InputError, PhysicsError, AtmosphereError) as exc:
+        assert str(exc) and "\n" not in str(exc)
+        return
+    assert 1.0 <= mach <= 40.0 and 0.0 <= altitude <= 86e3 / 0.3048 + 1e-6
+    assert math.isfinite(c.velocity) and c.velocity > 0 and c.density > 0
+
+
+@settings(max_examples=100, deadline=None)
+@given(velocity=NUMBERS, altitude=st.floats(0.0, 280e3), q=NUMBERS)
+def test_other_flight_constructors_raise_only_documented_errors(velocity, altitude, q):
+    for make in (lambda: FlightCondition.from_velocity_altitude(velocity, altitude),
+                 lambda: FlightCondition.from_mach_dynamic_pressure(8.0, q),
+                 lambda: FlightCondition.from_freestream_values(8.0, 45.0, 400.0, velocity=velocity)):
+        try:
+            make()
+        except (InputError, PhysicsError, AtmosphereError) as exc:
+            assert str(exc) and "\n" not in str(exc)
