@@ -155,8 +155,9 @@ class FlatEvaluator:
         self._in = np.zeros(sum(self.in_sizes))
         self._out = np.zeros(flat.nnz_out(0))
         self._buffer, self._eval = self.function.buffer()
-        self._buffer.set_arg(0, memoryview(self._in))
-        self._buffer.set_res(0, memoryview(self._out))
+        # casadi's stub lists a size argument that its Python wrapper takes from the buffer itself
+        self._buffer.set_arg(0, memoryview(self._in))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
         self._lock = threading.Lock()
 
     def __call__(self, *args: Any) -> list[np.ndarray]:

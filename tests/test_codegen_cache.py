@@ -83,3 +83,27 @@ def test_a_failing_compiler_falls_back(cache, atm, tmp_path, capsys):
     assert codegen.compiled(model.f, compiler=str(bad)) is model.f
     assert "compiling f failed" in capsys.readouterr().err
     assert shutil.which(str(bad))
+
+
+def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
+    """linearize goes through a FunctionBuffer over the compiled C; the plain VM Function agrees."""
+    from hsv_casadi.linearize import FlatEvaluator
+
+    model, tp = atm
+    A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.controls, tp.p))
+    for use_c in (True, False):
+        fe = FlatEvaluator(jacobian_function(model), use_c=use_c)
+        assert (fe.function.class_name() == "External") is use_c
+        A2, B2, xdot2 = fe(tp.x, tp.controls, tp.p)
+        np.testing.assert_allclose(A2, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
+        np.testing.assert_allclose(B2, B, rtol=1e-12, atol=1e-12 * np.max(np.abs(B)))
+        np.testing.assert_allclose(xdot2.ravel(), xdot.ravel(), rtol=1e-12, atol=1e-9)
+    lin = hsv.linearize(model, tp)
+    np.testing.assert_allclose(lin.A, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
+
+
+def test_codegen_can_be_turned_off(monkeypatch):
+    monkeypatch.setenv("HSV_CASADI_CODEGEN", "0")
+    assert not codegen.codegen_enabled()
+    monkeypatch.setenv("HSV_CASADI_CODEGEN", "1")
+    assert codegen.codegen_enabled()
