@@ -1,8 +1,8 @@
-"""Published reference values copied into the repository (the tests never read ../shared).
+"""Published reference values copied into the repository (the tests read nothing outside the repository).
 
 Source: Chavez, F. R. and Schmidt, D. K., "Analytical Aeropropulsive/Aeroelastic
 Hypersonic-Vehicle Model with Dynamic Analysis", J. Guidance, Control, and Dynamics 17(6),
-1994, Table 5 and Fig. 6, with the OCR repairs documented in the project's model notes
+1994, Table 5 and Fig. 6, with the OCR repairs documented in docs/model/04-dynamics.md §7, §9
 (X_M thrust 1235.4, M_alpha thrust 9680.38, signs of X_q exhaust, Q_etadot aero, X_AD total).
 
 Table 5 units: forces lb/ft, moments and generalized force ft*lb/ft ("lb"); derivatives
@@ -54,7 +54,7 @@ FIG6 = {
     "mode5": (2.31, 0.0, 2),
 }
 
-# Engine station values at the nominal point (re-derived in the model notes, 02-engine 11.1,
+# Engine station values at the nominal point (re-derived in docs/model/02-engine.md §11.1,
 # gamma = 1.43, geometry derived from L, tau1, tau2, A_e/b = 8.88 ft).
 STATIONS = {
     "M1": 6.196412, "P1": 222.7794, "T1": 632.1178,
@@ -64,5 +64,5 @@ STATIONS = {
     "thrust": 12340.665,
 }
 
-# Exhaust loads at the nominal point (03-external-nozzle section 6).
+# Exhaust loads at the nominal point (docs/model/03-external-nozzle.md §6).
 EXHAUST_LOADS = {"X": 2831.30, "Z": -7778.93, "M": -123777.7, "Q": 2834.30}

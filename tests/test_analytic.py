@@ -1,7 +1,7 @@
 """The closed-form derivatives of hsv_casadi.analytic (Chavez & Schmidt 1994, Tables 1-5).
 
 Layers: published values (engine stations, plume functions, Table 5 per part and in total),
-the structural identities of the model notes, the plume series against the direct formulas,
+the structural identities of docs/model/, the plume series against the direct formulas,
 and central finite differences of nonlinear reference loads (the engine chain of this module
 and an independent Gauss-Legendre evaluation of the region-I loads, Eqs. (10a)-(13)).
 """
@@ -157,7 +157,7 @@ def test_table5_total(table5: dict[str, np.ndarray], name: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------
-# Structural identities (00-overview section 7, 02 section 10, 03 section 5)
+# Structural identities (docs/model/00-overview.md §7, docs/model/02-engine.md §10, docs/model/03-external-nozzle.md §5)
 # ------------------------------------------------------------------------------------------
 
 POINTS = {"nominal": None, "off_nominal": off_nominal_point()}
@@ -353,7 +353,7 @@ def test_table2_matrices_match_finite_differences(vehicle: Vehicle, case: str) -
 
 
 def region1_loads(vehicle: Vehicle, point: OperatingPoint, nodes: int = 40) -> np.ndarray:
-    """(X_A, Z_A, M_A, Q_A), Eqs. (10a)-(13) with theta_L(s1) = atan2(v_n, v_t) of 01 section 4.
+    """(X_A, Z_A, M_A, Q_A), Eqs. (10a)-(13) with theta_L(s1) = atan2(v_n, v_t) of docs/model/01-geometry-aero.md §4.
 
     Written in the test, independently of Table 1: the fore-body integrals by Gauss-Legendre
     quadrature, so any q, eta, eta_dot is allowed.
@@ -387,7 +387,7 @@ def region1_loads(vehicle: Vehicle, point: OperatingPoint, nodes: int = 40) -> n
 
 
 def all_loads(vehicle: Vehicle, point: OperatingPoint) -> dict[str, np.ndarray]:
-    """Nonlinear (aero, thrust, exhaust) loads at any point (thrust along x at depth h, 02 section 8)."""
+    """Nonlinear (aero, thrust, exhaust) loads at any point (thrust along x at depth h, docs/model/02-engine.md §8)."""
     fs, c = point.freestream, point.controls
     st = engine_stations(vehicle, fs.mach, analytic.inlet_flow_angle(vehicle, point), c.A_D, c.T0,
                          fs.pressure, fs.temperature)
@@ -415,7 +415,7 @@ _FD_STEP = {"M": 1e-4, "alpha": 1e-6, "q": 1e-4, "eta": 1e-4, "eta_dot": 1e-3,
 
 @pytest.mark.parametrize("which", list(POINTS))
 def test_closed_forms_match_finite_differences_of_the_nonlinear_loads(vehicle: Vehicle, which: str) -> None:
-    """Every entry of Tables 1, 3, 4 is the derivative of the loads (01 section 6, 02 section 8, 03 section 4)."""
+    """Every entry of Tables 1, 3, 4 is the derivative of the loads (docs/model/01-geometry-aero.md §6, docs/model/02-engine.md §8, docs/model/03-external-nozzle.md §4)."""
     point = POINTS[which] or vehicle.nominal
     closed = closed_form_derivatives(vehicle, point)
     fd = {p: np.zeros((4, 8)) for p in PARTS}

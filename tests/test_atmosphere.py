@@ -96,7 +96,7 @@ def ours_si(h_ft: np.ndarray) -> np.ndarray:
 
 def test_constants_in_internal_units() -> None:
     assert GAMMA_AIR == 1.4
-    assert pytest.approx(1716.56, abs=0.005) == R_AIR  # CONVENTIONS.md
+    assert pytest.approx(1716.56, abs=0.005) == R_AIR  # docs/conventions.md §2
     assert pytest.approx(287.05287 * FT_PER_M**2 / RANKINE_PER_KELVIN, rel=1e-15) == R_AIR
     assert pytest.approx(32.174049, rel=1e-7) == G0
     assert H_MIN_FT == 0.0
@@ -123,7 +123,7 @@ def test_layer_table_matches_table4() -> None:
     """Bases and lapse rates exactly as Table 4; base temperatures 288.15 ... 214.65 K.
 
     Base pressures agree with Table 4 to 1e-5: the residual (<= 7e-6) is R = 287.05287
-    (CONVENTIONS.md, ICAO) against the 1976 printing's 287.05307.
+    (docs/conventions.md §2, ICAO) against the 1976 printing's 287.05307.
     """
     assert len(LAYERS) == 7
     T_bases_K = (288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65)

@@ -2,7 +2,7 @@
 
 Most tests call :func:`hsv_casadi.cli.main` in-process and read stdout/stderr with ``capsys``;
 one test runs the ``hsv-casadi`` console script in a subprocess. Exit codes and messages
-follow CONVENTIONS.md: 0 success; 1 no answer (physics out of range), one line with the
+follow docs/conventions.md §9: 0 success; 1 no answer (physics out of range), one line with the
 reason; 2 bad input, one line naming the problem, nothing on stdout; never a traceback.
 
 Reference values: Chavez & Schmidt (1994) Table 5 and Fig. 6 (``tests/reference.py``).

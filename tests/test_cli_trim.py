@@ -2,7 +2,7 @@
 
 In-process calls of :func:`hsv_casadi.cli.main` (``capsys``), plus one subprocess run of
 ``python -m hsv_casadi``. Flight conditions use the US 1976 atmosphere with V = M a(h),
-a(h) from gamma_air = 1.4 and R = 287.05287 J/(kg K) (CONVENTIONS.md). Exit codes: 0 trimmed,
+a(h) from gamma_air = 1.4 and R = 287.05287 J/(kg K) (docs/conventions.md §2). Exit codes: 0 trimmed,
 1 no trim exists (one stderr line with the physical reason), 2 bad input (one line, nothing
 on stdout); never a traceback.
 """

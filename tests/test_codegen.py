@@ -1,4 +1,4 @@
-"""The model graph is pure SX: it maps over many points and code-generates to C (CONVENTIONS.md)."""
+"""The model graph is pure SX: it maps over many points and code-generates to C (docs/conventions.md §1)."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ def test_fig6_eigenvalue_to_printed_digits(paper_ss, mode):
 def test_mode3_is_a_structural_zero(paper_ss):
     eigs = np.linalg.eigvals(paper_ss.A)
     assert np.min(np.abs(eigs)) <= 1e-6
-    # h and u columns are proportional: column_h = c1 a_inf column_u (04-dynamics section 5)
+    # h and u columns are proportional: column_h = c1 a_inf column_u (docs/model/04-dynamics.md §5)
     assert np.linalg.matrix_rank(paper_ss.A[:, :2], tol=1e-12 * np.abs(paper_ss.A[:, 1]).max()) == 1
 
 

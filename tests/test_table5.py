@@ -1,6 +1,6 @@
 """The model's algorithmic derivatives reproduce Chavez & Schmidt (1994) Table 5.
 
-Tolerances (project model notes, 00-overview section 7): aerodynamic and exhaust-gas parts
+Tolerances (docs/model/00-overview.md §7): aerodynamic and exhaust-gas parts
 1e-4 relative, engine thrust 3e-4 (the printed A_e/b = 8.88 ft gives a common +2.0-2.3e-4),
 totals 3e-4 except X_alpha (1e-3) and X_eta (3e-3), small differences of large terms that
 inherit the thrust deviation; structural zeros exactly 0.
@@ -88,7 +88,7 @@ def test_thrust_moment_arm_and_zero_rows(paper_model, paper_vehicle):
 
 
 def test_nominal_point_is_not_a_trim(paper_model, paper_vehicle):
-    """00-overview section 9: net X ~ 7 lb/ft, Z + mg cos(theta) ~ -2.2e4 lb/ft, Q ~ 1.9e4."""
+    """docs/model/00-overview.md §9: net X ~ 7 lb/ft, Z + mg cos(theta) ~ -2.2e4 lb/ft, Q ~ 1.9e4."""
     loads = paper_model.evaluate(paper_vehicle.nominal)
     mg = paper_vehicle.mass.mass * paper_vehicle.mass.g
     lift_excess = loads.total[1] + mg * np.cos(paper_vehicle.nominal.alpha)
