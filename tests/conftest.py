@@ -87,3 +87,25 @@ def cli(capsys):
         return Run(code, out, err)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def paper_atm_model(paper_vehicle):
+    """The atmosphere-mode model graph of the paper's vehicle, built once per session."""
+    from hsv_casadi.model import build_model
+
+    return build_model(paper_vehicle, freestream="atmosphere")
+
+
+#: The trim envelope of the tests: Mach 5-12 x 60/75/90/110 kft (28 points).
+ENVELOPE = tuple((M, h) for M in (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0) for h in (60e3, 75e3, 90e3, 110e3))
+
+
+@pytest.fixture(scope="session")
+def envelope(paper_atm_model):
+    """Default (min-control, level) trims at every ENVELOPE point, computed once per session."""
+    from hsv_casadi.flight import FlightCondition
+    from hsv_casadi.trim import Trimmer
+
+    trimmer = Trimmer(paper_atm_model)
+    return {(m, h): trimmer.trim(FlightCondition.from_mach_altitude(m, h)) for m, h in ENVELOPE}

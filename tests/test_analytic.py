@@ -415,7 +415,10 @@ _FD_STEP = {"M": 1e-4, "alpha": 1e-6, "q": 1e-4, "eta": 1e-4, "eta_dot": 1e-3,
 
 @pytest.mark.parametrize("which", list(POINTS))
 def test_closed_forms_match_finite_differences_of_the_nonlinear_loads(vehicle: Vehicle, which: str) -> None:
-    """Every entry of Tables 1, 3, 4 is the derivative of the loads (docs/model/01-geometry-aero.md §6, docs/model/02-engine.md §8, docs/model/03-external-nozzle.md §4)."""
+    """Every entry of Tables 1, 3, 4 is the derivative of the loads.
+
+    docs/model/01-geometry-aero.md §6, docs/model/02-engine.md §8, docs/model/03-external-nozzle.md §4.
+    """
     point = POINTS[which] or vehicle.nominal
     closed = closed_form_derivatives(vehicle, point)
     fd = {p: np.zeros((4, 8)) for p in PARTS}

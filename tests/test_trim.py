@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import ENVELOPE
 from scipy.integrate import solve_ivp
 
 from hsv_casadi import analytic
@@ -23,8 +24,8 @@ FAILURE_KINDS = {"combustor-choked", "exhaust-over-expanded", "diffuser-unstart"
 
 
 @pytest.fixture(scope="module")
-def atm_model(paper_vehicle):
-    return build_model(paper_vehicle, freestream="atmosphere")
+def atm_model(paper_atm_model):
+    return paper_atm_model
 
 
 @pytest.fixture(scope="module")
@@ -88,26 +89,42 @@ def test_paper_freestream_trim(paper_vehicle):
     assert tp.condition.pressure == 44.95 and tp.mach == pytest.approx(8.0, rel=1e-13)
 
 
-ENVELOPE = [(M, h) for M in (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0) for h in (60e3, 75e3, 90e3, 110e3)]
+#: the physical limit each failure status names -> the margin that must be (nearly) active
+STATUS_MARGIN = {"combustor-choked": "combustor_unchoked", "exhaust-over-expanded": "plume_underexpanded",
+                 "diffuser-unstart": "diffuser_started"}
 
 
 @pytest.mark.parametrize(("mach", "altitude"), ENVELOPE)
-def test_envelope_point_converges_or_says_why(trimmer, atm_model, mach, altitude):
-    tp = trimmer.trim(FlightCondition.from_mach_altitude(mach, altitude))
+def test_envelope_point_converges_or_says_why(envelope, atm_model, mach, altitude):
+    """Converged: an equilibrium of f itself, every margin recomputed by the constraints Function
+    and, for the diffuser and combustor, by the closed forms of analytic.py from the stations.
+    Failed: the named limit is the one the closest point sits on (margin <= 1e-6)."""
+    tp = envelope[(mach, altitude)]
+    g_model = np.asarray(atm_model.constraints(tp.x, tp.controls, tp.p)).ravel()
+    for name, value in zip(atm_model.constraint_names, g_model):
+        assert tp.margins[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
     if tp.converged:
         assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
         assert tp.residual_norm <= RESIDUAL_TOLERANCE
         assert min(tp.margins[k] for k in TRIM_CONSTRAINTS) >= -1e-9
+        gam, st = level_vehicle_gamma(atm_model), tp.stations
+        assert tp.margins["diffuser_started"] == pytest.approx(
+            analytic.area_ratio(st["M2"], gam) / analytic.area_ratio(1.05, gam) - 1.0, rel=1e-9, abs=1e-12)
+        assert tp.margins["combustor_unchoked"] == pytest.approx(
+            1.0 - analytic.rayleigh_G(st["M3"], gam) / analytic.rayleigh_G(1.05, gam), rel=1e-9, abs=1e-12)
     else:
         assert tp.status in FAILURE_KINDS, tp.message
-        assert tp.residual_norm > RESIDUAL_TOLERANCE or min(tp.margins.values()) < 0
+        assert np.max(np.abs(conventions_residual(atm_model, tp))) > RESIDUAL_TOLERANCE or \
+            min(tp.margins[k] for k in TRIM_CONSTRAINTS) < -1e-9
         assert f"M = {mach:g}" in tp.message
+        if tp.status in STATUS_MARGIN:
+            assert tp.margins[STATUS_MARGIN[tp.status]] <= 1e-6, (tp.status, dict(tp.margins))
 
 
-def test_envelope_regions(trimmer):
+def test_envelope_regions(envelope):
     """The box's physics: choking at low Mach and high altitude, over-expansion at low altitude and
     high Mach, trims in between; a regression that fails (or passes) everywhere is caught."""
-    statuses = {(m, h): trimmer.trim(FlightCondition.from_mach_altitude(m, h)) for m, h in ENVELOPE}
+    statuses = envelope
     for (m, h), tp in statuses.items():
         if h == 110e3 and m <= 7.0:
             assert tp.status == "combustor-choked", (m, h, tp.message)
@@ -151,12 +168,12 @@ def test_failure_message_names_the_fixed_values(trimmer, paper_vehicle):
     assert "with the fixed theta = 0 deg" in tp.message
 
 
-def test_envelope_has_both_physical_failure_regions(trimmer):
-    choked = trimmer.trim(FlightCondition.from_mach_altitude(5.0, 110e3))
+def test_envelope_has_both_physical_failure_regions(envelope):
+    choked = envelope[(5.0, 110e3)]
     assert choked.status == "combustor-choked"
     assert "combustor chokes before thrust balances drag" in choked.message
     assert "thrust falls short of drag" in choked.message and "lift falls short of weight" in choked.message
-    over = trimmer.trim(FlightCondition.from_mach_altitude(10.0, 60e3))
+    over = envelope[(10.0, 60e3)]
     assert over.status == "exhaust-over-expanded"
     assert "over-expanded" in over.message and "Pe > P_inf" in over.message
     assert "plume_underexpanded" in over.active_constraints
@@ -229,7 +246,14 @@ def test_newton_fast_paths_give_the_ipopt_answer(atm_model, trimmer, paper_vehic
 def test_objectives(trimmer, paper_vehicle, level):
     c = level.condition
     fuel = trimmer.trim(c, steady_spec(paper_vehicle, c, objective="min-fuel"))
-    assert fuel.converged and fuel.T0 < level.T0
+    assert fuel.converged
+    # min-fuel is the least T0 of the one-parameter family of level trims: square trims at A_D
+    # fixed 0.01 either side need more heat, and 0.1 % less heat than the optimum has no trim
+    for dA in (-0.01, 0.01):
+        side = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"A_D": fuel.A_D + dA}))
+        assert side.converged and side.T0 > fuel.T0, (dA, side.T0, fuel.T0)
+    starved = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"T0": fuel.T0 * (1 - 1e-3)}))
+    assert not starved.converged and starved.status == "no-balance", starved.message
     fixed = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"A_D": 0.3}))
     assert fixed.converged and fixed.A_D == 0.3 and fixed.spec.degrees_of_freedom == 0
 
@@ -346,6 +370,18 @@ def test_linearize_at_the_trim(level, atm_model):
     assert lin.A.shape == (7, 7) and lin.B.shape == (7, 3)
     assert lin.states == ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
     assert lin.controls == ("delta", "A_D", "T0") and lin.control_units == ("rad", "-", "R")
+    # A and B against central finite differences of f (steps about 1e-5 of each variable),
+    # column by column to 1e-6 of the column's largest entry
+    f = atm_model.f
+    steps = np.array([1.0, 1.0, 1e-5, 1e-5, 1e-5, 1e-4, 1e-4, 1e-5, 1e-6, 1e-2])
+    w0 = np.concatenate([level.x, level.controls])
+    for j, dw in enumerate(steps):
+        e = np.zeros(10)
+        e[j] = dw
+        up, dn = w0 + e, w0 - e
+        fd = (np.asarray(f(up[:7], up[7:], level.p)) - np.asarray(f(dn[:7], dn[7:], level.p))).ravel() / (2 * dw)
+        col = lin.A[:, j] if j < 7 else lin.B[:, j - 7]
+        np.testing.assert_allclose(col, fd, rtol=0, atol=1e-6 * np.abs(fd).max(), err_msg=f"column {j}")
     assert np.abs(lin.A[1:, 0]).max() > 0  # exact altitude derivatives through the atmosphere
     eig = lin.eigenvalues()
     assert np.sum(eig.real > 1.0) == 1  # the unstable pitch/bending root remains
@@ -371,5 +407,13 @@ def test_force_scales_change_the_trim(atm_model):
     nominal = trim(atm_model, c)
     weak = trim(atm_model, c, force_scales=(1.0, 0.9, 1.0))
     assert nominal.converged and weak.converged
-    assert weak.T0 > nominal.T0
     np.testing.assert_array_equal(weak.p, [1.0, 0.9, 1.0])
+    assert weak.T0 > nominal.T0
+    # an equilibrium of f with k_thrust = 0.9 (residual recomputed from f) ...
+    assert np.max(np.abs(conventions_residual(atm_model, weak))) <= RESIDUAL_TOLERANCE
+    # ... and not with the full thrust: the same state accelerates by exactly 0.1 X_T / m (Eq. 64)
+    full = np.asarray(atm_model.f(weak.x, weak.controls, [1.0, 1.0, 1.0])).ravel()
+    X_T = float(np.asarray(atm_model.outputs(weak.x, weak.controls, [1.0, 1.0, 1.0])[5]).ravel()[0])
+    assert X_T > 1e3
+    m = atm_model.vehicle.mass.mass
+    assert full[1] - weak.xdot[1] == pytest.approx(0.1 * X_T / m, rel=1e-9)
