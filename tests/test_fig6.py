@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from reference import FIG6
@@ -43,11 +45,21 @@ def test_h_column_is_c1_a_times_u_column(paper_ss, paper_vehicle):
 def test_modal_characteristics(paper_ss):
     modes = modal_analysis(paper_ss)
     assert len(modes) == 5  # 7 eigenvalues, two complex pairs
+    # Fig. 6 prints the bending pair as -0.55 +- j16.46 and the unstable root as 2.31 (rad/s); the
+    # frequency, damping and time to double they imply, within half a unit of the last printed digit
     bending = max(modes, key=lambda m: m.natural_frequency)
-    assert bending.natural_frequency == pytest.approx(16.465, abs=1e-3)
-    assert bending.damping_ratio == pytest.approx(0.548 / 16.465, rel=2e-3)
+    re, im, dec = FIG6["mode2"]
+    half = 0.5 * 10.0**-dec
+    corners = [(abs(re) + sr * half, im + si * half) for sr in (-1, 1) for si in (-1, 1)]
+    wn = [math.hypot(a, b) for a, b in corners]
+    zeta = [a / math.hypot(a, b) for a, b in corners]
+    assert min(wn) <= bending.natural_frequency <= max(wn), (bending.natural_frequency, wn)
+    assert min(zeta) <= bending.damping_ratio <= max(zeta), (bending.damping_ratio, zeta)
     unstable = [m for m in modes if m.stability == "unstable"]
-    assert len(unstable) == 1 and unstable[0].time_to_double == pytest.approx(np.log(2) / 2.3089, rel=1e-4)
+    assert len(unstable) == 1
+    s5, _, dec5 = FIG6["mode5"]
+    half5 = 0.5 * 10.0**-dec5
+    assert math.log(2) / (s5 + half5) <= unstable[0].time_to_double <= math.log(2) / (s5 - half5)
     for m in modes:
         assert np.max(np.abs(m.eigenvector)) == pytest.approx(1.0)
         assert m.display_units[0] == "1000 ft" and m.display_units[2] == "deg"

@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 from reference import EXHAUST_LOADS, STATIONS, TABLE5
+from test_analytic import all_loads
 
 from hsv_casadi.derivatives import COLUMN_LABELS, TABLE5_FACTOR, stability_derivatives
 from hsv_casadi.model import LOADS, PARTS, build_model
@@ -78,20 +79,50 @@ def test_exhaust_loads(paper_model, paper_vehicle):
     np.testing.assert_allclose(loads.exhaust, [EXHAUST_LOADS[k] for k in LOADS], rtol=2e-6)  # printed to 6 digits
 
 
-def test_thrust_moment_arm_and_zero_rows(paper_model, paper_vehicle):
-    """M_T = (h - zbar) X_T and Z_T = Q_T = 0 (Table 3)."""
+def test_loads_equal_an_independent_evaluation(paper_model, paper_vehicle):
+    """Each part against tests/test_analytic.py's nonlinear loads (Gauss-Legendre region I, the
+    engine chain of analytic.py): 1e-12 relative; the Z_T, Q_T rows exactly 0 (Table 3)."""
     loads = paper_model.evaluate(paper_vehicle.nominal)
-    g = paper_vehicle.geometry
-    assert loads.thrust[2] == pytest.approx((g.height - g.z_cg) * loads.thrust[0], rel=1e-14)
+    ref = all_loads(paper_vehicle, paper_vehicle.nominal)
+    for part in PARTS:
+        np.testing.assert_allclose(getattr(loads, part), ref[part], rtol=1e-12, atol=0, err_msg=part)
     assert loads.thrust[1] == 0.0 and loads.thrust[3] == 0.0
-    assert loads.total == pytest.approx(loads.aero + loads.thrust + loads.exhaust, rel=1e-14)
+
+
+def _loads_from_f(model, vehicle) -> np.ndarray:
+    """(X, Z, M, Q) backed out of f's xdot at the nominal point through Eqs. (63)-(66), (72) by hand."""
+    nom, mp, el = vehicle.nominal, vehicle.mass, vehicle.elastic
+    fs = nom.freestream
+    a, theta = nom.alpha, nom.alpha
+    u, w = fs.velocity * np.cos(a), fs.velocity * np.sin(a)
+    x = [vehicle.altitude, u, a, theta, 0.0, 0.0, 0.0]
+    xdot = np.asarray(model.f(x, nom.controls.as_list(), model.default_p())).ravel()
+    u_dot, alpha_dot, q_dot, eta_ddot = xdot[1], xdot[2], xdot[4], xdot[6]
+    w_dot = (alpha_dot * (u**2 + w**2) + w * u_dot) / u
+    return np.array([mp.mass * (u_dot + mp.g * np.sin(theta)), mp.mass * (w_dot - mp.g * np.cos(theta)),
+                     mp.Iyy * q_dot, el.m_bar * eta_ddot])
+
+
+def test_f_carries_the_total_of_the_independent_parts(paper_model, paper_vehicle):
+    """f's loads (a second path: the equations of motion) = the sum of the independent parts."""
+    ref = all_loads(paper_vehicle, paper_vehicle.nominal)
+    total = ref["aero"] + ref["thrust"] + ref["exhaust"]
+    np.testing.assert_allclose(_loads_from_f(paper_model, paper_vehicle), total, rtol=1e-9, atol=1e-8)
 
 
 def test_nominal_point_is_not_a_trim(paper_model, paper_vehicle):
-    """docs/model/00-overview.md §9: net X ~ 7 lb/ft, Z + mg cos(theta) ~ -2.2e4 lb/ft, Q ~ 1.9e4."""
-    loads = paper_model.evaluate(paper_vehicle.nominal)
+    """docs/model/00-overview.md §9, to its printed digits: net X ~ 7 lbf/ft, M ~ -550 ft lbf/ft,
+    lift about 2.4 times the weight, Z + mg cos(theta) ~ -2.2e4 lbf/ft, Q ~ 1.9e4 ft lbf/ft and a
+    static deflection eta = Q/(m_bar omega^2) ~ 1.5; from the independently evaluated loads."""
+    ref = all_loads(paper_vehicle, paper_vehicle.nominal)
+    X, Z, M, Q = ref["aero"] + ref["thrust"] + ref["exhaust"]
     mg = paper_vehicle.mass.mass * paper_vehicle.mass.g
-    lift_excess = loads.total[1] + mg * np.cos(paper_vehicle.nominal.alpha)
-    assert abs(loads.total[0]) < 20.0
-    assert lift_excess == pytest.approx(-2.2e4, rel=0.05)
-    assert loads.total[3] == pytest.approx(1.9e4, rel=0.05)
+    el = paper_vehicle.elastic
+    assert round(X) == 7
+    assert round(M, -1) == -550
+    assert round(-Z / mg, 1) == 2.4
+    assert round(Z + mg * np.cos(paper_vehicle.nominal.alpha), -3) == -22000
+    assert round(Q, -3) == 19000
+    assert round(Q / (el.m_bar * el.omega**2), 1) == 1.5
+    # and the model's own loads say the same
+    np.testing.assert_allclose(paper_model.evaluate(paper_vehicle.nominal).total, [X, Z, M, Q], rtol=1e-9, atol=1e-8)
