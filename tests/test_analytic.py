@@ -169,21 +169,49 @@ def point_and_derivatives(request: pytest.FixtureRequest, vehicle: Vehicle):
     return point, closed_form_derivatives(vehicle, point)
 
 
-def test_shapes_and_keys(point_and_derivatives) -> None:
-    _, d = point_and_derivatives
+def test_closed_forms_equal_casadi_ad(vehicle: Vehicle, point_and_derivatives) -> None:
+    """A second path: CasADi's algorithmic Jacobian of the model graph (no closed form in it),
+    1e-9 relative per entry, 1e-12 absolute where the closed form is 0."""
+    from hsv_casadi.derivatives import stability_derivatives
+    from hsv_casadi.model import build_model
+
+    point, d = point_and_derivatives
     assert tuple(d) == PARTS
-    for arr in d.values():
-        assert arr.shape == (len(ROWS), len(COLUMNS))
-        assert arr.dtype == np.float64
+    ad = stability_derivatives(build_model(vehicle), point)
+    for part in PARTS:
+        cf, jac = d[part], ad.part(part)
+        assert cf.shape == jac.shape == (len(ROWS), len(COLUMNS))
+        zero = cf == 0.0
+        assert np.all(np.abs(jac[zero]) <= 1e-12), part
+        np.testing.assert_allclose(cf[~zero], jac[~zero], rtol=1e-9, atol=0, err_msg=part)
 
 
-def test_thrust_moment_is_thrust_times_its_arm(vehicle: Vehicle, point_and_derivatives) -> None:
+def _printed_half_unit(value: float) -> float:
+    """Half a unit of the last printed digit of a Table 5 entry (as copied into reference.py)."""
+    text = repr(abs(value))
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    return 0.5 * 10.0**-decimals
+
+
+def test_thrust_moment_arm_is_the_one_table5_prints(point_and_derivatives) -> None:
+    """M_T/X_T of the closed forms, in every column, against the ratio of the printed thrust
+    entries, within the rounding of the two printed numbers (docs/model/00-overview.md §6: 10.9451 ft)."""
     _, d = point_and_derivatives
     T = d["thrust"]
-    g = vehicle.geometry
-    np.testing.assert_allclose(T[ROWS.index("M")], (g.height - g.z_cg) * T[ROWS.index("X")],
-                               rtol=1e-14, atol=0.0)
-    assert np.all(T[ROWS.index("Z")] == 0.0) and np.all(T[ROWS.index("Q")] == 0.0)
+    X, M = ROWS.index("X"), ROWS.index("M")
+    checked = 0
+    for name, (_, thrust_x, _, _) in TABLE5.items():
+        load, col = name.split("_", 1)
+        if load != "X" or thrust_x == 0.0:
+            continue
+        thrust_m = TABLE5["M_" + col][1]
+        j = COLUMNS.index(_T5_COLUMN[col])
+        printed = thrust_m / thrust_x
+        tol = _printed_half_unit(thrust_m) / abs(thrust_m) + _printed_half_unit(thrust_x) / abs(thrust_x)
+        assert T[M, j] / T[X, j] == pytest.approx(printed, rel=tol), (name, T[M, j] / T[X, j], printed)
+        checked += 1
+    assert checked == 6
+    assert T[M, 0] / T[X, 0] == pytest.approx(10.9451, abs=5e-5)
 
 
 def test_exhaust_z_over_x_is_minus_cot_tau2(vehicle: Vehicle, point_and_derivatives) -> None:
@@ -220,14 +248,13 @@ def test_exhaust_q_eta_is_dtau1_q_alpha(vehicle: Vehicle, point_and_derivatives)
     assert E[Q, e] == pytest.approx(vehicle.elastic.dtau1 * E[Q, a], rel=1e-14)
 
 
-def test_structural_zero_columns(point_and_derivatives) -> None:
+@pytest.mark.parametrize("part", PARTS)
+def test_structural_zeros_are_the_printed_zeros(point_and_derivatives, part: str) -> None:
+    """Exactly the entries Table 5 prints as 0 are 0, at the nominal point and away from it."""
     _, d = point_and_derivatives
-    for name in ("A_D", "T0"):
-        assert np.all(d["aero"][:, COLUMNS.index(name)] == 0.0)
-    assert d["aero"][ROWS.index("Q"), COLUMNS.index("delta")] == 0.0
-    for part in ("thrust", "exhaust"):
-        for name in ("eta_dot", "delta"):
-            assert np.all(d[part][:, COLUMNS.index(name)] == 0.0)
+    printed_zero = {name for name, row in TABLE5.items() if row[PARTS.index(part)] == 0.0}
+    computed_zero = {name for name in TABLE5 if d[part][table5_index(name)] == 0.0}
+    assert computed_zero == printed_zero
 
 
 def test_to_table5_units_scales_only_angle_columns() -> None:
