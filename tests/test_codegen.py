@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from hsv_casadi.atmosphere import us1976
 from hsv_casadi.model import build_model
 
 
@@ -55,6 +56,49 @@ def test_batched_equals_looped(atm_model):
     batched = np.asarray(atm_model.f.map(50)(X, U, P))
     looped = np.column_stack([np.asarray(atm_model.f(X[:, i], U[:, i], P[:, i])).ravel() for i in range(50)])
     np.testing.assert_array_equal(batched, looped)
+
+
+def _xdot_by_hand(model, x, u, k):
+    """Eqs. (63)-(66), (72) written out here, fed by the unscaled parts of ``forces``."""
+    v = model.vehicle
+    mp, el = v.mass, v.elastic
+    h, ub, alpha, theta, q, eta, eta_dot = x
+    T_inf, P_inf, _rho, a_inf = (float(s) for s in us1976(h))
+    V = ub / np.cos(alpha)
+    parts = model.forces([V / a_inf, alpha, q, eta, eta_dot], u, [P_inf, T_inf, a_inf])[:3]
+    aero, thrust, exhaust = (np.asarray(a).ravel() for a in parts)
+    X, Z, M, Q = k[0] * aero + k[1] * thrust + k[2] * exhaust
+    w = ub * np.tan(alpha)
+    u_dot = X / mp.mass - mp.g * np.sin(theta) - w * q
+    w_dot = Z / mp.mass + mp.g * np.cos(theta) + ub * q
+    return np.array([V * np.sin(theta - alpha), u_dot, (ub * w_dot - w * u_dot) / (ub**2 + w**2), q,
+                     M / mp.Iyy, eta_dot, -el.omega**2 * eta - 2 * el.zeta * el.omega * eta_dot + Q / el.m_bar])
+
+
+@pytest.mark.parametrize("k", [(1.0, 1.0, 1.0), (0.9, 1.0, 1.0), (1.0, 0.9, 1.0), (1.0, 1.0, 0.9), (0.9, 1.1, 1.3)])
+def test_f_scales_each_part_of_the_loads(atm_model, k):
+    """f with (k_aero, k_thrust, k_exhaust) = f rebuilt by hand from the parts of ``forces``."""
+    X, U = _points(5)
+    for i in range(X.shape[1]):
+        x, u = X[:, i], U[:, i]
+        np.testing.assert_allclose(np.asarray(atm_model.f(x, u, k)).ravel(), _xdot_by_hand(atm_model, x, u, k),
+                                   rtol=1e-11, atol=1e-11)
+
+
+def test_each_scale_factor_moves_f(atm_model):
+    """A 10 % change of each factor moves u_dot by 0.1 X_part/m exactly (Eq. 64): f does use it."""
+    X, U = _points(1)
+    x, u = X[:, 0], U[:, 0]
+    base = np.asarray(atm_model.f(x, u, [1.0, 1.0, 1.0])).ravel()
+    parts = atm_model.outputs(x, u, [1.0, 1.0, 1.0])[4:7]
+    m = atm_model.vehicle.mass.mass
+    for j in range(3):
+        k = [1.0, 1.0, 1.0]
+        k[j] = 0.9
+        X_part = float(np.asarray(parts[j]).ravel()[0])
+        assert abs(X_part) > 10.0
+        moved = np.asarray(atm_model.f(x, u, k)).ravel()
+        assert base[1] - moved[1] == pytest.approx(0.1 * X_part / m, rel=1e-9), j
 
 
 def test_force_scale_factors_scale_each_part(atm_model):
