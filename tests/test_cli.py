@@ -77,6 +77,42 @@ def to_complex(pairs) -> np.ndarray:
     return np.array([complex(re, im) for re, im in pairs])
 
 
+_T5_COLUMN = {"M": "M", "alpha": "alpha", "q": "q", "eta": "eta", "etadot": "eta_dot",
+              "delta": "delta", "AD": "A_D", "T0": "T0"}
+
+
+def override_point(mach=None, alpha_deg=None, delta_deg=None, A_D=None, T0=None):
+    """The case's nominal point with the CLI's overrides applied through the API."""
+    import dataclasses
+
+    from hsv_casadi.case_file import load_case
+
+    nominal = load_case("chavez_schmidt_1994").nominal
+    c = nominal.controls
+    controls = dataclasses.replace(c, delta=c.delta if delta_deg is None else math.radians(delta_deg),
+                                   A_D=c.A_D if A_D is None else A_D, T0=c.T0 if T0 is None else T0)
+    return dataclasses.replace(
+        nominal, freestream=nominal.freestream if mach is None else nominal.freestream.with_mach(mach),
+        alpha=nominal.alpha if alpha_deg is None else math.radians(alpha_deg), controls=controls)
+
+
+def assert_cli_equals_closed_forms(derivatives: dict, point) -> None:
+    """Every entry the CLI prints equals hsv_casadi.analytic's closed forms (Tables 1-4, no CasADi)
+    at the same point, in Table 5 units: 1e-9 relative, 1e-12 absolute where the closed form is 0."""
+    from hsv_casadi import analytic
+    from hsv_casadi.case_file import load_case
+
+    cf = {k: analytic.to_table5_units(v)
+          for k, v in analytic.closed_form_derivatives(load_case("chavez_schmidt_1994"), point).items()}
+    assert set(derivatives) == set(TABLE5)
+    for name, row in derivatives.items():
+        load, col = name.split("_", 1)
+        i, j = analytic.ROWS.index(load), analytic.COLUMNS.index(_T5_COLUMN[col])
+        for part in PARTS:
+            assert row[part] == pytest.approx(cf[part][i, j], rel=1e-9, abs=1e-12), (name, part)
+        assert row["total"] == pytest.approx(sum(cf[p][i, j] for p in PARTS), rel=1e-9, abs=1e-9), name
+
+
 @pytest.fixture(scope="module")
 def nominal_json() -> dict:
     run = invoke("derivatives", "--format", "json")
@@ -241,6 +277,7 @@ def test_mach_override_keeps_the_case_speed_of_sound(cli, nominal_json):
     assert op["V_inf_ft_per_s"] == pytest.approx(10.0 * CASE_SPEED_OF_SOUND, rel=1e-14)
     assert op["P_inf_psf"] == 44.95 and op["T_inf_R"] == 396.36
     derivs = json.loads(run.out)["derivatives"]
+    assert_cli_equals_closed_forms(derivs, override_point(mach=10.0))
     assert derivs["X_M"]["total"] != pytest.approx(nominal_json["derivatives"]["X_M"]["total"], rel=1e-3)
 
 
@@ -258,13 +295,12 @@ def test_mach_override_in_the_table_header(cli):
     (["--alpha=-1deg"], -1.0),
     (["--alpha", "-1deg"], -1.0),  # a negative value with a unit suffix as a separate argument
 ])
-def test_alpha_override(cli, nominal_json, argv, alpha_deg):
+def test_alpha_override(cli, argv, alpha_deg):
     run = cli("derivatives", *argv, "--format", "json")
     assert run.code == 0 and run.err == ""
     payload = json.loads(run.out)
     assert payload["operating_point"]["alpha_deg"] == pytest.approx(alpha_deg, rel=1e-12, abs=1e-12)
-    z_alpha = payload["derivatives"]["Z_alpha"]["total"]
-    assert z_alpha != pytest.approx(nominal_json["derivatives"]["Z_alpha"]["total"], rel=1e-3)
+    assert_cli_equals_closed_forms(payload["derivatives"], override_point(alpha_deg=alpha_deg))
 
 
 def test_bare_alpha_equals_deg_suffix(cli):
@@ -283,13 +319,12 @@ def test_t0_in_kelvin_equals_the_same_rise_in_rankine(cli):
     assert kelvin == json.loads(cli("derivatives", "--t0", "1999.8R", "--format", "json").out)
 
 
-def test_ad_override(cli, nominal_json):
+def test_ad_override(cli):
     run = cli("derivatives", "--ad", "0.2", "--format", "json")
     assert run.code == 0 and run.err == ""
     payload = json.loads(run.out)
     assert payload["operating_point"]["A_D"] == 0.2
-    assert payload["derivatives"]["X_AD"]["thrust"] != pytest.approx(
-        nominal_json["derivatives"]["X_AD"]["thrust"], rel=1e-3)
+    assert_cli_equals_closed_forms(payload["derivatives"], override_point(A_D=0.2))
 
 
 def test_delta_override(cli, nominal_json):
@@ -298,15 +333,30 @@ def test_delta_override(cli, nominal_json):
     payload = json.loads(run.out)
     assert payload["operating_point"]["delta_deg"] == pytest.approx(25.0, rel=1e-14)
     # the control-surface force depends on delta; the engine does not
-    assert payload["derivatives"]["X_delta"]["aero"] != pytest.approx(
-        nominal_json["derivatives"]["X_delta"]["aero"], rel=1e-3)
+    assert_cli_equals_closed_forms(payload["derivatives"], override_point(delta_deg=25.0))
     assert payload["derivatives"]["X_T0"] == nominal_json["derivatives"]["X_T0"]
 
 
 def test_overrides_also_apply_to_modes(cli, modes_json):
     payload = json.loads(cli("modes", "--mach", "10", "--format", "json").out)
     assert payload["operating_point"]["mach"] == 10.0
-    assert payload["eigenvalues"] != modes_json["eigenvalues"]
+    # the API at the same point: Eqs. (73)-(81) from the closed-form derivatives, numpy's eigvals
+    from hsv_casadi import analytic
+    from hsv_casadi.case_file import load_case
+    from hsv_casadi.derivatives import stability_derivatives
+    from hsv_casadi.model import build_model
+    from hsv_casadi.statespace import paper_state_space
+
+    vehicle, point = load_case("chavez_schmidt_1994"), override_point(mach=10.0)
+    d = stability_derivatives(build_model(vehicle), point)
+    cf = analytic.closed_form_derivatives(vehicle, point)
+    np.testing.assert_allclose(d.total, sum(cf.values()), rtol=1e-9, atol=1e-9)
+    ss = paper_state_space(vehicle, d)
+    np.testing.assert_allclose(np.array(payload["A"]), ss.A, rtol=1e-12, atol=0)
+    api = np.sort_complex(np.linalg.eigvals(ss.A))
+    cli_eigs = np.sort_complex(to_complex(payload["eigenvalues"]))
+    np.testing.assert_allclose(cli_eigs, api, rtol=1e-9, atol=1e-9)
+    assert np.abs(cli_eigs - np.sort_complex(to_complex(modes_json["eigenvalues"]))).max() > 1e-2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -486,6 +536,25 @@ def test_modes_nonlinear_model_differs_in_the_slow_modes(cli, modes_json):
     assert run.code == 0 and run.err == ""
     nonlinear = json.loads(run.out)
     assert nonlinear["model"] != modes_json["model"]
+    # its A against central finite differences of f at the nominal (level) point, eta scaled by dtau1
+    from hsv_casadi.case_file import load_case
+    from hsv_casadi.model import build_model
+
+    vehicle = load_case("chavez_schmidt_1994")
+    model, nom = build_model(vehicle), vehicle.nominal
+    V = nom.freestream.velocity
+    x0 = np.array([0.0, V * math.cos(nom.alpha), nom.alpha, nom.alpha, 0.0, 0.0, 0.0])
+    u0, p0 = nom.controls.as_list(), model.default_p()
+    steps = [1.0, 1e-3, 1e-6, 1e-6, 1e-6, 1e-5, 1e-5]
+    fd = np.column_stack([
+        (np.asarray(model.f(x0 + e, u0, p0)) - np.asarray(model.f(x0 - e, u0, p0))).ravel() / (2 * dx)
+        for dx, e in ((dx, dx * np.eye(7)[j]) for j, dx in enumerate(steps))])
+    s = np.array([1, 1, 1, 1, 1, vehicle.elastic.dtau1, vehicle.elastic.dtau1])
+    fd = s[:, None] * fd / s[None, :]
+    A_cli = np.array(nonlinear["A"])
+    for j in range(7):
+        np.testing.assert_allclose(A_cli[:, j], fd[:, j], rtol=0, atol=1e-6 * max(np.abs(fd[:, j]).max(), 1e-300),
+                                   err_msg=f"column {j}")
     paper, exact = to_complex(modes_json["eigenvalues"]), to_complex(nonlinear["eigenvalues"])
     assert len(exact) == 7
 
