@@ -63,7 +63,18 @@ def level() -> dict:
 # trim: the report
 
 
-def test_trim_table(cli):
+@pytest.fixture(scope="module")
+def api_level(paper_atm_model):
+    """The same trim through the API (hsv_casadi.trim), Mach 8, 85,000 ft, level, min-control."""
+    from hsv_casadi.flight import FlightCondition
+    from hsv_casadi.trim import trim
+
+    tp = trim(paper_atm_model, FlightCondition.from_mach_altitude(8.0, 85000.0))
+    assert tp.converged, tp.message
+    return tp
+
+
+def test_trim_table(cli, api_level):
     run = cli("trim", *BASE)
     assert run.code == 0 and run.err == ""
     out = run.out
@@ -81,7 +92,12 @@ def test_trim_table(cli):
         assert rows[name][1] == unit, (name, rows[name])
     assert rows["eta"][1].startswith("-")  # dimensionless generalized coordinate: one unit = 1 deg of slope
     assert rows["flight path"] == (0.0, "deg")
-    assert 0.03 <= rows["A_D"][0] <= 0.99
+    # the printed values (6 significant digits) are the API's, rounded
+    api = {"alpha": math.degrees(api_level.alpha), "theta": math.degrees(api_level.theta),
+           "delta": math.degrees(api_level.delta), "A_D": api_level.A_D, "T0": api_level.T0,
+           "eta": api_level.x[5], "V": api_level.condition.velocity, "thrust": api_level.thrust}
+    for name, value in api.items():
+        assert rows[name][0] == float(f"{value:.6g}"), (name, rows[name][0], value)
     for station in ("1 diffuser inlet", "2 combustor inlet", "3 combustor exit", "e engine exit"):
         assert station in out
     assert "Constraints" in out and "margin (>= 0 holds)" in out
@@ -100,7 +116,7 @@ def test_trim_table(cli):
     assert any(line.split()[-1] == "unstable" for line in eig_rows)
 
 
-def test_trim_json(level):
+def test_trim_json(level, api_level, paper_atm_model):
     for key in ("status", "alpha_deg", "theta_deg", "delta_deg", "A_D", "T0_R", "eta", "thrust_lbf_per_ft",
                 "stations", "margins", "residual_norm", "eigenvalues", "flight_condition", "objective"):
         assert key in level, key
@@ -110,7 +126,21 @@ def test_trim_json(level):
     assert "reason" not in level
     assert level["theta_deg"] == pytest.approx(level["alpha_deg"], abs=1e-9)  # level: gamma = 0
     assert level["q_deg_per_s"] == 0.0
-    assert 0.03 <= level["A_D"] <= 0.99 and 0.0 <= level["T0_R"] <= 4000.0
+    # the API's trim at the same condition, to 1e-9
+    for key, value in (("alpha_deg", math.degrees(api_level.alpha)), ("delta_deg", math.degrees(api_level.delta)),
+                       ("A_D", api_level.A_D), ("T0_R", api_level.T0), ("eta", api_level.x[5]),
+                       ("thrust_lbf_per_ft", api_level.thrust)):
+        assert level[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    # and the JSON's numbers are an equilibrium of f (the scaled residual of docs/conventions.md §4)
+    V = level["flight_condition"]["velocity_ft_per_s"]
+    a = math.radians(level["alpha_deg"])
+    x = [85000.0, V * math.cos(a), a, math.radians(level["theta_deg"]), 0.0, level["eta"], 0.0]
+    xdot = np.asarray(paper_atm_model.f(x, [math.radians(level["delta_deg"]), level["A_D"], level["T0_R"]],
+                                        [1.0, 1.0, 1.0])).ravel()
+    mp, v = paper_atm_model.vehicle.mass, paper_atm_model.vehicle
+    scaled = [xdot[1] / mp.g, V * xdot[2] / mp.g, xdot[4] * mp.Iyy / (mp.mass * mp.g * v.geometry.length),
+              xdot[6] / v.elastic.omega**2]
+    assert max(abs(r) for r in scaled) <= 1e-9, scaled
     assert level["thrust_lbf_per_ft"] > 0.0
     assert set(level["stations"]) >= {"M1", "M2", "M3", "Me", "P1_psf", "Pe_psf", "T3_R", "Te_R"}
     assert level["stations"]["M2"] > 1.0 and level["stations"]["M3"] > 1.0
