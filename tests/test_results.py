@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
-
-import hsv_casadi as hsv
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,9 @@ def failed(envelope):
 
 @pytest.fixture(scope="module")
 def linear(paper_atm_model, converged):
-    return hsv.linearize(paper_atm_model, converged)
+    from hsv_casadi.linearize import linearize  # not hsv.linearize: see test_public_names_survive_...
+
+    return linearize(paper_atm_model, converged)
 
 
 def _arrays(obj, names):
@@ -60,7 +62,9 @@ def test_linear_model_pickles(linear):
 def test_same_as_sees_a_different_point(converged, envelope, linear, paper_atm_model):
     other = envelope[(9.0, 90e3)]
     assert not converged.same_as(other)
-    assert not linear.same_as(hsv.linearize(paper_atm_model, other))
+    from hsv_casadi.linearize import linearize
+
+    assert not linear.same_as(linearize(paper_atm_model, other))
 
 
 @pytest.mark.parametrize("name", TRIM_ARRAYS)
@@ -108,3 +112,15 @@ def test_margin_keys_are_the_same_for_a_converged_and_a_failed_trim(converged, f
     assert tuple(converged.margins) == tuple(failed.margins) == margin_names(paper_atm_model)
     assert set(paper_atm_model.constraint_names) <= set(failed.margins)
     assert all(np.isfinite(v) for v in failed.margins.values())
+
+
+@pytest.mark.xfail(strict=True, reason="real defect: importing the submodule hsv_casadi.trim or "
+                   "hsv_casadi.linearize before the first hsv.trim / hsv.linearize binds the package "
+                   "attribute to the submodule, so hsv.trim(...) raises TypeError: 'module' object is not callable")
+@pytest.mark.parametrize("name", ["trim", "linearize"])
+def test_public_names_survive_a_submodule_import(name):
+    """In a fresh interpreter: ``import hsv_casadi.<name>`` first, then ``hsv_casadi.<name>`` is the function."""
+    code = (f"import hsv_casadi.{name}, hsv_casadi as hsv, types; "
+            f"assert not isinstance(hsv.{name}, types.ModuleType), hsv.{name}")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr.strip().splitlines()[-1]
