@@ -114,9 +114,6 @@ def test_margin_keys_are_the_same_for_a_converged_and_a_failed_trim(converged, f
     assert all(np.isfinite(v) for v in failed.margins.values())
 
 
-@pytest.mark.xfail(strict=True, reason="real defect: importing the submodule hsv_casadi.trim or "
-                   "hsv_casadi.linearize before the first hsv.trim / hsv.linearize binds the package "
-                   "attribute to the submodule, so hsv.trim(...) raises TypeError: 'module' object is not callable")
 @pytest.mark.parametrize("name", ["trim", "linearize"])
 def test_public_names_survive_a_submodule_import(name):
     """In a fresh interpreter: ``import hsv_casadi.<name>`` first, then ``hsv_casadi.<name>`` is the function."""
