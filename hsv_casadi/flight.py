@@ -125,7 +125,7 @@ class FlightCondition:
     @classmethod
     def from_freestream(cls, freestream: Freestream, altitude: float = 0.0, R_air: float | None = None
                         ) -> FlightCondition:
-        """The freestream set directly (the paper's way): a = V/M, as in docs/model/00-overview.md §8."""
+        """The freestream set directly (the paper's way): a = V/M, as in docs/model/00-summary.md §8."""
         from hsv_casadi.atmosphere import R_AIR
 
         R = R_AIR if R_air is None else R_air

@@ -48,7 +48,7 @@ class Geometry:
 
     Body axes: origin at the mass centre, x forward along the flat upper surface, z down.
     ``height``, ``L1``, ``L2`` are derived from ``length``, ``tau1``, ``tau2`` so that
-    h = L1 tan(tau1) = L2 tan(tau2) and L = L1 + L2 hold exactly (docs/model/00-overview.md §6).
+    h = L1 tan(tau1) = L2 tan(tau2) and L = L1 + L2 hold exactly (docs/model/00-summary.md §6).
     """
 
     length: float  #: L, vehicle length [ft]
@@ -167,7 +167,7 @@ class Engine:
 
 @dataclass(frozen=True)
 class Freestream:
-    """A freestream set directly, as the paper does (docs/model/00-overview.md §8).
+    """A freestream set directly, as the paper does (docs/model/00-summary.md §8).
 
     The speed of sound is a = V/M (977.556 ft/s for the paper's case), which is not
     sqrt(gamma R T); T enters only the static temperatures and c1.

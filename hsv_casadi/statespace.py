@@ -21,7 +21,7 @@ point, in the same coordinates):
   force coefficient and ignores g sin(theta0)/u0; the graph keeps them, with u the body-axis
   speed (V = u / cos alpha);
 * equilibrium: the paper's point is not an equilibrium (it lifts 2.4 times the weight,
-  docs/model/00-overview.md §9), so the graph's alpha_dot row carries the nonzero u_dot, w_dot
+  docs/model/00-summary.md §9), so the graph's alpha_dot row carries the nonzero u_dot, w_dot
   terms of d[(u w_dot - w u_dot)/V^2] that the paper's perturbation equations omit.
 
 The q_dot and eta_ddot rows, which have no kinematic terms, agree to round-off in the q,

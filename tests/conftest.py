@@ -2,7 +2,7 @@
 
 ``paper_vehicle_reference`` is the paper's case built directly from the printed numbers
 (Chavez & Schmidt 1994, "Numerical Results"; gamma = 1.43 and the geometry derived from
-L, tau1, tau2 as docs/model/00-overview.md §6 establishes).  It is the test oracle for the case
+L, tau1, tau2 as docs/model/00-summary.md §6 establishes).  It is the test oracle for the case
 file, not a second source for the product.
 """
 

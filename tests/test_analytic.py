@@ -155,7 +155,7 @@ def test_table5_total(table5: dict[str, np.ndarray], name: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------
-# Structural identities (docs/model/00-overview.md §7, docs/model/02-engine.md §10, docs/model/03-external-nozzle.md §5)
+# Structural identities (docs/model/00-summary.md §7, docs/model/02-engine.md §10, docs/model/03-external-nozzle.md §5)
 # ------------------------------------------------------------------------------------------
 
 POINTS = {"nominal": None, "off_nominal": off_nominal_point()}
@@ -193,7 +193,7 @@ def _printed_half_unit(value: float) -> float:
 
 def test_thrust_moment_arm_is_the_one_table5_prints(point_and_derivatives) -> None:
     """M_T/X_T of the closed forms, in every column, against the ratio of the printed thrust
-    entries, within the rounding of the two printed numbers (docs/model/00-overview.md §6: 10.9451 ft)."""
+    entries, within the rounding of the two printed numbers (docs/model/00-summary.md §6: 10.9451 ft)."""
     _, d = point_and_derivatives
     T = d["thrust"]
     X, M = ROWS.index("X"), ROWS.index("M")

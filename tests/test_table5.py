@@ -1,6 +1,6 @@
 """The model's algorithmic derivatives reproduce Chavez & Schmidt (1994) Table 5.
 
-Tolerances (docs/model/00-overview.md §7): aerodynamic and exhaust-gas parts
+Tolerances (docs/model/00-summary.md §7): aerodynamic and exhaust-gas parts
 1e-4 relative, engine thrust 3e-4 (the printed A_e/b = 8.88 ft gives a common +2.0-2.3e-4),
 totals 3e-4 except X_alpha (1e-3) and X_eta (3e-3), small differences of large terms that
 inherit the thrust deviation; structural zeros exactly 0.
@@ -111,7 +111,7 @@ def test_f_carries_the_total_of_the_independent_parts(paper_model, paper_vehicle
 
 
 def test_nominal_point_is_not_a_trim(paper_model, paper_vehicle):
-    """docs/model/00-overview.md §9, to its printed digits: net X ~ 7 lbf/ft, M ~ -550 ft lbf/ft,
+    """docs/model/00-summary.md §9, to its printed digits: net X ~ 7 lbf/ft, M ~ -550 ft lbf/ft,
     lift about 2.4 times the weight, Z + mg cos(theta) ~ -2.2e4 lbf/ft, Q ~ 1.9e4 ft lbf/ft and a
     static deflection eta = Q/(m_bar omega^2) ~ 1.5; from the independently evaluated loads."""
     ref = all_loads(paper_vehicle, paper_vehicle.nominal)

@@ -59,7 +59,7 @@ def test_level_trim_at_mach8_85kft(level, atm_model):
     assert np.max(np.abs(conventions_residual(atm_model, level))) <= RESIDUAL_TOLERANCE
     assert level.theta == pytest.approx(level.alpha, abs=1e-12)  # level: theta = alpha
     assert level.q == 0.0
-    assert level.condition.velocity == pytest.approx(7847.6, abs=0.05)  # docs/model/00-overview.md §8
+    assert level.condition.velocity == pytest.approx(7847.6, abs=0.05)  # docs/model/00-summary.md §8
     assert all(level.margins[k] >= 0 for k in TRIM_CONSTRAINTS)
     # margins from the stations through the closed-form area and Rayleigh functions (analytic.py):
     # A_D A(M1) = A(M2), so the diffuser margin is A(M2)/A(1.05) - 1; c = G(M3), so 1 - G(M3)/G(1.05)

@@ -8,7 +8,7 @@ the same kernel serves numbers and symbols (STYLE habit 1).
 Why unrolled Newton and not ``casadi.rootfinder``: the graph must stay pure SX so that it
 maps over many points and code-generates; casadi's ``newton``/``kinsol`` rootfinders cannot
 be code-generated, and one that fails inside a map raises for the whole map or silently
-returns an iterate (CONVENTIONS.md).
+returns an iterate (docs/conventions.md §1).
 """
 
 from __future__ import annotations
