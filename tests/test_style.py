@@ -30,9 +30,12 @@ def test_mypy_is_clean():
 
 
 def test_package_does_not_read_shared_folder():
-    """The project is self-contained: nothing in it reads ../shared."""
+    """The project is self-contained: nothing in it reads a folder outside the repository
+    (the steering folder beside the clone), and citations point at docs/."""
     for path in [*ROOT.joinpath("hsv_casadi").rglob("*.py"), *ROOT.joinpath("tests").rglob("*.py")]:
         if path.name == "test_style.py":
             continue
-        assert "shared/" not in path.read_text(), path
+        text = path.read_text()
+        assert "shared/" not in text, path
+        assert "CONVENTIONS.md" not in text.replace("docs/conventions.md", ""), path
     assert sys.version_info >= (3, 11)
