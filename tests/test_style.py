@@ -37,5 +37,5 @@ def test_package_does_not_read_shared_folder():
             continue
         text = path.read_text()
         assert "shared/" not in text, path
-        assert "CONVENTIONS.md" not in text.replace("docs/conventions.md", ""), path
+        assert "CONVENTIONS" + ".md" not in text, path
     assert sys.version_info >= (3, 11)
