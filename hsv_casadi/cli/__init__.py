@@ -20,9 +20,8 @@ from dataclasses import replace
 from typing import Any, NoReturn
 
 from hsv_casadi import __version__
-from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.options import parse_mach, parse_number
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.output.report import Report
 from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
 from hsv_casadi.units import UnitError, parse_quantity
 
@@ -86,36 +85,6 @@ def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoin
     return replace(nominal, freestream=fs, alpha=alpha, controls=Controls(delta, A_D, T0))
 
 
-def _cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
-    """Table 5 at the case's nominal point or an overridden one."""
-    from hsv_casadi.cli.reports import derivatives_report
-    from hsv_casadi.derivatives import stability_derivatives
-    from hsv_casadi.model import build_model
-
-    vehicle = load_vehicle(args.case)
-    point = operating_point(vehicle, args)
-    model = build_model(vehicle)
-    return derivatives_report(vehicle, stability_derivatives(model, point)), 0
-
-
-def _cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.analysis import modal_analysis
-    from hsv_casadi.cli.reports import modes_report
-    from hsv_casadi.derivatives import stability_derivatives
-    from hsv_casadi.model import build_model
-    from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
-
-    vehicle = load_vehicle(args.case)
-    point = operating_point(vehicle, args)
-    model = build_model(vehicle)
-    if args.model == "paper":
-        lin = paper_state_space(vehicle, stability_derivatives(model, point))
-    else:
-        model.evaluate(point)
-        lin = nonlinear_state_space(model, point)
-    return modes_report(vehicle, point, lin, modal_analysis(lin)), 0
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="Trim and linearisation of air-breathing hypersonic vehicles "
                      "(Chavez & Schmidt 1994 model) on CasADi.")
@@ -123,24 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    d = sub.add_parser("derivatives", help="stability and control derivatives in Table 5's layout",
-                       description="Stability and control derivatives (Table 5 layout: aero / thrust / exhaust / "
-                       "total, per deg, per deg/s, per R) from algorithmic Jacobians at the case's nominal "
-                       "point or an overridden one.")
-    add_case_option(d)
-    add_point_options(d)
-    add_output_options(d, suffixes=".json, .csv, .npz, .mat")
-    d.set_defaults(handler=_cmd_derivatives)
+    from hsv_casadi.cli.analysis import add_analysis_commands
 
-    m = sub.add_parser("modes", help="open-loop eigenvalues, frequency, damping and eigenvectors",
-                       description="Open-loop modes of the linear model (Eqs. 73-81 by default) at the case's "
-                       "nominal point or an overridden one.")
-    add_case_option(m)
-    add_point_options(m)
-    m.add_argument("--model", choices=("paper", "nonlinear"), default="paper",
-                   help="paper: A_ss of Eqs. (73)-(81); nonlinear: df/dx of the full graph (default: paper)")
-    add_output_options(m, suffixes=".json, .csv, .npz, .mat")
-    m.set_defaults(handler=_cmd_modes)
+    add_analysis_commands(sub)
 
     from hsv_casadi.cli.trim import add_trim_commands
 

@@ -185,11 +185,14 @@ def _solve(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoint]:
 
 
 def _cmd_trim(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.cli.analysis import check_plot, trim_plot
     from hsv_casadi.cli.reports import trim_report
     from hsv_casadi.linearize import linearize
 
+    check_plot(args)
     vehicle, model, tp = _solve(args)
     lin = linearize(model, tp) if tp.converged else None
+    trim_plot(args, lin, vehicle, f"{vehicle.name}: modes at the {tp.spec.mode} trim, {tp.condition.describe()}")
     return trim_report(vehicle, tp, lin), (0 if tp.converged else 1)
 
 
@@ -215,6 +218,9 @@ def add_trim_commands(sub: Any) -> None:
     add_case_option(t)
     add_condition_options(t)
     add_output_options(t, formats=("table", "json", "csv"), suffixes=".json, .csv, .npz, .mat")
+    t.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="also draw the modes at the trim (pole map, one eigenvector bar chart per mode, like "
+                        "Fig. 6) as PNG; needs the plot extra")
     t.set_defaults(handler=_cmd_trim)
 
     lz = sub.add_parser("linearize", help="trim, then write A, B (C = I, D = 0) with names and units",

@@ -1,0 +1,481 @@
+"""The analysis commands: ``derivatives``, ``modes``, ``zeros``, ``sensitivity`` and ``report``.
+
+Each works at the case's operating point (the paper's, with --mach/--alpha/--delta/--ad/--t0/
+--q/--eta/--eta-dot overrides) or at a trim: a flight condition (--altitude, --velocity,
+--dynamic-pressure, --pressure/--temperature or --case-freestream) trims first with the trim
+command's options (--flight-path, --load-factor, --fix, --free, --target, --objective), then
+analyses there. docs/analysis.md describes the commands and what they compute.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_number
+from hsv_casadi.errors import InputError
+from hsv_casadi.linearize import LinearModel
+from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.output.report import Report, format_table
+from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.units import parse_quantity
+
+#: Options that make a command trim first (a flight condition).
+_CONDITION_DESTS = ("altitude", "velocity", "dynamic_pressure", "pressure", "temperature")
+#: Trim-specification options, meaningful only with a flight condition.
+_SPEC_DESTS = ("flight_path", "load_factor", "objective")
+#: Point overrides of the case's operating point (no trim).
+_POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "ad": "--ad", "t0": "--t0", "q": "--q", "eta": "--eta",
+                "eta_dot": "--eta-dot"}
+
+
+def add_analysis_point_options(p: argparse.ArgumentParser) -> None:
+    """The case point's overrides and the trim's flight-condition and specification options."""
+    from hsv_casadi.cli.trim import add_condition_options
+
+    add_condition_options(p)
+    g = p.add_argument_group("operating point without a trim (the case's point, overridden; --mach keeps "
+                             "P_inf, T_inf and the case's speed of sound)")
+    g.add_argument("--alpha", default=None, help="angle of attack (bare number: deg; or 0.01rad)")
+    g.add_argument("--delta", default=None, help="control-surface deflection (bare number: deg)")
+    g.add_argument("--ad", default=None, help="diffuser area ratio A_D, in (0, 1)")
+    g.add_argument("--t0", default=None, help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
+    g.add_argument("--q", default=None, help="pitch rate q (bare number: deg/s)")
+    g.add_argument("--eta", default=None, help="elastic coordinate eta (dimensionless; one unit = 1 deg of ramp slope)")
+    g.add_argument("--eta-dot", default=None, help="elastic rate eta_dot (1/s)")
+
+
+def _given(args: argparse.Namespace, dest: str) -> bool:
+    return dest in getattr(args, "_given", set())
+
+
+def wants_trim(args: argparse.Namespace) -> bool:
+    """A flight condition was given (so the command trims first)."""
+    return any(getattr(args, d) is not None for d in _CONDITION_DESTS) or bool(args.case_freestream)
+
+
+def case_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
+    """The case's nominal point with --mach, --alpha, ..., --eta-dot applied (validated)."""
+    from hsv_casadi.cli import operating_point
+
+    point = operating_point(vehicle, args)
+    q = point.q if args.q is None else parse_quantity(args.q, "angular_rate", "deg_per_s", what="--q")
+    eta = point.eta if args.eta is None else parse_number("--eta", args.eta)
+    eta_dot = point.eta_dot if args.eta_dot is None else parse_number("--eta-dot", args.eta_dot)
+    return replace(point, q=q, eta=eta, eta_dot=eta_dot)
+
+
+@dataclass(frozen=True)
+class Where:
+    """Where a command analyses: the case point (``trim`` None) or a converged trim."""
+
+    vehicle: Vehicle
+    model: VehicleModel  #: the fixed-freestream model at the case point; the trim's model otherwise
+    point: OperatingPoint
+    trim: TrimPoint | None
+
+    def describe(self) -> str:
+        if self.trim is None:
+            return "at the case's operating point (no trim; freestream set directly as in the paper)"
+        tp = self.trim
+        return (f"at the {tp.spec.mode} trim {tp.condition.describe()}: alpha = {math.degrees(tp.alpha):.4g} deg, "
+                f"delta = {math.degrees(tp.delta):.4g} deg, A_D = {tp.A_D:.4g}, T0 = {tp.T0:.5g} R, "
+                f"eta = {tp.eta:.4g} (residual {tp.residual_norm:.1e})")
+
+    def json(self) -> dict[str, Any]:
+        from hsv_casadi.cli.reports import condition_json, point_json
+
+        out: dict[str, Any] = {"operating_point": point_json(self.point)}
+        if self.trim is not None:
+            out["trim"] = {"flight_condition": condition_json(self.trim.condition), "mode": self.trim.spec.mode,
+                           "residual_norm": self.trim.residual_norm}
+        return out
+
+
+def resolve(args: argparse.Namespace) -> Where:
+    """Trim first when a flight condition is given, else the case's (overridden) point."""
+    from hsv_casadi.analysis.sensitivity import trim_operating_point
+    from hsv_casadi.model import build_model
+
+    vehicle = load_vehicle(args.case)
+    if not wants_trim(args):
+        spec_given = [f"--{d.replace('_', '-')}" for d in _SPEC_DESTS if _given(args, d)]
+        spec_given += [f"--{d}" for d in ("fix", "free", "target") if getattr(args, d)]
+        if spec_given:
+            raise InputError(f"{', '.join(spec_given)} specify a trim; give its flight condition too "
+                             "(e.g. --mach 8 --altitude 85000ft)")
+        return Where(vehicle, build_model(vehicle), case_point(vehicle, args), None)
+    overrides = [flag for dest, flag in _POINT_FLAGS.items() if getattr(args, dest) is not None]
+    if overrides:
+        raise InputError(f"{', '.join(overrides)}: point overrides of the case's point (no trim); at a trim fix a variable with "
+                         "--fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
+    from hsv_casadi.cli.trim import flight_condition, trim_spec
+    from hsv_casadi.trim import TrimSession, require_converged, trimmer_for
+
+    condition = flight_condition(vehicle, args)
+    spec = trim_spec(vehicle, condition, args)
+    model = TrimSession(vehicle).model_for(condition)
+    tp = require_converged(trimmer_for(model).trim(condition, spec))
+    return Where(vehicle, model, trim_operating_point(tp), tp)
+
+
+def linear_model(where: Where, kind: str) -> LinearModel:
+    """The linear model to analyse, in the paper's coordinates (dtau1 eta, dtau1 eta_dot)."""
+    from hsv_casadi.analysis import paper_coordinates
+    from hsv_casadi.derivatives import stability_derivatives
+    from hsv_casadi.linearize import linearize
+    from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+
+    if kind == "paper":
+        return paper_state_space(where.vehicle, stability_derivatives(where.model, where.point))
+    if where.trim is None:
+        where.model.evaluate(where.point)
+        return nonlinear_state_space(where.model, where.point)
+    return paper_coordinates(linearize(where.model, where.trim), where.vehicle.elastic.dtau1)
+
+
+def _plot_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help=f"also draw {what} as PNG (needs the plot extra: pip install 'hsv-casadi[plot]')")
+
+
+def check_plot(args: argparse.Namespace) -> None:
+    if getattr(args, "plot", None) is not None:
+        from hsv_casadi.plots.modes import check_png
+
+        check_png(args.plot)
+
+
+def _model_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", choices=("paper", "nonlinear"), default="paper",
+                   help="paper: A_ss of Eqs. (73)-(81) from the derivatives at the point; nonlinear: the exact "
+                        "Jacobian df/dx of the full graph (at a trim: with the atmosphere in it) (default: paper)")
+
+
+# --- derivatives ----------------------------------------------------------------------------
+
+def cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
+    """Table 5 at the case's point, an overridden one, or a trim."""
+    from hsv_casadi.cli.reports import derivatives_report
+    from hsv_casadi.derivatives import stability_derivatives
+
+    where = resolve(args)
+    report = derivatives_report(where.vehicle, stability_derivatives(where.model, where.point))
+    if where.trim is not None:
+        report.table = f"Trimmed first, {where.describe()}\n" + report.table
+        report.payload.update(where.json())
+    return report, 0
+
+
+# --- modes ----------------------------------------------------------------------------------
+
+def _fmt(v: float | None, fmt: str = "{:.4g}") -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+
+def _pole_text(s: complex) -> str:
+    return f"{s.real:.4g} ± j{abs(s.imag):.4g}" if s.imag else f"{s.real:.4g}"
+
+
+def classification_table(lin: LinearModel) -> tuple[str, list[dict[str, Any]]]:
+    """The classified modes as a table and as JSON rows."""
+    from hsv_casadi.analysis import classify_modes, modal_analysis
+
+    cls = classify_modes(lin)
+    plain = modal_analysis(lin)
+    number = {complex(m.eigenvalue): i for i, m in enumerate(plain, 1)}
+    body, rows = [], []
+    for m in cls.modes:
+        numbers = sorted({number[min(number, key=lambda t: abs(t - (s if s.imag >= 0 else s.conjugate())))]
+                          for s in m.eigenvalues})
+        poles = ", ".join(_pole_text(s) for s in m.eigenvalues if s.imag >= 0.0)
+        share = ", ".join(f"{k} {v:.2f}" for k, v in m.participation.items())
+        body.append([m.label, poles, _fmt(m.frequency), _fmt(m.damping_ratio),
+                     m.frequency_definition, ", ".join(map(str, numbers)), share])
+        rows.append({"kind": m.kind, "label": m.label,
+                     "eigenvalues": [[s.real, s.imag] for s in m.eigenvalues],
+                     "frequency_rad_per_s": m.frequency, "frequency_definition": m.frequency_definition,
+                     "damping_ratio": m.damping_ratio, "participation": dict(m.participation),
+                     "mode_numbers": numbers})
+    header = ["class", "poles [rad/s]", "frequency [rad/s]", "zeta", "frequency definition", "mode #",
+              "participation (height: h, u, theta; pitch: alpha, q; elastic: eta, eta_dot)"]
+    return format_table(header, body), rows
+
+
+def modes_figure_for(lin: LinearModel, title: str, zeros: Any = None) -> Any:
+    from hsv_casadi.analysis import classify_modes, modal_analysis
+    from hsv_casadi.plots.modes import modes_figure
+
+    return modes_figure(classify_modes(lin), modal_analysis(lin)[0].display_units, title=title, zeros=zeros)
+
+
+def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.analysis import modal_analysis
+    from hsv_casadi.cli.reports import modes_report
+
+    check_plot(args)
+    where = resolve(args)
+    lin = linear_model(where, args.model)
+    report = modes_report(where.vehicle, where.point, lin, modal_analysis(lin))
+    table, rows = classification_table(lin)
+    head = f"Trimmed first, {where.describe()}\n" if where.trim is not None else ""
+    report.table = (head + report.table + "\n\nClassified modes (by participation factors; 'mode #' refers to the "
+                    "tables above; every frequency is the one its definition says):\n" + table)
+    report.payload["classified_modes"] = rows
+    report.payload.update(where.json())
+    if args.plot is not None:
+        from hsv_casadi.plots.modes import save_png
+
+        save_png(modes_figure_for(lin, f"{where.vehicle.name}: {lin.description}; {where.describe()}"), args.plot)
+    return report, 0
+
+
+# --- zeros ----------------------------------------------------------------------------------
+
+def _channel_options(p: argparse.ArgumentParser, default_help: str) -> None:
+    p.add_argument("--input", action="append", default=[], metavar="NAME",
+                   help="input of the channel: delta, A_D or T0 (repeat for MIMO)")
+    p.add_argument("--output-signal", action="append", default=[], metavar="NAME",
+                   help="output of the channel: a state (h, u, alpha, theta, q, eta, eta_dot) or nz, the normal "
+                        "load factor at --station (repeat for MIMO; as many as inputs). " + default_help)
+    p.add_argument("--station", default=None,
+                   help="body station of nz, aft of the nose (bare number: ft; default: the mass centre)")
+
+
+def _channels(args: argparse.Namespace, default: list[tuple[tuple[str, ...], tuple[str, ...]]]
+              ) -> list[tuple[tuple[str, ...], tuple[str, ...]]]:
+    if not args.input and not args.output_signal:
+        return default
+    if not args.input or not args.output_signal:
+        raise InputError("give both --input and --output-signal (e.g. --input delta --output-signal theta)")
+    return [(tuple(args.input), tuple(args.output_signal))]
+
+
+def _station(args: argparse.Namespace) -> float | None:
+    if args.station is None:
+        return None
+    return parse_quantity(args.station, "length", "ft", what="--station")
+
+
+def zero_rows(zeros: Any) -> list[dict[str, Any]]:
+    return [{"real": z.value.real, "imag": z.value.imag, "abs": abs(z.value),
+             "damping_ratio": (-z.value.real / abs(z.value)) if z.value != 0 else None,
+             "right_half_plane": z.right_half_plane, "cancels_pole": z.cancels_pole, "at_origin": z.at_origin}
+            for z in zeros.zeros]
+
+
+def _zero_flags(z: Any) -> str:
+    flags = []
+    if z.at_origin:
+        flags.append("at the origin")
+    elif z.right_half_plane:
+        flags.append("RIGHT HALF PLANE")
+    if z.cancels_pole:
+        flags.append("cancels a pole (decoupling)")
+    return ", ".join(flags) or "-"
+
+
+def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.analysis import classify_modes
+    from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, transmission_zeros
+
+    check_plot(args)
+    where = resolve(args)
+    lin = linear_model(where, args.model)
+    v = where.vehicle
+    default: list[tuple[tuple[str, ...], tuple[str, ...]]] = [((i,), (o,)) for i, o in STANDARD_CHANNELS]
+    results = [transmission_zeros(lin, ins, outs, station_ft=_station(args), x_cg_ft=v.geometry.x_cg, g=v.mass.g)
+               for ins, outs in _channels(args, default)]
+    parts = [f"Transmission zeros (Rosenbrock pencil, scipy QZ) of {lin.description}", where.describe(),
+             "nz = (V0/g)(dq - dalpha_dot) + (l/g) dq_dot, l = x_cg - station [ft]; zeros in rad/s", ""]
+    body, csv_rows, payload_channels = [], [], []
+    for res in results:
+        verdict = "non-minimum phase" if res.non_minimum_phase else "minimum phase"
+        if not res.zeros:
+            body.append([res.channel, "none", "", "", "", verdict])
+        for z in res.zeros:
+            s = z.value
+            body.append([res.channel, f"{s.real:.6g}", f"{s.imag:.6g}", f"{abs(s):.6g}", _zero_flags(z), verdict])
+            csv_rows.append([res.channel, s.real, s.imag, abs(s), z.right_half_plane, z.cancels_pole])
+        payload_channels.append({"inputs": list(res.inputs), "outputs": list(res.outputs),
+                                 "output_units": list(res.output_units), "station_ft": res.station_ft,
+                                 "non_minimum_phase": res.non_minimum_phase, "zeros": zero_rows(res)})
+    parts.append(format_table(["channel", "real [rad/s]", "imag [rad/s]", "|z| [rad/s]", "flags", "channel is"],
+                              body))
+    payload = {"case": v.name, "model": lin.description, "coordinates": lin.coordinates, **where.json(),
+               "zero_unit": "rad/s", "channels": payload_channels,
+               "poles": [[s.real, s.imag] for s in lin.eigenvalues()]}
+    if args.plot is not None:
+        from hsv_casadi.plots.modes import save_png, zeros_figure
+
+        if len(results) != 1:
+            raise InputError("--plot draws one channel; choose it with --input and --output-signal")
+        save_png(zeros_figure(classify_modes(lin), results[0], title=f"{results[0].channel}: {lin.description}"),
+                 args.plot)
+    return Report("\n".join(parts), payload, ["channel", "real_rad_per_s", "imag_rad_per_s", "abs_rad_per_s",
+                                              "right_half_plane", "cancels_pole"], csv_rows), 0
+
+
+# --- sensitivity ----------------------------------------------------------------------------
+
+def parse_scales(texts: list[str]) -> dict[str, float]:
+    from hsv_casadi.analysis.sensitivity import SCALE_NAMES
+
+    out: dict[str, float] = {}
+    for text in texts:
+        if "=" not in text:
+            raise InputError(f"--scale {text!r}: expected PART=FACTOR with PART one of {', '.join(SCALE_NAMES)}")
+        name, value = (t.strip() for t in text.split("=", 1))
+        if name not in SCALE_NAMES:
+            raise InputError(f"--scale {text!r}: unknown part {name!r}; parts are {', '.join(SCALE_NAMES)}")
+        if name in out:
+            raise InputError(f"--scale {name} given twice; give each part once")
+        factor = parse_number(f"--scale {name}", value)
+        if not factor > 0.0:
+            raise InputError(f"--scale {name}={value}: a scale factor must be positive")
+        out[name] = factor
+    return out
+
+
+def family_for(where: Where, kind: str, retrim: bool) -> Any:
+    from hsv_casadi.analysis.sensitivity import family_at_trim, paper_point_family
+
+    if where.trim is None:
+        if retrim:
+            raise InputError("--retrim re-trims at the scaled forces: give a flight condition to trim at "
+                             "(e.g. --mach 8 --altitude 85000ft); the case's point is not a trim")
+        return paper_point_family(where.model, where.point, kind=kind)
+    return family_at_trim(where.model, where.trim, kind=kind, retrim=retrim)
+
+
+def sensitivity_table(result: Any) -> str:
+    body = [[r.quantity, r.unit, r.nominal, r.scaled, _fmt(r.change_percent, "{:+.3f}"),
+             _fmt(r.first_order_percent, "{:+.3f}")] for r in result.rows]
+    return format_table(["quantity", "unit", "nominal", "scaled", "change [%]", "first order (AD) [%]"], body,
+                        floatfmt="{:.6g}")
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.analysis.sensitivity import SCALE_NAMES, force_sensitivity, scale_vector
+
+    scales = parse_scales(args.scale)
+    if not scales:
+        raise InputError("give at least one --scale PART=FACTOR (e.g. --scale aero=0.9)")
+    where = resolve(args)
+    v = where.vehicle
+    default: list[tuple[tuple[str, ...], tuple[str, ...]]] = [(("delta",), ("theta",))]
+    channels = _channels(args, default)
+    k = scale_vector(scales)
+    res = force_sensitivity(family_for(where, args.model, args.retrim), k, channel=channels[0],
+                            x_cg_ft=v.geometry.x_cg, g=v.mass.g, station_ft=_station(args))
+    text = "\n".join([
+        f"Force-uncertainty sensitivity: k_aero = {k[0]:g}, k_thrust = {k[1]:g}, k_exhaust = {k[2]:g}",
+        f"{res.description}; {where.describe()}",
+        "change: re-evaluated at the scaled forces" + (" (re-trimmed)" if res.retrim else " (point held)")
+        + "; first order: eigenvalue derivatives y^H dA x / y^H x by AD at the held point; "
+        "percent of the nominal value (a pole's magnitude for a real pole)",
+        "frequencies: sqrt(|s1 s2|) of each pair (= omega_n for a complex pair)", "",
+        sensitivity_table(res)])
+    payload = {"case": v.name, "scales": dict(zip(SCALE_NAMES, map(float, k))), "model": res.description,
+               "retrim": res.retrim, **where.json(), "rows": [r.as_dict for r in res.rows],
+               "eigenvalues": [[s.real, s.imag] for s in res.eigenvalues],
+               "scaled_eigenvalues": [[s.real, s.imag] for s in res.scaled_eigenvalues],
+               "eigenvalue_unit": "rad/s"}
+    header = ["quantity", "unit", "nominal", "scaled", "change_percent", "first_order_percent"]
+    csv_rows = [[r.quantity, r.unit, r.nominal, r.scaled, r.change_percent, r.first_order_percent] for r in res.rows]
+    return Report(text, payload, header, csv_rows), 0
+
+
+# --- report ---------------------------------------------------------------------------------
+
+def cmd_report(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.analysis.report import write_report
+
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        raise InputError(f"--output {directory}: not an existing directory (hsv_casadi does not create directories)")
+    sweep = None if args.sweep is None else Path(args.sweep)
+    if sweep is not None and not sweep.is_file():
+        raise InputError(f"--sweep {sweep}: no such file")
+    result = write_report(directory, case=args.case, sweep=sweep)
+    lines = [f"Reproduction report written to {result.page}", *(f"  {p}" for p in result.files)]
+    return Report("\n".join(lines), {"page": str(result.page), "files": [str(p) for p in result.files],
+                                     "summary": result.summary}), 0
+
+
+def add_analysis_commands(sub: Any) -> None:
+    """Register derivatives, modes, zeros, sensitivity and report."""
+    d = sub.add_parser("derivatives", help="stability and control derivatives in Table 5's layout",
+                       description="Stability and control derivatives (Table 5 layout: aero / thrust / exhaust / "
+                       "total, per deg, per deg/s, per R) from algorithmic Jacobians at the case's nominal "
+                       "point, an overridden one, or a trim (give a flight condition).")
+    add_case_option(d)
+    add_analysis_point_options(d)
+    add_output_options(d, suffixes=".json, .csv, .npz, .mat")
+    d.set_defaults(handler=cmd_derivatives)
+
+    m = sub.add_parser("modes", help="open-loop modes: classified, with frequency, damping and eigenvectors",
+                       description="Open-loop modes of the linear model (Eqs. 73-81 by default) at the case's "
+                       "nominal point, an overridden one, or a trim: eigenvalues, omega_n, zeta, time to double "
+                       "or halve, eigenvectors in Fig. 6's display units, and each mode classified by "
+                       "participation (phugoid/height, pitch/short period, elastic bending, structural zero).")
+    add_case_option(m)
+    add_analysis_point_options(m)
+    _model_option(m)
+    _plot_option(m, "the pole map and one eigenvector bar chart per mode (like Fig. 6)")
+    add_output_options(m, suffixes=".json, .csv, .npz, .mat")
+    m.set_defaults(handler=cmd_modes)
+
+    z = sub.add_parser("zeros", help="transmission zeros of input -> output channels, RHP zeros flagged",
+                       description="Transmission zeros from the generalised eigenvalues of the Rosenbrock system "
+                       "matrix, at the case's point or a trim. Without --input/--output-signal: delta -> alpha, "
+                       "theta, h, q, nz; T0 -> u; A_D -> u.")
+    add_case_option(z)
+    add_analysis_point_options(z)
+    _model_option(z)
+    _channel_options(z, "")
+    _plot_option(z, "the pole-zero map of the channel")
+    add_output_options(z, suffixes=".json, .csv")
+    z.set_defaults(handler=cmd_zeros)
+
+    s = sub.add_parser("sensitivity", help="percent change of modes, poles and zeros for scaled force parts",
+                       description="Scale the aerodynamic, thrust and exhaust loads (--scale aero=0.9 ...) and "
+                       "report the percent change of each classified mode's frequency and damping, each real "
+                       "pole and each zero of a channel (default delta -> theta): re-evaluated (operating point "
+                       "held, or re-trimmed with --retrim) and to first order by AD.")
+    add_case_option(s)
+    add_analysis_point_options(s)
+    _model_option(s)
+    s.add_argument("--scale", action="append", default=[], metavar="PART=FACTOR",
+                   help="scale factor of a force part: aero, thrust or exhaust (repeat for several)")
+    s.add_argument("--retrim", action="store_true", help="re-trim at the scaled forces (needs a flight condition)")
+    _channel_options(s, "Default: delta -> theta.")
+    add_output_options(s, suffixes=".json, .csv")
+    s.set_defaults(handler=cmd_sensitivity)
+
+    r = sub.add_parser("report", help="one-page Markdown reproduction report with PNG figures",
+                       description="Write report.md and its PNGs into an existing directory: Table 5 against the "
+                       "paper, the modes against Fig. 6, the zeros, the force sensitivities beside the paper's "
+                       "claims, and a trimmable-envelope map if --sweep gives a sweep file.")
+    add_case_option(r)
+    r.add_argument("--output", dest="directory", required=True, metavar="DIR",
+                   help="existing directory to write report.md and the figures into")
+    r.add_argument("--sweep", default=None, metavar="FILE.nc",
+                   help="a sweep file (hsv-casadi sweep: status over mach and altitude) for the envelope map")
+    r.add_argument("--format", choices=("table", "json"), default="table", help="what to print on stdout")
+    r.set_defaults(handler=cmd_report, output=None)
+
+
+def trim_plot(args: argparse.Namespace, lin: LinearModel | None, vehicle: Vehicle, title: str) -> None:
+    """``trim --plot``: the modes figure of the linearisation at the trim."""
+    if args.plot is None or lin is None:
+        return
+    from hsv_casadi.analysis import paper_coordinates
+    from hsv_casadi.plots.modes import save_png
+
+    save_png(modes_figure_for(paper_coordinates(lin, vehicle.elastic.dtau1), title), args.plot)
+

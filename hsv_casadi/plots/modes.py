@@ -1,0 +1,131 @@
+"""Fig. 6-style figures: the pole map (with zeros) and one eigenvector bar chart per mode.
+
+Chavez & Schmidt (1994), Fig. 6 (docs/model/04-dynamics.md §8): each mode's eigenvector is
+drawn as bars of its normalised magnitude (largest component 1) over the scaled states
+[dh (1000 ft), du (100 ft/s), dalpha (deg), dtheta (deg), dq (deg/s), dtau1 deta (deg),
+dtau1 deta_dot (deg/s)]; the phase of each component (deg, relative to the largest) is
+printed above its bar. Figures are built on matplotlib's object API (no pyplot state) and
+written atomically as PNG (docs/conventions.md §8).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hsv_casadi.errors import InputError
+from hsv_casadi.output.atomic import check_target, write_atomic
+
+if TYPE_CHECKING:
+    from hsv_casadi.analysis.modes import ModeClassification
+    from hsv_casadi.analysis.zeros import Zeros
+
+#: Marker colour of each class on the pole map.
+COLOURS = {"height": "tab:blue", "pitch": "tab:red", "elastic": "tab:green", "zero": "tab:gray"}
+
+
+def _figure(width: float, height: float) -> Any:
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise InputError("plots need matplotlib: pip install 'hsv-casadi[plot]'") from exc
+    fig = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def check_png(path: str | Path, what: str = "--plot") -> Path:
+    """Refuse (InputError) a plot path that is not a writable new or existing .png file."""
+    p = check_target(path, what=what)
+    if p.suffix.lower() != ".png":
+        raise InputError(f"{what} {p}: plots are written as PNG; give a path ending in .png")
+    return p
+
+
+def save_png(fig: Any, path: str | Path, what: str = "--plot") -> Path:
+    """Write ``fig`` to ``path`` as PNG, atomically."""
+    p = check_png(path, what)
+    return write_atomic(p, lambda tmp: fig.savefig(tmp, format="png"), what=what)
+
+
+def _pole_map(ax: Any, cls: ModeClassification, zeros: Zeros | None) -> None:
+    for kind, colour in COLOURS.items():
+        pts = [s for s, k in zip(cls.eigenvalues, cls.kinds) if k == kind]
+        if pts:
+            from hsv_casadi.analysis.modes import KIND_LABELS
+
+            ax.plot([s.real for s in pts], [s.imag for s in pts], "x", color=colour, ms=9, mew=2,
+                    label=KIND_LABELS[kind])
+    for s in cls.eigenvalues:
+        if s.imag >= 0.0:
+            ax.annotate(f"{s.real:.3g}" + (f"±j{s.imag:.3g}" if s.imag else ""), (s.real, s.imag),
+                        textcoords="offset points", xytext=(4, 6), fontsize=7)
+    if zeros is not None and len(zeros.zeros):
+        z = zeros.values
+        ax.plot(z.real, z.imag, "o", mfc="none", color="black", ms=8, label=f"zeros {zeros.channel}")
+    ax.axhline(0.0, color="0.7", lw=0.8)
+    ax.axvline(0.0, color="0.7", lw=0.8)
+    ax.set_xlabel("real part [rad/s]")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.set_title("poles (x) and zeros (o)")
+    ax.legend(fontsize=7, loc="best")
+
+
+def _bars(ax: Any, cls: ModeClassification, index: int, labels: list[str]) -> None:
+    from hsv_casadi.analysis.modes import KIND_LABELS
+
+    mode = next(m for m in cls.modes if index in m.indices)
+    entry = next(md for md in mode.modes if abs(md.eigenvalue - cls.eigenvalues[index]) <= 1e-9 * max(
+        1.0, abs(md.eigenvalue)))
+    v = entry.eigenvector
+    mag = np.abs(v)
+    ax.bar(range(len(v)), mag, color=COLOURS[cls.kinds[index]])
+    s = entry.eigenvalue
+    for i, (m_i, z) in enumerate(zip(mag, v)):
+        if m_i > 0.02:
+            ax.text(i, m_i + 0.03, f"{math.degrees(float(np.angle(z))):.0f}°", ha="center", fontsize=7)
+    ax.set_ylim(0.0, 1.2)
+    ax.set_xticks(range(len(v)))
+    ax.set_xticklabels(labels, rotation=45, ha="right", fontsize=7)
+    value = f"{s.real:.4g} ± j{s.imag:.4g}" if s.imag else f"{s.real:.4g}"
+    ax.set_title(f"{KIND_LABELS[cls.kinds[index]]}: s = {value} rad/s", fontsize=9)
+    ax.set_ylabel("|eigenvector| (largest = 1)", fontsize=8)
+
+
+def modes_figure(cls: ModeClassification, display_units: tuple[str, ...], *, title: str = "",
+                 zeros: Zeros | None = None) -> Any:
+    """The pole map and one bar chart per mode (each complex pair once, each real pole once)."""
+    shown = [i for i, s in enumerate(cls.eigenvalues) if s.imag >= 0.0]
+    n = 1 + len(shown)
+    cols = 3
+    rows = math.ceil(n / cols)
+    fig = _figure(5.0 * cols, 3.8 * rows)
+    labels = [f"{name} [{unit}]" for name, unit in zip(cls.states, display_units)]
+    ax = fig.add_subplot(rows, cols, 1)
+    _pole_map(ax, cls, zeros)
+    for k, i in enumerate(shown, start=2):
+        _bars(fig.add_subplot(rows, cols, k), cls, i, labels)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def zeros_figure(cls: ModeClassification, zeros: Zeros, *, title: str = "") -> Any:
+    """The pole-zero map of one channel."""
+    fig = _figure(6.5, 5.0)
+    ax = fig.add_subplot(1, 1, 1)
+    _pole_map(ax, cls, zeros)
+    rhp = [z.value for z in zeros.zeros if z.right_half_plane and not z.cancels_pole]
+    if rhp:
+        ax.plot([z.real for z in rhp], [z.imag for z in rhp], "o", color="tab:red", ms=4,
+                label="right-half-plane zero")
+        ax.legend(fontsize=7, loc="best")
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
