@@ -111,8 +111,8 @@ def resolve(args: argparse.Namespace) -> Where:
         return Where(vehicle, build_model(vehicle), case_point(vehicle, args), None)
     overrides = [flag for dest, flag in _POINT_FLAGS.items() if getattr(args, dest) is not None]
     if overrides:
-        raise InputError(f"{', '.join(overrides)}: point overrides of the case's point (no trim); at a trim fix a variable with "
-                         "--fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
+        raise InputError(f"{', '.join(overrides)}: overrides of the case's point (no trim); at a trim fix a "
+                         "variable with --fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
     from hsv_casadi.cli.trim import flight_condition, trim_spec
     from hsv_casadi.trim import TrimSession, require_converged, trimmer_for
 
