@@ -132,7 +132,7 @@ KIND_LABELS = {
     "elastic": "elastic bending",
     "zero": "structural zero",
 }
-#: A root with |s| <= ZERO_RELATIVE * max(1, ||A||_inf) is the structural zero.
+#: A root with |s| <= ZERO_RELATIVE * max(1, ||balanced A||_inf) is the structural zero.
 ZERO_RELATIVE = 1e-9
 PAIR_FREQUENCY = "sqrt(|s1 s2|) of the pair (= |s| = omega_n for a complex pair)"
 REAL_FREQUENCY = "|s| of the single real pole (1/time constant)"
@@ -220,7 +220,8 @@ def classify_modes(model: LinearModel) -> ModeClassification:
     A = np.asarray(model.A, dtype=float)
     w, P = participation_factors(A)
     w = np.array([complex(s.real, 0.0) if abs(s.imag) <= 1e-12 * max(abs(s), 1.0) else s for s in w])
-    tol = ZERO_RELATIVE * max(1.0, float(np.linalg.norm(A, np.inf)))
+    # the norm of the balanced A, so the threshold does not depend on the units of the states
+    tol = ZERO_RELATIVE * max(1.0, float(np.linalg.norm(scipy.linalg.matrix_balance(A, permute=False)[0], np.inf)))
     groups = [_group_of(n) for n in model.states]
     kinds = []
     for i, s in enumerate(w):

@@ -359,12 +359,16 @@ def write_report(directory: str | Path, *, case: str | None = None, sweep: str |
            "points on average over the four claimed figures." if best[1] > 2.0 else
            f"The reading {best[0]} reproduces the claims within {best[1]:.1f} percentage points on average.", ""]
     if sweep is not None:
-        text, png = _envelope(Path(sweep), directory)
+        envelope, png = _envelope(Path(sweep), directory)
         files.append(png)
-        md += ["## 5. Trimmable envelope", "", *text, ""]
+        md += ["## 5. Trimmable envelope", "", *envelope, ""]
     page = directory / "report.md"
     content = "\n".join(md) + "\n"
-    write_atomic(page, lambda tmp: tmp.write_text(content, encoding="utf-8"), what="report page")
+
+    def dump(tmp: Path) -> None:
+        tmp.write_text(content, encoding="utf-8")
+
+    write_atomic(page, dump, what="report page")
     summary = {"largest_table5_error": {"name": worst["name"], "relative_error": worst["relative_error"]},
                "closest_reading": best[0], "closest_reading_mean_abs_difference_pp": best[1]}
     return ReportFiles(page, tuple(files), summary)
