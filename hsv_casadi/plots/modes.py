@@ -87,7 +87,8 @@ def _bars(ax: Any, cls: ModeClassification, index: int, labels: list[str]) -> No
     s = entry.eigenvalue
     for i, (m_i, z) in enumerate(zip(mag, v)):
         if m_i > 0.02:
-            ax.text(i, m_i + 0.03, f"{math.degrees(float(np.angle(z))):.0f}°", ha="center", fontsize=7)
+            phase = round(math.degrees(float(np.angle(z)))) or 0  # no "-0°"
+            ax.text(i, m_i + 0.03, f"{phase:d}°", ha="center", fontsize=7)
     ax.set_ylim(0.0, 1.2)
     ax.set_xticks(range(len(v)))
     ax.set_xticklabels(labels, rotation=45, ha="right", fontsize=7)
