@@ -21,7 +21,7 @@ from cli_run import assert_one_line_failure, invoke, mat_strings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import hsv_casadi.cli as cli_module
+import hsv_casadi.cli.analysis as cli_analysis
 from hsv_casadi.atmosphere import AtmosphereError
 from hsv_casadi.case_file import CaseFileError, load_case
 from hsv_casadi.errors import InputError, PhysicsError
@@ -406,7 +406,7 @@ def test_ctrl_c_in_handler(monkeypatch):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli_module, "_cmd_derivatives", interrupted)
+    monkeypatch.setattr(cli_analysis, "cmd_derivatives", interrupted)
     run = invoke("derivatives")
     assert_one_line_failure(run, 130, "interrupted")
 
@@ -416,7 +416,7 @@ def test_casadi_output_held_back(monkeypatch):
 
     import casadi as ca
 
-    real = cli_module._cmd_derivatives
+    real = cli_analysis.cmd_derivatives
 
     def noisy(args):
         x = ca.MX.sym("x")
@@ -428,7 +428,7 @@ def test_casadi_output_held_back(monkeypatch):
         print("plain stderr", file=sys.stderr)
         return real(args)
 
-    monkeypatch.setattr(cli_module, "_cmd_derivatives", noisy)
+    monkeypatch.setattr(cli_analysis, "cmd_derivatives", noisy)
     run = invoke("derivatives")
     assert run.code == 0 and run.err == "", run.err
     assert "|>" not in run.out and "plain" not in run.out and run.out.startswith("Stability")
@@ -441,7 +441,7 @@ def test_casadi_output_held_back_on_failure(monkeypatch):
         print("CasADi - WARNING(noise)", file=sys.stderr)
         raise PhysicsError("the combustor chokes")
 
-    monkeypatch.setattr(cli_module, "_cmd_derivatives", noisy)
+    monkeypatch.setattr(cli_analysis, "cmd_derivatives", noisy)
     run = invoke("derivatives")
     assert_one_line_failure(run, 1, "no answer: the combustor chokes")
 
