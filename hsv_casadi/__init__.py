@@ -13,7 +13,9 @@ Internal units throughout (ft, s, slug, lbf, R, rad; docs/conventions.md). ``f``
 only where the model's ``constraints`` Function is >= 0 (docs/conventions.md, "Validity").
 """
 
-from hsv_casadi.analysis import Mode, modal_analysis
+from hsv_casadi.analysis import ClassifiedMode, Mode, ModeClassification, classify_modes, modal_analysis
+from hsv_casadi.analysis.sensitivity import Sensitivity, family_at_trim, force_sensitivity, paper_point_family
+from hsv_casadi.analysis.zeros import Zeros, transmission_zeros
 from hsv_casadi.atmosphere import AtmosphereError
 from hsv_casadi.case_file import CaseFileError, list_cases, load_case
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
@@ -34,6 +36,7 @@ __all__ = [
     "STATES",
     "AtmosphereError",
     "CaseFileError",
+    "ClassifiedMode",
     "Controls",
     "Derivatives",
     "FlightCondition",
@@ -43,17 +46,23 @@ __all__ = [
     "InputError",
     "LinearModel",
     "Mode",
+    "ModeClassification",
     "OperatingPoint",
     "ParameterError",
     "PhysicsError",
+    "Sensitivity",
     "TrimPoint",
     "TrimSpec",
     "Trimmer",
     "UnitError",
     "Vehicle",
     "VehicleModel",
+    "Zeros",
     "__version__",
     "build_model",
+    "classify_modes",
+    "family_at_trim",
+    "force_sensitivity",
     "jacobian_model",
     "linearize",
     "linearize_batch",
@@ -61,10 +70,12 @@ __all__ = [
     "load_case",
     "modal_analysis",
     "nonlinear_state_space",
+    "paper_point_family",
     "paper_state_space",
     "require_converged",
     "stability_derivatives",
     "steady_spec",
+    "transmission_zeros",
     "trim",
 ]
 
