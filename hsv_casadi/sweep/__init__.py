@@ -1,0 +1,1 @@
+"""Batch sweeps over the flight envelope (docs/sweep.md)."""

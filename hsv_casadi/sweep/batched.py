@@ -1,0 +1,250 @@
+"""The batched trim path: unrolled Newton steps in one SX Function, mapped over many points.
+
+Level or climbing flight (flight-path angle gamma, q = eta_dot = 0) at a Mach number and an
+altitude of the US 1976 atmosphere, in the form of :mod:`hsv_casadi.trim.nlp`:
+
+* **T0 fixed (square).** theta = alpha + gamma and u = V cos(alpha), so the speed and the
+  flight path hold by construction, leaving the four force conditions
+  r = (u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2) (docs/conventions.md §4)
+  in the four unknowns (alpha, delta, A_D, eta). ``SQUARE_STEPS`` Newton steps on r, each
+  clipped to one scale unit of every variable, are unrolled in the graph.
+* **min-control (T0 free).** The optimality (KKT) conditions of min J(u) subject to r = 0,
+  J = sum(((u - u_nom)/s_u)^2) with the scales of :data:`hsv_casadi.trim.nlp.CONTROL_SCALES`:
+  grad_w J + J_r^T lam = 0 and r = 0, nine equations in (alpha, delta, A_D, T0, eta, lam).
+  This is the equality-constrained problem; a point is accepted only where no bound or
+  validity constraint is active (then it is the optimum IPOPT finds, as for
+  :func:`hsv_casadi.trim.newton.kkt_newton`).
+
+Each mapped Function is compiled to C once per graph (:func:`hsv_casadi.codegen.compiled`)
+and called on whole arrays: no Python loop per point. :func:`solve_grid` runs the
+continuation across a grid: a first pass from a few starts, then passes from the nearest
+converged neighbour until no point is gained. Acceptance is decided outside the graph from
+the model's own f and constraints (:mod:`hsv_casadi.sweep.evaluate`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from hsv_casadi.atmosphere import us1976
+from hsv_casadi.codegen import compiled
+from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.trim.nlp import CONTROL_SCALES
+
+#: Unrolled Newton steps of the square trim, and of the KKT system.
+SQUARE_STEPS = 8
+KKT_STEPS = 10
+#: Scales of the square unknowns (alpha [rad], delta [rad], A_D, eta) and the KKT ones (+ T0 [R]).
+SQUARE_SCALES = np.array([0.1, 0.1, 0.1, 1.0])
+KKT_SCALES = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
+#: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], T0 [R], then the model's p.
+POINT_INPUTS = ("mach", "h", "gamma", "T0")
+
+
+def state_of(model: VehicleModel, mach: Any, h: Any, gamma: Any, alpha: Any, eta: Any) -> Any:
+    """x = [h, V cos(alpha), alpha, alpha + gamma, 0, eta, 0] with V = M a(h) of US 1976."""
+    _T, _P, _rho, a = us1976(h)
+    V = mach * a
+    return ca.vertcat(h, V * ca.cos(alpha), alpha, alpha + gamma, 0.0, eta, 0.0), V
+
+
+def scaled_conditions(model: VehicleModel, x: Any, u: Any, p: Any, V: Any) -> Any:
+    """(u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2): the force rows of the trim NLP."""
+    v = model.vehicle
+    mp = v.mass
+    xdot = model.f(x, u, p)
+    return ca.vertcat(xdot[1] / mp.g, V * xdot[2] / mp.g, xdot[4] * mp.Iyy / (mp.mass * mp.g * v.geometry.length),
+                      xdot[6] / v.elastic.omega**2)
+
+
+def _clipped(step: Any, limit: float = 1.0) -> Any:
+    """The step scaled down so that no scaled component exceeds ``limit`` (direction kept)."""
+    biggest = ca.mmax(ca.fabs(step))
+    return step * ca.fmin(1.0, limit / (biggest + 1e-300))
+
+
+def square_function(model: VehicleModel, steps: int = SQUARE_STEPS) -> ca.Function:
+    """``trim_square(z0, c) -> (z, r)``: ``steps`` Newton steps on the four force conditions.
+
+    z = scaled (alpha, delta, A_D, eta); c = (Mach, h [ft], gamma [rad], T0 [R], p...).
+    """
+    n_p = model.f.size1_in(2)
+    z0 = ca.SX.sym("z0", 4)
+    c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
+    mach, h, gamma, T0 = c[0], c[1], c[2], c[3]
+    p = c[len(POINT_INPUTS):]
+    zs = ca.SX.sym("z", 4)
+    w = zs * ca.DM(SQUARE_SCALES)
+    x, V = state_of(model, mach, h, gamma, w[0], w[3])
+    r = scaled_conditions(model, x, ca.vertcat(w[1], w[2], T0), p, V)
+    step_fn = ca.Function("square_step", [zs, c], ca.cse([r, ca.jacobian(r, zs)]))
+    z = z0
+    for _ in range(steps):
+        rk, jk = step_fn(z, c)
+        z = z + _clipped(-ca.solve(jk, rk))
+    r_end, _ = step_fn(z, c)
+    w_end = z * ca.DM(SQUARE_SCALES)
+    x_end, _ = state_of(model, mach, h, gamma, w_end[0], w_end[3])
+    g_end = model.constraints(x_end, ca.vertcat(w_end[1], w_end[2], T0), p)
+    # calling the SX step Function on SX arguments inlines it: one SX graph of all the steps
+    return ca.Function("trim_square", [z0, c], [w_end, r_end, g_end], ["z0", "c"], ["w", "r", "g"])
+
+
+def kkt_function(model: VehicleModel, steps: int = KKT_STEPS) -> ca.Function:
+    """``trim_kkt(w0, c) -> (w, lam, F)``: Newton on the optimality conditions of min-control.
+
+    w = (alpha, delta, A_D, T0, eta) unscaled; c = (Mach, h [ft], gamma [rad], T0 unused, p...);
+    the multipliers start from the least-squares estimate at w0. F is the KKT residual at the
+    end (stationarity in the scaled variables, then the four conditions).
+    """
+    n_p = model.f.size1_in(2)
+    u_nom = ca.DM(model.vehicle.nominal.controls.as_list())
+    w0 = ca.SX.sym("w0", 5)
+    c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
+    mach, h, gamma = c[0], c[1], c[2]
+    p = c[len(POINT_INPUTS):]
+    ws = ca.SX.sym("w", 5)
+    lam = ca.SX.sym("lam", 4)
+    w = ws * ca.DM(KKT_SCALES)
+    x, V = state_of(model, mach, h, gamma, w[0], w[4])
+    u = ca.vertcat(w[1], w[2], w[3])
+    r = scaled_conditions(model, x, u, p, V)
+    J = ca.sumsqr((u - u_nom) / ca.DM(CONTROL_SCALES))
+    Jr = ca.jacobian(r, ws)
+    gJ = ca.gradient(J, ws)
+    L = J + ca.dot(lam, r)
+    gL = ca.gradient(L, ws)
+    H = ca.hessian(L, ws)[0]
+    F = ca.vertcat(gL, r)
+    K = ca.blockcat([[H, Jr.T], [Jr, ca.SX.zeros(4, 4)]])
+    lam_ls = -ca.solve(Jr @ Jr.T, Jr @ gJ)
+    newton_fn = ca.Function("kkt_step", [ws, lam, c], ca.cse([F, K]))
+    init_fn = ca.Function("kkt_init", [ws, c], ca.cse([lam_ls]))
+    zs = w0 / ca.DM(KKT_SCALES)
+    lm = init_fn(zs, c)
+    for _ in range(steps):
+        Fk, Kk = newton_fn(zs, lm, c)
+        d = -ca.solve(Kk, Fk)
+        t = ca.fmin(1.0, 1.0 / (ca.mmax(ca.fabs(d[:5])) + 1e-300))  # the w step clipped, lam along
+        zs = zs + t * d[:5]
+        lm = lm + t * d[5:]
+    F_end, K_end = newton_fn(zs, lm, c)
+    w_end = zs * ca.DM(KKT_SCALES)
+    x_end, _ = state_of(model, mach, h, gamma, w_end[0], w_end[4])
+    g_end = model.constraints(x_end, w_end[1:4], p)
+    # the Hessian of the Lagrangian and the condition Jacobian at the end, row-major, for the
+    # second-order check (a strict minimum on the constraint manifold)
+    H_end, Jr_end = K_end[:5, :5], K_end[5:, :5]
+    return ca.Function("trim_kkt", [w0, c], [w_end, lm, F_end, g_end, ca.vec(H_end.T), ca.vec(Jr_end.T)],
+                       ["w0", "c"], ["w", "lam", "F", "g", "H", "Jr"])
+
+
+@dataclass
+class BatchedTrim:
+    """The mapped, compiled batched Functions of one model (built once per worker)."""
+
+    model: VehicleModel
+    square: ca.Function
+    kkt: ca.Function
+    use_c: bool = True
+    _mapped: dict[str, ca.Function] = field(default_factory=dict)
+
+    @classmethod
+    def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
+        return cls(model, square_function(model), kkt_function(model), use_c)
+
+    def _call(self, fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
+        if n == 0:
+            return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
+        name = fn.name()
+        mapped = self._mapped.get(name)
+        if mapped is None:
+            mapped = _fixed_size(fn)
+            mapped = compiled(mapped) if self.use_c else mapped
+            self._mapped[name] = mapped
+        return _chunked(mapped, n, args)
+
+    def solve_square(self, w0: np.ndarray, c: np.ndarray) -> list[np.ndarray]:
+        """(w, r, g) of the square Newton from starts w0 (N, 4: alpha, delta, A_D, eta) at inputs
+        c (N, 4 + n_p)."""
+        return self._call(self.square, len(c), w0 / SQUARE_SCALES, c)
+
+    def solve_kkt(self, w0: np.ndarray, c: np.ndarray) -> list[np.ndarray]:
+        """(w, lam, F, g, H, Jr) of Newton on the KKT conditions from w0 (N, 5: alpha, delta, A_D,
+        T0, eta)."""
+        return self._call(self.kkt, len(c), w0, c)
+
+
+#: Columns per call of a compiled map (the map of a fixed size is compiled once).
+BLOCK = 128
+
+
+def _fixed_size(fn: ca.Function) -> ca.Function:
+    return fn.map(BLOCK, "serial")
+
+
+def _chunked(mapped: ca.Function, n: int, args: tuple[np.ndarray, ...]) -> list[np.ndarray]:
+    """Evaluate a fixed-size map over n points in blocks, padding the last block."""
+    n_blocks = max(1, math.ceil(n / BLOCK))
+    pad = n_blocks * BLOCK - n
+    padded = [np.vstack([a, np.repeat(a[-1:], pad, axis=0)]) if pad else a for a in args]
+    outs: list[list[np.ndarray]] = []
+    for b in range(n_blocks):
+        sl = slice(b * BLOCK, (b + 1) * BLOCK)
+        res = mapped(*(np.ascontiguousarray(a[sl].T) for a in padded))
+        res = res if isinstance(res, tuple) else (res,)
+        outs.append([np.asarray(o, dtype=float).T for o in res])
+    return [np.vstack([o[k] for o in outs])[:n] for k in range(len(outs[0]))]
+
+
+# -- continuation over a chunk of the grid ------------------------------------------------------
+
+#: Starting points of the first passes: (alpha [rad], delta [rad], A_D, eta); T0 [R] for the KKT.
+SEEDS = ((-0.12, 0.41, 0.45, 0.9), (-0.035, 0.52, 0.2, 0.5), (0.0, 0.3, 0.7, 0.5))
+SEED_T0 = 1500.0
+#: Continuation passes from the nearest converged neighbour, at most.
+MAX_PASSES = 12
+
+
+def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve every point: from each seed in turn, then from the nearest converged neighbour
+    (normalised grid coordinates), repeated while points are gained.
+
+    ``solve(idx, starts) -> (w, accepted)`` solves the points ``idx`` from ``starts``.
+    Returns (w (N, k), accepted (N,)); w is NaN where nothing was accepted.
+    """
+    n = len(coords)
+    k = seeds.shape[1]
+    W = np.full((n, k), np.nan)
+    done = np.zeros(n, dtype=bool)
+    last_source = np.full(n, -1)
+    for seed in seeds:
+        todo = np.flatnonzero(~done)
+        if todo.size == 0:
+            break
+        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0))
+        W[todo[ok]] = w[ok]
+        done[todo[ok]] = True
+        for _ in range(MAX_PASSES):
+            todo = np.flatnonzero(~done)
+            src = np.flatnonzero(done)
+            if todo.size == 0 or src.size == 0:
+                break
+            d = np.sum((coords[todo, None, :] - coords[None, src, :]) ** 2, axis=2)
+            nearest = src[np.argmin(d, axis=1)]
+            fresh = nearest != last_source[todo]
+            if not np.any(fresh):
+                break
+            todo, nearest = todo[fresh], nearest[fresh]
+            last_source[todo] = nearest
+            w, ok = solve(todo, W[nearest])
+            if not np.any(ok):
+                continue
+            W[todo[ok]] = w[ok]
+            done[todo[ok]] = True
+    return W, done

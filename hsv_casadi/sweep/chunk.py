@@ -1,0 +1,286 @@
+"""One chunk of a sweep: its points solved (trim) or evaluated (fixed), as arrays.
+
+A worker builds, per vehicle, the model, its batched trim Functions, the point evaluator
+(generated C, :func:`hsv_casadi.codegen.compiled`) and its single-point :class:`Trimmer`
+once (:class:`WorkerContext`), and then turns chunks of flat grid indices into plain dicts
+of numpy arrays (:func:`solve_chunk`). A chunk's answer depends on the specification and
+the chunk only, never on the worker or on the order chunks complete, so a run with one
+worker, two, or a Dask cluster, and a resumed one, give the same result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.sweep.batched import SEED_T0, SEEDS, BatchedTrim, continuation
+from hsv_casadi.sweep.evaluate import (
+    PointEvaluator,
+    bound_margins,
+    inactive,
+    judge,
+    mode_groups,
+    scaled_residual,
+    sorted_eigenvalues_batch,
+    time_to_double,
+)
+from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.result import BOUNDED, margin_names
+
+#: Mode names of the frequency/damping variables.
+MODES = ("short_period", "elastic", "phugoid")
+
+
+@dataclass
+class VehicleTools:
+    """What one vehicle needs, built once per worker."""
+
+    model: VehicleModel
+    batched: BatchedTrim
+    evaluator: PointEvaluator
+    _trimmer: Any = None
+
+    @property
+    def trimmer(self) -> Any:
+        if self._trimmer is None:
+            from hsv_casadi.trim import trimmer_for
+
+            self._trimmer = trimmer_for(self.model)
+        return self._trimmer
+
+
+@dataclass
+class WorkerContext:
+    """Per-process cache of :class:`VehicleTools`, keyed by the case's hash."""
+
+    use_c: bool = True
+    tools: dict[str, VehicleTools] = field(default_factory=dict)
+
+    def for_vehicle(self, vehicle: Vehicle) -> VehicleTools:
+        key = case_hash(vehicle)
+        t = self.tools.get(key)
+        if t is None:
+            model = build_model(vehicle, freestream="atmosphere")
+            t = VehicleTools(model, BatchedTrim.build(model, use_c=self.use_c),
+                             PointEvaluator(model, use_c=self.use_c))
+            self.tools[key] = t
+        return t
+
+
+_CONTEXT: WorkerContext | None = None
+
+
+def context(use_c: bool = True) -> WorkerContext:
+    """This process's WorkerContext (built on first use)."""
+    global _CONTEXT
+    if _CONTEXT is None or _CONTEXT.use_c != use_c:
+        _CONTEXT = WorkerContext(use_c)
+    return _CONTEXT
+
+
+def solve_chunk(spec: SweepSpec, start: int, stop: int, use_c: bool = True) -> dict[str, np.ndarray]:
+    """The results of flat points [start, stop) of ``spec``'s grid (every point a status)."""
+    index = np.arange(start, stop)
+    cols = spec.columns(index)
+    vehicle = spec.vehicle_at({k: cols[k][0] for k in VEHICLE_PARAMETERS if k in cols})
+    tools = context(use_c).for_vehicle(vehicle)
+    k = np.column_stack([cols[name] if name in cols else np.ones(len(index)) for name in P_PARAMETERS])
+    if spec.mode == "fixed":
+        out = _fixed(tools, cols, k)
+    else:
+        out = _trim(spec, tools, cols, k, spec.grid_coordinates(index))
+    out["index"] = index
+    return out
+
+
+def _state(cols: dict[str, np.ndarray], alpha: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x = [h, V cos(alpha), alpha, alpha + gamma, 0, eta, 0] and V = M a(h) (US 1976)."""
+    from hsv_casadi.atmosphere import us1976
+
+    h = cols["altitude"]
+    V = cols["mach"] * np.asarray(us1976(h)[3])
+    z = np.zeros_like(h)
+    return np.column_stack([h, V * np.cos(alpha), alpha, alpha + cols["flight_path"], z, eta, z]), V
+
+
+def _report(tools: VehicleTools, X: np.ndarray, U: np.ndarray, k: np.ndarray, V_target: np.ndarray,
+            gamma: np.ndarray) -> dict[str, np.ndarray]:
+    """Everything the dataset holds at the points (X, U), from the model's own Functions."""
+    model = tools.model
+    ev = tools.evaluator(X, U, k)
+    residual = scaled_residual(model, ev["xdot"], ev["V"], V_target, gamma)
+    W = np.column_stack([X[:, 2], X[:, 5], U])  # BOUNDED: alpha, eta, delta, A_D, T0
+    bounds = bound_margins(model, W)
+    eig = sorted_eigenvalues_batch(ev["A"])
+    out: dict[str, Any] = {
+        "alpha": X[:, 2], "theta": X[:, 3], "eta": X[:, 5], "delta": U[:, 0], "A_D": U[:, 1], "T0": U[:, 2],
+        "residual": np.max(np.abs(residual), axis=1), "A": ev["A"], "B": ev["B"], "eigenvalues": eig,
+        "derivatives": ev["derivatives"], "time_to_double": time_to_double(eig), "mach_solution": ev["mach"],
+    }
+    for name, (omega, zeta) in mode_groups(eig).items():
+        out[f"{name}_frequency"] = omega
+        out[f"{name}_damping"] = zeta
+    for i, name in enumerate(model.constraint_names):
+        out[f"margin_{name}"] = ev["g"][:, i]
+    for name, v in bounds.items():
+        out[f"margin_{name}"] = v
+    out["_g"] = ev["g"]
+    out["_bounds"] = bounds
+    out["_residual"] = residual
+    return out
+
+
+def _blank(n: int, model: VehicleModel) -> dict[str, np.ndarray]:
+    """NaN everywhere: a point with no number."""
+    nan = np.full(n, np.nan)
+    out: dict[str, Any] = {k: nan.copy() for k in ("alpha", "theta", "eta", "delta", "A_D", "T0", "residual",
+                                                   "time_to_double", "mach_solution")}
+    out.update({"A": np.full((n, 7, 7), np.nan), "B": np.full((n, 7, 3), np.nan),
+                "eigenvalues": np.full((n, 7), np.nan + 0j), "derivatives": np.full((n, 32, 3), np.nan)})
+    for m in MODES:
+        out[f"{m}_frequency"] = nan.copy()
+        out[f"{m}_damping"] = nan.copy()
+    for name in margin_names(model):
+        out[f"margin_{name}"] = nan.copy()
+    return out
+
+
+def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> dict[str, np.ndarray]:
+    """--mode fixed: A, B and the split derivatives at the given alpha, delta, A_D, T0, eta."""
+    model = tools.model
+    X, V = _state(cols, cols["alpha"], cols["eta"])
+    U = np.column_stack([cols["delta"], cols["A_D"], cols["T0"]])
+    rep = _report(tools, X, U, k, V, cols["flight_path"])
+    g = rep.pop("_g")
+    rep.pop("_bounds")
+    rep.pop("_residual")
+    names = model.constraint_names
+    violated = g < 0
+    reasons = np.array([", ".join(n for n, v in zip(names, row) if v) for row in violated], dtype=object)
+    valid = ~violated.any(axis=1)
+    rep["status"] = np.where(valid, "valid", "invalid").astype(object)
+    rep["reason"] = np.where(valid, "inside every validity limit",
+                             np.array(["outside the validity limits: " + r for r in reasons], dtype=object))
+    rep["method"] = np.full(len(X), "evaluated", dtype=object)
+    return rep
+
+
+def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray,
+          coords: np.ndarray) -> dict[str, np.ndarray]:
+    """--mode trim: batched Newton with continuation, single-point trim where it does not settle."""
+    model = tools.model
+    n = len(coords)
+    c = np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"],
+                         np.full(n, spec.fix_T0 if spec.fix_T0 is not None else 0.0), k])
+    _X, V_target = _state(cols, np.zeros(n), np.zeros(n))
+    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
+    g_scale = np.array([model.constraint_scales[i] for i in rows])
+    lo = {name: model.bounds[name][0] for name in BOUNDED}
+    hi = {name: model.bounds[name][1] for name in BOUNDED}
+    square = spec.fix_T0 is not None
+
+    def inside(W5: np.ndarray, g: np.ndarray, strict: bool) -> np.ndarray:
+        # W5 columns: alpha, delta, A_D, T0, eta
+        tol = 1e-6 if strict else -1e-12
+        ok = np.all(np.isfinite(W5), axis=1) & np.all(np.isfinite(g), axis=1)
+        ok &= np.all(g[:, rows] / g_scale >= (1e-6 if strict else -1e-9), axis=1)
+        for j, name in enumerate(("alpha", "delta", "A_D", "T0", "eta")):
+            if square and name == "T0":
+                continue
+            s = model.scales[name] if strict else 1.0
+            ok &= (W5[:, j] - lo[name]) / s >= tol
+            ok &= (hi[name] - W5[:, j]) / s >= tol
+        return ok
+
+    if square:
+        def solve(idx: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            w, r, g = tools.batched.solve_square(starts, c[idx])
+            W5 = np.column_stack([w[:, :3], c[idx, 3], w[:, 3]])
+            ok = (np.max(np.abs(r), axis=1) <= 1e-11) & inside(W5, g, strict=False)
+            return w, ok
+
+        seeds = np.array(SEEDS)
+    else:
+        def solve(idx: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            w, _lam, F, g, H, Jr = tools.batched.solve_kkt(starts, c[idx])
+            ok = (np.max(np.abs(F[:, 5:]), axis=1) <= 1e-13) & (np.max(np.abs(F[:, :5]), axis=1) <= 1e-11)
+            ok &= inside(w, g, strict=True) & _strict_minimum(H, Jr)
+            return w, ok
+
+        seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])
+    W, done = continuation(solve, seeds, coords)
+    if square:
+        W5 = np.column_stack([W[:, :3], c[:, 3], W[:, 3]])
+    else:
+        W5 = W
+    status = np.full(n, "converged", dtype=object)
+    reason = np.full(n, "trimmed", dtype=object)
+    method = np.full(n, "batched newton" if square else "batched kkt", dtype=object)
+    failed_residual: dict[int, float] = {}
+    failed_margins: dict[int, dict[str, float]] = {}
+    for i in np.flatnonzero(~done):
+        tp = _single_point(spec, tools, cols, k, i)
+        method[i] = "single-point trim (" + tp.method + ")"
+        if tp.converged:
+            W5[i] = [tp.alpha, tp.delta, tp.A_D, tp.T0, tp.eta]
+            done[i] = True
+        else:
+            status[i], reason[i] = tp.status, tp.message
+            failed_residual[i] = tp.residual_norm
+            failed_margins[i] = dict(tp.margins)
+    out = _blank(n, model)
+    ok = np.flatnonzero(done)
+    if ok.size:
+        X, _ = _state({k_: v[ok] for k_, v in cols.items()}, W5[ok, 0], W5[ok, 4])
+        U = W5[ok, 1:4]
+        rep = _report(tools, X, U, k[ok], V_target[ok], cols["flight_path"][ok])
+        fixed = ("T0",) if square else ()
+        verified = judge(model, rep.pop("_residual"), rep.pop("_g"), rep.pop("_bounds"), fixed)
+        for key, v in rep.items():
+            out[key][ok] = v
+        bad = ok[~verified]
+        status[bad] = "not-converged"
+        reason[bad] = "the solution failed its verification from f (residual or validity margins)"
+    for i, r in failed_residual.items():
+        out["residual"][i] = r
+        for name, v in failed_margins[i].items():
+            out[f"margin_{name}"][i] = v
+    out["status"], out["reason"], out["method"] = status, reason, method
+    return out
+
+
+def _strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:
+    """The Hessian of the Lagrangian positive definite on the null space of the condition Jacobian."""
+    n = len(H)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    Hm = H.reshape(n, 5, 5)
+    Jm = Jr.reshape(n, 4, 5)
+    ok = np.all(np.isfinite(Hm.reshape(n, -1)), axis=1) & np.all(np.isfinite(Jm.reshape(n, -1)), axis=1)
+    res = np.zeros(n, dtype=bool)
+    if np.any(ok):
+        _u, sv, vt = np.linalg.svd(Jm[ok])
+        full_rank = sv[:, -1] > 1e-12 * sv[:, 0]
+        z = vt[:, -1, :]  # the one null direction of a rank-4 4x5 Jacobian
+        curvature = np.einsum("ni,nij,nj->n", z, Hm[ok], z)
+        res[ok] = full_rank & (curvature > 0)
+    return res
+
+
+def _single_point(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray, i: int) -> Any:
+    """``hsv.trim`` at point i: IPOPT and the full diagnosis (the point the batched path left)."""
+    from hsv_casadi.trim.spec import steady_spec
+
+    cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
+    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
+    tspec = steady_spec(tools.model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+    return tools.trimmer.trim(cond, tspec, force_scales=tuple(float(v) for v in k[i]))
+
+
+__all__ = ["MODES", "WorkerContext", "context", "solve_chunk"]

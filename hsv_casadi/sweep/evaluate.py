@@ -1,0 +1,224 @@
+"""Everything a sweep reports at a point, from one mapped call of the model's own Functions.
+
+``point_function(model)`` is ``sweep_point(x, u, p) -> v``: one flat vector per point with
+f, the validity margins, Mach, V, the freestream, the exact A = df/dx and B = df/du, and
+the 32 stability and control derivatives split into aerodynamic, thrust and exhaust parts
+(the columns of the model's ``forces_jacobian``, Table 5's layout, scaled by the force
+factors k of p; ``hsv_casadi/derivatives.py``). It is mapped and compiled
+(:func:`hsv_casadi.codegen.compiled`) and evaluated on whole arrays.
+
+:func:`judge` decides from these numbers, never from a solver's status, whether a point is a
+trim: the scaled residual of every condition (docs/conventions.md §4) at most 1e-9, every
+validity margin of the trim >= 0 (to 1e-9 scaled, as :func:`hsv_casadi.trim.result.assemble`)
+and every bound held.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from hsv_casadi.codegen import compiled
+from hsv_casadi.derivatives import row_name, row_order, row_unit
+from hsv_casadi.model.vehicle import CONTROLS, PARTS, STATES, VehicleModel
+from hsv_casadi.trim.diagnosis import RESIDUAL_TOLERANCE
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.result import BOUNDED
+
+#: Names and (internal) units of the 32 split derivatives, Table 5's order.
+DERIVATIVE_NAMES = tuple(row_name(r, c) for r, c in row_order())
+#: Internal units: per rad where Table 5 says per deg.
+DERIVATIVE_UNITS = tuple(row_unit(r, c).replace("/deg R", "/R").replace("/(deg/s)", "/(rad/s)")
+                         .replace("/deg", "/rad") for r, c in row_order())
+
+NX, NU = len(STATES), len(CONTROLS)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Slices of the flat point vector."""
+
+    n_g: int
+
+    def slices(self) -> dict[str, slice]:
+        sizes = {"xdot": NX, "g": self.n_g, "mach": 1, "V": 1, "fs": 3, "A": NX * NX, "B": NX * NU,
+                 "derivatives": 3 * 32}
+        out, k = {}, 0
+        for name, n in sizes.items():
+            out[name] = slice(k, k + n)
+            k += n
+        return out
+
+
+def point_function(model: VehicleModel) -> ca.Function:
+    """``sweep_point(x, u, p) -> v`` (see the module docstring), built once per model."""
+    f = model.f
+    x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
+    xdot = f(x, u, p)
+    g = model.constraints(x, u, p)
+    out = dict(zip(model.outputs.name_out(), model.outputs(x, u, p)))
+    mach, fs = out["mach"], out["fs"]
+    z = ca.vertcat(mach, x[2], x[4], x[5], x[6])
+    jac = model.forces_jacobian(z, u, fs)
+    k = p[p.numel() - 3:]
+    parts = []
+    rows = row_order()
+    for i in range(3):
+        full = ca.horzcat(jac[2 * i], jac[2 * i + 1]) * k[i]
+        parts.append(ca.vertcat(*(full[r, c] for r, c in rows)))
+    A = ca.jacobian(xdot, x)
+    B = ca.jacobian(xdot, u)
+    # A and B row-major (A[i, j] at i * 7 + j) so numpy reshapes them directly
+    v = ca.vertcat(xdot, g, mach, out["V"], fs, ca.vec(A.T), ca.vec(B.T), *parts)
+    return ca.Function("sweep_point", [x, u, p], [ca.cse(v)], ["x", "u", "p"], ["v"])
+
+
+class PointEvaluator:
+    """The compiled, mapped point Function of one model and the reading of its output."""
+
+    BLOCK = 512
+
+    def __init__(self, model: VehicleModel, *, use_c: bool = True) -> None:
+        self.model = model
+        self.fn = point_function(model)
+        self.layout = Layout(model.constraints.size1_out(0)).slices()
+        mapped = self.fn.map(self.BLOCK, "serial")
+        self.mapped = compiled(mapped) if use_c else mapped
+
+    def __call__(self, X: np.ndarray, U: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
+        """The named outputs at N points: X (N, 7), U (N, 3), P (N, n_p)."""
+        n = len(X)
+        width = self.fn.size1_out(0)
+        if n == 0:
+            flat = np.zeros((0, width))
+        else:
+            blocks = []
+            for start in range(0, n, self.BLOCK):
+                sl = slice(start, min(n, start + self.BLOCK))
+                m = sl.stop - sl.start
+                args = []
+                for a in (X, U, P):
+                    block = a[sl]
+                    if m < self.BLOCK:
+                        block = np.vstack([block, np.repeat(block[-1:], self.BLOCK - m, axis=0)])
+                    args.append(np.ascontiguousarray(block.T))
+                blocks.append(np.asarray(self.mapped(*args), dtype=float).T[:m])
+            flat = np.vstack(blocks)
+        lay = self.layout
+        return {
+            "xdot": flat[:, lay["xdot"]], "g": flat[:, lay["g"]], "mach": flat[:, lay["mach"]][:, 0],
+            "V": flat[:, lay["V"]][:, 0], "fs": flat[:, lay["fs"]],
+            "A": flat[:, lay["A"]].reshape(n, NX, NX), "B": flat[:, lay["B"]].reshape(n, NX, NU),
+            "derivatives": flat[:, lay["derivatives"]].reshape(n, 3, 32).transpose(0, 2, 1),
+        }
+
+
+def scaled_residual(model: VehicleModel, xdot: np.ndarray, V: np.ndarray, V_target: np.ndarray,
+                    gamma: np.ndarray) -> np.ndarray:
+    """The scaled residual of every condition of the steady trim (docs/conventions.md §4), (N, 7):
+    speed, h_dot, u_dot, alpha_dot, q_dot, eta_dot, eta_ddot, in the order of the trim NLP."""
+    v = model.vehicle
+    mp, el = v.mass, v.elastic
+    g = mp.g
+    return np.column_stack([
+        (V - V_target) / V_target,
+        (xdot[:, 0] - V_target * np.sin(gamma)) / V_target,
+        xdot[:, 1] / g,
+        V_target * xdot[:, 2] / g,
+        xdot[:, 4] * mp.Iyy / (mp.mass * g * v.geometry.length),
+        xdot[:, 5] / el.omega,
+        xdot[:, 6] / el.omega**2,
+    ])
+
+
+def bound_margins(model: VehicleModel, W: np.ndarray) -> dict[str, np.ndarray]:
+    """Distance of alpha, eta, delta, A_D, T0 to their bounds, internal units (>= 0 inside).
+
+    W columns: alpha, eta, delta, A_D, T0 (the order of :data:`hsv_casadi.trim.result.BOUNDED`).
+    """
+    b = model.bounds
+    out = {}
+    for i, name in enumerate(BOUNDED):
+        lo, hi = b[name]
+        out[f"{name}_min"] = W[:, i] - lo
+        out[f"{name}_max"] = hi - W[:, i]
+    return out
+
+
+def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict[str, np.ndarray],
+          fixed: tuple[str, ...] = ()) -> np.ndarray:
+    """Converged: residual max-norm <= 1e-9, the trim's validity margins >= -1e-9 (scaled),
+    every free variable inside its bounds, everything finite."""
+    rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
+    scales = np.array([model.constraint_scales[i] for i in rows])
+    rnorm = np.max(np.abs(residual), axis=1)
+    valid = np.all(g[:, rows] / scales >= -1e-9, axis=1)
+    inside = np.ones(len(g), dtype=bool)
+    for k, v in bounds.items():
+        if k.rsplit("_", 1)[0] not in fixed:
+            inside &= v >= -1e-12
+    finite = np.isfinite(rnorm) & np.all(np.isfinite(g), axis=1)
+    return finite & (rnorm <= RESIDUAL_TOLERANCE) & valid & inside
+
+
+def inactive(model: VehicleModel, g: np.ndarray, bounds: dict[str, np.ndarray], fixed: tuple[str, ...]) -> np.ndarray:
+    """No validity constraint or free bound within 1e-6 (scaled) of being active: the
+    equality-constrained optimum is then the optimum of the full problem."""
+    rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
+    scales = np.array([model.constraint_scales[i] for i in rows])
+    ok = np.all(g[:, rows] / scales >= 1e-6, axis=1)
+    for k, v in bounds.items():
+        var = k.rsplit("_", 1)[0]
+        if var not in fixed:
+            ok &= v / model.scales[var] >= 1e-6
+    return ok
+
+
+def mode_groups(eigenvalues: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Frequency [rad/s] and damping [-] of the phugoid, short-period and elastic modes.
+
+    The seven eigenvalues sorted by magnitude: the smallest is the structural height zero
+    (docs/model/04-dynamics.md §5), the next two the phugoid (the slow height/speed pair), the
+    largest two the elastic mode, the remaining two the short period. Each pair (lambda1,
+    lambda2) is read as s^2 + 2 zeta omega s + omega^2: omega^2 = lambda1 lambda2 and
+    2 zeta omega = -(lambda1 + lambda2); where lambda1 lambda2 <= 0 (a real pair of opposite
+    signs, as the paper's unstable short period) omega and zeta are NaN.
+    """
+    ev = np.asarray(eigenvalues)
+    order = np.argsort(np.abs(ev), axis=1, kind="stable")
+    s = np.take_along_axis(ev, order, axis=1)
+    out = {}
+    for name, (i, j) in (("phugoid", (1, 2)), ("short_period", (3, 4)), ("elastic", (5, 6))):
+        prod = (s[:, i] * s[:, j]).real
+        total = (s[:, i] + s[:, j]).real
+        with np.errstate(invalid="ignore", divide="ignore"):
+            omega = np.where(prod > 0, np.sqrt(np.where(prod > 0, prod, 1.0)), np.nan)
+            zeta = -total / (2 * omega)
+        out[name] = (omega, zeta)
+    return out
+
+
+def time_to_double(eigenvalues: np.ndarray) -> np.ndarray:
+    """ln 2 / max Re(lambda) of the fastest-growing mode [s]; inf when none grows (Re <= 1e-9)."""
+    re = np.max(np.asarray(eigenvalues).real, axis=1)
+    with np.errstate(divide="ignore"):
+        return np.where(re > 1e-9, math.log(2.0) / np.where(re > 1e-9, re, 1.0), np.inf)
+
+
+def sorted_eigenvalues_batch(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of each A (N, 7, 7) in the documented order: decreasing real, then imaginary part."""
+    n = len(A)
+    out = np.full((n, NX), np.nan + 0j)
+    ok = np.all(np.isfinite(A.reshape(n, -1)), axis=1)
+    if np.any(ok):
+        ev = np.linalg.eigvals(A[ok])
+        keys = np.lexsort((-np.round(ev.imag, 12), -np.round(ev.real, 12)), axis=-1) if ev.size else ev
+        out[ok] = np.take_along_axis(ev, keys, axis=1)
+    return out
+
+
+__all__ = ["DERIVATIVE_NAMES", "DERIVATIVE_UNITS", "PARTS", "PointEvaluator", "bound_margins", "judge",
+           "mode_groups", "point_function", "scaled_residual", "sorted_eigenvalues_batch", "time_to_double"]

@@ -1,0 +1,249 @@
+"""Sweep grids: ranges with units, the sweep specification and its points.
+
+A range is ``start:stop:step`` (stop included when it falls on the grid, to 1e-9 of a step)
+or a comma list; every value may carry a unit suffix as everywhere on the command line
+(docs/conventions.md §3): ``--altitude 60kft:110kft:2kft``, ``--flight-path 0deg,2deg``.
+
+:class:`SweepSpec` is everything that defines a sweep's answer (the case, the grid, the trim
+specification or the fixed operating point); its :meth:`~SweepSpec.key` names its
+checkpoints. The grid's points are enumerated in C order over :meth:`SweepSpec.dims`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.errors import InputError
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.units import parse_quantity
+
+#: Parameters that enter the model's p (no rebuild of the graph).
+P_PARAMETERS = ("k_aero", "k_thrust", "k_exhaust")
+#: Vehicle parameters a sweep may vary: name -> (dataclass field path, dimension, default unit).
+VEHICLE_PARAMETERS: dict[str, tuple[str, str | None, str]] = {
+    "mass": ("mass.mass", None, "slug/ft"),
+    "Iyy": ("mass.Iyy", None, "slug*ft^2/ft"),
+    "x_cg": ("geometry.x_cg", "length", "ft"),
+    "omega": ("elastic.omega", None, "rad/s"),
+    "zeta": ("elastic.zeta", None, "-"),
+    "m_bar": ("elastic.m_bar", None, "slug*ft^2/ft"),
+}
+#: Fixed-mode operating-point axes: name -> (dimension, default unit).
+POINT_AXES: dict[str, tuple[str | None, str]] = {
+    "alpha": ("angle", "deg"), "delta": ("angle", "deg"), "A_D": (None, "-"), "T0": ("temperature", "R"),
+    "eta": (None, "-"),
+}
+#: Internal unit of every coordinate a sweep can have.
+COORD_UNITS: dict[str, str] = {
+    "mach": "1", "altitude": "ft", "flight_path": "rad", "alpha": "rad", "delta": "rad", "A_D": "1", "T0": "R",
+    "eta": "1", "k_aero": "1", "k_thrust": "1", "k_exhaust": "1",
+    **{k: ("1" if v[2] == "-" else v[2]) for k, v in VEHICLE_PARAMETERS.items()},
+}
+MAX_POINTS = 5_000_000
+
+
+def _value(text: str, dimension: str | None, unit: str, what: str) -> float:
+    text = text.strip()
+    if dimension is None:
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"{what}: cannot read {text!r} as a number") from None
+        if not math.isfinite(value):
+            raise InputError(f"{what}: {text!r} is not a finite number")
+        return value
+    return parse_quantity(text, dimension, unit, what=what)
+
+
+def parse_range(text: str, dimension: str | None, unit: str, *, what: str) -> tuple[float, ...]:
+    """``start:stop:step`` (stop included) or ``a,b,c``, each value with an optional unit; internal units."""
+    text = str(text).strip()
+    if not text:
+        raise InputError(f"{what}: empty range")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise InputError(f"{what} {text!r}: a range is start:stop:step")
+        start, stop, step = (_value(p, dimension, unit, what) for p in parts)
+        if not step > 0:
+            raise InputError(f"{what} {text!r}: the step must be positive")
+        if stop < start:
+            raise InputError(f"{what} {text!r}: stop is below start")
+        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        if n > MAX_POINTS:
+            raise InputError(f"{what} {text!r}: {n} values is too many")
+        values = tuple(float(start + i * step) for i in range(n))
+    else:
+        values = tuple(_value(p, dimension, unit, what) for p in text.split(","))
+    if len(set(values)) != len(values):
+        raise InputError(f"{what} {text!r}: repeated values")
+    return values
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep, internal units. ``mode`` is ``trim`` or ``fixed``.
+
+    trim: ``fix_T0`` is the fixed combustor temperature rise [R] (the square trim) or None for
+    the ``objective`` (``min-control``). fixed: ``point`` holds the operating-point axes
+    (alpha, delta, A_D, T0, eta); each is one value or several (then a dimension).
+    """
+
+    vehicle: Vehicle
+    case: str
+    mach: tuple[float, ...]
+    altitude: tuple[float, ...]
+    flight_path: tuple[float, ...] = (0.0,)
+    params: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    mode: str = "trim"
+    fix_T0: float | None = None
+    objective: str = "min-control"
+    point: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    chunk: int = 500
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("trim", "fixed"):
+            raise InputError(f"mode {self.mode!r}: use trim or fixed")
+        for name in self.params:
+            if name not in P_PARAMETERS and name not in VEHICLE_PARAMETERS:
+                raise InputError(f"--param {name}: unknown; use {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))}")
+        if self.mode == "trim" and self.point:
+            raise InputError("the operating point (--alpha, --delta, --ad, --t0, --eta) is for --mode fixed; "
+                             "--mode trim solves for it")
+        if self.mode == "fixed" and self.fix_T0 is not None:
+            raise InputError("--fix is for --mode trim; in --mode fixed give --t0")
+        if self.objective != "min-control":
+            raise InputError(f"--objective {self.objective}: the sweep's batched trims support min-control")
+        object.__setattr__(self, "params", dict(self.params))
+        object.__setattr__(self, "point", {k: tuple(v) for k, v in self.point.items()})
+        for name in ("mach", "altitude", "flight_path"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        for m in self.mach:
+            if not 1.0 <= m <= 30.0:
+                raise InputError(f"--mach {m:g}: a sweep covers hypersonic Mach numbers in [1, 30]")
+        from hsv_casadi.atmosphere import check_altitude
+
+        for h in self.altitude:
+            check_altitude(h)
+        for g in self.flight_path:
+            if not abs(g) < math.pi / 2:
+                raise InputError(f"--flight-path {math.degrees(g):g} deg: must be within (-90, 90) deg")
+        if self.size > MAX_POINTS:
+            raise InputError(f"the grid has {self.size} points; at most {MAX_POINTS}")
+        if not self.chunk >= 1:
+            raise InputError("chunk must be positive")
+
+    # -- the grid -----------------------------------------------------------------------
+    def point_values(self) -> dict[str, tuple[float, ...]]:
+        """The fixed-mode operating-point axes with the case's nominal values where not given."""
+        nom = self.vehicle.nominal
+        base = {"alpha": (nom.alpha,), "delta": (nom.controls.delta,), "A_D": (nom.controls.A_D,),
+                "T0": (nom.controls.T0,), "eta": (nom.eta,)}
+        base.update(self.point)
+        return base
+
+    def axes(self) -> dict[str, tuple[float, ...]]:
+        """Every axis, dimensions and single values: mach, altitude, flight_path, the parameters,
+        then (fixed mode) the operating-point axes; vehicle parameters first so that the points
+        of one vehicle are contiguous."""
+        out: dict[str, tuple[float, ...]] = {}
+        for name in VEHICLE_PARAMETERS:
+            if name in self.params:
+                out[name] = self.params[name]
+        out["mach"] = self.mach
+        out["altitude"] = self.altitude
+        out["flight_path"] = self.flight_path
+        for name in P_PARAMETERS:
+            if name in self.params:
+                out[name] = self.params[name]
+        if self.mode == "fixed":
+            out.update(self.point_values())
+        return out
+
+    def dims(self) -> tuple[str, ...]:
+        """The dimensions of the result: mach, altitude and every axis with more than one value."""
+        return tuple(k for k, v in self.axes().items() if len(v) > 1 or k in ("mach", "altitude"))
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        ax = self.axes()
+        return tuple(len(ax[d]) for d in self.dims())
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    def columns(self, index: np.ndarray) -> dict[str, np.ndarray]:
+        """The value of every axis at flat point indices (C order over :meth:`dims`)."""
+        ax = self.axes()
+        dims = self.dims()
+        subs = np.unravel_index(np.asarray(index, dtype=np.int64), self.shape) if len(index) else \
+            tuple(np.zeros(0, dtype=np.int64) for _ in dims)
+        out = {}
+        for name, values in ax.items():
+            arr = np.asarray(values, dtype=float)
+            out[name] = arr[subs[dims.index(name)]] if name in dims else np.full(len(index), arr[0])
+        return out
+
+    def grid_coordinates(self, index: np.ndarray) -> np.ndarray:
+        """Normalised grid coordinates (each dimension's index over its length), for neighbours."""
+        subs = np.unravel_index(np.asarray(index, dtype=np.int64), self.shape)
+        return np.column_stack([s / max(n - 1, 1) for s, n in zip(subs, self.shape)]) if len(index) else \
+            np.zeros((0, len(self.shape)))
+
+    def chunks(self) -> list[tuple[int, int]]:
+        """[start, stop) of each chunk of flat indices: a fixed size, never across two vehicles."""
+        per_vehicle = self.size // self.n_vehicles
+        out = []
+        for v in range(self.n_vehicles):
+            base = v * per_vehicle
+            for s in range(0, per_vehicle, self.chunk):
+                out.append((base + s, base + min(per_vehicle, s + self.chunk)))
+        return out
+
+    @property
+    def n_vehicles(self) -> int:
+        return int(np.prod([len(v) for k, v in self.params.items() if k in VEHICLE_PARAMETERS] or [1]))
+
+    def vehicle_at(self, values: Mapping[str, float]) -> Vehicle:
+        """The case's vehicle with the swept vehicle parameters set (internal units)."""
+        v = self.vehicle
+        for name, value in values.items():
+            if name not in VEHICLE_PARAMETERS:
+                continue
+            table, attr = VEHICLE_PARAMETERS[name][0].split(".")
+            v = dataclasses.replace(v, **{table: dataclasses.replace(getattr(v, table), **{attr: float(value)})})
+        return v
+
+    # -- identity -----------------------------------------------------------------------
+    def description(self) -> dict[str, Any]:
+        """The specification as plain JSON (internal units), stored in the output's attributes."""
+        return {
+            "case": self.case, "mode": self.mode, "mach": list(self.mach), "altitude_ft": list(self.altitude),
+            "flight_path_rad": list(self.flight_path), "params": {k: list(v) for k, v in self.params.items()},
+            "fix_T0_R": self.fix_T0, "objective": None if self.fix_T0 is not None or self.mode == "fixed"
+            else self.objective, "point": {k: list(v) for k, v in self.point.items()}, "chunk": self.chunk,
+        }
+
+    def key(self) -> str:
+        """A hash of the specification and the case's contents (names the checkpoints)."""
+        h = hashlib.sha256(json.dumps(self.description(), sort_keys=True).encode())
+        h.update(case_hash(self.vehicle).encode())
+        return h.hexdigest()[:16]
+
+
+def case_hash(vehicle: Vehicle) -> str:
+    """A hash of every number and name of a case (its dataclasses), independent of the file's layout."""
+    return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]
+
+
+__all__ = ["COORD_UNITS", "P_PARAMETERS", "POINT_AXES", "VEHICLE_PARAMETERS", "SweepSpec", "case_hash",
+           "parse_range"]
