@@ -1,1 +1,91 @@
-"""Batch sweeps over the flight envelope (docs/sweep.md)."""
+"""Batch sweeps over the flight envelope: trims and Jacobians on a grid (docs/sweep.md).
+
+:func:`sweep` is the public entry point (also ``hsv.sweep``); the pieces are
+:mod:`~hsv_casadi.sweep.grid` (ranges and the specification),
+:mod:`~hsv_casadi.sweep.batched` (the batched trim path), :mod:`~hsv_casadi.sweep.evaluate`
+(everything reported at a point), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points),
+:mod:`~hsv_casadi.sweep.runner` (local pool or Dask), :mod:`~hsv_casadi.sweep.store`
+(checkpoints) and :mod:`~hsv_casadi.sweep.dataset` (the xarray Dataset and its files).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.parameters import Vehicle
+
+
+def _values(v: float | Iterable[float]) -> tuple[float, ...]:
+    return tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float)).ravel())
+
+
+def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable[float],
+              altitude: float | Iterable[float], flight_path: float | Iterable[float] = 0.0,
+              params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
+              objective: str | None = None, mode: str = "trim",
+              point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500) -> Any:
+    """The :class:`~hsv_casadi.sweep.grid.SweepSpec` of :func:`sweep`'s arguments (internal units)."""
+    from hsv_casadi.case_file import load_case
+    from hsv_casadi.errors import InputError
+    from hsv_casadi.sweep.grid import SweepSpec
+
+    if isinstance(case, Vehicle):
+        vehicle, name = case, case.name
+    else:
+        vehicle, name = load_case(case), str(case)
+    fix = dict(fix or {})
+    unknown = set(fix) - {"T0"}
+    if unknown:
+        raise InputError(f"fix: a sweep fixes T0 only (the square trim); got {', '.join(sorted(unknown))}")
+    if "T0" in fix and objective is not None:
+        raise InputError("fix T0 makes the trim square: there is no objective to choose; drop one")
+    return SweepSpec(vehicle, name, _values(mach), _values(altitude), _values(flight_path),
+                     {k: _values(v) for k, v in (params or {}).items()}, mode,
+                     float(fix["T0"]) if "T0" in fix else None, objective or "min-control",
+                     {k: _values(v) for k, v in (point or {}).items()}, chunk)
+
+
+def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,
+             progress: Callable[[int], None] | None = None, use_c: bool = True) -> Any:
+    """Run a specification; with ``output`` checkpoint beside it, resume, and write it atomically."""
+    from hsv_casadi.sweep import dataset, runner
+    from hsv_casadi.sweep.store import CheckpointStore
+
+    store = None
+    if output is not None:
+        dataset.check_output(output)
+        store = CheckpointStore.beside(output, spec)
+    results = runner.run(spec, workers=workers, scheduler=scheduler, store=store, progress=progress, use_c=use_c)
+    ds = dataset.build(spec, runner.merge(spec, results))
+    if output is not None and store is not None:
+        dataset.write(ds, output)
+        store.remove()
+    return ds
+
+
+def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable[float],
+          altitude: float | Iterable[float], flight_path: float | Iterable[float] = 0.0,
+          params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
+          objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
+          workers: int | None = None, scheduler: str | None = None, output: str | None = None,
+          chunk: int = 500, use_c: bool = True) -> Any:
+    """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
+    a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
+
+    Internal units (ft, rad, R). ``fix={"T0": 2000.0}`` trims square with T0 fixed; otherwise
+    the min-control objective. ``params`` sweeps ``k_aero``, ``k_thrust``, ``k_exhaust`` (in p)
+    or vehicle parameters (``Iyy``, ``mass``, ``x_cg``, ...; one model per value). ``point``
+    (fixed mode) sets alpha, delta, A_D, T0, eta (default: the case's nominal point).
+    ``workers`` local processes (default: all cores), or ``scheduler`` a Dask address.
+    ``output`` (``.nc``, ``.npz``, ``.mat``, ``.csv``) checkpoints as chunks finish, resumes a
+    killed run of the same sweep, and is written atomically. A failed point is data.
+    """
+    spec = make_spec(case, mach=mach, altitude=altitude, flight_path=flight_path, params=params, fix=fix,
+                     objective=objective, mode=mode, point=point, chunk=chunk)
+    return run_spec(spec, workers=workers, scheduler=scheduler, output=output, use_c=use_c)
+
+
+__all__ = ["make_spec", "run_spec", "sweep"]

@@ -1,0 +1,193 @@
+"""The sweep's result as an ``xarray.Dataset`` and its files (docs/conventions.md §8).
+
+Dimensions: ``mach``, ``altitude``, any swept parameter, then ``state``, ``control``,
+``part`` (aero, thrust, exhaust) and ``eigen`` (the seven eigenvalues in the documented
+order). Every variable is named without units and carries a CF-style ``units`` attribute
+(internal units: ft, s, rad, R; ``1`` for dimensionless); the case, its hash, the
+specification and the package versions are global attributes. Writers, each atomic
+(:func:`hsv_casadi.output.atomic.write_atomic`): ``.nc`` (NetCDF4 through h5netcdf, no
+system library), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per point).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.errors import InputError
+from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, PARTS, STATE_UNITS, STATES
+from hsv_casadi.output.atomic import check_target, write_atomic
+from hsv_casadi.sweep.evaluate import DERIVATIVE_NAMES, DERIVATIVE_UNITS
+from hsv_casadi.sweep.grid import COORD_UNITS, SweepSpec, case_hash
+from hsv_casadi.trim.result import margin_info
+
+SUFFIXES = (".nc", ".npz", ".mat", ".csv")
+
+#: Scalar variables per point: name -> (units, long name).
+SCALARS: dict[str, tuple[str, str]] = {
+    "alpha": ("rad", "angle of attack"),
+    "theta": ("rad", "pitch attitude"),
+    "delta": ("rad", "control-surface deflection"),
+    "A_D": ("1", "diffuser area ratio"),
+    "T0": ("R", "combustor total-temperature rise"),
+    "eta": ("1", "elastic generalized coordinate"),
+    "residual": ("1", "max-norm of the scaled trim residual from f (docs/conventions.md section 4)"),
+    "time_to_double": ("s", "ln 2 / largest positive real part of an eigenvalue (inf: none grows)"),
+    "short_period_frequency": ("rad/s", "short-period natural frequency (NaN for a real pair of opposite signs)"),
+    "short_period_damping": ("1", "short-period damping ratio"),
+    "elastic_frequency": ("rad/s", "elastic-mode natural frequency"),
+    "elastic_damping": ("1", "elastic-mode damping ratio"),
+    "phugoid_frequency": ("rad/s", "phugoid natural frequency"),
+    "phugoid_damping": ("1", "phugoid damping ratio"),
+}
+_CF = {"-": "1", "ft*lb/ft": "ft*lbf/ft", "lb/ft": "lbf/ft"}
+
+
+def _cf(unit: str) -> str:
+    return _CF.get(unit, unit).replace("lb/", "lbf/").replace("(lb", "(lbf").replace("lbff", "lbf")
+
+
+def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> Any:
+    """The Dataset of a merged sweep (:func:`hsv_casadi.sweep.runner.merge`)."""
+    import casadi
+    import xarray as xr
+
+    from hsv_casadi import __version__
+
+    dims = spec.dims()
+    shape = spec.shape
+    axes = spec.axes()
+    coords: dict[str, Any] = {}
+    for d in dims:
+        coords[d] = (d, np.asarray(axes[d], dtype=float), {"units": COORD_UNITS[d]})
+    for name, values in axes.items():
+        if name not in dims:
+            coords[name] = ((), float(values[0]), {"units": COORD_UNITS[name]})
+    coords["state"] = ("state", np.array(STATES), {"units": ", ".join(STATE_UNITS)})
+    coords["control"] = ("control", np.array(CONTROLS), {"units": ", ".join(CONTROL_UNITS)})
+    coords["part"] = ("part", np.array(PARTS))
+    coords["eigen"] = ("eigen", np.arange(7))
+
+    def grid(v: np.ndarray) -> np.ndarray:
+        return np.asarray(v).reshape(*shape, *np.shape(v)[1:])
+
+    variables: dict[str, Any] = {}
+    for name, (unit, long) in SCALARS.items():
+        if name in axes:  # fixed mode: the operating point is a coordinate
+            continue
+        variables[name] = (dims, grid(data[name]), {"units": unit, "long_name": long})
+    variables["status"] = (dims, grid(np.asarray(data["status"], dtype=str)),
+                           {"long_name": "converged, or the failure kind (trim); valid or invalid (fixed)"})
+    variables["reason"] = (dims, grid(np.asarray(data["reason"], dtype=str)), {"long_name": "the physical reason"})
+    variables["method"] = (dims, grid(np.asarray(data["method"], dtype=str)), {"long_name": "how the point was settled"})
+    for key in data:
+        if key.startswith("margin_"):
+            name = key[len("margin_"):]
+            definition, unit = margin_info(name)
+            variables[key] = (dims, grid(data[key]), {"units": "1" if unit == "-" else unit,
+                                                      "long_name": f"{definition} (>= 0 where it holds)"})
+    variables["A"] = ((*dims, "state", "state_in"), grid(data["A"]),
+                      {"units": "mixed: A[i, j] in (unit of d state_i/dt)/(unit of state_j)",
+                       "long_name": "df/dx, exact (rows: state derivatives, columns: state_in)"})
+    variables["B"] = ((*dims, "state", "control"), grid(data["B"]),
+                      {"units": "mixed: B[i, j] in (unit of d state_i/dt)/(unit of control_j)",
+                       "long_name": "df/du, exact"})
+    variables["eigenvalues"] = ((*dims, "eigen"), grid(data["eigenvalues"]),
+                                {"units": "rad/s", "long_name": "eigenvalues of A, decreasing real then imaginary "
+                                 "part (docs/conventions.md section 6)"})
+    deriv = grid(data["derivatives"])
+    for j, (name, unit) in enumerate(zip(DERIVATIVE_NAMES, DERIVATIVE_UNITS)):
+        variables[name] = ((*dims, "part"), deriv[..., j, :],
+                           {"units": _cf(unit), "long_name": f"{name} by part (Table 5 layout, internal units)"})
+    coords["state_in"] = ("state_in", np.array(STATES))
+    status = np.asarray(data["status"], dtype=str)
+    attrs = {
+        "title": f"hsv_casadi {spec.mode} sweep of {spec.case}",
+        "Conventions": "CF-1.8",
+        "case": spec.case,
+        "case_hash": case_hash(spec.vehicle),
+        "spec": json.dumps(spec.description(), sort_keys=True),
+        "spec_key": spec.key(),
+        "hsv_casadi_version": __version__,
+        "casadi_version": casadi.CasadiMeta.version(),
+        "points": int(spec.size),
+        "converged": int(np.sum(status == ("converged" if spec.mode == "trim" else "valid"))),
+        "complete": "yes" if complete else "no",
+        "state_units": ", ".join(f"{s} [{u}]" for s, u in zip(STATES, STATE_UNITS)),
+        "control_units": ", ".join(f"{s} [{u}]" for s, u in zip(CONTROLS, CONTROL_UNITS)),
+    }
+    return xr.Dataset(variables, coords=coords, attrs=attrs)
+
+
+def check_output(path: str) -> Path:
+    """Refuse (bad input) an output path the sweep cannot write, before any work."""
+    p = check_target(path, what="--output")
+    if p.suffix.lower() not in SUFFIXES:
+        raise InputError(f"--output {p}: unknown suffix {p.suffix!r}; a sweep writes {', '.join(SUFFIXES)}")
+    return p
+
+
+def flat_columns(ds: Any) -> dict[str, np.ndarray]:
+    """One column per scalar, per matrix entry (``A_alpha_q``), per eigenvalue (real, imag) and
+    per derivative part (``X_alpha_aero``): the long format, one row per point."""
+    dims = [d for d in ds.status.dims]
+    stacked = ds.stack(point=dims)
+    cols: dict[str, np.ndarray] = {}
+    for d in dims:
+        cols[d] = stacked[d].values
+    for name, var in stacked.data_vars.items():
+        values = var.transpose("point", ...).values
+        if values.ndim == 1:
+            cols[name] = values
+        elif name in ("A", "B"):
+            rows, cols_names = var.dims[0], var.dims[1]
+            for i, a in enumerate(ds[rows].values):
+                for j, b in enumerate(ds[cols_names].values):
+                    cols[f"{name}_{a}_{b}"] = values[:, i, j]
+        elif name == "eigenvalues":
+            for i in range(values.shape[1]):
+                cols[f"eigenvalue_{i}_real"] = values[:, i].real
+                cols[f"eigenvalue_{i}_imag"] = values[:, i].imag
+        else:  # derivatives by part
+            for j, part in enumerate(ds["part"].values):
+                cols[f"{name}_{part}"] = values[:, j]
+    return cols
+
+
+def write(ds: Any, path: str | Path) -> Path:
+    """Write the Dataset atomically; the format follows the suffix."""
+    p = check_output(str(path))
+    suffix = p.suffix.lower()
+
+    def dump(tmp: Path) -> None:
+        if suffix == ".nc":
+            ds.to_netcdf(tmp, engine="h5netcdf")
+        elif suffix == ".csv":
+            import csv
+
+            cols = flat_columns(ds)
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh, lineterminator="\n")
+                w.writerow(list(cols))
+                w.writerows(zip(*(c.tolist() for c in cols.values())))
+        else:
+            arrays: dict[str, Any] = {name: np.asarray(v.values) for name, v in ds.variables.items()}
+            arrays["units"] = np.array([f"{k}: {v.attrs.get('units', '')}" for k, v in ds.variables.items()])
+            for k, v in ds.attrs.items():
+                arrays[f"attr_{k}"] = np.asarray(v)
+            if suffix == ".npz":
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **arrays)  # type: ignore[arg-type]
+            else:
+                from scipy.io import savemat
+
+                savemat(tmp, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
+                              for k, v in arrays.items()})
+
+    return write_atomic(p, dump, what="--output")
+
+
+__all__ = ["SCALARS", "SUFFIXES", "build", "check_output", "flat_columns", "write"]
