@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hsv_casadi.cli.trim import add_trim_commands
 
     add_trim_commands(sub)
+    from hsv_casadi.cli.sweep import add_sweep_commands
+
+    add_sweep_commands(sub)
     return parser
 
 

@@ -1,0 +1,168 @@
+"""The ``sweep`` and ``plot`` commands (docs/sweep.md).
+
+``sweep`` writes the grid's Dataset to ``--output`` (.nc, .npz, .mat, .csv), checkpointing
+as chunks finish: a killed sweep rerun with the same command resumes; Ctrl-C writes the
+points so far (status ``not-computed`` elsewhere) and says how to resume. It exits 0
+however many points failed (failures are data) and says how many converged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from hsv_casadi.cli.options import add_case_option, load_vehicle
+from hsv_casadi.errors import InputError
+from hsv_casadi.output.report import Report, format_table
+from hsv_casadi.sweep.grid import P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+
+_POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
+
+
+def _spec(args: argparse.Namespace) -> Any:
+    from hsv_casadi.case_file import DEFAULT_CASE
+    from hsv_casadi.sweep import make_spec
+
+    vehicle = load_vehicle(args.case)
+    mach = parse_range(args.mach, None, "-", what="--mach")
+    altitude = parse_range(args.altitude, "length", "ft", what="--altitude")
+    gamma = parse_range(args.flight_path, "angle", "deg", what="--flight-path")
+    params: dict[str, tuple[float, ...]] = {}
+    for text in args.param:
+        if "=" not in text:
+            raise InputError(f"--param {text!r}: expected NAME=RANGE (names: {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))})")
+        name, values = (t.strip() for t in text.split("=", 1))
+        if name in params:
+            raise InputError(f"--param {name} given twice")
+        if name in VEHICLE_PARAMETERS:
+            dim, unit = VEHICLE_PARAMETERS[name][1], VEHICLE_PARAMETERS[name][2]
+        elif name in P_PARAMETERS:
+            dim, unit = None, "-"
+        else:
+            raise InputError(f"--param {name}: unknown; use {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))}")
+        params[name] = parse_range(values, dim, unit, what=f"--param {name}")
+    fix: dict[str, float] = {}
+    for text in args.fix:
+        name, _, value = text.partition("=")
+        if name.strip() != "T0" or not value:
+            raise InputError(f"--fix {text!r}: a sweep fixes T0 only, e.g. --fix T0=2000R")
+        from hsv_casadi.units import parse_quantity
+
+        fix["T0"] = parse_quantity(value, "temperature", "R", what="--fix T0")
+    point: dict[str, tuple[float, ...]] = {}
+    for flag, name in _POINT_FLAGS.items():
+        text = getattr(args, f"point_{flag}")
+        if text is not None:
+            dim, unit = POINT_AXES[name]
+            point[name] = parse_range(text, dim, unit, what=f"--{flag}")
+    return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
+                     flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
+                     point=point, chunk=args.chunk)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
+    import numpy as np
+
+    from hsv_casadi.sweep import dataset, runner
+    from hsv_casadi.sweep.store import CheckpointStore
+
+    spec = _spec(args)
+    dataset.check_output(args.sweep_output)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: at least 1")
+    store = CheckpointStore.beside(args.sweep_output, spec)
+    resumed = len(store.done())
+    progress = runner.LogProgress(spec.size, stream=sys.stderr)
+    results: dict[int, dict[str, np.ndarray]] = {}
+    try:
+        results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
+                             progress=progress)
+    except KeyboardInterrupt:
+        progress.close()
+        done = store.done()
+        if done:
+            partial = {s: store.load(s) for s in done}
+            ds = dataset.build(spec, runner.merge(spec, partial), complete=False)
+            dataset.write(ds, args.sweep_output)
+            n = sum(len(r["index"]) for r in partial.values())
+            print(f"hsv-casadi sweep: interrupted; {n} of {spec.size} points written to {args.sweep_output} "
+                  "(the rest: status not-computed); rerun the same command to resume", file=sys.stderr)
+        else:
+            print("hsv-casadi sweep: interrupted before any chunk finished; nothing written", file=sys.stderr)
+        raise
+    progress.close()
+    ds = dataset.build(spec, runner.merge(spec, results))
+    dataset.write(ds, args.sweep_output)
+    store.remove()
+    status = ds.status.values.ravel()
+    kinds, counts = np.unique(status, return_counts=True)
+    good = "converged" if spec.mode == "trim" else "valid"
+    n_good = int(np.sum(status == good))
+    rows = [[str(k), int(c)] for k, c in zip(kinds, counts)]
+    table = "\n".join([
+        f"{spec.mode} sweep of {spec.case}: {spec.size} points ({' x '.join(f'{d} {n}' for d, n in zip(spec.dims(), spec.shape))})",
+        f"{n_good} of {spec.size} {good}" + (f"; resumed from {resumed} checkpointed chunks" if resumed else ""),
+        f"written to {args.sweep_output}",
+        "",
+        format_table(["status", "points"], rows),
+    ])
+    payload = {"points": spec.size, good: n_good, "status_counts": {r[0]: r[1] for r in rows},
+               "output": str(args.sweep_output), "dims": list(spec.dims()), "shape": list(spec.shape)}
+    return Report(table, payload), 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.plots import plot_envelope
+
+    path = plot_envelope(args.input, args.what, args.plot_output)
+    return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
+
+
+def add_sweep_commands(sub: Any) -> None:
+    s = sub.add_parser("sweep", help="trims and Jacobians over a Mach x altitude grid, to a NetCDF/NPZ/MAT/CSV file",
+                       description="Sweep the flight envelope: --mode trim trims and linearises at every point "
+                       "(batched Newton, IPOPT and the full diagnosis where it does not settle); --mode fixed "
+                       "evaluates A, B and the 32 split derivatives at a given operating point. Ranges are "
+                       "start:stop:step (stop included) or comma lists, each value with an optional unit. "
+                       "Checkpoints as it goes: rerun a killed sweep with the same command to resume.")
+    add_case_option(s)
+    s.add_argument("--mach", required=True, help="Mach range, e.g. 5:12:0.25 or 6,8,10")
+    s.add_argument("--altitude", required=True, help="altitude range (bare number: ft), e.g. 60kft:110kft:2kft")
+    s.add_argument("--flight-path", default="0deg", help="flight-path angles (bare number: deg), e.g. 0deg,2deg")
+    s.add_argument("--param", action="append", default=[], metavar="NAME=RANGE",
+                   help="sweep a parameter: " + ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
+                   + " (internal units), e.g. Iyy=0.8e6,1e6,1.2e6")
+    s.add_argument("--mode", choices=("trim", "fixed"), default="trim", help="trim (default) or fixed")
+    s.add_argument("--fix", action="append", default=[], metavar="T0=VALUE",
+                   help="trim with T0 fixed (square), e.g. T0=2000R; default: the min-control objective")
+    s.add_argument("--objective", choices=("min-control",), default=None,
+                   help="the objective of a trim with T0 free (min-control, the default)")
+    g = s.add_argument_group("operating point of --mode fixed (each a value or a range; default: the case's "
+                             "nominal point)")
+    g.add_argument("--alpha", dest="point_alpha", default=None, help="angle of attack (bare number: deg)")
+    g.add_argument("--delta", dest="point_delta", default=None, help="control-surface deflection (bare number: deg)")
+    g.add_argument("--ad", dest="point_ad", default=None, help="diffuser area ratio A_D")
+    g.add_argument("--t0", dest="point_t0", default=None, help="combustor temperature rise (bare number: R)")
+    g.add_argument("--eta", dest="point_eta", default=None, help="elastic coordinate eta")
+    s.add_argument("--output", dest="sweep_output", required=True, metavar="PATH",
+                   help="the result: .nc (NetCDF4), .npz, .mat or .csv (one row per point)")
+    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
+    s.add_argument("--chunk", type=int, default=500, help="points per chunk (checkpoint unit; default 500)")
+    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
+    s.set_defaults(handler=_cmd_sweep, output=None)
+
+    p = sub.add_parser("plot", help="a map of a sweep over Mach x altitude (PNG, PDF, SVG)",
+                       description="Filled map of a sweep's variable over Mach x altitude; untrimmable areas "
+                       "hatched and labelled with their reason. Needs matplotlib (extra hsv-casadi[plot]).")
+    p.add_argument("input", help="a sweep's .nc file")
+    p.add_argument("--what", default="trimmable",
+                   help="trimmable, alpha, delta, A_D, T0, short-period, elastic, time-to-double or margin:NAME")
+    p.add_argument("--output", dest="plot_output", required=True, metavar="PATH", help="image file (.png, .pdf, .svg)")
+    p.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
+    p.set_defaults(handler=_cmd_plot, output=None)
+
+
+__all__ = ["add_sweep_commands"]
