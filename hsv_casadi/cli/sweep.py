@@ -58,7 +58,7 @@ def _spec(args: argparse.Namespace) -> Any:
             point[name] = parse_range(text, dim, unit, what=f"--{flag}")
     return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
                      flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
-                     point=point, chunk=args.chunk)
+                     point=point, chunk=args.chunk, diagnosis=args.diagnosis)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
@@ -150,6 +150,9 @@ def add_sweep_commands(sub: Any) -> None:
     s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
+    s.add_argument("--diagnosis", choices=("full", "quick"), default="full",
+                   help="full (default): points the batched path leaves get hsv.trim's IPOPT solve and physical "
+                   "diagnosis; quick: they are recorded as untrimmed without IPOPT (a fast map)")
     s.add_argument("--chunk", type=int, default=500, help="points per chunk (checkpoint unit; default 500)")
     s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     s.set_defaults(handler=_cmd_sweep, output=None)

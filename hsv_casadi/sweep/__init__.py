@@ -26,7 +26,8 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
               altitude: float | Iterable[float], flight_path: float | Iterable[float] = 0.0,
               params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
               objective: str | None = None, mode: str = "trim",
-              point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500) -> Any:
+              point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500,
+              diagnosis: str = "full") -> Any:
     """The :class:`~hsv_casadi.sweep.grid.SweepSpec` of :func:`sweep`'s arguments (internal units)."""
     from hsv_casadi.case_file import load_case
     from hsv_casadi.errors import InputError
@@ -45,7 +46,7 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
     return SweepSpec(vehicle, name, _values(mach), _values(altitude), _values(flight_path),
                      {k: _values(v) for k, v in (params or {}).items()}, mode,
                      float(fix["T0"]) if "T0" in fix else None, objective or "min-control",
-                     {k: _values(v) for k, v in (point or {}).items()}, chunk)
+                     {k: _values(v) for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
 def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,
@@ -71,7 +72,7 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
           params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
           objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
           workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-          chunk: int = 500, use_c: bool = True) -> Any:
+          chunk: int = 500, diagnosis: str = "full", use_c: bool = True) -> Any:
     """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
     a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
 
@@ -82,9 +83,12 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
     ``workers`` local processes (default: all cores), or ``scheduler`` a Dask address.
     ``output`` (``.nc``, ``.npz``, ``.mat``, ``.csv``) checkpoints as chunks finish, resumes a
     killed run of the same sweep, and is written atomically. A failed point is data.
+    ``diagnosis="quick"`` records the points the batched path does not settle as ``untrimmed``
+    without IPOPT (a fast map); ``"full"`` (default) gives each the status and reason of ``hsv.trim``.
     """
     spec = make_spec(case, mach=mach, altitude=altitude, flight_path=flight_path, params=params, fix=fix,
-                     objective=objective, mode=mode, point=point, chunk=chunk)
+                     objective=objective, mode=mode, point=point, chunk=chunk,
+                     diagnosis=diagnosis)
     return run_spec(spec, workers=workers, scheduler=scheduler, output=output, use_c=use_c)
 
 

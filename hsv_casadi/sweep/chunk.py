@@ -224,7 +224,13 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     method = np.full(n, "batched newton" if square else "batched kkt", dtype=object)
     failed_residual: dict[int, float] = {}
     failed_margins: dict[int, dict[str, float]] = {}
-    for i in np.flatnonzero(~done):
+    if spec.diagnosis == "quick":
+        left = np.flatnonzero(~done)
+        status[left] = "untrimmed"
+        reason[left] = ("the batched Newton path found no valid trim from its starts and converged neighbours "
+                        "(quick classification, no IPOPT; --diagnosis full gives the physical reason)")
+        method[left] = "batched (quick)"
+    for i in (np.flatnonzero(~done) if spec.diagnosis == "full" else []):
         tp = _single_point(spec, tools, cols, k, i)
         method[i] = "single-point trim (" + tp.method + ")"
         if tp.converged:

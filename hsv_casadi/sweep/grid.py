@@ -108,6 +108,10 @@ class SweepSpec:
     objective: str = "min-control"
     point: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     chunk: int = 500
+    #: ``full``: every point the batched path leaves goes to ``hsv.trim`` (IPOPT and the
+    #: physical diagnosis, the same status and reason as a single trim); ``quick``: those
+    #: points are recorded as ``untrimmed`` without IPOPT (fast maps of the trimmable region)
+    diagnosis: str = "full"
 
     def __post_init__(self) -> None:
         if self.mode not in ("trim", "fixed"):
@@ -120,6 +124,8 @@ class SweepSpec:
                              "--mode trim solves for it")
         if self.mode == "fixed" and self.fix_T0 is not None:
             raise InputError("--fix is for --mode trim; in --mode fixed give --t0")
+        if self.diagnosis not in ("full", "quick"):
+            raise InputError(f"--diagnosis {self.diagnosis}: use full or quick")
         if self.objective != "min-control":
             raise InputError(f"--objective {self.objective}: the sweep's batched trims support min-control")
         object.__setattr__(self, "params", dict(self.params))
@@ -231,6 +237,7 @@ class SweepSpec:
             "flight_path_rad": list(self.flight_path), "params": {k: list(v) for k, v in self.params.items()},
             "fix_T0_R": self.fix_T0, "objective": None if self.fix_T0 is not None or self.mode == "fixed"
             else self.objective, "point": {k: list(v) for k, v in self.point.items()}, "chunk": self.chunk,
+            "diagnosis": self.diagnosis,
         }
 
     def key(self) -> str:
