@@ -23,6 +23,7 @@ from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, lineari
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, ParameterError, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimPoint, TrimSpec, require_converged, steady_spec, trim
 from hsv_casadi.units import UnitError
 
@@ -65,6 +66,7 @@ __all__ = [
     "require_converged",
     "stability_derivatives",
     "steady_spec",
+    "sweep",
     "trim",
 ]
 

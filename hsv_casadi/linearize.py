@@ -144,6 +144,39 @@ def jacobian_function(model: VehicleModel) -> ca.Function:
     return fn
 
 
+#: Points per call of the compiled map; larger batches are evaluated in blocks of this size.
+_BATCH_BLOCK = 1024
+
+
+def _batch_function(model: VehicleModel, n: int, use_c: bool) -> Any:
+    """A callable (X.T, U.T, P.T) -> (A, B, xdot) over n points, each output horizontally
+    concatenated as a casadi map returns it: the compiled map of a fixed block size (the last
+    block padded), or the virtual machine's map of size n."""
+    fn = jacobian_function(model)
+    if not use_c:
+        return fn.map(n)
+    from hsv_casadi.codegen import compiled
+
+    mapped = compiled(fn.map(_BATCH_BLOCK))
+
+    def call(Xt: np.ndarray, Ut: np.ndarray, Pt: np.ndarray) -> tuple[np.ndarray, ...]:
+        outs: list[list[np.ndarray]] = [[], [], []]
+        for start in range(0, n, _BATCH_BLOCK):
+            m = min(n, start + _BATCH_BLOCK) - start
+            args = []
+            for a in (Xt, Ut, Pt):
+                block = a[:, start:start + m]
+                if m < _BATCH_BLOCK:
+                    block = np.hstack([block, np.repeat(block[:, -1:], _BATCH_BLOCK - m, axis=1)])
+                args.append(np.ascontiguousarray(block))
+            for k, res in enumerate(mapped(*args)):
+                res = np.asarray(res, dtype=float)
+                outs[k].append(res[:, :m * (res.shape[1] // _BATCH_BLOCK)])
+        return tuple(np.hstack(o) for o in outs)
+
+    return call
+
+
 def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
     """A = df/dx, B = df/du of the nonlinear model at (x, u, p), by algorithmic differentiation.
 
@@ -175,10 +208,13 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
     return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
 
 
-def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any) -> tuple[np.ndarray, np.ndarray]:
+def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *,
+                    use_c: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).
 
-    Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units.
+    Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units. The map runs as
+    generated C (:func:`hsv_casadi.codegen.compiled`, one library per map size) where a C
+    compiler exists and ``use_c``, else on CasADi's virtual machine; both give the same result.
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     U = np.atleast_2d(np.asarray(U, dtype=float))
@@ -192,7 +228,7 @@ def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any) -> tuple[np.nda
                          f"got {X.shape}, {U.shape}, {P.shape}")
     if n == 0:
         return np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
-    A, B, _ = jacobian_function(model).map(n)(X.T, U.T, P.T)
+    A, B, _ = _batch_function(model, n, use_c)(X.T, U.T, P.T)
     A = np.asarray(A, dtype=float).reshape(nx, n, nx).transpose(1, 0, 2)
     B = np.asarray(B, dtype=float).reshape(nx, n, nu).transpose(1, 0, 2)
     return A, B

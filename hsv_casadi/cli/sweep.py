@@ -31,7 +31,8 @@ def _spec(args: argparse.Namespace) -> Any:
     params: dict[str, tuple[float, ...]] = {}
     for text in args.param:
         if "=" not in text:
-            raise InputError(f"--param {text!r}: expected NAME=RANGE (names: {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))})")
+            names = ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
+            raise InputError(f"--param {text!r}: expected NAME=RANGE (names: {names})")
         name, values = (t.strip() for t in text.split("=", 1))
         if name in params:
             raise InputError(f"--param {name} given twice")
@@ -100,8 +101,9 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     good = "converged" if spec.mode == "trim" else "valid"
     n_good = int(np.sum(status == good))
     rows = [[str(k), int(c)] for k, c in zip(kinds, counts)]
+    grid = " x ".join(f"{d} {n}" for d, n in zip(spec.dims(), spec.shape))
     table = "\n".join([
-        f"{spec.mode} sweep of {spec.case}: {spec.size} points ({' x '.join(f'{d} {n}' for d, n in zip(spec.dims(), spec.shape))})",
+        f"{spec.mode} sweep of {spec.case}: {spec.size} points ({grid})",
         f"{n_good} of {spec.size} {good}" + (f"; resumed from {resumed} checkpointed chunks" if resumed else ""),
         f"written to {args.sweep_output}",
         "",

@@ -64,7 +64,7 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
     if what.startswith("margin:"):
         var = "margin_" + what.split(":", 1)[1]
         if var not in ds:
-            names = sorted(k[len("margin_"):] for k in ds.data_vars if str(k).startswith("margin_"))
+            names = sorted(str(k)[len("margin_"):] for k in ds.data_vars if str(k).startswith("margin_"))
             raise InputError(f"--what {what}: no such margin; margins are {', '.join(names)}")
         label, factor = f"{what.split(':', 1)[1]} margin [{ds[var].attrs.get('units', '')}]", 1.0
     elif what in WHATS:

@@ -22,7 +22,6 @@ from hsv_casadi.sweep.batched import SEED_T0, SEEDS, BatchedTrim, continuation
 from hsv_casadi.sweep.evaluate import (
     PointEvaluator,
     bound_margins,
-    inactive,
     judge,
     mode_groups,
     scaled_residual,
@@ -91,10 +90,7 @@ def solve_chunk(spec: SweepSpec, start: int, stop: int, use_c: bool = True) -> d
     vehicle = spec.vehicle_at({k: cols[k][0] for k in VEHICLE_PARAMETERS if k in cols})
     tools = context(use_c).for_vehicle(vehicle)
     k = np.column_stack([cols[name] if name in cols else np.ones(len(index)) for name in P_PARAMETERS])
-    if spec.mode == "fixed":
-        out = _fixed(tools, cols, k)
-    else:
-        out = _trim(spec, tools, cols, k, spec.grid_coordinates(index))
+    out = _fixed(tools, cols, k) if spec.mode == "fixed" else _trim(spec, tools, cols, k, spec.grid_coordinates(index))
     out["index"] = index
     return out
 
@@ -215,10 +211,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
 
         seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])
     W, done = continuation(solve, seeds, coords)
-    if square:
-        W5 = np.column_stack([W[:, :3], c[:, 3], W[:, 3]])
-    else:
-        W5 = W
+    W5 = np.column_stack([W[:, :3], c[:, 3], W[:, 3]]) if square else W
     status = np.full(n, "converged", dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
     method = np.full(n, "batched newton" if square else "batched kkt", dtype=object)
@@ -230,7 +223,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         reason[left] = ("the batched Newton path found no valid trim from its starts and converged neighbours "
                         "(quick classification, no IPOPT; --diagnosis full gives the physical reason)")
         method[left] = "batched (quick)"
-    for i in (np.flatnonzero(~done) if spec.diagnosis == "full" else []):
+    for i in (np.flatnonzero(~done).tolist() if spec.diagnosis == "full" else []):
         tp = _single_point(spec, tools, cols, k, i)
         method[i] = "single-point trim (" + tp.method + ")"
         if tp.converged:
@@ -247,16 +240,17 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         U = W5[ok, 1:4]
         rep = _report(tools, X, U, k[ok], V_target[ok], cols["flight_path"][ok])
         fixed = ("T0",) if square else ()
-        verified = judge(model, rep.pop("_residual"), rep.pop("_g"), rep.pop("_bounds"), fixed)
+        residual, g_ok, bounds_ok = rep.pop("_residual"), rep.pop("_g"), rep.pop("_bounds")
+        verified = judge(model, residual, g_ok, bounds_ok, fixed)  # type: ignore[arg-type]
         for key, v in rep.items():
             out[key][ok] = v
         bad = ok[~verified]
         status[bad] = "not-converged"
         reason[bad] = "the solution failed its verification from f (residual or validity margins)"
-    for i, r in failed_residual.items():
-        out["residual"][i] = r
-        for name, v in failed_margins[i].items():
-            out[f"margin_{name}"][i] = v
+    for j, r in failed_residual.items():
+        out["residual"][j] = r
+        for name, value in failed_margins[j].items():
+            out[f"margin_{name}"][j] = value
     out["status"], out["reason"], out["method"] = status, reason, method
     return out
 

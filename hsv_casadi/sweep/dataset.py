@@ -82,7 +82,8 @@ def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True
     variables["status"] = (dims, grid(np.asarray(data["status"], dtype=str)),
                            {"long_name": "converged, or the failure kind (trim); valid or invalid (fixed)"})
     variables["reason"] = (dims, grid(np.asarray(data["reason"], dtype=str)), {"long_name": "the physical reason"})
-    variables["method"] = (dims, grid(np.asarray(data["method"], dtype=str)), {"long_name": "how the point was settled"})
+    variables["method"] = (dims, grid(np.asarray(data["method"], dtype=str)),
+                           {"long_name": "how the point was settled"})
     for key in data:
         if key.startswith("margin_"):
             name = key[len("margin_"):]
@@ -180,7 +181,7 @@ def write(ds: Any, path: str | Path) -> Path:
                 arrays[f"attr_{k}"] = np.asarray(v)
             if suffix == ".npz":
                 with open(tmp, "wb") as fh:
-                    np.savez(fh, **arrays)  # type: ignore[arg-type]
+                    np.savez(fh, **arrays)
             else:
                 from scipy.io import savemat
 
@@ -190,4 +191,28 @@ def write(ds: Any, path: str | Path) -> Path:
     return write_atomic(p, dump, what="--output")
 
 
-__all__ = ["SCALARS", "SUFFIXES", "build", "check_output", "flat_columns", "write"]
+__all__ = ["SCALARS", "SUFFIXES", "build", "check_output", "flat_columns", "same_result", "write"]
+
+
+def same_result(a: Any, b: Any, rtol: float = 1e-9, atol: float = 1e-12) -> list[str]:
+    """The variables in which two sweeps differ (docs/conventions.md §5); empty when they are the
+    same result. Strings must be equal, numbers within ``rtol`` relative or ``atol`` absolute
+    (NaN equal to NaN); ``method`` (how a point was settled) is excluded, as timings are."""
+    diff = []
+    names = (set(a.data_vars) | set(b.data_vars)) - {"method"}
+    for name in sorted(names):
+        if name not in a or name not in b:
+            diff.append(name)
+            continue
+        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
+        if x.shape != y.shape:
+            diff.append(name)
+        elif x.dtype.kind in "OUS" or y.dtype.kind in "OUS":
+            if not np.array_equal(x.astype(str), y.astype(str)):
+                diff.append(name)
+        elif not np.allclose(x, y, rtol=rtol, atol=atol, equal_nan=True):
+            diff.append(name)
+    for name in ("mach", "altitude"):
+        if not np.array_equal(a[name].values, b[name].values):
+            diff.append(name)
+    return diff

@@ -77,7 +77,7 @@ def parse_range(text: str, dimension: str | None, unit: str, *, what: str) -> tu
             raise InputError(f"{what} {text!r}: the step must be positive")
         if stop < start:
             raise InputError(f"{what} {text!r}: stop is below start")
-        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        n = math.floor((stop - start) / step + 1e-9) + 1
         if n > MAX_POINTS:
             raise InputError(f"{what} {text!r}: {n} values is too many")
         values = tuple(float(start + i * step) for i in range(n))
@@ -151,8 +151,9 @@ class SweepSpec:
     def point_values(self) -> dict[str, tuple[float, ...]]:
         """The fixed-mode operating-point axes with the case's nominal values where not given."""
         nom = self.vehicle.nominal
-        base = {"alpha": (nom.alpha,), "delta": (nom.controls.delta,), "A_D": (nom.controls.A_D,),
-                "T0": (nom.controls.T0,), "eta": (nom.eta,)}
+        base: dict[str, tuple[float, ...]] = {
+            "alpha": (nom.alpha,), "delta": (nom.controls.delta,), "A_D": (nom.controls.A_D,),
+            "T0": (nom.controls.T0,), "eta": (nom.eta,)}
         base.update(self.point)
         return base
 
@@ -252,5 +253,12 @@ def case_hash(vehicle: Vehicle) -> str:
     return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]
 
 
-__all__ = ["COORD_UNITS", "P_PARAMETERS", "POINT_AXES", "VEHICLE_PARAMETERS", "SweepSpec", "case_hash",
-           "parse_range"]
+__all__ = [
+    "COORD_UNITS",
+    "POINT_AXES",
+    "P_PARAMETERS",
+    "VEHICLE_PARAMETERS",
+    "SweepSpec",
+    "case_hash",
+    "parse_range",
+]

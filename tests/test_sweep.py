@@ -1,0 +1,336 @@
+"""Sweeps (issue 7): ranges, batched trims against single-point trims, batched against looped,
+generated C against the VM, local against Dask, kill-and-resume, the Dataset and its files."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hsv_casadi as hsv
+from hsv_casadi.errors import InputError
+from hsv_casadi.sweep import dataset, make_spec, run_spec
+from hsv_casadi.sweep.grid import parse_range
+from hsv_casadi.units import UnitError
+
+ROOT = Path(__file__).resolve().parent.parent
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope="module")
+def atm_model(paper_vehicle):
+    return hsv.build_model(paper_vehicle, freestream="atmosphere")
+
+
+# -- ranges -------------------------------------------------------------------------------------
+
+def test_range_includes_stop_and_converts_units():
+    assert parse_range("5:12:0.25", None, "-", what="--mach") == tuple(5 + 0.25 * i for i in range(29))
+    alt = parse_range("60kft:110kft:2kft", "length", "ft", what="--altitude")
+    assert len(alt) == 26 and alt[0] == 60000.0 and alt[-1] == pytest.approx(110000.0)
+    assert parse_range("0deg,2deg", "angle", "deg", what="--flight-path") == (0.0, 2 * DEG)
+    assert parse_range("1,2", "angle", "deg", what="x") == (DEG, 2 * DEG)  # bare numbers in the help's unit
+    assert parse_range("10km", "length", "ft", what="x") == pytest.approx((10000 / 0.3048,))
+
+
+@pytest.mark.parametrize("text", ["", "5:4:1", "5:6:0", "5:6", "1,1", "a:b:c", "5:6:-1"])
+def test_bad_ranges_are_refused(text):
+    with pytest.raises(InputError):
+        parse_range(text, None, "-", what="--mach")
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.text(max_size=20))
+def test_any_range_text_parses_or_is_refused_as_bad_input(text):
+    try:
+        values = parse_range(text, "length", "ft", what="--altitude")
+    except (InputError, UnitError):
+        return
+    assert values and all(math.isfinite(v) for v in values)
+
+
+# -- batched trims against single-point trims -----------------------------------------------------
+
+GRID28 = dict(mach=np.arange(5.0, 12.01, 1.0), altitude=[60e3, 75e3, 90e3, 110e3])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
+def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, fix):
+    ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)
+    assert ds.status.shape == (8, 4)
+    batched = 0
+    for i, mach in enumerate(ds.mach.values):
+        for j, h in enumerate(ds.altitude.values):
+            tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), fix=fix)
+            point = ds.isel(mach=i, altitude=j)
+            assert str(point.status.values) == tp.status, (mach, h)
+            assert str(point.reason.values) == tp.message, (mach, h)
+            if tp.converged:
+                batched += str(point.method.values).startswith("batched")
+                for name in ("alpha", "delta", "A_D", "T0", "eta"):
+                    assert float(point[name]) == pytest.approx(getattr(tp, name), rel=1e-9, abs=1e-12), name
+                assert float(point.residual) <= 1e-9
+                lin = hsv.linearize(atm_model, tp)
+                np.testing.assert_allclose(point.A.values, lin.A, rtol=1e-7, atol=1e-9)
+                for k in tp.margins:
+                    assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-7, abs=1e-9), k
+            else:
+                assert np.isnan(float(point.alpha)) and np.all(np.isnan(point.A.values))
+                assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
+    assert batched >= 15  # the batched path settles the trims, IPOPT only the rest
+
+
+def test_a_quick_sweep_marks_every_point(paper_vehicle):
+    ds = hsv.sweep(paper_vehicle, mach=[5.0, 8.0], altitude=[60e3, 85e3], fix={"T0": 2000.0}, workers=1,
+                   diagnosis="quick")
+    status = ds.status.values
+    assert status[1, 1] == "converged" and status[0, 0] == "untrimmed"
+    assert set(status.ravel()) <= {"converged", "untrimmed"}
+
+
+# -- fixed mode: batched against looped -----------------------------------------------------------
+
+def test_fixed_mode_equals_a_loop_of_jacobians_and_derivatives(paper_vehicle, atm_model):
+    alphas = (-3 * DEG, 1 * DEG)
+    ds = hsv.sweep(paper_vehicle, mode="fixed", mach=[7.0, 9.0], altitude=[80e3, 90e3], point={"alpha": alphas},
+                   workers=1)
+    assert ds.status.dims == ("mach", "altitude", "alpha")
+    nom = paper_vehicle.nominal
+    u = nom.controls.as_list()
+    for i, M in enumerate(ds.mach.values):
+        for j, h in enumerate(ds.altitude.values):
+            for k, a in enumerate(alphas):
+                _T, _P, _rho, sound = hsv.atmosphere.us1976(float(h))
+                V = M * sound
+                x = [h, V * math.cos(a), a, a, 0.0, nom.eta, 0.0]
+                lin = hsv.jacobian_model(atm_model, x, u, [1.0, 1.0, 1.0])
+                pt = ds.isel(mach=i, altitude=j, alpha=k)
+                np.testing.assert_allclose(pt.A.values, lin.A, rtol=1e-10, atol=1e-12)
+                np.testing.assert_allclose(pt.B.values, lin.B, rtol=1e-10, atol=1e-12)
+                fs = hsv.Freestream(float(M), _P, _T, float(V))
+                op = hsv.OperatingPoint(freestream=fs, alpha=a, q=0.0, eta=nom.eta, eta_dot=0.0,
+                                        controls=nom.controls)
+                d = hsv.stability_derivatives(atm_model, op, check=False)
+                assert float(pt.M_alpha.sel(part="aero")) == pytest.approx(d.aero[2, 1], rel=1e-10)
+                assert float(pt.X_T0.sel(part="thrust")) == pytest.approx(d.thrust[0, 7], rel=1e-10)
+                assert float(pt.Q_AD.sel(part="exhaust")) == pytest.approx(d.exhaust[3, 6], rel=1e-10)
+
+
+def test_linearize_batch_equals_a_loop(atm_model):
+    rng = np.random.default_rng(3)
+    n = 40
+    X = np.column_stack([rng.uniform(7e4, 9e4, n), rng.uniform(7000, 8000, n), rng.uniform(-0.1, 0.0, n),
+                         rng.uniform(-0.1, 0.0, n), np.zeros(n), rng.uniform(0, 1, n), np.zeros(n)])
+    U = np.column_stack([rng.uniform(0.3, 0.5, n), rng.uniform(0.2, 0.5, n), rng.uniform(500, 2000, n)])
+    A, B = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0])
+    A_vm, B_vm = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0], use_c=False)
+    for i in range(n):
+        lin = hsv.jacobian_model(atm_model, X[i], U[i], [1.0, 1.0, 1.0])
+        np.testing.assert_allclose(A[i], lin.A, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(B[i], lin.B, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(A, A_vm, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(B, B_vm, rtol=1e-12, atol=1e-12)
+
+
+# -- generated C against the VM, local against Dask ----------------------------------------------
+
+SMALL = dict(mach=[6.0, 8.0, 10.0], altitude=[80e3, 90e3], fix={"T0": 2000.0})
+
+
+@pytest.fixture(scope="module")
+def small_local(paper_vehicle):
+    return hsv.sweep(paper_vehicle, **SMALL, workers=1, chunk=4)
+
+
+def test_generated_c_equals_the_virtual_machine(paper_vehicle, small_local):
+    vm = hsv.sweep(paper_vehicle, **SMALL, workers=1, chunk=4, use_c=False)
+    assert dataset.same_result(small_local, vm) == []
+    assert np.all(small_local.status.values == "converged")
+
+
+def test_two_workers_equal_one(paper_vehicle, small_local):
+    two = hsv.sweep(paper_vehicle, **SMALL, workers=2, chunk=4)
+    assert dataset.same_result(small_local, two) == []
+
+
+def test_dask_cluster_equals_the_local_run(paper_vehicle, small_local):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        ds = hsv.sweep(paper_vehicle, **SMALL, scheduler=cluster.scheduler_address, chunk=4)
+    assert dataset.same_result(small_local, ds) == []
+
+
+def test_same_result_sees_a_difference(small_local):
+    other = small_local.copy(deep=True)
+    other["alpha"].values[0, 0] *= 1 + 1e-6
+    assert dataset.same_result(small_local, other) == ["alpha"]
+
+
+# -- the Dataset and its files --------------------------------------------------------------------
+
+def test_every_variable_has_units_and_the_attributes_say_what_it_is(small_local):
+    import casadi
+
+    for name, var in small_local.data_vars.items():
+        if name not in ("status", "reason", "method"):
+            assert var.attrs.get("units"), name
+    for name in ("mach", "altitude"):
+        assert small_local[name].attrs["units"]
+    attrs = small_local.attrs
+    assert attrs["case"] == "chavez_schmidt_1994" and len(attrs["case_hash"]) == 16
+    assert attrs["hsv_casadi_version"] == hsv.__version__ and attrs["casadi_version"] == casadi.CasadiMeta.version()
+    assert '"fix_T0_R": 2000.0' in attrs["spec"]
+    assert small_local.eigenvalues.dtype.kind == "c"
+    assert {"short_period_frequency", "elastic_damping", "phugoid_frequency", "X_alpha", "margin_T0_max"} <= set(
+        small_local.data_vars)
+
+
+def test_files_round_trip(small_local, tmp_path):
+    import xarray as xr
+    from scipy.io import loadmat
+
+    nc = dataset.write(small_local, tmp_path / "e.nc")
+    back = xr.open_dataset(nc, engine="h5netcdf").load()
+    assert dataset.same_result(small_local, back) == []
+    assert back.alpha.attrs["units"] == "rad"
+    npz = np.load(dataset.write(small_local, tmp_path / "e.npz"))
+    np.testing.assert_array_equal(npz["A"], small_local.A.values)
+    mat = loadmat(dataset.write(small_local, tmp_path / "e.mat"))
+    np.testing.assert_allclose(mat["T0"], small_local.T0.values)
+    lines = dataset.write(small_local, tmp_path / "e.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert len(lines) == 1 + small_local.status.size
+    assert "A_q_alpha" in header and "eigenvalue_0_real" in header and "X_alpha_aero" in header
+    row = dict(zip(header, lines[1].split(",")))
+    assert float(row["A_q_alpha"]) == pytest.approx(float(small_local.A.isel(mach=0, altitude=0)
+                                                          .sel(state="q", state_in="alpha")))
+    with pytest.raises(InputError):
+        dataset.write(small_local, tmp_path / "e.txt")
+    with pytest.raises(InputError):
+        dataset.write(small_local, tmp_path / "missing" / "e.nc")
+
+
+# -- the command line -----------------------------------------------------------------------------
+
+def test_cli_sweep_and_plot(cli, tmp_path):
+    out = tmp_path / "env.nc"
+    run = cli("sweep", "--mach", "7,8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
+              "--workers", "1", "--format", "json")
+    assert run.code == 0, run.err
+    assert '"converged": 2' in run.out and out.is_file()
+    png = tmp_path / "map.png"
+    run = cli("plot", str(out), "--what", "alpha", "--output", str(png))
+    assert run.code == 0, run.err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["sweep", "--mach", "5:4:1", "--altitude", "80kft", "--output", "X/e.nc"], ["--mach", "stop"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--output", "e.txt"], ["suffix"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "alpha=1", "--output", "e.nc"], ["T0"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--param", "wings=2", "--output", "e.nc"], ["wings"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--alpha", "2", "--output", "e.nc"], ["--mode fixed"]),
+    (["plot", "nothing.nc", "--output", "m.png"], ["no such file"]),
+])
+def test_cli_bad_input_is_one_line_exit_2(cli, tmp_path, argv, words):
+    from cli_run import assert_one_line_failure
+
+    argv = [a.replace("X/", str(tmp_path) + "/") if a.endswith(".nc") and a.startswith("X/") else
+            (str(tmp_path / a) if a.endswith((".nc", ".txt", ".png")) and a != "nothing.nc" else a) for a in argv]
+    assert_one_line_failure(cli(*argv), 2, *words)
+
+
+def test_ctrl_c_writes_a_valid_partial_file(cli, tmp_path, monkeypatch):
+    import xarray as xr
+
+    from hsv_casadi.sweep import runner
+
+    real = runner.iterate_chunks
+
+    def interrupted(*args, **kwargs):
+        for n, item in enumerate(real(*args, **kwargs)):
+            if n == 1:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
+    out = tmp_path / "env.nc"
+    run = cli("sweep", "--mach", "7,8,9", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
+              "--workers", "1", "--chunk", "1")
+    assert run.code == 130
+    assert "rerun the same command to resume" in run.err
+    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    assert ds.attrs["complete"] == "no"
+    assert list(ds.status.values.ravel()) == ["converged", "not-computed", "not-computed"]
+    monkeypatch.setattr(runner, "iterate_chunks", real)
+    run = cli("sweep", "--mach", "7,8,9", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
+              "--workers", "1", "--chunk", "1")
+    assert run.code == 0 and "resumed from 1 checkpointed chunks" in run.out
+    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    assert ds.attrs["complete"] == "yes" and np.all(ds.status.values == "converged")
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
+    import xarray as xr
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["--mach", "5:8:1", "--altitude", "60kft,75kft,90kft,110kft", "--fix", "T0=2000R", "--workers", "1",
+            "--chunk", "2"]
+    killed = tmp_path / "killed.nc"
+    cmd = [sys.executable, "-m", "hsv_casadi", "sweep", *args, "--output", str(killed)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    chunks: list[Path] = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        chunks = list(tmp_path.glob(".killed.nc.*.sweep/chunk_*.npz"))
+        if len(chunks) >= 2:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not killed.exists() and len(chunks) >= 2
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    assert not list(tmp_path.glob(".killed.nc.*.sweep"))  # checkpoints removed once written
+    whole = tmp_path / "whole.nc"
+    subprocess.run([*cmd[:-1], str(whole)], env=env, check=True, capture_output=True)
+    a = xr.open_dataset(killed, engine="h5netcdf").load()
+    b = xr.open_dataset(whole, engine="h5netcdf").load()
+    assert dataset.same_result(a, b) == []
+    assert set(a.status.values.ravel()) >= {"converged", "combustor-choked"}
+
+
+def test_spec_key_changes_with_the_sweep(paper_vehicle):
+    a = make_spec(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0})
+    b = make_spec(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2100.0})
+    assert a.key() != b.key() and a.key() == make_spec(paper_vehicle, mach=[8.0], altitude=[85e3],
+                                                       fix={"T0": 2000.0}).key()
+
+
+def test_vehicle_parameters_are_swept(paper_vehicle):
+    ds = hsv.sweep(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0}, params={"Iyy": [0.8e6, 1.2e6]},
+                   workers=1)
+    assert ds.status.dims == ("Iyy", "mach", "altitude")
+    assert np.all(ds.status.values == "converged")
+    # Iyy does not enter the trim; it scales the pitch row of A
+    np.testing.assert_allclose(ds.alpha.values[0], ds.alpha.values[1], rtol=1e-10)
+    qa = ds.A.sel(state="q", state_in="alpha").values
+    assert qa[0, 0, 0] / qa[1, 0, 0] == pytest.approx(1.5, rel=1e-9)
+
+
+def test_run_spec_refuses_a_bad_output_before_work(paper_vehicle, tmp_path):
+    spec = make_spec(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0})
+    with pytest.raises(InputError):
+        run_spec(spec, output=str(tmp_path / "none" / "e.nc"))
