@@ -63,7 +63,6 @@ def test_any_range_text_parses_or_is_refused_as_bad_input(text):
 GRID28 = dict(mach=np.arange(5.0, 12.01, 1.0), altitude=[60e3, 75e3, 90e3, 110e3])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
 def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, fix):
     ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)

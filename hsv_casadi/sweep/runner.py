@@ -81,7 +81,7 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
     except ImportError:
         raise InputError("--scheduler needs Dask: pip install 'hsv-casadi[distributed]'") from None
     try:
-        client = Client(scheduler, timeout=10, set_as_default=False)
+        client = Client(scheduler, timeout=10)
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
