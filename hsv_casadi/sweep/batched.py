@@ -39,6 +39,8 @@ from hsv_casadi.trim.nlp import CONTROL_SCALES
 #: Unrolled Newton steps of the square trim, and of the KKT system.
 SQUARE_STEPS = 8
 KKT_STEPS = 10
+#: Steps from a converged neighbour's trim (a close start).
+NEIGHBOUR_STEPS = 5
 #: Scales of the square unknowns (alpha [rad], delta [rad], A_D, eta) and the KKT ones (+ T0 [R]).
 SQUARE_SCALES = np.array([0.1, 0.1, 0.1, 1.0])
 KKT_SCALES = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
@@ -68,7 +70,7 @@ def _clipped(step: Any, limit: float = 1.0) -> Any:
     return step * ca.fmin(1.0, limit / (biggest + 1e-300))
 
 
-def square_function(model: VehicleModel, steps: int = SQUARE_STEPS) -> ca.Function:
+def square_function(model: VehicleModel, steps: int = SQUARE_STEPS, name: str = "trim_square") -> ca.Function:
     """``trim_square(z0, c) -> (z, r)``: ``steps`` Newton steps on the four force conditions.
 
     z = scaled (alpha, delta, A_D, eta); c = (Mach, h [ft], gamma [rad], T0 [R], p...).
@@ -92,7 +94,7 @@ def square_function(model: VehicleModel, steps: int = SQUARE_STEPS) -> ca.Functi
     x_end, _ = state_of(model, mach, h, gamma, w_end[0], w_end[3])
     g_end = model.constraints(x_end, ca.vertcat(w_end[1], w_end[2], T0), p)
     # calling the SX step Function on SX arguments inlines it: one SX graph of all the steps
-    return ca.Function("trim_square", [z0, c], [w_end, r_end, g_end], ["z0", "c"], ["w", "r", "g"])
+    return ca.Function(name, [z0, c], [w_end, r_end, g_end], ["z0", "c"], ["w", "r", "g"])
 
 
 def kkt_function(model: VehicleModel, steps: int = KKT_STEPS) -> ca.Function:
@@ -151,12 +153,14 @@ class BatchedTrim:
     model: VehicleModel
     square: ca.Function
     kkt: ca.Function
+    square_near: ca.Function
     use_c: bool = True
     _mapped: dict[str, ca.Function] = field(default_factory=dict)
 
     @classmethod
     def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
-        return cls(model, square_function(model), kkt_function(model), use_c)
+        return cls(model, square_function(model), kkt_function(model),
+                   square_function(model, NEIGHBOUR_STEPS, name="trim_square_near"), use_c)
 
     def _call(self, fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
         if n == 0:
@@ -169,10 +173,10 @@ class BatchedTrim:
             self._mapped[name] = mapped
         return _chunked(mapped, n, args)
 
-    def solve_square(self, w0: np.ndarray, c: np.ndarray) -> list[np.ndarray]:
+    def solve_square(self, w0: np.ndarray, c: np.ndarray, near: bool = False) -> list[np.ndarray]:
         """(w, r, g) of the square Newton from starts w0 (N, 4: alpha, delta, A_D, eta) at inputs
-        c (N, 4 + n_p)."""
-        return self._call(self.square, len(c), w0 / SQUARE_SCALES, c)
+        c (N, 4 + n_p); ``near``: fewer steps, for starts at a converged neighbour."""
+        return self._call(self.square_near if near else self.square, len(c), w0 / SQUARE_SCALES, c)
 
     def solve_kkt(self, w0: np.ndarray, c: np.ndarray) -> list[np.ndarray]:
         """(w, lam, F, g, H, Jr) of Newton on the KKT conditions from w0 (N, 5: alpha, delta, A_D,
@@ -215,7 +219,9 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
     """Solve every point: from each seed in turn, then from the nearest converged neighbour
     (normalised grid coordinates), repeated while points are gained.
 
-    ``solve(idx, starts) -> (w, accepted)`` solves the points ``idx`` from ``starts``.
+    ``solve(idx, starts, near) -> (w, accepted)`` solves the points ``idx`` from ``starts``
+    (``near``: the starts are converged neighbours). A later seed is tried only while no point
+    has converged (continuation from a converged neighbour is closer than any seed).
     Returns (w (N, k), accepted (N,)); w is NaN where nothing was accepted.
     """
     n = len(coords)
@@ -225,9 +231,9 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
     last_source = np.full(n, -1)
     for seed in seeds:
         todo = np.flatnonzero(~done)
-        if todo.size == 0:
+        if todo.size == 0 or np.any(done):
             break
-        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0))
+        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0), False)
         W[todo[ok]] = w[ok]
         done[todo[ok]] = True
         for _ in range(MAX_PASSES):
@@ -242,7 +248,7 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
                 break
             todo, nearest = todo[fresh], nearest[fresh]
             last_source[todo] = nearest
-            w, ok = solve(todo, W[nearest])
+            w, ok = solve(todo, W[nearest], True)
             if not np.any(ok):
                 continue
             W[todo[ok]] = w[ok]

@@ -195,15 +195,15 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         return ok
 
     if square:
-        def solve(idx: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            w, r, g = tools.batched.solve_square(starts, c[idx])
+        def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
+            w, r, g = tools.batched.solve_square(starts, c[idx], near)
             W5 = np.column_stack([w[:, :3], c[idx, 3], w[:, 3]])
             ok = (np.max(np.abs(r), axis=1) <= 1e-11) & inside(W5, g, strict=False)
             return w, ok
 
         seeds = np.array(SEEDS)
     else:
-        def solve(idx: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
             w, _lam, F, g, H, Jr = tools.batched.solve_kkt(starts, c[idx])
             ok = (np.max(np.abs(F[:, 5:]), axis=1) <= 1e-13) & (np.max(np.abs(F[:, :5]), axis=1) <= 1e-11)
             ok &= inside(w, g, strict=True) & _strict_minimum(H, Jr)

@@ -1,0 +1,204 @@
+"""Sweep benchmark (issue 7): --mode fixed Jacobians and --mode trim on a 10,000-point grid.
+
+In one run, each figure as a ratio against a baseline of the same run:
+
+* graph size: SX instructions of f and of the dense [A B] Jacobian, fixed freestream and
+  atmosphere (the lean graph of hsv_casadi/model/vehicle.py);
+* --mode fixed: Jacobian (A, B) points/s at N random points of the envelope for a Python
+  loop over the casadi Function, ``map(N)`` on the virtual machine, ``map(N, "thread", 2)``
+  and the generated C (``hsv.linearize_batch``), against the operation-count limit
+  (instructions x points / the machine's scalar rate, measured here on a generated-C chain
+  of multiply-adds); and the whole ``hsv.sweep(mode="fixed")`` (A, B, the 32 split
+  derivatives, margins, eigenvalues) on a 100 x 100 grid;
+* --mode trim: ``hsv.sweep`` over Mach 5-12 x 60-110 kft (100 x 100 = 10,000 points), T0
+  fixed at 2000 R, with 1 and 2 workers, ``diagnosis="quick"`` (the batched path only) and,
+  with ``--full``, ``diagnosis="full"`` (IPOPT and the physical diagnosis at every point the
+  batched path leaves); against a loop of python-control ``find_operating_point`` on the
+  equivalent 6 x 6 system (benchmarks/bench_trim.py) at every 50th point of the same grid.
+  Each converged trim is verified from f (residual <= 1e-9, every validity margin held).
+
+``--map PATH.png`` also draws the trimmable map of the 10,000-point grid. Nothing is
+asserted; read the ratios (benchmarks/README.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from _common import check_output, machine, print_table, write_json
+
+import hsv_casadi as hsv
+from hsv_casadi.codegen import compiled
+from hsv_casadi.linearize import jacobian_function
+
+GRID = {"mach": np.linspace(5.0, 12.0, 100), "altitude": np.linspace(60e3, 110e3, 100)}
+T0 = 2000.0
+
+
+def _best(fn: Any, repeat: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def scalar_rate(repeat: int) -> float:
+    """Scalar instructions/s of generated C on this machine: a chain of multiply-adds, mapped."""
+    x = ca.SX.sym("x")
+    y = x
+    for i in range(1500):
+        y = y * (1.0 + 1e-7 * (i % 7)) + 1e-9
+    fn = ca.Function("chain", [x], [y])
+    n = 4096
+    mapped = compiled(fn.map(n))
+    arg = np.linspace(0.0, 1.0, n)[None, :]
+    t = _best(lambda: mapped(arg), repeat)
+    return fn.n_instructions() * n / t
+
+
+def envelope_points(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(11)
+    h = rng.uniform(60e3, 110e3, n)
+    V = rng.uniform(5.0, 12.0, n) * np.asarray(hsv.atmosphere.us1976(h)[3])
+    a = rng.uniform(-0.12, 0.0, n)
+    X = np.column_stack([h, V * np.cos(a), a, a, np.zeros(n), rng.uniform(0, 1.2, n), np.zeros(n)])
+    U = np.column_stack([rng.uniform(0.35, 0.5, n), rng.uniform(0.2, 0.6, n), np.full(n, T0)])
+    return X, U, np.array([1.0, 1.0, 1.0])
+
+
+def bench_fixed(model: Any, repeat: int, rate: float) -> dict[str, Any]:
+    n = 20_000
+    X, U, p = envelope_points(n)
+    fn = jacobian_function(model)
+    loop_n = 2000
+
+    def loop() -> None:
+        for i in range(loop_n):
+            fn(X[i], U[i], p)
+
+    P = np.broadcast_to(p, (n, 3))
+    vm = fn.map(n)
+    th = fn.map(n, "thread", 2)
+    t_loop = _best(loop, max(1, repeat // 3)) / loop_n
+    t_vm = _best(lambda: vm(X.T, U.T, P.T), repeat) / n
+    t_th = _best(lambda: th(X.T, U.T, P.T), repeat) / n
+    t_c = _best(lambda: hsv.linearize_batch(model, X, U, p), repeat) / n
+    instr = fn.n_instructions()
+    limit = rate / instr
+    rows = {"python loop": t_loop, "map serial (VM)": t_vm, "map thread 2 (VM)": t_th,
+            "generated C (linearize_batch)": t_c}
+    out = {"instructions": instr, "limit_points_per_s": limit, "points": n,
+           "backends": {k: {"points_per_s": 1 / v, "fraction_of_limit": (1 / v) / limit,
+                            "vs_python_loop": t_loop / v} for k, v in rows.items()}}
+    print_table(f"--mode fixed: [A B] Jacobians, {instr} instructions; operation-count limit {limit:,.0f} points/s "
+                f"(scalar rate {rate:.3g} instructions/s)",
+                ["backend", "points/s", "x python loop", "fraction of limit"],
+                [[k, f"{1 / v:,.0f}", f"{t_loop / v:.1f}", f"{(1 / v) / limit:.2f}"] for k, v in rows.items()])
+    sweeps = {}
+    for workers in (1, 2):
+        t = _best(lambda w=workers: hsv.sweep(mode="fixed", **GRID, workers=w, chunk=2500), max(1, repeat // 3))
+        sweeps[workers] = 10_000 / t
+    out["sweep_fixed_points_per_s"] = sweeps
+    print_table("hsv.sweep(mode='fixed') on 100 x 100 points (A, B, 32 split derivatives, margins, eigenvalues)",
+                ["workers", "points/s"], [[w, f"{r:,.0f}"] for w, r in sweeps.items()])
+    return out
+
+
+def baseline_loop(model: Any) -> dict[str, Any]:
+    """python-control find_operating_point (bench_trim's 6 x 6 system) at every 50th grid point."""
+    from bench_trim import START, Problem, nlsys_for, solve_A, unknowns
+
+    vehicle = model.vehicle
+    mm, hh = np.meshgrid(GRID["mach"], GRID["altitude"], indexing="ij")
+    pts = list(zip(mm.ravel()[::50], hh.ravel()[::50]))
+    converged = 0
+    t0 = time.perf_counter()
+    for mach, h in pts:
+        prob = Problem(model, vehicle, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), T0)
+        op = solve_A(prob, nlsys_for(prob), START)
+        x, u = np.asarray(op.states, dtype=float), np.asarray(op.inputs, dtype=float)
+        r = prob.residual(x, u)
+        converged += bool(max(abs(v) for v in r.values()) <= hsv.RESIDUAL_TOLERANCE) and np.all(
+            np.isfinite(unknowns(x, u)))
+    t = time.perf_counter() - t0
+    return {"points": len(pts), "seconds": t, "points_per_s": len(pts) / t, "converged": converged,
+            "converged_per_s": converged / t}
+
+
+def bench_trim(model: Any, full: bool, map_path: str | None) -> dict[str, Any]:
+    res: dict[str, Any] = {}
+    hsv.sweep(mach=[8.0], altitude=[85e3], fix={"T0": T0}, workers=1)  # build and cache the generated C
+    rows = []
+    datasets = {}
+    for diagnosis in ("quick", "full") if full else ("quick",):
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            ds = hsv.sweep(**GRID, fix={"T0": T0}, workers=workers, diagnosis=diagnosis)
+            t = time.perf_counter() - t0
+            status = ds.status.values.ravel()
+            conv = int(np.sum(status == "converged"))
+            assert np.all(ds.residual.values.ravel()[status == "converged"] <= 1e-9)
+            key = f"{diagnosis}, {workers} worker{'s' if workers > 1 else ''}"
+            res[key] = {"seconds": t, "converged": conv, "points": int(status.size),
+                        "converged_per_s": conv / t, "points_per_s": status.size / t,
+                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))}}
+            rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}"])
+            datasets[diagnosis] = ds
+    base = baseline_loop(model)
+    res["find_operating_point loop"] = base
+    rows.append([f"python-control find_operating_point loop ({base['points']} points)",
+                 f"{base['seconds']:.2f}", base["converged"], f"{base['converged_per_s']:,.1f}",
+                 f"{base['points_per_s']:,.1f}"])
+    print_table("--mode trim on Mach 5-12 x 60-110 kft (100 x 100 points), T0 = 2000 R",
+                ["run", "s", "converged", "converged/s", "points/s"], rows)
+    for key, r in res.items():
+        if "converged_per_s" in r and key != "find_operating_point loop":
+            r["vs_find_operating_point"] = r["converged_per_s"] / base["converged_per_s"]
+    if map_path:
+        from hsv_casadi.plots import plot_envelope
+
+        plot_envelope(datasets["full" if full else "quick"], "trimmable", map_path)
+        print(f"trimmable map written to {map_path}")
+    return res
+
+
+def graph_sizes() -> dict[str, Any]:
+    vehicle = hsv.load_case("chavez_schmidt_1994")
+    out = {}
+    for mode in ("fixed", "atmosphere"):
+        model = hsv.build_model(vehicle, freestream=mode)
+        out[mode] = {"f": model.f.n_instructions(), "AB": jacobian_function(model).n_instructions()}
+    print_table("graph sizes (SX instructions; f_jac also returns xdot)", ["freestream", "f", "[A B] + f"],
+                [[k, v["f"], v["AB"]] for k, v in out.items()])
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--output", default=None, help="also write the results as JSON")
+    p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--full", action="store_true", help="also run diagnosis='full' on the 10,000-point grid")
+    p.add_argument("--map", default=None, help="draw the trimmable map of the grid to this .png")
+    args = p.parse_args(argv)
+    check_output(args.output)
+    model = hsv.build_model(hsv.load_case("chavez_schmidt_1994"), freestream="atmosphere")
+    results: dict[str, Any] = {"machine": machine(), "graph": graph_sizes()}
+    rate = scalar_rate(args.repeat)
+    results["scalar_rate_instructions_per_s"] = rate
+    results["fixed"] = bench_fixed(model, args.repeat, rate)
+    results["trim"] = bench_trim(model, args.full, args.map)
+    if args.output:
+        write_json(args.output, results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
