@@ -93,13 +93,31 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
         fig.colorbar(mesh, ax=ax, label=label)
         title = label
     kinds = [k for k in np.unique(status) if k not in (good, "valid", "converged")]
+    from matplotlib.patches import Patch
+
+    handles = []
+    big = max(4, status.size // 100)  # regions labelled in place; every kind is in the legend
     for i, kind in enumerate(kinds):
+        n_kind = int(np.sum(status == kind))
+        handles.append(Patch(facecolor="white", edgecolor="k", hatch=_HATCHES[i % len(_HATCHES)],
+                             label=f"{kind} ({n_kind})"))
         mask = (status == kind).astype(float)
         ax.contourf(mach, alt_kft, mask, levels=[0.5, 1.5], colors="none", hatches=[_HATCHES[i % len(_HATCHES)]])
         ax.contour(mach, alt_kft, mask, levels=[0.5], colors="k", linewidths=0.6)
-        jj, ii = np.nonzero(mask)
-        ax.text(float(np.mean(mach[ii])), float(np.mean(alt_kft[jj])), kind, ha="center", va="center",
-                fontsize=8, bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
+        from scipy.ndimage import label as regions
+
+        labelled, n_regions = regions(mask > 0.5)
+        for r in range(1, n_regions + 1):
+            jj, ii = np.nonzero(labelled == r)
+            if ii.size < big:
+                continue
+            # the region's point nearest its centroid (inside the region, even for an L shape)
+            k = int(np.argmin((ii - ii.mean()) ** 2 + (jj - jj.mean()) ** 2))
+            ax.text(float(mach[ii[k]]), float(alt_kft[jj[k]]), kind, ha="center", va="center", fontsize=8,
+                    bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
+    if handles:
+        ax.legend(handles=handles, loc="upper right", fontsize=8, title="no trim (points)", title_fontsize=8,
+                  framealpha=0.9)
     ax.set_xlabel("Mach [-]")
     ax.set_ylabel("altitude [kft]")
     ax.set_title(f"{ds.attrs.get('case', '')}: {title}" + (f" ({note})" if note else ""), fontsize=10)
