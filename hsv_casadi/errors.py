@@ -28,3 +28,7 @@ class PhysicsError(RuntimeError):
     def __init__(self, message: str, limit: str = "") -> None:
         super().__init__(message)
         self.limit = limit
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during long work that saved what it had: the message says what and how to resume."""

@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hsv_casadi.cli.trim import add_trim_commands
 
     add_trim_commands(sub)
+    from hsv_casadi.cli.sweep import add_sweep_commands
+
+    add_sweep_commands(sub)
     return parser
 
 
@@ -163,6 +166,7 @@ def _main(argv: Sequence[str] | None) -> int:
         if args.output is not None:
             check_output_path(args.output)  # refused before any work
         # CasADi prints and warns through Python's sys.stdout and sys.stderr: neither is shown
+        args.user_stderr = sys.stderr  # for progress a long command shows; everything else is held back
         with contextlib.redirect_stdout(held_back), contextlib.redirect_stderr(held_back):
             report, code = args.handler(args)
         text = report.render(args.format)
@@ -183,8 +187,8 @@ def _main(argv: Sequence[str] | None) -> int:
     except _input_errors() as exc:
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prefix}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"{prefix}: {exc}" if str(exc) else f"{prefix}: interrupted", file=sys.stderr)
         return 130
 
 

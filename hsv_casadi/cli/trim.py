@@ -163,6 +163,13 @@ _CLI_WORDS = (
     (re.compile(r"\bflight_path\b"), "--flight-path"),
     (re.compile(r"\bobjective='?([\w-]+)'?"), r"--objective \1"),
     (re.compile(r"\(free\)"), "(--free)"),
+    (re.compile(r"\bmode='(\w+)'"), r"--mode \1"),
+    (re.compile(r"\bdiagnosis='(\w+)'"), r"--diagnosis \1"),
+    (re.compile(r"\bparams\['(\w+)'\]"), r"--param \1"),
+    (re.compile(r"\bfix_T0\b"), "--fix T0"),
+    (re.compile(r"\bT0 in the operating point\b"), "--t0"),
+    (re.compile(r"the operating point \(alpha, delta, A_D, T0, eta\)"),
+     "the operating point (--alpha, --delta, --ad, --t0, --eta)"),
 )
 
 
