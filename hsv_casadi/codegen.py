@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -118,3 +119,68 @@ def clear_loaded() -> None:
     _LOADED.clear()
     with contextlib.suppress(Exception):
         _WARNED.clear()
+
+
+class BlockEvaluator:
+    """A per-point Function evaluated over many points through one ``casadi.FunctionBuffer``.
+
+    The point's inputs are packed into one vector and its outputs densified into one, so N
+    points are an (N, n_in) array in and an (N, n_out) array out, shared with CasADi without
+    conversions. Points go in blocks of ``block`` through the compiled per-point C
+    (:func:`compiled`) mapped over ``threads`` threads (CasADi's ``map(block, "thread", k)``),
+    or the VM where there is no compiler or ``use_c`` is False. A call of a casadi Function
+    with numpy arguments costs more in conversions than a compiled block evaluates, so this is
+    the fast path of every batched evaluation (``linearize_batch``, sweeps).
+    Not thread-safe: calls are serialised by a lock.
+    """
+
+    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1, use_c: bool = True) -> None:
+        import threading
+
+        import numpy as np
+
+        args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+        outs = fn.call(args)
+        self.in_sizes = [a.numel() for a in args]
+        self.out_sizes = [fn.size1_out(i) * fn.size2_out(i) for i in range(fn.n_out())]
+        flat = ca.Function(fn.name() + "_point", [ca.vertcat(*(ca.vec(a) for a in args))],
+                           [ca.densify(ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs)))])
+        point = compiled(flat) if (use_c and codegen_enabled()) else flat
+        self.uses_c = point.class_name() == "External"
+        self.block = int(block)
+        self.threads = max(1, int(threads))
+        mapped = point.map(self.block, "thread", self.threads) if self.threads > 1 else point.map(self.block)
+        self.function = mapped
+        self._in = np.zeros((self.block, sum(self.in_sizes)))
+        self._out = np.zeros((self.block, sum(self.out_sizes)))
+        self._buffer, self._eval = mapped.buffer()
+        # casadi's stub lists a size argument that its Python wrapper takes from the buffer itself
+        self._buffer.set_arg(0, memoryview(self._in))  # type: ignore[call-arg, arg-type]
+        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
+        self._lock = threading.Lock()
+
+    def __call__(self, W: Any) -> Any:
+        """Outputs at N points: W (N, n_in) packed inputs -> (N, n_out) packed dense outputs
+        (each output column-major, in the Function's output order)."""
+        import numpy as np
+
+        W = np.asarray(W, dtype=float)
+        n = W.shape[0]
+        res = np.empty((n, self._out.shape[1]))
+        with self._lock:
+            for start in range(0, n, self.block):
+                m = min(n, start + self.block) - start
+                self._in[:m] = W[start:start + m]
+                if m < self.block:
+                    self._in[m:] = W[start + m - 1]  # padding: a valid point, results dropped
+                self._eval()
+                res[start:start + m] = self._out[:m]
+        return res
+
+    def split(self, res: Any) -> list[Any]:
+        """The packed outputs of :meth:`__call__` as one (N, size) array per output."""
+        out, k = [], 0
+        for size in self.out_sizes:
+            out.append(res[:, k:k + size])
+            k += size
+        return out

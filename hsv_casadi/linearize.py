@@ -12,6 +12,7 @@ inputs and outputs, and the coordinates it is in, so that a user can read
 
 from __future__ import annotations
 
+import os
 import threading
 import weakref
 from dataclasses import dataclass, field
@@ -202,33 +203,18 @@ def jacobian_function(model: VehicleModel) -> ca.Function:
 _BATCH_BLOCK = 1024
 
 
-def _batch_function(model: VehicleModel, n: int, use_c: bool) -> Any:
-    """A callable (X.T, U.T, P.T) -> (A, B, xdot) over n points, each output horizontally
-    concatenated as a casadi map returns it: the compiled map of a fixed block size (the last
-    block padded), or the virtual machine's map of size n."""
-    fn = jacobian_function(model)
-    if not use_c:
-        return fn.map(n)
-    from hsv_casadi.codegen import compiled
+_BATCH: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int], Any]] = weakref.WeakKeyDictionary()
 
-    mapped = compiled(fn.map(_BATCH_BLOCK))
 
-    def call(Xt: np.ndarray, Ut: np.ndarray, Pt: np.ndarray) -> tuple[np.ndarray, ...]:
-        outs: list[list[np.ndarray]] = [[], [], []]
-        for start in range(0, n, _BATCH_BLOCK):
-            m = min(n, start + _BATCH_BLOCK) - start
-            args = []
-            for a in (Xt, Ut, Pt):
-                block = a[:, start:start + m]
-                if m < _BATCH_BLOCK:
-                    block = np.hstack([block, np.repeat(block[:, -1:], _BATCH_BLOCK - m, axis=1)])
-                args.append(np.ascontiguousarray(block))
-            for k, res in enumerate(mapped(*args)):
-                res = np.asarray(res, dtype=float)
-                outs[k].append(res[:, :m * (res.shape[1] // _BATCH_BLOCK)])
-        return tuple(np.hstack(o) for o in outs)
+def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int) -> Any:
+    """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator`, built once."""
+    from hsv_casadi.codegen import BlockEvaluator
 
-    return call
+    cache = _BATCH.setdefault(model, {})
+    key = (use_c, threads)
+    if key not in cache:
+        cache[key] = BlockEvaluator(jacobian_function(model), block=_BATCH_BLOCK, threads=threads, use_c=use_c)
+    return cache[key]
 
 
 def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
@@ -261,13 +247,14 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
     return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
 
 
-def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *,
-                    use_c: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool = True,
+                    threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).
 
-    Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units. The map runs as
-    generated C (:func:`hsv_casadi.codegen.compiled`, one library per map size) where a C
-    compiler exists and ``use_c``, else on CasADi's virtual machine; both give the same result.
+    Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units. Points are evaluated in
+    blocks through a FunctionBuffer over generated C (:class:`hsv_casadi.codegen.BlockEvaluator`)
+    on ``threads`` threads (default: every core) where a C compiler exists and ``use_c``, else on
+    CasADi's virtual machine; both give the same result.
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     U = np.atleast_2d(np.asarray(U, dtype=float))
@@ -281,7 +268,9 @@ def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *,
                          f"got {X.shape}, {U.shape}, {P.shape}")
     if n == 0:
         return np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
-    A, B, _ = _batch_function(model, n, use_c)(X.T, U.T, P.T)
-    A = np.asarray(A, dtype=float).reshape(nx, n, nx).transpose(1, 0, 2)
-    B = np.asarray(B, dtype=float).reshape(nx, n, nu).transpose(1, 0, 2)
-    return A, B
+    if threads is None:
+        threads = os.cpu_count() or 1
+    ev = _batch_evaluator(model, use_c, threads)
+    A, B, _ = ev.split(ev(np.hstack([X, U, P])))
+    # each output column-major per point: A[i, j] at j * 7 + i
+    return A.reshape(n, nx, nx).transpose(0, 2, 1), B.reshape(n, nu, nx).transpose(0, 2, 1)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.codegen import compiled
+from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.derivatives import row_name, row_order, row_unit
 from hsv_casadi.model.vehicle import CONTROLS, PARTS, STATES, VehicleModel
 from hsv_casadi.trim.diagnosis import RESIDUAL_TOLERANCE
@@ -81,32 +81,18 @@ class PointEvaluator:
 
     BLOCK = 512
 
-    def __init__(self, model: VehicleModel, *, use_c: bool = True) -> None:
+    def __init__(self, model: VehicleModel, *, use_c: bool = True, threads: int = 1) -> None:
         self.model = model
         self.fn = point_function(model)
         self.layout = Layout(model.constraints.size1_out(0)).slices()
-        mapped = self.fn.map(self.BLOCK, "serial")
-        self.mapped = compiled(mapped) if use_c else mapped
+        # blocks through a FunctionBuffer over the compiled point (no numpy <-> casadi conversions)
+        self.evaluator = BlockEvaluator(self.fn, block=self.BLOCK, threads=threads, use_c=use_c)
 
     def __call__(self, X: np.ndarray, U: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
         """The named outputs at N points: X (N, 7), U (N, 3), P (N, n_p)."""
         n = len(X)
         width = self.fn.size1_out(0)
-        if n == 0:
-            flat = np.zeros((0, width))
-        else:
-            blocks = []
-            for start in range(0, n, self.BLOCK):
-                sl = slice(start, min(n, start + self.BLOCK))
-                m = sl.stop - sl.start
-                args = []
-                for a in (X, U, P):
-                    block = a[sl]
-                    if m < self.BLOCK:
-                        block = np.vstack([block, np.repeat(block[-1:], self.BLOCK - m, axis=0)])
-                    args.append(np.ascontiguousarray(block.T))
-                blocks.append(np.asarray(self.mapped(*args), dtype=float).T[:m])
-            flat = np.vstack(blocks)
+        flat = np.zeros((0, width)) if n == 0 else self.evaluator(np.hstack([X, U, P]))
         lay = self.layout
         return {
             "xdot": flat[:, lay["xdot"]], "g": flat[:, lay["g"]], "mach": flat[:, lay["mach"]][:, 0],
