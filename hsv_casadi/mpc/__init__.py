@@ -1,5 +1,48 @@
-"""Embedding the model in MPC: discrete models (and, to come, OCPs and exporters)."""
+"""Embedding the model in MPC: discrete models, forms for MPC tools, outputs, scaling, OCPs, export.
+
+* :mod:`~hsv_casadi.mpc.discretize`: ``discretize(model, dt)`` (RK4 step F and its Jacobians),
+  ``discretize_linear(lin, dt)`` (exact zero-order hold);
+* :mod:`~hsv_casadi.mpc.forms`: the model for acados, do-mpc, rockit/Opti;
+* :mod:`~hsv_casadi.mpc.outputs`: named output Functions y(x, u, p) for path constraints;
+* :mod:`~hsv_casadi.mpc.scaling`: scaled variables about a trim;
+* :mod:`~hsv_casadi.mpc.ocp`: ``ocp(model, trim_point, horizon, dt, Q, R, ...)``, a ready
+  linear, real-time-iteration or IPOPT MPC;
+* :mod:`~hsv_casadi.mpc.simulate`: closed and open loop on the nonlinear plant;
+* :mod:`~hsv_casadi.mpc.export`: serialized Functions, C with a Makefile, A/B as .mat and JSON.
+
+User documentation: docs/mpc.md.
+"""
 
 from hsv_casadi.mpc.discretize import DiscreteLinearModel, DiscreteModel, discretize, discretize_linear
+from hsv_casadi.mpc.forms import AcadosFields, acados_model, dompc_model, dompc_rhs, rhs_function, symbols
+from hsv_casadi.mpc.ocp import Controller, IpoptMPC, LinearMPC, MPCStep, NonlinearMPC, ocp
+from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_functions
+from hsv_casadi.mpc.scaling import Scaling, scaling
+from hsv_casadi.mpc.simulate import Trajectory, closed_loop, open_loop
 
-__all__ = ["DiscreteLinearModel", "DiscreteModel", "discretize", "discretize_linear"]
+__all__ = [
+    "OUTPUT_UNITS",
+    "AcadosFields",
+    "Controller",
+    "DiscreteLinearModel",
+    "DiscreteModel",
+    "IpoptMPC",
+    "LinearMPC",
+    "MPCStep",
+    "NonlinearMPC",
+    "Scaling",
+    "Trajectory",
+    "acados_model",
+    "closed_loop",
+    "discretize",
+    "discretize_linear",
+    "dompc_model",
+    "dompc_rhs",
+    "ocp",
+    "open_loop",
+    "output_function",
+    "output_functions",
+    "rhs_function",
+    "scaling",
+    "symbols",
+]
