@@ -1,0 +1,121 @@
+"""do-mpc closing the loop on the vehicle at Mach 8, 85,000 ft (needs the ``mpc`` extra).
+
+The model goes to do-mpc as a discrete-time model whose right-hand side is our RK4 step
+Function F(x, u, p) (``hsv_casadi.mpc.discretize``) with the states and inputs named as
+ours; the validity margins of ``model.constraints`` become do-mpc nonlinear constraints
+(``set_nl_cons``), the bounds come from ``model.bounds`` and the scaling from
+``model.scales``. An alpha-error integral state gives offset-free tracking, and the terminal
+cost is the LQR cost-to-go of the trim's linear model, both as in ``hsv_casadi.mpc.ocp``.
+do-mpc solves the NLP with IPOPT at each sample (its own warm start), so the horizon here is
+20 samples (0.4 s) to keep the run short. The plant is our nonlinear model at a finer RK4 step:
+
+    python examples/dompc_mpc.py
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from mpc_common import DT, Setup, report, run_scenarios, setup
+
+from hsv_casadi import mpc
+from hsv_casadi.model.vehicle import CONTROLS, STATES
+
+HORIZON_DOMPC = 20
+
+
+@dataclass
+class Step:
+    u: np.ndarray
+    solve_time: float
+
+
+class DoMPCController:
+    """do-mpc's MPC on the discrete model, with the step(x, reference) of hsv_casadi.mpc's controllers."""
+
+    def __init__(self, s: Setup, horizon: int = HORIZON_DOMPC) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # do-mpc warns that its optional PyTorch part is absent
+            import do_mpc
+        self.trim_point, self.dt, self.p = s.trim, DT, np.asarray(s.trim.p, dtype=float)
+        model, tp = s.model, s.trim
+        ref = mpc.ocp(model, tp, horizon=horizon, dt=DT, method="linear")  # weights, scaling, LQR terminal cost
+        sc = ref.scaling
+        F = mpc.discretize(model, DT).F
+        m = do_mpc.model.Model("discrete", "SX")
+        x = ca.vertcat(*(m.set_variable("_x", n) for n in STATES))
+        z = m.set_variable("_x", "alpha_integral")
+        u = ca.vertcat(*(m.set_variable("_u", n) for n in CONTROLS))
+        alpha_ref = m.set_variable("_tvp", "alpha_ref")
+        x_next = F(x, u, ca.DM(self.p))
+        for i, n in enumerate(STATES):
+            m.set_rhs(n, x_next[i])
+        a = STATES.index("alpha")
+        r_hat = (alpha_ref - sc.x0[a]) / sc.s_x[a]
+        m.set_rhs("alpha_integral", z + DT * ((x[a] - sc.x0[a]) / sc.s_x[a] - r_hat))
+        e = ca.vertcat((x - ca.DM(sc.x0)) / ca.DM(sc.s_x), z)
+        e[a] -= r_hat
+        du = (u - ca.DM(sc.u0)) / ca.DM(sc.s_u)
+        margins = model.constraints(x, u, ca.DM(self.p))
+        m.set_expression("stage_cost", ca.bilin(ca.DM(np.diag(ref.q)), e, e) + ca.bilin(ca.DM(np.diag(ref.r)), du, du))
+        m.set_expression("terminal_cost", ca.bilin(ca.DM(ref.P), e, e))
+        m.set_expression("margins", margins / ca.DM(model.constraint_scales))
+        m.setup()
+        c = do_mpc.controller.MPC(m)
+        c.settings.n_horizon = horizon
+        c.settings.t_step = DT
+        c.settings.store_full_solution = False
+        c.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
+        c.set_objective(lterm=m.aux["stage_cost"], mterm=m.aux["terminal_cost"])
+        c.set_rterm(delta=0.0, A_D=0.0, T0=0.0)
+        for n in CONTROLS:
+            lo, hi = model.bounds[n]
+            c.bounds["lower", "_u", n], c.bounds["upper", "_u", n] = lo, hi
+            c.scaling["_u", n] = model.scales[n]
+        for n in STATES:
+            c.scaling["_x", n] = model.scales[n]
+        for n in ("alpha", "q", "eta", "eta_dot"):
+            lo, hi = model.bounds[n]
+            c.bounds["lower", "_x", n], c.bounds["upper", "_x", n] = lo, hi
+        for i, n in enumerate(model.constraint_names):
+            c.set_nl_cons(n, -m.aux["margins"][i], ub=0.0)
+        self._alpha_ref = float(tp.alpha)
+        tvp = c.get_tvp_template()
+
+        def tvp_fun(_t: float) -> Any:
+            tvp["_tvp", :, "alpha_ref"] = self._alpha_ref
+            return tvp
+
+        c.set_tvp_fun(tvp_fun)
+        c.setup()
+        self.controller, self.scaling, self.z = c, sc, 0.0
+        x0 = np.append(tp.x, 0.0)
+        c.x0 = x0
+        c.u0 = np.asarray(tp.controls, dtype=float)
+        c.set_initial_guess()
+
+    def step(self, x: Any, reference: Mapping[str, float] | None = None) -> Step:
+        t0 = time.perf_counter()
+        self._alpha_ref = float(reference["alpha"]) if reference else float(self.trim_point.alpha)
+        xa = np.append(np.asarray(x, dtype=float), self.z).reshape(-1, 1)
+        u = np.asarray(self.controller.make_step(xa), dtype=float).ravel()
+        a = STATES.index("alpha")
+        sc = self.scaling
+        self.z += DT * ((xa[a, 0] - sc.x0[a]) / sc.s_x[a] - (self._alpha_ref - sc.x0[a]) / sc.s_x[a])
+        return Step(u, time.perf_counter() - t0)
+
+
+def main() -> int:
+    s = setup()
+    return report(s, run_scenarios(s, lambda: DoMPCController(s)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
