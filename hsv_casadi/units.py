@@ -36,6 +36,7 @@ INTERNAL_UNIT: dict[str, str] = {
     "inertia_per_width": "slug*ft^2/ft",
     "gas_constant": "ft^2/(s^2*R)",
     "dimensionless": "-",
+    "time": "s",
 }
 
 #: unit suffix -> (dimension, factor to the internal unit)
@@ -68,6 +69,8 @@ UNITS: dict[str, tuple[str, float]] = {
     "kg_m2_per_m": ("inertia_per_width", SLUG_PER_KG * FT_PER_M),
     "ft2_per_s2_R": ("gas_constant", 1.0),
     "J_per_kg_K": ("gas_constant", FT_PER_M**2 / RANKINE_PER_KELVIN),
+    "s": ("time", 1.0),
+    "ms": ("time", 1e-3),
 }
 
 #: Spellings accepted on the command line besides the suffixes above.

@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     from hsv_casadi.cli.trim import add_trim_commands
 
     add_trim_commands(sub)
+    from hsv_casadi.cli.export import add_export_command
+
+    add_export_command(sub)
     return parser
 
 
@@ -206,12 +209,13 @@ def _main(argv: Sequence[str] | None) -> int:
     prefix = f"{PROG} {args.command}"
     held_back = io.StringIO()
     try:
-        if args.output is not None:
+        writes_directory = getattr(args, "output_is_directory", False)  # export writes its own files
+        if args.output is not None and not writes_directory:
             check_output_path(args.output)  # refused before any work
         with contextlib.redirect_stdout(held_back):
             report, code = args.handler(args)
-        text = report.render(args.format)
-        if args.output is not None and code == 0:
+        text = report.render("table" if writes_directory else args.format)
+        if args.output is not None and code == 0 and not writes_directory:
             report.write(args.output)  # atomic; a refused path fails before anything is printed
         try:
             sys.stdout.write(text.rstrip("\n") + "\n")

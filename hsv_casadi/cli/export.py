@@ -1,0 +1,56 @@
+"""The ``export`` command: trim, then write the model for MPC code outside Python.
+
+``hsv-casadi export --format casadi|c|acados|mat [trim options] [--dt 0.02s] --output DIR``
+(:mod:`hsv_casadi.mpc.export`). ``--format`` here names what is written into DIR, which must
+exist; stdout lists the files written. No trim, no files (exit 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from hsv_casadi.cli.options import add_case_option
+from hsv_casadi.cli.trim import add_condition_options
+from hsv_casadi.errors import InputError
+from hsv_casadi.output.report import Report, format_table
+from hsv_casadi.units import parse_quantity
+
+
+def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
+    from hsv_casadi.cli.reports import trim_report
+    from hsv_casadi.cli.trim import _solve
+    from hsv_casadi.mpc.export import check_directory, export
+
+    if args.output is None:
+        raise InputError("--output DIR is required: the directory to write into")
+    check_directory(args.output)  # refused before any work
+    dt = parse_quantity(args.dt, "time", "s", what="--dt")
+    if not dt > 0.0:
+        raise InputError(f"--dt {args.dt}: the sample time must be > 0 s")
+    vehicle, model, tp = _solve(args)
+    if not tp.converged:
+        report = trim_report(vehicle, tp, None)
+        report.error = f"no trim to export about: {tp.message}"
+        return report, 1
+    out = export(model, tp, args.output, args.format, dt=dt)
+    rows = [[name, str((out.directory / name).stat().st_size)] for name in out.files]
+    table = (f"exported ({args.format}) at Mach {tp.mach:g}, h = {tp.x[0]:.0f} ft, dt = {dt:g} s, "
+             f"case {out.manifest['case']} (hash {out.manifest['case_hash']}), CasADi {out.manifest['casadi_version']}"
+             f" into {out.directory}\n" + format_table(["file", "bytes"], rows))
+    return Report(table, {"directory": str(out.directory), "files": list(out.files), "manifest": out.manifest}), 0
+
+
+def add_export_command(sub: Any) -> None:
+    e = sub.add_parser("export", help="trim, then export the model for MPC tools (casadi, C, acados, .mat)",
+                       description="Trim at the flight condition, then write into DIR: serialized CasADi "
+                       "Functions (casadi), generated C with a header and Makefile (c), the acados model "
+                       "Functions (acados), or A, B continuous and discrete as .mat and JSON (mat); each with "
+                       "manifest.json (versions, case hash, operating point, units).")
+    add_case_option(e)
+    add_condition_options(e)
+    e.add_argument("--format", choices=("casadi", "c", "acados", "mat"), default="casadi",
+                   help="what to write (default: casadi)")
+    e.add_argument("--dt", default="0.02s", help="sample time of the discrete model (bare number: s), default 0.02s")
+    e.add_argument("--output", metavar="DIR", default=None, help="existing directory to write into (required)")
+    e.set_defaults(handler=_cmd_export, output_is_directory=True)
