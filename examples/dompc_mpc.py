@@ -95,9 +95,15 @@ class DoMPCController:
 
         c.set_tvp_fun(tvp_fun)
         c.setup()
-        self.controller, self.scaling, self.z = c, sc, 0.0
-        x0 = np.append(tp.x, 0.0)
-        c.x0 = x0
+        self.controller, self.scaling = c, sc
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the integral state and start the next run from the trim (do-mpc's initial guess)."""
+        c, tp = self.controller, self.trim_point
+        self.z = 0.0
+        c.reset_history()
+        c.x0 = np.append(tp.x, 0.0)
         c.u0 = np.asarray(tp.controls, dtype=float)
         c.set_initial_guess()
 
@@ -114,7 +120,7 @@ class DoMPCController:
 
 def main() -> int:
     s = setup()
-    return report(s, run_scenarios(s, lambda: DoMPCController(s)))
+    return report(s, run_scenarios(s, DoMPCController(s)))
 
 
 if __name__ == "__main__":

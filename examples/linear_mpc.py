@@ -23,7 +23,7 @@ def controller(s: Setup) -> mpc.Controller:
 
 def main() -> int:
     s = setup()
-    return report(s, run_scenarios(s, lambda: controller(s)))
+    return report(s, run_scenarios(s, controller(s)))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ every control bound, state bound and validity margin holds at every sample.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,14 +58,16 @@ def run_open_loop(s: Setup) -> Trajectory:
     return open_loop(s.model, perturbed(s), s.trim.controls, DURATION, DT, p=s.trim.p)
 
 
-def run_scenarios(s: Setup, controller: Callable[[], Any]) -> dict[str, Trajectory]:
-    """Both closed-loop scenarios at each k_aero of the plant; ``controller()`` builds a fresh one."""
+def run_scenarios(s: Setup, controller: Any) -> dict[str, Trajectory]:
+    """Both closed-loop scenarios at each k_aero of the plant, ``controller.reset()`` before each."""
     runs: dict[str, Trajectory] = {}
     step_ref = {"alpha": s.trim.alpha + PERTURBATION}
     for k in K_AERO:
         p = np.array([k, 1.0, 1.0])
-        runs[f"perturbation k_aero={k:g}"] = closed_loop(s.model, controller(), perturbed(s), DURATION, p_plant=p)
-        runs[f"step k_aero={k:g}"] = closed_loop(s.model, controller(), s.trim.x, DURATION, p_plant=p,
+        controller.reset()
+        runs[f"perturbation k_aero={k:g}"] = closed_loop(s.model, controller, perturbed(s), DURATION, p_plant=p)
+        controller.reset()
+        runs[f"step k_aero={k:g}"] = closed_loop(s.model, controller, s.trim.x, DURATION, p_plant=p,
                                                  reference=lambda _t: step_ref)
     return runs
 

@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         plot(s, args.plot)
         print(f"wrote {args.plot}")
         return 0
-    return report(s, run_scenarios(s, lambda: controller(s)))
+    return report(s, run_scenarios(s, controller(s)))
 
 
 if __name__ == "__main__":

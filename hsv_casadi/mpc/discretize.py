@@ -11,8 +11,9 @@ and code-generates), together with its Jacobians ``F_jac(x, u, p) -> (A_d, B_d)`
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -42,6 +43,36 @@ def _check_dt(dt: float, substeps: int) -> None:
         raise InputError(f"dt = {dt!r} s: the sample time must be a positive finite number of seconds")
     if not (isinstance(substeps, int) and substeps >= 1):
         raise InputError(f"substeps = {substeps!r}: a whole number >= 1")
+
+
+def rk4(f: ca.Function, x: Any, u: Any, p: Any, dt: float, substeps: int = 1) -> Any:
+    """``substeps`` classical RK4 steps of ``xdot = f(x, u, p)`` over ``dt``, the control held."""
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = f(x, u, p)
+        k2 = f(x + 0.5 * h * k1, u, p)
+        k3 = f(x + 0.5 * h * k2, u, p)
+        k4 = f(x + h * k3, u, p)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+_STEPS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[float, int], ca.Function]] = weakref.WeakKeyDictionary()
+
+
+def step_function(model: VehicleModel, dt: float, substeps: int = 1) -> ca.Function:
+    """The RK4 step ``F(x, u, p) -> x_next`` alone (no Jacobians), built once per model, dt and substeps."""
+    _check_dt(dt, substeps)
+    cache = _STEPS.setdefault(model, {})
+    key = (float(dt), substeps)
+    if key not in cache:
+        f = model.f
+        x = ca.SX.sym("x", f.size1_in(0))
+        u = ca.SX.sym("u", f.size1_in(1))
+        p = ca.SX.sym("p", f.size1_in(2))
+        cache[key] = ca.Function("F", [x, u, p], [ca.cse(rk4(f, x, u, p, dt, substeps))], ["x", "u", "p"],
+                                 ["x_next"])
+    return cache[key]
 
 
 def discretize(model: VehicleModel, dt: float, method: Method = "rk4", substeps: int = 1) -> DiscreteModel:

@@ -49,7 +49,7 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.discretize import discretize_linear
+from hsv_casadi.mpc.discretize import discretize_linear, rk4
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.scaling import Scaling, scaling
 from hsv_casadi.trim.result import TrimPoint
@@ -334,18 +334,6 @@ class LinearMPC(_Controller):
         return self.last
 
 
-def _rk4(f: ca.Function, x: Any, u: Any, p: Any, dt: float, substeps: int) -> Any:
-    """``substeps`` classical RK4 steps of xdot = f(x, u, p) over ``dt``, control held."""
-    h = dt / substeps
-    for _ in range(substeps):
-        k1 = f(x, u, p)
-        k2 = f(x + 0.5 * h * k1, u, p)
-        k3 = f(x + 0.5 * h * k2, u, p)
-        k4 = f(x + h * k3, u, p)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
-
-
 def stage_function(model: VehicleModel, sc: Scaling, dt: float, margin_rows: list[int],
                    margin_scales: np.ndarray, substeps: int = 1) -> ca.Function:
     """``stage(x_hat, u_hat, p) -> (A, B, x_hat_next, c, C_x, C_u)``: one RK4 step of the scaled
@@ -353,7 +341,7 @@ def stage_function(model: VehicleModel, sc: Scaling, dt: float, margin_rows: lis
     xh = ca.SX.sym("x_hat", len(STATES))
     uh = ca.SX.sym("u_hat", len(CONTROLS))
     p = ca.SX.sym("p", model.f.size1_in(2))
-    xk = _rk4(sc.f_hat, xh, uh, p, dt, substeps)
+    xk = rk4(sc.f_hat, xh, uh, p, dt, substeps)
     x = ca.DM(sc.x0) + ca.DM(sc.s_x) * xh
     u = ca.DM(sc.u0) + ca.DM(sc.s_u) * uh
     c = model.constraints(x, u, p)[margin_rows] / ca.DM(margin_scales) if margin_rows else ca.SX(0, 1)
@@ -475,7 +463,7 @@ class IpoptMPC(_Controller):
         par = ca.SX.sym("par", na + 1 + self.p.size)  # x0 (augmented), alpha reference, p
         x0, r, p = par[:na], par[na], par[na + 1:]
         xs, us, ps = ca.SX.sym("x_hat", n), ca.SX.sym("u_hat", nu), ca.SX.sym("p", self.p.size)
-        Fs = ca.Function("F_hat", [xs, us, ps], [ca.cse(_rk4(sc.f_hat, xs, us, ps, self.dt, 1))])
+        Fs = ca.Function("F_hat", [xs, us, ps], [ca.cse(rk4(sc.f_hat, xs, us, ps, self.dt, 1))])
         xu = ca.SX.sym("x_hat", n)
         uu = ca.SX.sym("u_hat", nu)
         cfun = ca.Function("c", [xu, uu, p],

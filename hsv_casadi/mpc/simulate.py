@@ -18,7 +18,7 @@ import numpy as np
 
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.discretize import discretize
+from hsv_casadi.mpc.discretize import step_function
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +46,7 @@ class Trajectory:
 
 
 def _plant(model: VehicleModel, dt: float, substeps: int) -> Any:
-    return discretize(model, dt, substeps=substeps).F
+    return step_function(model, dt, substeps)
 
 
 def _finish(model: VehicleModel, t: np.ndarray, X: np.ndarray, U: np.ndarray, times: list[float],

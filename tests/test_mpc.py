@@ -1,0 +1,220 @@
+"""The MPC API: forms for the tools, outputs, scaling, the QP solver and the controllers."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hsv_casadi as hsv
+from hsv_casadi import mpc
+from hsv_casadi.mpc.qp import DenseQP
+
+
+@pytest.fixture(scope="module")
+def setup(paper_vehicle):
+    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+    tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
+    return model, tp
+
+
+def _perturbed(tp, d_alpha=0.01, d_q=0.02):
+    x = np.array(tp.x)
+    x[2] += d_alpha
+    x[4] += d_q
+    return x
+
+
+def test_acados_fields_are_the_model(setup):
+    model, tp = setup
+    a = mpc.acados_model(model)
+    assert set(a.as_dict()) == {"name", "x", "u", "p", "xdot", "f_expl_expr", "f_impl_expr", "con_h_expr"}
+    x = _perturbed(tp)
+    fe = ca.Function("fe", [a.x, a.u, a.p], [a.f_expl_expr, a.con_h_expr])
+    fi = ca.Function("fi", [a.xdot, a.x, a.u, a.p], [a.f_impl_expr])
+    xdot, h = (np.asarray(v).ravel() for v in fe(x, tp.controls, tp.p))
+    assert np.array_equal(xdot, np.asarray(model.f(x, tp.controls, tp.p)).ravel())
+    assert np.array_equal(h, np.asarray(model.constraints(x, tp.controls, tp.p)).ravel())
+    assert np.all(np.asarray(fi(xdot, x, tp.controls, tp.p)) == 0.0)
+    assert a.x_names == hsv.STATES and a.h_names == model.constraint_names
+    assert [a.x[i].name() for i in range(7)] == list(hsv.STATES)
+
+
+def test_dompc_model_has_our_rhs(setup):
+    model, tp = setup
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
+        pytest.importorskip("do_mpc")
+        m = mpc.dompc_model(model, tp.p)
+    x = _perturbed(tp)
+    rhs = ca.Function("rhs", [m.x, m.u], [m._rhs])  # do-mpc keeps the stacked rhs here
+    got = np.asarray(rhs(x, tp.controls)).ravel()
+    assert np.allclose(got, np.asarray(model.f(x, tp.controls, tp.p)).ravel(), rtol=1e-14, atol=0)
+    assert list(m.x.keys())[:7] == list(hsv.STATES)
+
+
+def test_rhs_function_is_f_for_opti(setup):
+    model, tp = setup
+    opti = ca.Opti()
+    X = opti.variable(7, 2)
+    f = mpc.rhs_function(model)
+    opti.subject_to(X[:, 1] == X[:, 0] + 0.01 * f(X[:, 0], tp.controls, tp.p))
+    assert f is model.f
+
+
+def test_outputs(setup):
+    model, tp = setup
+    fns = mpc.output_functions(model)
+    assert set(fns) == set(mpc.OUTPUT_UNITS)
+    x = _perturbed(tp)
+    u, p = tp.controls, tp.p
+    assert float(fns["alpha"](x, u, p)) == x[2] and float(fns["q"](x, u, p)) == x[4]
+    out = model.outputs(x=x, u=u, p=p)
+    assert float(fns["mach"](x, u, p)) == float(out["mach"])
+    assert float(fns["thrust"](x, u, p)) == float(out["thrust_lbf_per_ft"])
+    assert float(fns["dynamic_pressure"](x, u, p)) == float(out["q_inf"])
+    assert np.array_equal(np.asarray(fns["margins"](x, u, p)), np.asarray(model.constraints(x, u, p)))
+    # level flight: the body-normal load factor is cos(theta); a station ahead adds q_dot x_s / g
+    n0 = float(fns["load_factor"](tp.x, u, p))
+    assert n0 == pytest.approx(math.cos(tp.x[3]), rel=1e-9)
+    q_dot = float(model.f(x, u, p)[4])
+    n_nose = float(mpc.output_functions(model, station_ft=60.0)["load_factor"](x, u, p))
+    assert n_nose - float(fns["load_factor"](x, u, p)) == pytest.approx(q_dot * 60.0 / 32.2, rel=1e-9)
+    y = mpc.output_function(model)
+    assert y.size1_out(0) == 6 + len(model.constraint_names)
+    with pytest.raises(hsv.InputError, match="unknown output"):
+        mpc.output_function(model, ("alpha", "lift"))
+
+
+def test_scaling(setup):
+    model, tp = setup
+    sc = mpc.scaling(model, tp.x, tp.controls)
+    x = _perturbed(tp)
+    xh, uh = sc.scale_x(x), sc.scale_u(tp.controls * 1.01)
+    assert np.allclose(sc.unscale_x(xh), x, rtol=1e-15) and np.allclose(sc.unscale_u(uh), tp.controls * 1.01)
+    got = np.asarray(sc.f_hat(xh, uh, tp.p)).ravel() * sc.s_x
+    ref = np.asarray(model.f(x, tp.controls * 1.01, tp.p)).ravel()
+    assert np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+    lin = hsv.linearize(model, tp)
+    A_hat, _ = sc.scale_linear(lin.A, lin.B)
+    # the unscaled A mixes ft, ft/s, rad and R: its condition number drops by more than 1e5
+    assert np.linalg.cond(A_hat) < 1e-5 * np.linalg.cond(lin.A)
+    with pytest.raises(hsv.InputError):
+        mpc.scaling(model, tp.x[:3], tp.controls)
+
+
+def test_dense_qp_matches_qpoases():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        n, m = int(rng.integers(2, 30)), int(rng.integers(1, 40))
+        M = rng.standard_normal((n, n))
+        H = M @ M.T + 0.1 * np.eye(n)
+        G = np.vstack([np.eye(n), rng.standard_normal((m, n))])
+        g = 3 * rng.standard_normal(n)
+        lb, ub = -rng.random(n + m), rng.random(n + m)
+        lb[rng.random(n + m) < 0.3] = -np.inf
+        res = DenseQP(H, G).solve(g, lb, ub)
+        S = ca.conic("S", "qpoases", {"h": ca.DM(H).sparsity(), "a": ca.DM(G).sparsity()}, {"printLevel": "none"})
+        ref = np.asarray(S(h=H, g=g, a=G, lba=lb, uba=ub)["x"]).ravel()
+
+        def cost(z, H=H, g=g):
+            return 0.5 * z @ H @ z + g @ z
+
+        assert cost(res.z) == pytest.approx(cost(ref), rel=1e-7, abs=1e-9)
+        assert res.max_violation <= 1e-8
+
+
+def test_linear_mpc_without_active_constraints_is_the_lqr(setup):
+    """With the Riccati cost-to-go on the last node, the unconstrained finite-horizon MPC is the LQR."""
+    from scipy.linalg import solve_discrete_are
+
+    model, tp = setup
+    c = mpc.ocp(model, tp, horizon=50, dt=0.02, method="linear")
+    x = _perturbed(tp, 1e-4, 1e-4)
+    step = c.step(x)
+    assert step.active == 0
+    A, B, Q, R = c.A_trim, c.B_trim, np.diag(c.q), np.diag(c.r)
+    P = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    u_lqr = c.scaling.unscale_u(-K @ np.append(c.scaling.scale_x(x), 0.0))
+    assert np.allclose(step.u, u_lqr, rtol=1e-8, atol=1e-10)
+    assert step.predicted_x.shape == (51, 7) and step.predicted_u.shape == (50, 3)
+    assert np.allclose(step.predicted_x[0], x)
+
+
+def test_controllers_hold_the_trim(setup):
+    model, tp = setup
+    for method in ("linear", "rti"):
+        c = mpc.ocp(model, tp, horizon=20, dt=0.02, method=method)
+        for _ in range(3):
+            u = c.step(tp.x).u
+        assert np.allclose(u, tp.controls, rtol=1e-9, atol=1e-9), method
+
+
+def test_rti_agrees_with_linear_mpc_for_small_perturbations(setup):
+    model, tp = setup
+    x = _perturbed(tp, 1e-5, 0.0)
+    u_lin = mpc.ocp(model, tp, horizon=50, dt=0.02, method="linear").step(x).u
+    u_rti = mpc.ocp(model, tp, horizon=50, dt=0.02, method="rti").step(x).u
+    du_lin, du_rti = u_lin - tp.controls, u_rti - tp.controls
+    # RK4 against the exact zero-order hold, and the nonlinearity: 1e-3 of the correction
+    assert np.allclose(du_rti, du_lin, rtol=0, atol=1e-3 * np.max(np.abs(du_lin / c_scale(model))) * c_scale(model))
+
+
+def c_scale(model):
+    return np.array([model.scales[n] for n in hsv.CONTROLS])
+
+
+def test_ipopt_fallback_stabilises(setup):
+    model, tp = setup
+    c = mpc.ocp(model, tp, horizon=10, dt=0.02, method="ipopt")
+    tr = mpc.closed_loop(model, c, _perturbed(tp, math.radians(0.5), 0.0), 1.0)
+    err = np.abs(tr.state("alpha") - tp.alpha)
+    assert err[-1] < 0.3 * err[0]  # a 10-sample horizon: slower than the 50-sample RTI, but stable
+    assert tr.margins.min() >= 0.0
+
+
+def test_open_loop_diverges(setup):
+    model, tp = setup
+    tr = mpc.open_loop(model, _perturbed(tp, math.radians(1.0), 0.0), tp.controls, 2.0, 0.02, p=tp.p)
+    assert np.abs(tr.state("alpha")[-1] - tp.alpha) > 10 * math.radians(1.0)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(horizon=st.one_of(st.integers(max_value=0), st.floats(allow_nan=True), st.just("50")),
+       dt=st.one_of(st.floats(max_value=0.0), st.just(math.inf), st.just(math.nan)))
+def test_ocp_refuses_bad_horizon_or_dt(setup, horizon, dt):
+    model, tp = setup
+    with pytest.raises(hsv.InputError):
+        mpc.ocp(model, tp, horizon=horizon, dt=0.02, method="linear")
+    with pytest.raises(hsv.InputError):
+        mpc.ocp(model, tp, horizon=10, dt=dt, method="linear")
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(name=st.text(min_size=1, max_size=8).filter(lambda s: s not in (*hsv.STATES, "alpha_integral")),
+       weight=st.one_of(st.floats(max_value=-1e-300), st.just(math.nan), st.just(math.inf)))
+def test_ocp_refuses_bad_weights(setup, name, weight):
+    model, tp = setup
+    with pytest.raises(hsv.InputError, match="Q"):
+        mpc.ocp(model, tp, horizon=5, Q={name: 1.0}, method="linear")
+    with pytest.raises(hsv.InputError, match="Q"):
+        mpc.ocp(model, tp, horizon=5, Q={"alpha": weight}, method="linear")
+    with pytest.raises(hsv.InputError, match="R"):
+        mpc.ocp(model, tp, horizon=5, R={"delta": 0.0}, method="linear")
+
+
+def test_ocp_refuses_unknown_constraints_method_and_reference(setup):
+    model, tp = setup
+    with pytest.raises(hsv.InputError, match="constraints"):
+        mpc.ocp(model, tp, horizon=5, constraints=("choked",), method="linear")
+    with pytest.raises(hsv.InputError, match="method"):
+        mpc.ocp(model, tp, horizon=5, method="sqp")  # type: ignore[arg-type]
+    c = mpc.ocp(model, tp, horizon=5, method="linear")
+    with pytest.raises(hsv.InputError, match="reference"):
+        c.step(tp.x, {"q": 0.1})
