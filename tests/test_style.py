@@ -16,7 +16,7 @@ def test_ruff_is_clean():
     ruff = shutil.which("ruff")
     if ruff is None:
         pytest.fail("ruff is not installed: it is part of the [test] extra")
-    result = subprocess.run([ruff, "check", "hsv_casadi", "tests", "benchmarks"], cwd=ROOT,
+    result = subprocess.run([ruff, "check", "hsv_casadi", "tests", "benchmarks", "examples"], cwd=ROOT,
                             capture_output=True, text=True, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
 

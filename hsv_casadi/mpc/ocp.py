@@ -470,7 +470,7 @@ class IpoptMPC(_Controller):
                            [self.model.constraints(ca.DM(sc.x0) + ca.DM(sc.s_x) * xu,
                                                    ca.DM(sc.u0) + ca.DM(sc.s_u) * uu, p)[self.margin_rows]
                             / ca.DM(self.margin_scales) if self.margin_rows else ca.SX(0, 1)])
-        J = 0
+        J: Any = 0
         g = [X[:, 0] - x0]
         lbg, ubg = [np.zeros(na)], [np.zeros(na)]
         Qd = ca.DM(np.diag(self.q))

@@ -60,7 +60,7 @@ def closed_loop(model: VehicleModel, controller: Any, x0: Any, duration: float, 
                 substeps: int = 4, reference: Callable[[float], Mapping[str, float]] | None = None) -> Trajectory:
     """Run ``controller.step(x, reference(t))`` against the nonlinear plant for ``duration`` [s]."""
     dt = controller.dt
-    K = int(round(duration / dt))
+    K = round(duration / dt)
     p = np.asarray(controller.p if p_plant is None else p_plant, dtype=float)
     F = _plant(model, dt, substeps)
     X = np.zeros((K + 1, len(STATES)))
@@ -83,7 +83,7 @@ def closed_loop(model: VehicleModel, controller: Any, x0: Any, duration: float, 
 def open_loop(model: VehicleModel, x0: Any, u: Any, duration: float, dt: float, *, p: Any,
               substeps: int = 4) -> Trajectory:
     """The nonlinear plant from ``x0`` with the control held at ``u`` (e.g. the trim's)."""
-    K = int(round(duration / dt))
+    K = round(duration / dt)
     p = np.asarray(p, dtype=float)
     F = _plant(model, dt, substeps).mapaccum(K)
     U = np.tile(np.asarray(u, dtype=float).ravel(), (K, 1))
