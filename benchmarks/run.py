@@ -12,6 +12,7 @@ from pathlib import Path
 
 import bench_linearize
 import bench_model
+import bench_mpc
 import bench_trim
 from _common import check_output, machine, parser, write_json
 
@@ -25,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
     check_output(args.output)
     results = {"machine": machine()}
     t0 = time.perf_counter()
-    for name, module in (("model", bench_model), ("trim", bench_trim), ("linearize", bench_linearize)):
+    for name, module in (("model", bench_model), ("trim", bench_trim), ("linearize", bench_linearize),
+                         ("mpc", bench_mpc)):
         print(f"\n=== {name} ===")
         t = time.perf_counter()
         results[name] = module.run(args.repeat)

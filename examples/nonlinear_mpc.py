@@ -38,21 +38,20 @@ def plot(s: Setup, path: str) -> None:
     ol = run_open_loop(s)
     cl = closed_loop(s.model, controller(s), perturbed(s), 5.0)
     fig, axes = plt.subplots(5, 1, figsize=(7.5, 9.0), sharex=True)
+    # the open loop is drawn until its alpha is 5 deg off (it diverges, and the model leaves its validity)
+    off = np.abs(ol.state("alpha") - s.trim.alpha) > math.radians(5.0)
+    n_ol = int(np.argmax(off)) if off.any() else ol.t.size
     rows = [("alpha", "alpha [deg]", True), ("q", "q [deg/s]", True), ("eta", "eta [-]", False),
             ("delta", "delta [deg]", True), ("T0", "T0 [R]", False)]
     for ax, (name, label, deg) in zip(axes, rows):
         conv = math.degrees(1.0) if deg else 1.0
-        for tr, style, lab in ((ol, "--", "open loop (trim controls held)"), (cl, "-", "NMPC (RTI), closed loop")):
+        for tr, n, style, lab in ((ol, n_ol, "--", "open loop (trim controls held)"),
+                                  (cl, cl.t.size, "-", "NMPC (RTI), closed loop")):
             if name in ("delta", "T0"):
-                y = tr.control(name) * conv
-                t = tr.t[:-1]
+                y, t = tr.control(name) * conv, tr.t[:-1]
             else:
-                y = tr.state(name) * conv
-                t = tr.t
-            keep = np.isfinite(y) & (np.abs(y - y[0]) < 50 * max(1e-9, np.nanmax(np.abs(cl.state("alpha")
-                                                                                      - s.trim.alpha)) * conv))
-            ax.plot(t[keep] if name not in ("delta", "T0") else t, y[keep] if name not in ("delta", "T0") else y,
-                    style, label=lab)
+                y, t = tr.state(name) * conv, tr.t
+            ax.plot(t[:n], y[:n], style, label=lab)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     axes[0].set_ylim(math.degrees(s.trim.alpha) - 1.0, math.degrees(s.trim.alpha) + 3.0)

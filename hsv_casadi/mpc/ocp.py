@@ -58,8 +58,8 @@ Method = Literal["linear", "rti", "ipopt"]
 ALPHA = STATES.index("alpha")
 
 #: Default weights on the scaled states (and the alpha-error integral), and on the scaled controls.
-DEFAULT_Q: dict[str, float] = {"h": 0.0, "u": 1e-4, "alpha": 100.0, "theta": 0.0, "q": 1.0, "eta": 1.0,
-                               "eta_dot": 0.01, "alpha_integral": 1000.0}
+DEFAULT_Q: dict[str, float] = {"h": 0.0, "u": 1e-4, "alpha": 100.0, "theta": 0.0, "q": 1.0, "eta": 10.0,
+                               "eta_dot": 1.0, "alpha_integral": 1000.0}
 DEFAULT_R: dict[str, float] = {"delta": 3.0, "A_D": 30.0, "T0": 30.0}
 #: States whose bounds the OCP keeps by default (the validity margins are kept too).
 DEFAULT_STATE_BOUNDS = ("alpha", "q", "eta", "eta_dot")
@@ -175,6 +175,7 @@ class _Controller:
         self.terminal = terminal
         self.z = 0.0  # the integral of the alpha error (scaled), the controller's own state
         self.last: MPCStep | None = None
+        single_threaded_blas()  # finds the BLAS libraries now (about 10 ms), not in the first step
 
     @property
     def na(self) -> int:

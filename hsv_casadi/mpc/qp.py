@@ -45,6 +45,8 @@ class DenseQP:
         self.L = np.linalg.cholesky(0.5 * (H + H.T))
         self.G = None if G is None else np.asarray(G, dtype=float)
         self.V = None if self.G is None else solve_triangular(self.L, self.G.T, lower=True)
+        #: G H^-1 G' for constant constraints: the working set's systems and G z without products by G
+        self.M = None if self.V is None else self.V.T @ self.V
         self.tol = tol
         self.max_iter = max_iter
         self.active: tuple[int, ...] = ()
@@ -68,7 +70,6 @@ class DenseQP:
         lam = np.zeros(0)
         max_iter = self.max_iter or 4 * (self.n + G.shape[0])
         it = 0
-        z = z0
         if signed:
             lam, signed = self._warm_multipliers(G, Gz0, lb, ub, signed)
         while True:
@@ -76,8 +77,7 @@ class DenseQP:
             if it > max_iter:
                 raise PhysicsError(f"the MPC's QP did not converge in {max_iter} active-set iterations",
                                    limit="qp iterations")
-            z = z0 if not signed else z0 - self._hinv_gt(G, signed, lam)
-            Gz = G @ z
+            Gz = self._gz(G, Gz0, signed, lam)
             viol_up = Gz - ub
             viol_lo = lb - Gz
             for a in signed:  # the working set holds as equalities
@@ -109,6 +109,7 @@ class DenseQP:
                 if not signed:
                     break
         self.active = tuple(signed)
+        z = z0 if not signed else z0 - self._hinv_gt(G, signed, lam)
         Gz = G @ z
         violation = float(max(np.max(Gz - ub, initial=0.0), np.max(lb - Gz, initial=0.0)))
         return QPResult(z, self.active, it, violation)
@@ -126,10 +127,30 @@ class DenseQP:
         V = self._v(G, [abs(a) - 1 for a in signed])
         return V * np.array([1.0 if a > 0 else -1.0 for a in signed])[None, :]
 
+    def _constant(self, G: np.ndarray) -> bool:
+        return self.M is not None and G is self.G
+
+    def _gz(self, G: np.ndarray, Gz0: np.ndarray, signed: list[int], lam: np.ndarray) -> np.ndarray:
+        """G z at z = z0 - H^-1 G_W' (sigma lam)."""
+        if not signed:
+            return Gz0.copy()
+        if self._constant(G):
+            assert self.M is not None
+            rows = [abs(a) - 1 for a in signed]
+            sigma = np.array([1.0 if a > 0 else -1.0 for a in signed])
+            return Gz0 - self.M[:, rows] @ (sigma * lam)
+        return G @ (-self._hinv_gt(G, signed, lam)) + Gz0
+
     def _multipliers(self, G: np.ndarray, Gz0: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                      signed: list[int]) -> np.ndarray:
-        V = self._signed_v(G, signed)
-        M = V.T @ V
+        if self._constant(G):
+            assert self.M is not None
+            rows = [abs(a) - 1 for a in signed]
+            sigma = np.array([1.0 if a > 0 else -1.0 for a in signed])
+            M = self.M[np.ix_(rows, rows)] * np.outer(sigma, sigma)
+        else:
+            V = self._signed_v(G, signed)
+            M = V.T @ V
         M[np.diag_indices_from(M)] += 1e-12 * max(1.0, float(np.trace(M)) / len(signed))
         return cho_solve(cho_factor(M), self._rhs(Gz0, lb, ub, signed))
 

@@ -1,0 +1,135 @@
+"""MPC benchmark at the Mach 8, 85,000 ft trim (US 1976): model evaluations and MPC step times.
+
+Two parts, one run (benchmarks/README.md):
+
+* **evaluations**: ``f`` and the Jacobian ``[A B]`` (``f_jac``) through the Python
+  Function (one call), through ``Function.map(50)`` (per point) and through generated,
+  compiled C (``hsv_casadi.codegen.compiled``, one call and mapped); the RK4 step's
+  Jacobians (``F_jac``) likewise. Ratios against the one-call Python Function of the same
+  graph;
+* **MPC step** (horizon 50, dt 0.02 s): the solve time of every sample of a closed loop on
+  the nonlinear plant (RK4, 4 substeps per sample), median and worst, for the linear MPC
+  (``method="linear"``), the real-time-iteration NMPC (``method="rti"``), the same
+  multiple-shooting NLP solved by IPOPT at each sample (``method="ipopt"``, warm-started:
+  the general fallback and the baseline, the issue's 40 ms at best), and do-mpc (IPOPT,
+  horizon 20, the example's settings) when installed. Each is run on the 1 deg alpha
+  perturbation and on the 1 deg command step (k_aero = 1); IPOPT and do-mpc over the first
+  second only (they are slow).
+
+Targets (issue 8): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
+Run ``python benchmarks/bench_mpc.py [--output results.json] [--repeat N]``. Nothing is
+asserted; read the ratios.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from _common import bench_main, fmt_time, machine, measure, print_table
+
+import hsv_casadi as hsv
+from hsv_casadi import mpc
+from hsv_casadi.codegen import compiled
+from hsv_casadi.linearize import jacobian_function
+
+MACH, ALTITUDE_FT = 8.0, 85000.0
+HORIZON, DT = 50, 0.02
+LINEAR_TARGET_S, NMPC_MEDIAN_TARGET_S, NMPC_WORST_TARGET_S = 1e-3, 5e-3, 20e-3
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _evaluations(model: hsv.VehicleModel, tp: hsv.TrimPoint, repeat: int) -> tuple[list[list[Any]], dict]:
+    x, u, p = tp.x, tp.controls, tp.p
+    X = np.tile(np.asarray(x)[:, None], (1, HORIZON))
+    U = np.tile(np.asarray(u)[:, None], (1, HORIZON))
+    F_jac = mpc.discretize(model, DT).F_jac
+    rows, out = [], {}
+    for label, fn in (("f", model.f), ("[A B] = f_jac", jacobian_function(model)), ("RK4 F_jac", F_jac)):
+        c_fn = compiled(fn)
+        mapped = fn.map(HORIZON)
+        c_mapped = compiled(mapped)
+        t_py = measure(f"{label} Function", lambda fn=fn: fn(x, u, p), repeat=repeat, number=20)
+        t_c = measure(f"{label} C", lambda c_fn=c_fn: c_fn(x, u, p), repeat=repeat, number=20)
+        t_map = measure(f"{label} map(50)", lambda m=mapped: m(X, U, p), repeat=repeat, number=2)
+        t_cmap = measure(f"{label} C map(50)", lambda m=c_mapped: m(X, U, p), repeat=repeat, number=5)
+        per = {"Function": t_py.median, "C": t_c.median, "map(50) per point": t_map.median / HORIZON,
+               "C map(50) per point": t_cmap.median / HORIZON}
+        for k, v in per.items():
+            rows.append([label, k, fmt_time(v), f"{v / t_py.median:.3f}"])
+        out[label] = {k: v * 1e3 for k, v in per.items()} | {"ratios_to_Function": {
+            k: v / t_py.median for k, v in per.items()}, "instructions": fn.n_instructions()}
+    return rows, out
+
+
+def _closed_loop_times(s: Any, ctrl: Any, duration: float) -> dict[str, np.ndarray]:
+    from mpc_common import perturbed
+
+    ref = {"alpha": s.trim.alpha + math.radians(1.0)}
+    ctrl.reset()
+    a = mpc.closed_loop(s.model, ctrl, perturbed(s), duration).solve_times
+    ctrl.reset()
+    b = mpc.closed_loop(s.model, ctrl, s.trim.x, duration, reference=lambda _t: ref).solve_times
+    return {"perturbation": np.asarray(a), "step": np.asarray(b)}
+
+
+def run(repeat: int | None = None) -> dict[str, Any]:
+    repeat = repeat or 15
+    sys.path.insert(0, str(EXAMPLES))
+    import mpc_common
+
+    s = mpc_common.setup()
+    model, tp = s.model, s.trim
+    rows, evals = _evaluations(model, tp, repeat)
+    print_table(f"Evaluations at the trim (median of {repeat}; ratio = time / one Function call)",
+                ["graph", "how", "time per point", "ratio"], rows)
+
+    controllers: list[tuple[str, Any, float]] = [
+        ("linear (condensed QP)", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="linear"), 5.0),
+        ("NMPC, RTI", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="rti"), 5.0),
+        ("IPOPT, warm-started (baseline)", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="ipopt"), 1.0),
+    ]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import dompc_mpc
+
+            controllers.append(("do-mpc (IPOPT, horizon 20)", dompc_mpc.DoMPCController(s), 1.0))
+    except ImportError:
+        print("do-mpc is not installed (the mpc extra): its row is skipped")
+    step_rows, steps = [], {}
+    medians: dict[str, float] = {}
+    for name, ctrl, duration in controllers:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            times = _closed_loop_times(s, ctrl, duration)
+        allt = np.concatenate(list(times.values()))
+        medians[name] = float(np.median(allt))
+        steps[name] = {k: {"median_ms": float(np.median(v)) * 1e3, "worst_ms": float(v.max()) * 1e3,
+                           "samples": int(v.size)} for k, v in times.items()}
+        for k, v in times.items():
+            step_rows.append([name, k, v.size, fmt_time(float(np.median(v))), fmt_time(float(v.max()))])
+    base = medians["IPOPT, warm-started (baseline)"]
+    print_table(f"MPC step, horizon {HORIZON}, dt {DT} s, closed loop on the nonlinear plant (k_aero = 1)",
+                ["controller", "scenario", "samples", "median", "worst"], step_rows)
+    print_table("Ratios of the median step to IPOPT's", ["controller", "median / IPOPT"],
+                [[n, f"{m / base:.4f}"] for n, m in medians.items()])
+    lin = np.concatenate([[v["median_ms"], v["worst_ms"]] for v in steps["linear (condensed QP)"].values()])
+    rti = steps["NMPC, RTI"]
+    targets = {
+        "linear median <= 1 ms": bool(max(v["median_ms"] for v in steps["linear (condensed QP)"].values()) <= 1.0),
+        "linear worst <= 1 ms": bool(max(lin[1::2]) <= 1.0),
+        "NMPC median <= 5 ms": bool(max(v["median_ms"] for v in rti.values()) <= 5.0),
+        "NMPC worst <= 20 ms": bool(max(v["worst_ms"] for v in rti.values()) <= 20.0),
+    }
+    print_table("Targets (issue 8)", ["target", "met"], [[k, v] for k, v in targets.items()])
+    return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps,
+            "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
+
+
+if __name__ == "__main__":
+    sys.exit(bench_main(__doc__, run))
