@@ -12,7 +12,7 @@ Two parts, one run (benchmarks/README.md):
   (``method="linear"``), the real-time-iteration NMPC (``method="rti"``), the same
   multiple-shooting NLP solved by IPOPT at each sample (``method="ipopt"``, warm-started:
   the general fallback and the baseline, the issue's 40 ms at best), and do-mpc (IPOPT,
-  horizon 20, the example's settings) when installed. Each is run on the 1 deg alpha
+  horizon 10, the example's settings) when installed. Each is run on the 1 deg alpha
   perturbation and on the 1 deg command step (k_aero = 1); IPOPT and do-mpc over the first
   second only (they are slow).
 
@@ -98,7 +98,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
             warnings.simplefilter("ignore")
             import dompc_mpc
 
-            controllers.append(("do-mpc (IPOPT, horizon 20)", dompc_mpc.DoMPCController(s), 1.0))
+            controllers.append(("do-mpc (IPOPT, horizon 10)", dompc_mpc.DoMPCController(s), 1.0))
     except ImportError:
         print("do-mpc is not installed (the mpc extra): its row is skipped")
     step_rows, steps = [], {}

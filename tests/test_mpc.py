@@ -218,3 +218,17 @@ def test_ocp_refuses_unknown_constraints_method_and_reference(setup):
     c = mpc.ocp(model, tp, horizon=5, method="linear")
     with pytest.raises(hsv.InputError, match="reference"):
         c.step(tp.x, {"q": 0.1})
+
+
+def test_docs_mpc_example_runs():
+    """The Python block of docs/mpc.md runs as written and meets the issue's settling criterion."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "mpc.md").read_text()
+    block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert len(block.strip().splitlines()) <= 10
+    scope: dict = {}
+    exec(compile(block.replace("print(", "_result = ("), "docs/mpc.md", "exec"), scope)
+    err_deg, min_margin, median_s = scope["_result"]
+    assert abs(err_deg) < 0.05 and min_margin >= 0.0 and median_s > 0.0
