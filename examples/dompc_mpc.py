@@ -7,7 +7,8 @@ ours; the validity margins of ``model.constraints`` become do-mpc nonlinear cons
 ``model.scales``. An alpha-error integral state gives offset-free tracking, and the terminal
 cost is the LQR cost-to-go of the trim's linear model, both as in ``hsv_casadi.mpc.ocp``.
 do-mpc solves the NLP with IPOPT at each sample (its own warm start), so the horizon here is
-10 samples (0.2 s; the LQR terminal cost carries the rest) to keep the run short. The plant is our nonlinear model at a finer RK4 step:
+10 samples (0.2 s; the LQR terminal cost carries the rest) to keep the run short. The plant is
+our nonlinear model at a finer RK4 step:
 
     python examples/dompc_mpc.py
 """

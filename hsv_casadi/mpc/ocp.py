@@ -254,9 +254,8 @@ class LinearMPC(_Controller):
             Gam[k + 1] = A @ Gam[k]
             Gam[k + 1, :, k * nu:(k + 1) * nu] = B
             psi[k + 1] = A @ psi[k] + d
-        Qk = np.concatenate([np.tile(self.q, (N - 1, 1)).reshape(-1), np.zeros(0)])
-        Qbar = np.zeros((N * na, N * na))
-        Qbar[: (N - 1) * na, : (N - 1) * na] = np.diag(Qk)
+        Qbar = np.zeros((N * na, N * na))  # diag(Q) on x_1..x_{N-1}, P on x_N
+        Qbar[: (N - 1) * na, : (N - 1) * na] = np.diag(np.tile(self.q, N - 1))
         Qbar[(N - 1) * na:, (N - 1) * na:] = self.P
         G1 = Gam[1:].reshape(N * na, N * nu)
         H = G1.T @ Qbar @ G1 + np.diag(np.tile(self.r, N))
