@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SECTION = "## Python API"
 
@@ -32,10 +34,10 @@ print(f"ran {len(blocks)} blocks")
 """
 
 
-def api_blocks(text: str) -> list[str]:
-    """The ```python blocks between the "Python API" heading and the next level-2 heading."""
-    start = text.index(SECTION)
-    end = text.find("\n## ", start + len(SECTION))
+def api_blocks(text: str, section_title: str = SECTION) -> list[str]:
+    """The ```python blocks between a level-2 heading and the next one."""
+    start = text.index(section_title)
+    end = text.find("\n## ", start + len(section_title))
     section = text[start:] if end < 0 else text[start:end]
     return re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)
 
@@ -48,8 +50,14 @@ def test_api_section_uses_only_the_public_names():
     assert not re.search(r"from hsv_casadi|import hsv_casadi\.", code), "only `hsv.name` may be used"
 
 
-def test_api_section_runs():
-    blocks = api_blocks((ROOT / "README.md").read_text())
+
+
+
+@pytest.mark.parametrize("section", [SECTION, "## MPC"])
+def test_readme_sections_run(section):
+    """The Python API section, and the MPC section's closed loop, run as printed."""
+    blocks = api_blocks((ROOT / "README.md").read_text(), section)
+    assert blocks, f"README.md has no ```python block in its {section!r} section"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     result = subprocess.run([sys.executable, "-c", _RUNNER], input=json.dumps(blocks), cwd=ROOT, env=env,
                             capture_output=True, text=True, timeout=60, check=False)
