@@ -51,15 +51,17 @@ def _best(fn: Any, repeat: int) -> float:
 
 
 def scalar_rate(repeat: int) -> float:
-    """Scalar instructions/s of generated C on this machine: a chain of multiply-adds, mapped."""
-    x = ca.SX.sym("x")
-    y = x
-    for i in range(1500):
-        y = y * (1.0 + 1e-7 * (i % 7)) + 1e-9
-    fn = ca.Function("chain", [x], [y])
+    """Scalar instructions/s of generated C on this machine, one core: eight independent chains of
+    multiply-adds (so the processor can overlap them, as it does the Jacobian's independent
+    operations), mapped and compiled."""
+    x = ca.SX.sym("x", 8)
+    ys = [x[k] for k in range(8)]
+    for i in range(200):
+        ys = [y * (1.0 + 1e-7 * ((i + k) % 7)) + 1e-9 * (k + 1) for k, y in enumerate(ys)]
+    fn = ca.Function("chains", [x], [ca.vertcat(*ys)])
     n = 4096
     mapped = compiled(fn.map(n))
-    arg = np.linspace(0.0, 1.0, n)[None, :]
+    arg = np.tile(np.linspace(0.0, 1.0, n)[None, :], (8, 1))
     t = _best(lambda: mapped(arg), repeat)
     return fn.n_instructions() * n / t
 
@@ -90,16 +92,20 @@ def bench_fixed(model: Any, repeat: int, rate: float) -> dict[str, Any]:
     t_loop = _best(loop, max(1, repeat // 3)) / loop_n
     t_vm = _best(lambda: vm(X.T, U.T, P.T), repeat) / n
     t_th = _best(lambda: th(X.T, U.T, P.T), repeat) / n
-    t_c = _best(lambda: hsv.linearize_batch(model, X, U, p), repeat) / n
+    c_map = compiled(fn.map(n))
+    t_cmap = _best(lambda: c_map(X.T, U.T, P.T), repeat) / n
+    t_c1 = _best(lambda: hsv.linearize_batch(model, X, U, p, threads=1), repeat) / n
+    t_c2 = _best(lambda: hsv.linearize_batch(model, X, U, p, threads=2), repeat) / n
     instr = fn.n_instructions()
     limit = rate / instr
     rows = {"python loop": t_loop, "map serial (VM)": t_vm, "map thread 2 (VM)": t_th,
-            "generated C (linearize_batch)": t_c}
+            "generated C map, plain call": t_cmap, "generated C, FunctionBuffer (linearize_batch, 1 thread)": t_c1,
+            "generated C, FunctionBuffer (linearize_batch, 2 threads)": t_c2}
     out = {"instructions": instr, "limit_points_per_s": limit, "points": n,
            "backends": {k: {"points_per_s": 1 / v, "fraction_of_limit": (1 / v) / limit,
                             "vs_python_loop": t_loop / v} for k, v in rows.items()}}
     print_table(f"--mode fixed: [A B] Jacobians, {instr} instructions; operation-count limit {limit:,.0f} points/s "
-                f"(scalar rate {rate:.3g} instructions/s)",
+                f"per core (scalar rate {rate:.3g} instructions/s, one core)",
                 ["backend", "points/s", "x python loop", "fraction of limit"],
                 [[k, f"{1 / v:,.0f}", f"{t_loop / v:.1f}", f"{(1 / v) / limit:.2f}"] for k, v in rows.items()])
     sweeps = {}
