@@ -333,3 +333,16 @@ def test_run_spec_refuses_a_bad_output_before_work(paper_vehicle, tmp_path):
     spec = make_spec(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0})
     with pytest.raises(InputError):
         run_spec(spec, output=str(tmp_path / "none" / "e.nc"))
+
+
+def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path):
+    """Without h5py (h5netcdf >= 1.8 no longer pulls it in) a .nc sweep is refused before any work."""
+    import importlib.util
+
+    from hsv_casadi.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else real(name, *a))
+    out = tmp_path / "e.nc"
+    assert main(["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out)]) == 2
+    assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from hsv_casadi.cli.options import add_case_option, load_vehicle
@@ -73,6 +74,7 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.sweep.store import CheckpointStore
 
     spec = _spec(args)
+    dataset.require_extra(Path(args.sweep_output).suffix.lower())
     dataset.check_output(args.sweep_output)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: at least 1")

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -56,6 +57,7 @@ def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = N
     from hsv_casadi.sweep.store import CheckpointStore
 
     store = None
+    dataset.require_extra(Path(output).suffix.lower() if output is not None else "")
     if output is not None:
         dataset.check_output(output)
         store = CheckpointStore.beside(output, spec)

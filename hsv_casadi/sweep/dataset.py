@@ -50,6 +50,16 @@ def _cf(unit: str) -> str:
     return _CF.get(unit, unit).replace("lb/", "lbf/").replace("(lb", "(lbf").replace("lbff", "lbf")
 
 
+def require_extra(suffix: str = ".nc") -> None:
+    """Refuse (one line, exit 2) a sweep when the ``sweep`` extra is missing, before any work."""
+    import importlib.util
+
+    needed = ["xarray"] + (["h5netcdf", "h5py"] if suffix == ".nc" else [])
+    missing = [m for m in needed if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InputError(f"sweeps need {', '.join(missing)}: pip install 'hsv-casadi[sweep]'")
+
+
 def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> Any:
     """The Dataset of a merged sweep (:func:`hsv_casadi.sweep.runner.merge`)."""
     import casadi
