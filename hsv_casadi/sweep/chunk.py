@@ -18,7 +18,7 @@ import numpy as np
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.sweep.batched import SEED_T0, SEEDS, BatchedTrim, continuation
+from hsv_casadi.sweep.batched import POINT_INPUTS, SEED_T0, SEEDS, BatchedTrim, continuation
 from hsv_casadi.sweep.evaluate import (
     PointEvaluator,
     bound_margins,
@@ -28,9 +28,11 @@ from hsv_casadi.sweep.evaluate import (
     sorted_eigenvalues_batch,
     time_to_double,
 )
+from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, converged, unknowns
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.result import BOUNDED, margin_names
+from hsv_casadi.trim.spec import CONDITIONS
 
 #: Mode names of the frequency/damping variables.
 MODES = ("short_period", "elastic", "phugoid")
@@ -44,6 +46,7 @@ class VehicleTools:
     batched: BatchedTrim
     evaluator: PointEvaluator
     _trimmer: Any = None
+    _feasibility: BatchedFeasibility | None = None
 
     @property
     def trimmer(self) -> Any:
@@ -52,6 +55,12 @@ class VehicleTools:
 
             self._trimmer = trimmer_for(self.model)
         return self._trimmer
+
+    @property
+    def feasibility(self) -> BatchedFeasibility:
+        if self._feasibility is None:
+            self._feasibility = BatchedFeasibility(self.model, self.trimmer.fns, self.batched.use_c)
+        return self._feasibility
 
 
 @dataclass
@@ -223,7 +232,14 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         reason[left] = ("the batched Newton path found no valid trim from its starts and converged neighbours "
                         "(quick classification, no IPOPT; diagnosis 'full' gives the physical reason)")
         method[left] = "batched (quick)"
-    for i in (np.flatnonzero(~done).tolist() if spec.diagnosis == "full" else []):
+    fallback = np.flatnonzero(~done)
+    if spec.diagnosis == "full" and fallback.size:
+        settled, fallback = _batched_feasibility(spec, tools, cols, c, coords, fallback)
+        for i, (rnorm, margins, st, msg) in settled.items():
+            status[i], reason[i], method[i] = st, msg, "batched feasibility"
+            failed_residual[i] = rnorm
+            failed_margins[i] = margins
+    for i in (fallback.tolist() if spec.diagnosis == "full" else []):
         tp = _single_point(spec, tools, cols, k, i)
         method[i] = "single-point trim (" + tp.method + ")"
         if tp.converged:
@@ -253,6 +269,61 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
             out[f"margin_{name}"][j] = value
     out["status"], out["reason"], out["method"] = status, reason, method
     return out
+
+
+def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,
+                         coords: np.ndarray, left: np.ndarray) -> tuple[dict[int, Any], np.ndarray]:
+    """The feasibility phase of the points ``left`` in one batch (:mod:`hsv_casadi.sweep.feasibility`)
+    with continuation from converged neighbours, then their status and reason from the single
+    trim's own classification.
+
+    Returns ({point: (residual norm, margins, status, reason)}, the points left for ``hsv.trim``):
+    those whose interior-point run did not converge, whose point is not valid, whose residual
+    there is <= 1e-6 (the single trim would run IPOPT again from there and may trim), or whose
+    diagnosis names no physics (``not-converged``).
+    """
+    from hsv_casadi.trim.spec import steady_spec
+
+    model, feas = tools.model, tools.feasibility
+    square = spec.fix_T0 is not None
+    lay = tools.trimmer.fns.layout
+    cl = c[left]
+
+    def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
+        w, _r, g, _lam, kkt, compl = feas.solve(starts, cl[idx], square, near)
+        return w, converged(g, kkt, compl)
+
+    seeds = np.array([[*sd, 0.0] if square else [sd[0], sd[1], sd[2], SEED_T0, sd[3], 0.0] for sd in SEEDS])
+    Wf, ok = continuation(solve, seeds, coords[left])
+    idx = np.flatnonzero(ok)
+    settled: dict[int, Any] = {}
+    if idx.size:
+        pts = left[idx]
+        Wk = Wf[idx]
+        names = unknowns(square)
+        val = {nm: Wk[:, j] for j, nm in enumerate(names)}
+        if square:
+            val["T0"] = np.full(len(idx), float(spec.fix_T0 or 0.0))
+        X, _V = _state({k_: v[pts] for k_, v in cols.items()}, val["alpha"], val["eta"])
+        X[:, 6] = val["eta_dot"]
+        W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
+        fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
+        conds, specs, P = [], [], []
+        for i in pts:
+            cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
+            tspec = steady_spec(model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+            conds.append(cond)
+            specs.append(tspec)
+            weights = (1.0, 0.0) if tspec.degrees_of_freedom > 0 else (0.0, 0.0)
+            targets = [tspec.targets.get(name, 0.0) for name in CONDITIONS]
+            P.append(lay.pack(cond.velocity, targets, model.vehicle.nominal.controls.as_list(), weights,
+                              c[i, len(POINT_INPUTS):]))
+        for j, (rnorm, margins, valid, st, msg) in enumerate(
+                classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, np.array(P))):
+            if valid and rnorm > 1e-6 and st not in ("converged", "not-converged"):
+                settled[int(pts[j])] = (rnorm, margins, st, msg)
+    rest = np.array([i for i in left.tolist() if i not in settled], dtype=int)
+    return settled, rest
 
 
 def _strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:

@@ -148,6 +148,29 @@ def bound_margins(spec_ranges: dict[str, tuple[float, float, str]], w: np.ndarra
     return out
 
 
+def classify(model: VehicleModel, condition: FlightCondition, spec: TrimSpec, w: np.ndarray, scales: np.ndarray,
+             cond: np.ndarray, ineq: np.ndarray, constraints: np.ndarray, checks: dict[str, float], finite: bool,
+             solver_status: str) -> tuple[dict[str, float], float, dict[str, float], tuple[str, ...], bool, str, str]:
+    """(residual, its max-norm, margins, active constraints, converged, status, message) of the
+    unscaled point w from the report's conditions, scaled inequalities, constraints and checks:
+    what :func:`assemble` (and the sweep's batched feasibility phase) says about a point."""
+    residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
+    rnorm = float(np.max(np.abs(list(residual.values())))) if residual else 0.0  # NaN propagates
+    ranges = variable_ranges(model.vehicle, condition)
+    margins = dict(zip(model.constraint_names, (float(v) for v in constraints)))
+    bounds = bound_margins(ranges, w)
+    margins.update(bounds)
+    free_bounds = {k: v / scales[W[k.rsplit("_", 1)[0]]] for k, v in bounds.items()
+                   if k.rsplit("_", 1)[0] not in spec.fixed}
+    active = tuple([k for k, v in zip(TRIM_CONSTRAINTS, ineq) if v <= 1e-6]
+                   + [k for k, v in free_bounds.items() if v <= 1e-6])
+    valid = bool(np.all(ineq >= -1e-9)) and finite
+    converged = bool(math.isfinite(rnorm) and rnorm <= RESIDUAL_TOLERANCE and valid)
+    status, message = ("converged", "trimmed") if converged else diagnose(
+        model.vehicle, condition, spec, residual, margins, checks, active, solver_status)
+    return residual, rnorm, margins, active, converged, status, message
+
+
 def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition, spec: TrimSpec, w: np.ndarray,
              P: np.ndarray, solver_status: str, iterations: int, t_start: float, method: str,
              warm: WarmData | None = None) -> TrimPoint:
@@ -155,23 +178,11 @@ def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition
     x, u = split_w(w)
     out = fns.report.named(w / fns.scales, P)
     cond, ineq, J = (np.asarray(out[k]).ravel() for k in ("conditions", "inequalities", "objective"))
-    residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
-    rnorm = float(np.max(np.abs(list(residual.values())))) if residual else 0.0  # NaN propagates
     checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel()))
-    ranges = variable_ranges(model.vehicle, condition)
-    margins = dict(zip(model.constraint_names, (float(v) for v in np.asarray(out["constraints"]).ravel())))
-    bounds = bound_margins(ranges, w)
-    margins.update(bounds)
-    scales = fns.scales
-    free_bounds = {k: v / scales[W[k.rsplit("_", 1)[0]]] for k, v in bounds.items()
-                   if k.rsplit("_", 1)[0] not in spec.fixed}
-    active = tuple([k for k, v in zip(TRIM_CONSTRAINTS, ineq) if v <= 1e-6]
-                   + [k for k, v in free_bounds.items() if v <= 1e-6])
     finite = all(np.all(np.isfinite(np.asarray(out[k]))) for k in ("xdot", "stations", "total"))
-    valid = bool(np.all(ineq >= -1e-9)) and finite
-    converged = bool(math.isfinite(rnorm) and rnorm <= RESIDUAL_TOLERANCE and valid)
-    status, message = ("converged", "trimmed") if converged else diagnose(
-        model.vehicle, condition, spec, residual, margins, checks, active, solver_status)
+    residual, rnorm, margins, active, converged, status, message = classify(
+        model, condition, spec, w, fns.scales, cond, ineq, np.asarray(out["constraints"]).ravel(), checks, finite,
+        solver_status)
     stations = dict(zip(STATIONS, (float(s) for s in np.asarray(out["stations"]).ravel())))
     loads = {k: np.asarray(out[k], dtype=float).ravel() for k in ("aero", "thrust", "exhaust", "total")}
     return TrimPoint(
@@ -188,5 +199,5 @@ def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition
         warm_data=warm)
 
 
-__all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "bound_margins", "margin_definitions",
-           "margin_names", "margin_units"]
+__all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "bound_margins", "classify",
+           "margin_definitions", "margin_names", "margin_units"]

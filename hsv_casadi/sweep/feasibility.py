@@ -1,0 +1,256 @@
+"""The batched feasibility phase: the valid point closest to trim, for every point the batched
+Newton path leaves, by a primal-dual interior-point method unrolled in one SX Function.
+
+The problem is the feasibility NLP of :mod:`hsv_casadi.trim.nlp` (``TrimFunctions.feasibility``)
+in the reduced form of :mod:`hsv_casadi.sweep.batched`: theta = alpha + gamma, q = 0 and
+u = V cos(alpha) hold the speed and the flight path by construction, leaving the unknowns
+z = scaled (alpha, delta, A_D, eta, eta_dot), + T0 when it is free. eta_dot stays an unknown,
+as in the NLP: where eta is at a bound, the least squares trade the elastic rate against the
+modal acceleration, and the single trim's feasibility point has eta_dot != 0,
+
+    min  sum(r(z)^2) + 1e-10 J(z)     s.t.  c(z) >= 0,
+
+with r the targeted scaled conditions (u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L),
+eta_ddot/omega1^2, eta_dot/omega1: the rows the single trim's least-squares objective targets), J its objective
+(min-control; zero for a square trim, as in the NLP) and c the model's validity constraints
+without the altitude rows, each divided by its scale, then the scaled distances to the
+variable bounds (:func:`hsv_casadi.trim.spec.variable_ranges`).
+
+Method: slacks s > 0 with c(z) - s = 0 and multipliers lam > 0; each iteration a Newton step
+on the perturbed KKT system grad f - G^T lam = 0, c - s = 0, s lam = mu (the exact Hessian of
+the Lagrangian, made positive definite by a modified LDL^T factorisation), mu = 0.1 s^T lam / m
+(floored at 1e-15), fraction-to-the-boundary rule (tau = 0.995) separately for s and lam, the
+primal step clipped to one scale unit. ``FEASIBILITY_STEPS`` iterations are unrolled, mapped
+and compiled like the batched trims; convergence (KKT residual and complementarity small, the
+constraints held) is checked outside the graph (:func:`converged`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from hsv_casadi.codegen import compiled
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model.limits import variable_bounds
+from hsv_casadi.model.vehicle import CHECKS, VehicleModel
+from hsv_casadi.sweep.batched import (
+    BLOCK,
+    KKT_SCALES,
+    POINT_INPUTS,
+    SQUARE_SCALES,
+    _chunked,
+    scaled_conditions,
+    state_of,
+)
+from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, TrimFunctions
+from hsv_casadi.trim.result import classify
+from hsv_casadi.trim.spec import TrimSpec
+
+#: Unrolled interior-point iterations (from a seed; from a converged neighbour).
+FEASIBILITY_STEPS = 40
+FEASIBILITY_NEAR_STEPS = 25
+#: Weight of the objective in the least-squares problem (trim/nlp.py's feasibility NLP).
+OBJECTIVE_WEIGHT = 1e-10
+MU_FLOOR = 1e-15
+TAU = 0.995
+
+
+def _modified_solve(M: Any, b: Any, n: int) -> Any:
+    """M^-1 b with M replaced by a positive definite matrix: LDL^T with every pivot d_j taken as
+    max(|d_j|, 1e-10 (1 + |M_jj|)) (relative to its own row: the barrier terms of active
+    constraints make some diagonal entries huge), unrolled for an n x n M."""
+    L = [[ca.SX(0.0)] * n for _ in range(n)]
+    d: list[Any] = [ca.SX(0.0)] * n
+    for j in range(n):
+        dj = M[j, j] - sum((L[j][k] ** 2 * d[k] for k in range(j)), ca.SX(0.0))
+        d[j] = ca.fmax(ca.fabs(dj), 1e-10 * (1.0 + ca.fabs(M[j, j])))
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0.0))) / d[j]
+    y: list[Any] = [ca.SX(0.0)] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0.0))
+    x: list[Any] = [ca.SX(0.0)] * n
+    for i in reversed(range(n)):
+        x[i] = y[i] / d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0.0))
+    return ca.vertcat(*x)
+
+
+def _max_step(v: Any, dv: Any) -> Any:
+    """The largest step in (0, 1] keeping v + t dv >= (1 - TAU) v (v > 0)."""
+    ratio = ca.if_else(dv < 0, -TAU * v / ca.fmin(dv, -1e-300), 1.0)
+    return ca.fmin(1.0, ca.mmin(ratio))
+
+
+def unknowns(square: bool) -> tuple[str, ...]:
+    """The unknowns of the reduced feasibility problem, in the order of z and w."""
+    return ("alpha", "delta", "A_D", "eta", "eta_dot") if square else ("alpha", "delta", "A_D", "T0", "eta", "eta_dot")
+
+
+def feasibility_function(model: VehicleModel, square: bool, steps: int = FEASIBILITY_STEPS,
+                         name: str | None = None) -> ca.Function:
+    """``trim_feasibility_batch(z0, c) -> (w, r, g, lam, kkt, compl)``.
+
+    z0 = scaled start (alpha, delta, A_D, eta, eta_dot) when ``square`` (T0 = c[3] fixed), else
+    scaled (alpha, delta, A_D, T0, eta, eta_dot) (scales of :mod:`hsv_casadi.sweep.batched`, 1 for
+    eta_dot); c = (Mach, h [ft], gamma [rad], T0 [R], p...). Out: w unscaled (same order), r the
+    five scaled targeted conditions (u_dot, alpha_dot, q_dot, eta_ddot, eta_dot), g the
+    scaled inequalities c(z) (validity rows, then bounds), lam their multipliers, kkt the
+    max-norm of grad f - G^T lam (scaled z) and compl the max of s * lam.
+    """
+    v = model.vehicle
+    n_p = model.f.size1_in(2)
+    scales = np.concatenate([SQUARE_SCALES if square else KKT_SCALES, [1.0]])
+    names = unknowns(square)
+    n = len(names)
+    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
+    g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+    bounds = variable_bounds(v.limits, atmosphere=False)
+    lo = np.array([bounds[nm][0] for nm in names]) / scales
+    hi = np.array([bounds[nm][1] for nm in names]) / scales
+    bscale = np.array([model.scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
+    u_nom = ca.DM(v.nominal.controls.as_list())
+
+    c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
+    mach, h, gamma, T0 = c[0], c[1], c[2], c[3]
+    p = c[len(POINT_INPUTS):]
+    zs = ca.SX.sym("z", n)
+    w = zs * ca.DM(scales)
+    if square:
+        alpha, delta, A_D, eta, eta_dot, T = w[0], w[1], w[2], w[3], w[4], T0
+        J = ca.SX(0.0)
+    else:
+        alpha, delta, A_D, T, eta, eta_dot = w[0], w[1], w[2], w[3], w[4], w[5]
+        J = ca.sumsqr((ca.vertcat(delta, A_D, T) - u_nom) / ca.DM(CONTROL_SCALES))
+    x0, V = state_of(model, mach, h, gamma, alpha, eta)
+    x = ca.vertcat(x0[:6], eta_dot)
+    u = ca.vertcat(delta, A_D, T)
+    xdot = model.f(x, u, p)
+    # the targeted force rows of the NLP's least squares, with eta_dot's (d(eta)/dt / omega1)
+    r = ca.vertcat(scaled_conditions(model, x, u, p, V), xdot[5] / v.elastic.omega)
+    g_valid = model.constraints(x, u, p)[rows] / g_scales
+    g = ca.vertcat(g_valid, (zs - ca.DM(lo)) / ca.DM(bscale), (ca.DM(hi) - zs) / ca.DM(bscale))
+    m = g.numel()
+    f = ca.sumsqr(r) + OBJECTIVE_WEIGHT * J
+    lam = ca.SX.sym("lam", m)
+    G = ca.jacobian(g, zs)
+    grad_L = ca.gradient(f, zs) - G.T @ lam
+    H = ca.hessian(f - ca.dot(lam, g), zs)[0]
+    eval_fn = ca.Function("feas_eval", [zs, lam, c], ca.cse([g, G, grad_L, H]))
+    out_fn = ca.Function("feas_out", [zs, c], ca.cse([r, g]))
+
+    z0 = ca.SX.sym("z0", n)
+    # the start pulled into the box (1% of each range inside), slacks and multipliers positive
+    margin = 0.01 * (hi - lo)
+    z = ca.fmin(ca.fmax(z0, ca.DM(lo + margin)), ca.DM(hi - margin))
+    g0, _G0, _gl0, _H0 = eval_fn(z, ca.DM.zeros(m), c)
+    s = ca.fmax(g0, 1e-2)
+    mu = ca.SX(0.1)
+    lm = mu / s
+    for _ in range(steps):
+        gk, Gk, gLk, Hk = eval_fn(z, lm, c)
+        sigma = lm / s
+        rp = gk - s
+        M = Hk + Gk.T @ (Gk * ca.repmat(sigma, 1, n))
+        rhs = -gLk + Gk.T @ ((mu - lm * rp) / s - lm)
+        dz = _modified_solve(M, rhs, n)
+        ds = Gk @ dz + rp
+        dl = (mu - s * lm - lm * ds) / s
+        tp = ca.fmin(_max_step(s, ds), 1.0 / (ca.mmax(ca.fabs(dz)) + 1e-300))
+        td = _max_step(lm, dl)
+        z = z + tp * dz
+        s = s + tp * ds
+        lm = lm + td * dl
+        mu = ca.fmax(MU_FLOOR, 0.1 * ca.dot(s, lm) / m)
+    g_end, _G, gL_end, _H = eval_fn(z, lm, c)
+    r_end, _g = out_fn(z, c)
+    kkt = ca.mmax(ca.fabs(gL_end))
+    compl = ca.mmax(ca.fabs(g_end * lm))
+    w_end = z * ca.DM(scales)
+    return ca.Function(name or ("feas_square" if square else "feas_kkt") + f"_{steps}", [z0, c],
+                       [w_end, r_end, g_end, lm, kkt, compl], ["z0", "c"],
+                       ["w", "r", "g", "lam", "kkt", "compl"])
+
+
+#: Convergence of the interior-point result (checked outside the graph).
+KKT_TOLERANCE = 1e-8
+COMPLEMENTARITY_TOLERANCE = 1e-9
+
+
+def converged(g: np.ndarray, kkt: np.ndarray, compl: np.ndarray) -> np.ndarray:
+    """Stationary (scaled KKT residual), complementary and valid (every scaled inequality >= -1e-9)."""
+    kkt, compl = kkt.ravel(), compl.ravel()
+    ok = np.all(np.isfinite(g), axis=1) & np.isfinite(kkt) & np.isfinite(compl)
+    return ok & (kkt <= KKT_TOLERANCE) & (compl <= COMPLEMENTARITY_TOLERANCE) & np.all(g >= -1e-9, axis=1)
+
+
+@dataclass
+class BatchedFeasibility:
+    """The mapped, compiled feasibility Functions of one model and its mapped report Function."""
+
+    model: VehicleModel
+    fns: TrimFunctions
+    use_c: bool = True
+    _mapped: dict[str, ca.Function] = field(default_factory=dict)
+
+    def _get(self, key: str, build: Any) -> ca.Function:
+        fn = self._mapped.get(key)
+        if fn is None:
+            fn = build().map(BLOCK, "serial")
+            fn = compiled(fn) if self.use_c else fn
+            self._mapped[key] = fn
+        return fn
+
+    def solve(self, w0: np.ndarray, c: np.ndarray, square: bool, near: bool) -> list[np.ndarray]:
+        """(w, r, g, lam, kkt, compl) from starts w0 (N, 5 or 6: :func:`unknowns`, unscaled)."""
+        steps = FEASIBILITY_NEAR_STEPS if near else FEASIBILITY_STEPS
+        fn = self._get(f"{square}{steps}", lambda: feasibility_function(self.model, square, steps))
+        scales = np.concatenate([SQUARE_SCALES if square else KKT_SCALES, [1.0]])
+        if len(c) == 0:
+            return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
+        return _chunked(fn, len(c), (w0 / scales, c))
+
+    def report(self, w_hat: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
+        """The trim report Function (:class:`hsv_casadi.trim.nlp.TrimFunctions`) at N points:
+        each output as an (N, rows * cols) array (column-major, as the FlatFunction splits it)."""
+        rep = self.fns.report
+        fn = self._get("report", lambda: rep.flat)
+        flat = _chunked(fn, len(w_hat), (w_hat, P))[0]
+        out, k = {}, 0
+        for name, (r, cc) in zip(rep.names, rep.shapes):
+            out[name] = flat[:, k:k + r * cc]
+            k += r * cc
+        return out
+
+
+def classify_points(tools_model: VehicleModel, fns: TrimFunctions, batched: BatchedFeasibility,
+                    conditions: list[FlightCondition], specs: list[TrimSpec], W: np.ndarray, P: np.ndarray,
+                    ) -> list[tuple[float, dict[str, float], bool, str, str]]:
+    """Status and reason of each point (unscaled trim decision vectors W (N, 10), NLP parameters
+    P) with the single trim's own :func:`hsv_casadi.trim.result.classify` (and so
+    :func:`hsv_casadi.trim.diagnosis.diagnose`), from one mapped call of its report Function.
+
+    Returns, per point, (residual max-norm, margins, valid, status, message).
+    """
+    out = batched.report(W / fns.scales, P)
+    finite = np.all(np.isfinite(np.hstack([out[k] for k in ("xdot", "stations", "total")])), axis=1)
+    res = []
+    for i, (cond, spec) in enumerate(zip(conditions, specs)):
+        checks = dict(zip(CHECKS, out["checks"][i]))
+        _r, rnorm, margins, _active, _conv, status, message = classify(
+            tools_model, cond, spec, W[i], fns.scales, out["conditions"][i], out["inequalities"][i],
+            out["constraints"][i], checks, bool(finite[i]), SOLVER_STATUS)
+        valid = bool(np.all(out["inequalities"][i] >= -1e-9)) and bool(finite[i])
+        res.append((rnorm, margins, valid, status, message))
+    return res
+
+
+#: The solver status the diagnosis is given (it names it only where no physics explains a failure).
+SOLVER_STATUS = "batched interior point converged"
+
+
+__all__ = ["FEASIBILITY_STEPS", "SOLVER_STATUS", "BatchedFeasibility", "classify_points", "converged",
+           "feasibility_function", "unknowns"]
