@@ -133,7 +133,49 @@ def baseline_loop(model: Any) -> dict[str, Any]:
             "converged_per_s": converged / t}
 
 
-def bench_trim(model: Any, full: bool, map_path: str | None) -> dict[str, Any]:
+def _paths(method: np.ndarray) -> dict[str, int]:
+    """Points settled by each path: the batched Newton (or KKT) trims, the batched feasibility
+    phase, and the single-point hsv.trim fallback (quick-classified points apart)."""
+    m = np.asarray(method, dtype=str)
+    return {"batched newton": int(np.sum(np.isin(m, ["batched newton", "batched kkt"]))),
+            "batched feasibility": int(np.sum(m == "batched feasibility")),
+            "hsv.trim fallback": int(np.sum(np.char.startswith(m, "single-point trim"))),
+            "quick": int(np.sum(m == "batched (quick)"))}
+
+
+def agreement(model: Any, ds: Any, n: int) -> dict[str, Any]:
+    """Status and reason of ``n`` random failed points of the full sweep against single-point hsv.trim."""
+    status = ds.status.values
+    failed = np.argwhere(status != "converged")
+    rng = np.random.default_rng(7)
+    pick = failed[rng.choice(len(failed), size=min(n, len(failed)), replace=False)]
+    same_status = same_reason = 0
+    by_path: dict[str, list[int]] = {}
+    differ = []
+    for i, j in pick:
+        mach, h = float(ds.mach.values[i]), float(ds.altitude.values[j])
+        tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(mach, h), fix={"T0": T0})
+        s_ok = str(status[i, j]) == tp.status
+        r_ok = str(ds.reason.values[i, j]) == tp.message
+        same_status += s_ok
+        same_reason += r_ok
+        path = "hsv.trim fallback" if str(ds.method.values[i, j]).startswith("single") else str(ds.method.values[i, j])
+        by_path.setdefault(path, [0, 0, 0])
+        by_path[path][0] += 1
+        by_path[path][1] += s_ok
+        by_path[path][2] += r_ok
+        if not s_ok:
+            differ.append({"mach": mach, "altitude": h, "sweep": str(status[i, j]), "hsv.trim": tp.status})
+    out = {"sample": len(pick), "same_status": same_status, "same_reason": same_reason,
+           "by_path": {k: {"points": v[0], "same_status": v[1], "same_reason": v[2]} for k, v in by_path.items()},
+           "status_differs_at": differ}
+    print_table(f"full sweep against hsv.trim at {len(pick)} random failed points (T0 = {T0:g} R)",
+                ["path", "points", "same status", "same reason"],
+                [[k, v[0], v[1], v[2]] for k, v in by_path.items()] + [["all", len(pick), same_status, same_reason]])
+    return out
+
+
+def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) -> dict[str, Any]:
     res: dict[str, Any] = {}
     hsv.sweep(mach=[8.0], altitude=[85e3], fix={"T0": T0}, workers=1)  # build and cache the generated C
     rows = []
@@ -147,18 +189,24 @@ def bench_trim(model: Any, full: bool, map_path: str | None) -> dict[str, Any]:
             conv = int(np.sum(status == "converged"))
             assert np.all(ds.residual.values.ravel()[status == "converged"] <= 1e-9)
             key = f"{diagnosis}, {workers} worker{'s' if workers > 1 else ''}"
+            paths = _paths(ds.method.values.ravel())
             res[key] = {"seconds": t, "converged": conv, "points": int(status.size),
                         "converged_per_s": conv / t, "points_per_s": status.size / t,
-                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))}}
-            rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}"])
+                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))},
+                        "settled_by": paths}
+            rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}",
+                         paths["batched newton"], paths["batched feasibility"], paths["hsv.trim fallback"]])
             datasets[diagnosis] = ds
     base = baseline_loop(model)
     res["find_operating_point loop"] = base
     rows.append([f"python-control find_operating_point loop ({base['points']} points)",
                  f"{base['seconds']:.2f}", base["converged"], f"{base['converged_per_s']:,.1f}",
-                 f"{base['points_per_s']:,.1f}"])
+                 f"{base['points_per_s']:,.1f}", "", "", ""])
     print_table("--mode trim on Mach 5-12 x 60-110 kft (100 x 100 points), T0 = 2000 R",
-                ["run", "s", "converged", "converged/s", "points/s"], rows)
+                ["run", "s", "converged", "converged/s", "points/s", "batched newton", "batched feasibility",
+                 "hsv.trim fallback"], rows)
+    if full:
+        res["agreement_with_hsv_trim"] = agreement(model, datasets["full"], sample)
     for key, r in res.items():
         if "converged_per_s" in r and key != "find_operating_point loop":
             r["vs_find_operating_point"] = r["converged_per_s"] / base["converged_per_s"]
@@ -187,14 +235,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--full", action="store_true", help="also run diagnosis='full' on the 10,000-point grid")
     p.add_argument("--map", default=None, help="draw the trimmable map of the grid to this .png")
+    p.add_argument("--trim-only", action="store_true", help="only the --mode trim benchmark")
+    p.add_argument("--sample", type=int, default=200,
+                   help="failed points compared with hsv.trim after the full sweep (with --full)")
     args = p.parse_args(argv)
     check_output(args.output)
     model = hsv.build_model(hsv.load_case("chavez_schmidt_1994"), freestream="atmosphere")
-    results: dict[str, Any] = {"machine": machine(), "graph": graph_sizes()}
-    rate = scalar_rate(args.repeat)
-    results["scalar_rate_instructions_per_s"] = rate
-    results["fixed"] = bench_fixed(model, args.repeat, rate)
-    results["trim"] = bench_trim(model, args.full, args.map)
+    results: dict[str, Any] = {"machine": machine()}
+    if not args.trim_only:
+        results["graph"] = graph_sizes()
+        rate = scalar_rate(args.repeat)
+        results["scalar_rate_instructions_per_s"] = rate
+        results["fixed"] = bench_fixed(model, args.repeat, rate)
+    results["trim"] = bench_trim(model, args.full, args.map, args.sample)
     if args.output:
         write_json(args.output, results)
     return 0

@@ -67,7 +67,7 @@ GRID28 = dict(mach=np.arange(5.0, 12.01, 1.0), altitude=[60e3, 75e3, 90e3, 110e3
 def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, fix):
     ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)
     assert ds.status.shape == (8, 4)
-    batched = 0
+    batched = failed = classified = 0
     for i, mach in enumerate(ds.mach.values):
         for j, h in enumerate(ds.altitude.values):
             tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), fix=fix)
@@ -84,9 +84,20 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                 for k in tp.margins:
                     assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-7, abs=1e-9), k
             else:
+                failed += 1
                 assert np.isnan(float(point.alpha)) and np.all(np.isnan(point.A.values))
-                assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
+                if str(point.method.values) == "batched feasibility":
+                    # the same feasibility point as IPOPT's, each to its solver's tolerance
+                    classified += 1
+                    assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-6)
+                    for k in tp.margins:
+                        assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5, abs=1e-7), k
+                else:
+                    assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
     assert batched >= 15  # the batched path settles the trims, IPOPT only the rest
+    # the batched feasibility phase classifies most failures; hsv.trim only the rest (T0 fixed:
+    # the Mach 5 points, where no valid point exists and IPOPT's last iterate is the diagnosis)
+    assert classified >= failed - 4 and classified >= 11, (classified, failed)
 
 
 def test_a_quick_sweep_marks_every_point(paper_vehicle):

@@ -178,7 +178,8 @@ def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> d
 
 def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray,
           coords: np.ndarray) -> dict[str, np.ndarray]:
-    """--mode trim: batched Newton with continuation, single-point trim where it does not settle."""
+    """--mode trim: batched Newton with continuation; where it does not settle, the batched
+    feasibility phase and the single trim's diagnosis (``full``), hsv.trim for what stays open."""
     model = tools.model
     n = len(coords)
     c = np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"],
