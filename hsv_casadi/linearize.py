@@ -261,8 +261,11 @@ def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool 
     n = X.shape[0]
     n_p = model.f.size1_in(2)
     P = np.asarray(P, dtype=float)
-    P = np.broadcast_to(P, (n, n_p)) if P.ndim == 1 else np.atleast_2d(P)
     nx, nu = len(STATES), len(CONTROLS)
+    if P.ndim == 1 and P.shape != (n_p,):
+        raise InputError(f"linearize_batch: P must be (N, {n_p}) or ({n_p},) (the model's p: "
+                         f"{', '.join(model.p_names)}); got {P.shape}")
+    P = np.broadcast_to(P, (n, n_p)) if P.ndim == 1 else np.atleast_2d(P)
     if X.shape != (n, nx) or U.shape != (n, nu) or P.shape != (n, n_p):
         raise InputError(f"linearize_batch: X must be (N, {nx}), U (N, {nu}) and P (N, {n_p}) or ({n_p},); "
                          f"got {X.shape}, {U.shape}, {P.shape}")

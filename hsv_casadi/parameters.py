@@ -287,3 +287,12 @@ class Vehicle:
     limits: Limits = field(default_factory=Limits)
     altitude: float | None = None  #: the case's stated altitude [ft], informational
     source: tuple[tuple[str, str], ...] = ()  #: [source] table of the case file
+
+
+def case_hash(vehicle: Vehicle) -> str:
+    """A short hash of every number and name of a case (its dataclasses), independent of the
+    file's layout: the one provenance key of sweeps, exports and reports."""
+    import dataclasses
+    import hashlib
+
+    return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]

@@ -21,6 +21,7 @@ from cli_run import assert_one_line_failure, invoke, mat_strings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import hsv_casadi as hsv
 import hsv_casadi.cli.analysis as cli_analysis
 from hsv_casadi.atmosphere import AtmosphereError
 from hsv_casadi.case_file import CaseFileError, load_case
@@ -541,3 +542,84 @@ def test_other_flight_constructors_raise_only_documented_errors(velocity, altitu
             make()
         except (InputError, PhysicsError, AtmosphereError) as exc:
             assert str(exc) and "\n" not in str(exc)
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. Found by a review of the sweep, export, analysis commands
+
+
+def test_export_into_an_unwritable_place_is_one_line(tmp_path):
+    run = invoke("export", "--output", "/proc", "--mach", "8", "--altitude", "85kft")
+    assert_one_line_failure(run, 2, "/proc")
+
+
+def test_a_trailing_slash_names_a_directory(tmp_path):
+    target = tmp_path / "m.png"
+    run = invoke("modes", "--plot", f"{target}/")
+    assert_one_line_failure(run, 2, "path separator")
+    assert not target.exists()
+
+
+def test_sweep_refuses_what_the_other_commands_refuse(tmp_path):
+    out = tmp_path / "x.nc"
+    base = ["sweep", "--mach", "8", "--altitude", "85000ft", "--output", str(out)]
+    for extra, words in ((["--fix", "T0=2000R", "--fix", "T0=1500R"], "given twice"),
+                         (["--mode", "fixed", "--ad", "1.5"], "(0, 1)"),
+                         (["--fix", "T0=2000R", "--param", "k_aero=-1"], "positive"),
+                         (["--fix", "T0=2000R", "--param", "k_aero=0,1"], "positive")):
+        assert_one_line_failure(invoke(*base, *extra), 2, words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_refuses_a_swept_coordinate(tmp_path):
+    nc = tmp_path / "jac.nc"
+    assert invoke("sweep", "--mode", "fixed", "--mach", "6,8", "--altitude", "70kft,80kft", "--alpha", "-4:0:2",
+                  "--output", str(nc)).code == 0
+    run = invoke("plot", str(nc), "--what", "alpha", "--output", str(tmp_path / "m.png"))
+    assert_one_line_failure(run, 2, "swept coordinate")
+    assert not (tmp_path / "m.png").exists()
+
+
+def test_report_checks_the_sweep_file_before_writing(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    bad = tmp_path / "s.npz"
+    bad.write_text("not a sweep")
+    assert_one_line_failure(invoke("report", "--output", str(out), "--sweep", str(bad)), 2, "sweep file")
+    assert list(out.iterdir()) == []
+
+
+def test_zeros_station_needs_nz_and_lies_on_the_body():
+    assert_one_line_failure(invoke("zeros", "--input", "delta", "--output-signal", "theta", "--station", "30ft"),
+                            2, "nz only")
+    assert_one_line_failure(invoke("zeros", "--input", "delta", "--output-signal", "nz", "--station", "-1000ft"),
+                            2, "between the nose")
+
+
+def test_transmission_zeros_station_needs_the_mass_centre(paper_vehicle):
+    model = hsv.build_model(paper_vehicle)
+    lin = hsv.paper_state_space(paper_vehicle, hsv.stability_derivatives(model, paper_vehicle.nominal))
+    with pytest.raises(InputError, match="x_cg_ft"):
+        hsv.transmission_zeros(lin, ["delta"], ["nz"], station_ft=30.0, g=paper_vehicle.mass.g)
+    with pytest.raises(InputError, match="give g"):
+        hsv.transmission_zeros(lin, ["delta"], ["nz"])
+    at_cg = hsv.transmission_zeros(lin, ["delta"], ["nz"], x_cg_ft=paper_vehicle.geometry.x_cg,
+                                   g=paper_vehicle.mass.g)
+    explicit = hsv.transmission_zeros(lin, ["delta"], ["nz"], station_ft=paper_vehicle.geometry.x_cg,
+                                      x_cg_ft=paper_vehicle.geometry.x_cg, g=paper_vehicle.mass.g)
+    assert [z.value for z in at_cg.zeros] == [z.value for z in explicit.zeros]
+
+
+def test_one_case_hash_for_sweeps_and_exports(tmp_path, paper_vehicle):
+    from hsv_casadi.mpc import export as mpc_export
+    from hsv_casadi.parameters import case_hash
+    from hsv_casadi.sweep import grid
+
+    assert grid.case_hash is case_hash and mpc_export.case_hash is case_hash
+    assert case_hash(paper_vehicle) == case_hash(hsv.load_case("chavez_schmidt_1994"))
+
+
+def test_linearize_batch_names_a_wrong_p(paper_vehicle):
+    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+    with pytest.raises(InputError, match=r"P must be \(N, 3\) or \(3,\)"):
+        hsv.linearize_batch(model, np.zeros((2, 7)), np.zeros((2, 3)), [1.0, 1.0])

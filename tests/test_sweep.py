@@ -220,9 +220,12 @@ def test_files_round_trip(small_local, tmp_path):
     np.testing.assert_allclose(mat["T0"], small_local.T0.values)
     lines = dataset.write(small_local, tmp_path / "e.csv").read_text().splitlines()
     header = lines[0].split(",")
-    assert len(lines) == 1 + small_local.status.size
+    assert len(lines) == 2 + small_local.status.size  # names, units, one row per point
     assert "A_q_alpha" in header and "eigenvalue_0_real" in header and "X_alpha_aero" in header
-    row = dict(zip(header, lines[1].split(",")))
+    units = dict(zip(header, lines[1].split(",")))
+    assert units["alpha"] == "rad" and units["T0"] == "R" and units["A_q_alpha"] == "(rad/s^2)/(rad)"
+    assert units["eigenvalue_0_real"] == "rad/s" and units["X_alpha_aero"] == "(lbf/ft)/rad"
+    row = dict(zip(header, lines[2].split(",")))
     assert float(row["A_q_alpha"]) == pytest.approx(float(small_local.A.isel(mach=0, altitude=0)
                                                           .sel(state="q", state_in="alpha")))
     with pytest.raises(InputError):

@@ -261,31 +261,40 @@ def _claims_table(readings: list[Reading]) -> list[str]:
     return lines
 
 
-def _envelope(sweep: Path, directory: Path) -> tuple[list[str], Path]:
+def _read_sweep(sweep: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """(trimmed mask over altitude x Mach, Mach, altitude, altitude unit) of a sweep file, or a
+    one-line InputError: checked before the report writes anything."""
     try:
         import xarray as xr
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise InputError("--sweep needs xarray: pip install 'hsv-casadi[sweep]'") from exc
-    from hsv_casadi.plots.modes import _figure, save_png
-
+        raise InputError("sweep file: reading it needs xarray: pip install 'hsv-casadi[sweep]'") from exc
     try:
         ds = xr.open_dataset(sweep)
     except (OSError, ValueError) as exc:
-        raise InputError(f"--sweep {sweep}: cannot read it as a NetCDF sweep file ({exc})") from None
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"sweep file {sweep}: cannot read it as a NetCDF sweep file ({first})") from None
     with ds:
         if "status" not in ds or not {"mach", "altitude"} <= set(ds["status"].dims):
-            raise InputError(f"--sweep {sweep}: needs a variable 'status' over the dimensions mach and altitude")
+            raise InputError(f"sweep file {sweep}: needs a variable 'status' over the dimensions mach and altitude")
         status = ds["status"].transpose("altitude", "mach", ...)
         values = np.asarray(status.values)
         if values.ndim != 2:
-            raise InputError(f"--sweep {sweep}: 'status' must have only the dimensions mach and altitude")
+            raise InputError(f"sweep file {sweep}: 'status' must have only the dimensions mach and altitude")
         if values.dtype.kind in "USO":
             ok = np.vectorize(lambda s: (s.decode() if isinstance(s, bytes) else str(s)) == "converged")(values)
         else:
-            raise InputError(f"--sweep {sweep}: 'status' must hold the status strings ('converged', ...)")
+            raise InputError(f"sweep file {sweep}: 'status' must hold the status strings ('converged', ...)")
         mach = np.asarray(ds["mach"].values, dtype=float)
         alt = np.asarray(ds["altitude"].values, dtype=float)
         unit = str(ds["altitude"].attrs.get("units", "ft"))
+    return ok, mach, alt, unit
+
+
+def _envelope(sweep: Path, directory: Path, data: tuple[np.ndarray, np.ndarray, np.ndarray, str]
+              ) -> tuple[list[str], Path]:
+    from hsv_casadi.plots.modes import _figure, save_png
+
+    ok, mach, alt, unit = data
     fig = _figure(7.0, 5.0)
     ax = fig.add_subplot(1, 1, 1)
     ax.pcolormesh(mach, alt, ok.astype(float), shading="nearest", cmap="RdYlGn", vmin=0.0, vmax=1.0)
@@ -307,6 +316,7 @@ def write_report(directory: str | Path, *, case: str | None = None, sweep: str |
     directory = Path(directory)
     if not directory.is_dir():
         raise InputError(f"report directory {directory}: does not exist (hsv_casadi does not create directories)")
+    sweep_data = None if sweep is None else _read_sweep(Path(sweep))  # refused before anything is written
     rep = reproduction(case)
     units = modal_analysis(rep.paper_linear)[0].display_units
     theta = next(z for z in rep.zeros if z.outputs == ("theta",))
@@ -359,7 +369,8 @@ def write_report(directory: str | Path, *, case: str | None = None, sweep: str |
            "points on average over the four claimed figures." if best[1] > 2.0 else
            f"The reading {best[0]} reproduces the claims within {best[1]:.1f} percentage points on average.", ""]
     if sweep is not None:
-        envelope, png = _envelope(Path(sweep), directory)
+        assert sweep_data is not None
+        envelope, png = _envelope(Path(sweep), directory, sweep_data)
         files.append(png)
         md += ["## 5. Trimmable envelope", "", *envelope, ""]
     page = directory / "report.md"

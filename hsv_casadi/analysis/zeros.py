@@ -165,13 +165,26 @@ def _order(z: np.ndarray) -> np.ndarray:
 
 
 def transmission_zeros(model: LinearModel, inputs: Sequence[str], outputs: Sequence[str], *,
-                       station_ft: float | None = None, x_cg_ft: float = 0.0, g: float = 32.2) -> Zeros:
+                       station_ft: float | None = None, x_cg_ft: float | None = None,
+                       g: float | None = None) -> Zeros:
     """The zeros of the channel ``inputs`` -> ``outputs`` of ``model`` (square selection).
 
-    ``station_ft`` is the body station of ``nz`` measured aft of the nose [ft] (default: the
-    mass centre, ``x_cg_ft``); ``g`` [ft/s^2] scales nz to g units.
+    For the normal load factor ``nz``: ``g`` [ft/s^2] scales it to g units and ``station_ft``
+    is its body station measured aft of the nose [ft] (default: the mass centre), which needs
+    the mass centre ``x_cg_ft`` [ft aft of the nose]; take both from the case
+    (``vehicle.mass.g``, ``vehicle.geometry.x_cg``). They are refused where they mean nothing.
     """
     inputs, outputs = tuple(inputs), tuple(outputs)
+    if LOAD_FACTOR in outputs:
+        if g is None:
+            raise InputError("transmission_zeros(..., 'nz'): give g (the case's vehicle.mass.g) to scale nz to g units")
+        if station_ft is not None and x_cg_ft is None:
+            raise InputError("transmission_zeros(station_ft=...): give x_cg_ft (the case's vehicle.geometry.x_cg) "
+                             "so the station's lever arm is known")
+    elif station_ft is not None:
+        raise InputError(f"station_ft={station_ft!r}: a body station applies to the output nz only")
+    g_value = 1.0 if g is None else float(g)
+    x_cg = 0.0 if x_cg_ft is None else float(x_cg_ft)
     if not inputs or not outputs:
         raise InputError("transmission zeros need at least one input and one output")
     for seq, what in ((inputs, "input"), (outputs, "output")):
@@ -182,8 +195,8 @@ def transmission_zeros(model: LinearModel, inputs: Sequence[str], outputs: Seque
                          f"({', '.join(inputs)}) but {len(outputs)} output(s) ({', '.join(outputs)}); "
                          "give as many outputs as inputs")
     cols = [model.control(u) for u in inputs]
-    station = x_cg_ft if station_ft is None else float(station_ft)
-    C, D = output_matrices(model, outputs, g=g, lever_ft=x_cg_ft - station)
+    station = x_cg if station_ft is None else float(station_ft)
+    C, D = output_matrices(model, outputs, g=g_value, lever_ft=x_cg - station)
     M, N = system_pencil(model.A, model.B[:, cols], C, D[:, cols])
     z, _, _ = pencil_zeros(M, N)
     poles = sorted_eigenvalues(model.A)

@@ -288,8 +288,17 @@ def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
     lin = linear_model(where, args.model)
     v = where.vehicle
     default: list[tuple[tuple[str, ...], tuple[str, ...]]] = [((i,), (o,)) for i, o in STANDARD_CHANNELS]
-    results = [transmission_zeros(lin, ins, outs, station_ft=_station(args), x_cg_ft=v.geometry.x_cg, g=v.mass.g)
-               for ins, outs in _channels(args, default)]
+    channels = _channels(args, default)
+    station = _station(args)
+    if station is not None:
+        if not any("nz" in outs for _, outs in channels):
+            raise InputError("--station applies to the output nz only; add --output-signal nz")
+        if not 0.0 <= station <= v.geometry.length:
+            raise InputError(f"--station {station:g} ft: a body station lies between the nose (0 ft) and the "
+                             f"tail ({v.geometry.length:g} ft)")
+    results = [transmission_zeros(lin, ins, outs, station_ft=station if "nz" in outs else None,
+                                  x_cg_ft=v.geometry.x_cg, g=v.mass.g)
+               for ins, outs in channels]
     parts = [f"Transmission zeros (Rosenbrock pencil, scipy QZ) of {lin.description}", where.describe(),
              "nz = (V0/g)(dq - dalpha_dot) + (l/g) dq_dot, l = x_cg - station [ft]; zeros in rad/s", ""]
     body, csv_rows, payload_channels = [], [], []

@@ -50,6 +50,8 @@ def _spec(args: argparse.Namespace) -> Any:
         name, _, value = text.partition("=")
         if name.strip() != "T0" or not value:
             raise InputError(f"--fix {text!r}: a sweep fixes T0 only, e.g. --fix T0=2000R")
+        if "T0" in fix:
+            raise InputError("--fix T0 given twice; give it once")
         from hsv_casadi.units import parse_quantity
 
         fix["T0"] = parse_quantity(value, "temperature", "R", what="--fix T0")

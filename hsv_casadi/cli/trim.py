@@ -167,6 +167,8 @@ _CLI_WORDS = (
     (re.compile(r"\bdiagnosis='(\w+)'"), r"--diagnosis \1"),
     (re.compile(r"\bparams\['(\w+)'\]"), r"--param \1"),
     (re.compile(r"\bfix_T0\b"), "--fix T0"),
+    (re.compile(r"\bpoint\['A_D'\]"), "--ad"),
+    (re.compile(r"\bpoint\['(\w+)'\]"), lambda m: f"--{m.group(1).lower()}"),
     (re.compile(r"\bT0 in the operating point\b"), "--t0"),
     (re.compile(r"the operating point \(alpha, delta, A_D, T0, eta\)"),
      "the operating point (--alpha, --delta, --ad, --t0, --eta)"),

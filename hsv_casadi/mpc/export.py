@@ -23,7 +23,6 @@ every Function, its inputs and outputs with sizes and units:
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -43,7 +42,7 @@ from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATE
 from hsv_casadi.mpc.discretize import discretize, discretize_linear
 from hsv_casadi.mpc.forms import acados_model
 from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_names
-from hsv_casadi.parameters import Vehicle
+from hsv_casadi.parameters import case_hash
 from hsv_casadi.trim.result import TrimPoint
 
 Format = Literal["casadi", "c", "acados", "mat"]
@@ -51,11 +50,6 @@ FORMATS = ("casadi", "c", "acados", "mat")
 #: outputs of the exported y(x, u, p), in order
 Y_OUTPUTS = ("alpha", "q", "load_factor", "thrust", "dynamic_pressure", "mach", "margins")
 C_NAME = "hsv_model"
-
-
-def case_hash(vehicle: Vehicle) -> str:
-    """A short hash of every parameter of the case (sha256 of the Vehicle's exact repr)."""
-    return hashlib.sha256(repr(vehicle).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -213,6 +207,10 @@ def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[s
     if fmt not in FORMATS:
         raise InputError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
     target = check_directory(directory)
+    try:  # a place to write before any work (root passes the access checks of /proc, for one)
+        staging = tempfile.TemporaryDirectory(dir=target, prefix=".hsv_export_")
+    except OSError as exc:
+        raise InputError(f"directory {target}: cannot write in it ({exc.strerror or exc})") from None
     fns = model_functions(model, dt, substeps)
     writers: dict[str, Callable[[Path], list[str]]] = {
         "casadi": lambda tmp: _write_casadi(tmp, fns),
@@ -220,7 +218,7 @@ def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[s
         "mat": lambda tmp: _write_mat(tmp, linear_export(model, point, dt)),
     }
     manifest_fns = fns
-    with tempfile.TemporaryDirectory(dir=target, prefix=".hsv_export_") as tmp_name:
+    with staging as tmp_name:
         tmp = Path(tmp_name)
         try:
             if fmt == "acados":

@@ -22,6 +22,8 @@ def check_target(path: str | os.PathLike[str], what: str = "output path") -> Pat
     if not str(text).strip():
         raise InputError(f"{what}: empty path")
     p = Path(text)
+    if str(text).endswith(("/", os.sep)):
+        raise InputError(f"{what} {text}: ends with a path separator, so it names a directory; give a file name")
     if p.is_dir():
         raise InputError(f"{what} {p}: is a directory; give a file name")
     parent = p.parent

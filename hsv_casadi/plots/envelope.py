@@ -69,6 +69,9 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
         label, factor = f"{what.split(':', 1)[1]} margin [{ds[var].attrs.get('units', '')}]", 1.0
     elif what in WHATS:
         var, label, factor = WHATS[what]
+        if var in ds.status.dims:
+            raise InputError(f"--what {what}: {var} is a swept coordinate of this sweep, not a variable; "
+                             f"plot a variable ({', '.join(k for k in WHATS if WHATS[k][0] not in ds.status.dims)})")
         if var != "status" and var not in ds:
             raise InputError(f"--what {what}: this sweep has no {var}")
     else:
@@ -85,7 +88,7 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
     if var == "status":
         ok = (status == good) | (status == "valid")
         ax.contourf(mach, alt_kft, ok.astype(float), levels=[0.5, 1.5], colors=["#9fd89f"])
-        title = "trimmable region (green)"
+        title = "trimmable region (green)" if good == "converged" else "region inside every validity limit (green)"
     else:
         values = sel[var].transpose("altitude", "mach", ...).values * factor
         values = np.where(np.isfinite(values), values, np.nan)

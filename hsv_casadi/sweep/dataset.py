@@ -168,6 +168,38 @@ def flat_columns(ds: Any) -> dict[str, np.ndarray]:
     return cols
 
 
+def column_units(ds: Any, names: list[str]) -> list[str]:
+    """The unit of each long-format column (the units row of a sweep's CSV); '' for text."""
+    out = []
+    for name in names:
+        if name in ds.variables:
+            out.append(str(ds[name].attrs.get("units", "")))
+            continue
+        base = name.split("_")[0] if name.startswith(("A_", "B_")) else name.rsplit("_", 1)[0]
+        if name.startswith("eigenvalue_"):
+            base = "eigenvalues"
+        unit = str(ds[base].attrs.get("units", "")) if base in ds.variables else ""
+        if base in ("A", "B"):
+            unit = _entry_unit(ds, base, name)
+        out.append(unit)
+    return out
+
+
+def _entry_unit(ds: Any, base: str, name: str) -> str:
+    """The unit of one entry A_<row>_<col> or B_<row>_<col>: (unit of d row/dt) / (unit of col)."""
+    from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
+
+    rest = name[len(base) + 1:]
+    units = dict(zip((*STATES, *CONTROLS), (*STATE_UNITS, *CONTROL_UNITS)))
+    for row in sorted(STATES, key=len, reverse=True):
+        if rest.startswith(row + "_") and rest[len(row) + 1:] in units:
+            col = rest[len(row) + 1:]
+            num = {"ft": "ft/s", "ft/s": "ft/s^2", "rad": "rad/s", "rad/s": "rad/s^2", "-": "1/s",
+                   "1/s": "1/s^2"}[units[row]]
+            return f"({num})/({units[col]})" if units[col] not in ("-",) else num
+    return str(ds[base].attrs.get("units", ""))
+
+
 def write(ds: Any, path: str | Path) -> Path:
     """Write the Dataset atomically; the format follows the suffix."""
     p = check_output(str(path))
@@ -183,6 +215,7 @@ def write(ds: Any, path: str | Path) -> Path:
             with open(tmp, "w", newline="") as fh:
                 w = csv.writer(fh, lineterminator="\n")
                 w.writerow(list(cols))
+                w.writerow(column_units(ds, list(cols)))  # the second header row: every column's unit
                 w.writerows(zip(*(c.tolist() for c in cols.values())))
         else:
             arrays: dict[str, Any] = {name: np.asarray(v.values) for name, v in ds.variables.items()}

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from hsv_casadi.errors import InputError
-from hsv_casadi.parameters import Vehicle
+from hsv_casadi.parameters import Vehicle, case_hash
 from hsv_casadi.units import parse_quantity
 
 #: Parameters that enter the model's p (no rebuild of the graph).
@@ -142,6 +142,26 @@ class SweepSpec:
         for g in self.flight_path:
             if not abs(g) < math.pi / 2:
                 raise InputError(f"--flight-path {math.degrees(g):g} deg: must be within (-90, 90) deg")
+        for name, values in self.params.items():
+            if not all(math.isfinite(float(v)) and float(v) > 0.0 for v in values):
+                raise InputError(f"params[{name!r}] = {', '.join(f'{float(v):g}' for v in values)}: "
+                                 f"{'a force scale factor' if name in P_PARAMETERS else 'a vehicle parameter'} "
+                                 "must be positive and finite")
+        limits = {"alpha": (-math.pi / 2, math.pi / 2, False), "delta": (-math.pi / 2, math.pi / 2, False),
+                  "A_D": (0.0, 1.0, False), "T0": (0.0, math.inf, True), "eta": (-math.inf, math.inf, False)}
+        for name, values in self.point.items():
+            if name not in limits:
+                raise InputError(f"point[{name!r}]: unknown; the operating point is alpha, delta, A_D, T0, eta")
+            lo, hi, closed = limits[name]
+            for v in values:
+                inside = (lo <= v < hi) if closed else (lo < v < hi)
+                if not (math.isfinite(v) and inside):
+                    shown = f"{math.degrees(v):g} deg" if name in ("alpha", "delta") else f"{v:g}"
+                    raise InputError(f"point[{name!r}] = {shown}: outside its range "
+                                     + {"alpha": "(-90, 90) deg", "delta": "(-90, 90) deg", "A_D": "(0, 1)",
+                                        "T0": "[0, inf) R", "eta": "(finite)"}[name])
+        if self.fix_T0 is not None and not (math.isfinite(self.fix_T0) and self.fix_T0 >= 0.0):
+            raise InputError(f"fix_T0 = {self.fix_T0!r} R: the total-temperature rise must be >= 0")
         if self.size > MAX_POINTS:
             raise InputError(f"the grid has {self.size} points; at most {MAX_POINTS}")
         if not self.chunk >= 1:
@@ -246,11 +266,6 @@ class SweepSpec:
         h = hashlib.sha256(json.dumps(self.description(), sort_keys=True).encode())
         h.update(case_hash(self.vehicle).encode())
         return h.hexdigest()[:16]
-
-
-def case_hash(vehicle: Vehicle) -> str:
-    """A hash of every number and name of a case (its dataclasses), independent of the file's layout."""
-    return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]
 
 
 __all__ = [
