@@ -623,3 +623,9 @@ def test_linearize_batch_names_a_wrong_p(paper_vehicle):
     model = hsv.build_model(paper_vehicle, freestream="atmosphere")
     with pytest.raises(InputError, match=r"P must be \(N, 3\) or \(3,\)"):
         hsv.linearize_batch(model, np.zeros((2, 7)), np.zeros((2, 3)), [1.0, 1.0])
+
+
+def test_export_refuses_a_sample_time_rk4_cannot_follow(tmp_path):
+    run = invoke("export", "--output", str(tmp_path), "--mach", "8", "--altitude", "85kft", "--dt", "1000s")
+    assert_one_line_failure(run, 2, "unstable above")
+    assert list(tmp_path.iterdir()) == []

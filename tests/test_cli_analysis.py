@@ -112,7 +112,7 @@ def test_zeros_json_equals_the_api(cli, paper_vehicle, paper_derivatives):
     lin = hsv.paper_state_space(paper_vehicle, paper_derivatives)
     z = transmission_zeros(lin, ["delta"], ["nz"], station_ft=30.0, x_cg_ft=paper_vehicle.geometry.x_cg,
                            g=paper_vehicle.mass.g)
-    got = np.array([complex(r["real"], r["imag"]) for r in payload["channels"][0]["zeros"]])
+    got = np.array([complex(r["real_rad_per_s"], r["imag_rad_per_s"]) for r in payload["channels"][0]["zeros"]])
     np.testing.assert_allclose(got, z.values, rtol=1e-12, atol=1e-12)
     assert payload["channels"][0]["station_ft"] == 30.0
 

@@ -262,7 +262,7 @@ def _station(args: argparse.Namespace) -> float | None:
 
 
 def zero_rows(zeros: Any) -> list[dict[str, Any]]:
-    return [{"real": z.value.real, "imag": z.value.imag, "abs": abs(z.value),
+    return [{"real_rad_per_s": z.value.real, "imag_rad_per_s": z.value.imag, "abs_rad_per_s": abs(z.value),
              "damping_ratio": (-z.value.real / abs(z.value)) if z.value != 0 else None,
              "right_half_plane": z.right_half_plane, "cancels_pole": z.cancels_pole, "at_origin": z.at_origin}
             for z in zeros.zeros]
