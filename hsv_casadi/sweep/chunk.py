@@ -236,8 +236,8 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     fallback = np.flatnonzero(~done)
     if spec.diagnosis == "full" and fallback.size:
         settled, fallback = _batched_feasibility(spec, tools, cols, c, coords, fallback)
-        for i, (rnorm, margins, st, msg) in settled.items():
-            status[i], reason[i], method[i] = st, msg, "batched feasibility"
+        for i, (rnorm, margins, st, msg, how) in settled.items():
+            status[i], reason[i], method[i] = st, msg, how
             failed_residual[i] = rnorm
             failed_margins[i] = margins
     for i in (fallback.tolist() if spec.diagnosis == "full" else []):
@@ -278,10 +278,11 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
     with continuation from converged neighbours, then their status and reason from the single
     trim's own classification.
 
-    Returns ({point: (residual norm, margins, status, reason)}, the points left for ``hsv.trim``):
-    those whose interior-point run did not converge, whose point is not valid, whose residual
-    there is <= 1e-6 (the single trim would run IPOPT again from there and may trim), or whose
-    diagnosis names no physics (``not-converged``).
+    Returns ({point: (residual norm, margins, status, reason, method)}, the points left for
+    ``hsv.trim``). Where the interior-point run does not converge or its point is not valid, the
+    validity check (:func:`_no_valid`) settles the points at which no valid point exists; left
+    are the others of those, and the points whose residual is <= 1e-6 (the single trim would run
+    IPOPT again from there and may trim) or whose diagnosis names no physics (``not-converged``).
     """
     from hsv_casadi.trim.spec import steady_spec
 
@@ -322,9 +323,72 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
         for j, (rnorm, margins, valid, st, msg) in enumerate(
                 classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, np.array(P))):
             if valid and rnorm > 1e-6 and st not in ("converged", "not-converged"):
-                settled[int(pts[j])] = (rnorm, margins, st, msg)
+                settled[int(pts[j])] = (rnorm, margins, st, msg, "batched feasibility")
     rest = np.array([i for i in left.tolist() if i not in settled], dtype=int)
+    settled.update(_no_valid(spec, tools, cols, c, rest))
+    rest = np.array([i for i in rest.tolist() if i not in settled], dtype=int)
     return settled, rest
+
+
+def _no_valid(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,
+              pts: np.ndarray) -> dict[int, Any]:
+    """The validity check (:mod:`hsv_casadi.trim.validity`, the one ``hsv.trim`` runs where its
+    feasibility point violates a limit) at the points ``pts`` in one batch: where it proves that
+    no valid point exists, the point closest to validity and hsv.trim's status and reason."""
+    from hsv_casadi.trim.spec import steady_spec
+    from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags
+
+    square = spec.fix_T0 is not None
+    if pts.size == 0 or not square:  # as hsv.trim: only with T0 fixed
+        return {}
+    model, feas = tools.model, tools.feasibility
+    lay = tools.trimmer.fns.layout
+    _X, V = _state({k_: v[pts] for k_, v in cols.items()}, np.zeros(pts.size), np.zeros(pts.size))
+    last = len(STAGES) - 1
+
+    def run(sel: np.ndarray, stage: int) -> list[np.ndarray]:
+        flags = np.repeat(stage_flags(stage)[None, :], sel.size, axis=0)
+        # (V, h, gamma, T0, flags, p...), as trim.validity.point_inputs
+        return feas.check(np.column_stack([V[sel], c[pts[sel], 1:len(POINT_INPUTS)], flags,
+                                           c[pts[sel], len(POINT_INPUTS):]]), square)
+
+    full = run(np.arange(pts.size), last)
+    cand = np.array([j for j in range(pts.size) if none_valid(tuple(o[j] for o in full))], dtype=int)
+    if cand.size == 0:
+        return {}
+    stages = [run(cand, k) for k in range(last)]
+    found = {}
+    for jj, j in enumerate(cand.tolist()):
+        runs = [tuple(o[jj] for o in st) for st in stages] + [tuple(o[j] for o in full)]
+        answer = decide(runs)
+        if answer is not None:
+            found[int(pts[j])] = answer
+    if not found:
+        return {}
+    idx = np.array(sorted(found), dtype=int)
+    val = {nm: np.array([found[i].w[k] for i in idx]) for k, nm in enumerate(names_of(square))}
+    if square:
+        val["T0"] = np.full(idx.size, float(spec.fix_T0 or 0.0))
+    X, _V = _state({k_: v[idx] for k_, v in cols.items()}, val["alpha"], val["eta"])
+    W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
+    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
+    conds, specs, P = [], [], []
+    for i in idx:
+        cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
+        tspec = steady_spec(model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+        conds.append(cond)
+        specs.append(tspec)
+        weights = (1.0, 0.0) if tspec.degrees_of_freedom > 0 else (0.0, 0.0)
+        targets = [tspec.targets.get(name, 0.0) for name in CONDITIONS]
+        P.append(lay.pack(cond.velocity, targets, model.vehicle.nominal.controls.as_list(), weights,
+                          c[i, len(POINT_INPUTS):]))
+    settled: dict[int, Any] = {}
+    for j, (rnorm, margins, _valid, _st, _msg) in enumerate(
+            classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, np.array(P))):
+        i = int(idx[j])
+        st, msg = no_valid_reason(model.vehicle, conds[j], specs[j], square, found[i])
+        settled[i] = (rnorm, margins, st, msg, "batched validity check")
+    return settled
 
 
 def _strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:

@@ -49,6 +49,7 @@ from hsv_casadi.sweep.batched import (
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
+from hsv_casadi.trim.validity import check_function, max_step, modified_solve, starts
 
 #: Unrolled interior-point iterations (from a seed; from a converged neighbour).
 FEASIBILITY_STEPS = 40
@@ -56,33 +57,11 @@ FEASIBILITY_NEAR_STEPS = 25
 #: Weight of the objective in the least-squares problem (trim/nlp.py's feasibility NLP).
 OBJECTIVE_WEIGHT = 1e-10
 MU_FLOOR = 1e-15
-TAU = 0.995
 
 
-def _modified_solve(M: Any, b: Any, n: int) -> Any:
-    """M^-1 b with M replaced by a positive definite matrix: LDL^T with every pivot d_j taken as
-    max(|d_j|, 1e-10 (1 + |M_jj|)) (relative to its own row: the barrier terms of active
-    constraints make some diagonal entries huge), unrolled for an n x n M."""
-    L = [[ca.SX(0.0)] * n for _ in range(n)]
-    d: list[Any] = [ca.SX(0.0)] * n
-    for j in range(n):
-        dj = M[j, j] - sum((L[j][k] ** 2 * d[k] for k in range(j)), ca.SX(0.0))
-        d[j] = ca.fmax(ca.fabs(dj), 1e-10 * (1.0 + ca.fabs(M[j, j])))
-        for i in range(j + 1, n):
-            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), ca.SX(0.0))) / d[j]
-    y: list[Any] = [ca.SX(0.0)] * n
-    for i in range(n):
-        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0.0))
-    x: list[Any] = [ca.SX(0.0)] * n
-    for i in reversed(range(n)):
-        x[i] = y[i] / d[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0.0))
-    return ca.vertcat(*x)
-
-
-def _max_step(v: Any, dv: Any) -> Any:
-    """The largest step in (0, 1] keeping v + t dv >= (1 - TAU) v (v > 0)."""
-    ratio = ca.if_else(dv < 0, -TAU * v / ca.fmin(dv, -1e-300), 1.0)
-    return ca.fmin(1.0, ca.mmin(ratio))
+#: The interior-point helpers are the validity check's (one implementation).
+_modified_solve = modified_solve
+_max_step = max_step
 
 
 def unknowns(square: bool) -> tuple[str, ...]:
@@ -212,6 +191,17 @@ class BatchedFeasibility:
         if len(c) == 0:
             return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
         return _chunked(fn, len(c), (w0 / scales, c))
+
+    def check(self, c: np.ndarray, square: bool) -> list[np.ndarray]:
+        """The validity check (:mod:`hsv_casadi.trim.validity`) at N points (c: its inputs, (N, k))
+        from each of its fixed starts: (w, t, lam, kkt, compl), each (N, starts, ...)."""
+        fn = self._get(f"check{square}", lambda: check_function(self.model, square))
+        z0 = starts(square)
+        n, k = len(c), len(z0)
+        if n == 0:
+            return [np.zeros((0, k, fn.size1_out(i))) for i in range(fn.n_out())]
+        out = _chunked(fn, n * k, (np.tile(z0, (n, 1)), np.repeat(c, k, axis=0)))
+        return [o.reshape(n, k, -1) for o in out]
 
     def report(self, w_hat: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
         """The trim report Function (:class:`hsv_casadi.trim.nlp.TrimFunctions`) at N points:

@@ -10,6 +10,7 @@ judged on the residual of f evaluated from the model itself (docs/conventions.md
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import weakref
@@ -30,6 +31,18 @@ from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import TrimPoint, assemble
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
+from hsv_casadi.trim.validity import (
+    CHECK_STEPS,
+    STAGES,
+    Runs,
+    check_function,
+    decide,
+    names_of,
+    no_valid_reason,
+    none_valid,
+    point_inputs,
+    starts,
+)
 
 _OBJECTIVE_WEIGHTS = {"min-control": (1.0, 0.0), "min-fuel": (0.0, 1.0), "none": (0.0, 0.0)}
 
@@ -60,6 +73,7 @@ class Trimmer:
         self.scales = np.array([model.scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
         self.use_newton = newton
         self.fns = TrimFunctions(model, self.scales)
+        self._checks: dict[bool, Any] = {}
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
@@ -193,8 +207,52 @@ class Trimmer:
             if feasible.converged:
                 return feasible
         # the feasibility point honours the speed and every validity limit, so its active
-        # constraints and remaining force imbalance are the physical reason there is no trim
-        return feasible
+        # constraints and remaining force imbalance are the physical reason there is no trim;
+        # where it cannot honour them, the validity check says whether any valid point exists
+        return self._no_valid(condition, spec, P, feasible, t_start) or feasible
+
+    #: The solver status and method of a trim the validity check settles.
+    NO_VALID_STATUS = "no valid point (validity check)"
+    NO_VALID_METHOD = "validity check"
+
+    def _no_valid(self, condition: FlightCondition, spec: TrimSpec, P: np.ndarray, failed: TrimPoint,
+                  t_start: float) -> TrimPoint | None:
+        """Where the failed point of a trim with T0 fixed violates a validity limit: the point closest
+        to validity and the "no valid operating point" diagnosis if the check
+        (:mod:`hsv_casadi.trim.validity`) proves that none exists; None otherwise (the feasibility
+        point's diagnosis stands). With T0 free no valid point exists only where the inlet cannot
+        run the engine (low Mach), and the inlet diagnosis says so."""
+        square = "T0" in spec.fixed
+        if not square or spec.fixed.get("q") != 0.0 or not any(failed.margins[k] < -1e-9 for k in TRIM_CONSTRAINTS):
+            return None
+        fn = self._checks.get(square)
+        if fn is None:
+            fn = self._checks[square] = check_function(self.model, square)
+
+        def run(stage: int) -> Runs:
+            c = point_inputs(condition.velocity, condition.altitude, spec.flight_path, spec.fixed.get("T0", 0.0),
+                             P[self.fns.layout.model], stage)
+            out = [[np.asarray(o, dtype=float).ravel() for o in fn(z0, c)] for z0 in starts(square)]
+            return tuple(np.array([r[k] for r in out]) for k in range(5))  # type: ignore[return-value]
+
+        full = run(len(STAGES) - 1)
+        if not none_valid(full):
+            return None
+        answer = decide([run(k) for k in range(len(STAGES) - 1)] + [full])
+        if answer is None:
+            return None
+        val = dict(zip(names_of(square), answer.w))
+        w = np.zeros(N_W)
+        w[W["h"]] = condition.altitude
+        w[W["u"]] = condition.velocity * math.cos(val["alpha"])
+        w[W["alpha"]] = val["alpha"]
+        w[W["theta"]] = val["alpha"] + spec.flight_path
+        w[W["eta"]] = val["eta"]
+        w[W["delta"]], w[W["A_D"]] = val["delta"], val["A_D"]
+        w[W["T0"]] = spec.fixed["T0"] if square else val["T0"]
+        tp = self._result(condition, spec, w, P, self.NO_VALID_STATUS, CHECK_STEPS, t_start, self.NO_VALID_METHOD)
+        kind, reason = no_valid_reason(self.vehicle, condition, spec, square, answer)
+        return dataclasses.replace(tp, status=kind, message=reason, wall_time=time.perf_counter() - t_start)
 
     def _solve(self, w0_hat: np.ndarray, P: np.ndarray, spec: TrimSpec, condition: FlightCondition, lo: np.ndarray,
                hi: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, t_start: float, method: str) -> TrimPoint:
