@@ -12,8 +12,10 @@ In one run, each figure as a ratio against a baseline of the same run:
   derivatives, margins, eigenvalues) on a 100 x 100 grid;
 * --mode trim: ``hsv.sweep`` over Mach 5-12 x 60-110 kft (100 x 100 = 10,000 points), T0
   fixed at 2000 R, with 1 and 2 workers, ``diagnosis="quick"`` (the batched path only) and,
-  with ``--full``, ``diagnosis="full"`` (IPOPT and the physical diagnosis at every point the
-  batched path leaves); against a loop of python-control ``find_operating_point`` on the
+  with ``--full``, ``diagnosis="full"`` (the physical diagnosis at every point the batched
+  Newton path leaves: the batched feasibility phase, the batched validity check where no valid
+  point exists, hsv.trim for the rest), with the points each path settles and, in one more
+  1-worker run, the time of each phase on its own; against a loop of python-control ``find_operating_point`` on the
   equivalent 6 x 6 system (benchmarks/bench_trim.py) at every 50th point of the same grid.
   Each converged trim is verified from f (residual <= 1e-9, every validity margin held).
 
@@ -145,6 +147,7 @@ def _paths(method: np.ndarray) -> dict[str, int]:
     m = np.asarray(method, dtype=str)
     return {"batched newton": int(np.sum(np.isin(m, ["batched newton", "batched kkt"]))),
             "batched feasibility": int(np.sum(m == "batched feasibility")),
+            "batched validity check": int(np.sum(m == "batched validity check")),
             "hsv.trim fallback": int(np.sum(np.char.startswith(m, "single-point trim"))),
             "quick": int(np.sum(m == "batched (quick)"))}
 
@@ -181,6 +184,51 @@ def agreement(model: Any, ds: Any, n: int) -> dict[str, Any]:
     return out
 
 
+def phase_times() -> dict[str, Any]:
+    """One more full-diagnosis run with 1 worker (in this process), each phase timed on its own:
+    the batched feasibility phase (interior point, continuation, classification), the batched
+    validity check inside it, hsv.trim, and the rest (batched Newton, reports, Dataset)."""
+    from importlib import import_module
+
+    chunk = import_module("hsv_casadi.sweep.chunk")
+    spent: dict[str, float] = {}
+    originals = {name: getattr(chunk, name) for name in ("_batched_feasibility", "_no_valid", "_single_point")}
+
+    def timed(name: str) -> Any:
+        fn = originals[name]
+
+        def call(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
+        return call
+
+    for name in originals:
+        setattr(chunk, name, timed(name))
+    try:
+        t0 = time.perf_counter()
+        ds = hsv.sweep(**GRID, fix={"T0": T0}, workers=1, diagnosis="full")
+        total = time.perf_counter() - t0
+    finally:
+        for name, fn in originals.items():
+            setattr(chunk, name, fn)
+    paths = _paths(ds.method.values.ravel())
+    feas, check = spent.get("_batched_feasibility", 0.0), spent.get("_no_valid", 0.0)
+    single = spent.get("_single_point", 0.0)
+    out = {"total_s": total, "batched_feasibility_s": feas - check, "validity_check_s": check,
+           "hsv_trim_s": single, "rest_s": total - feas - single, "settled_by": paths}
+    print_table("full diagnosis, 1 worker, by phase (10,000 points, T0 = 2000 R)", ["phase", "s", "points settled"],
+                [["batched Newton, reports and Dataset", f"{out['rest_s']:.2f}", paths["batched newton"]],
+                 ["batched feasibility phase (interior point + classify)", f"{out['batched_feasibility_s']:.2f}",
+                  paths["batched feasibility"]],
+                 ["batched validity check (no valid point)", f"{check:.2f}", paths["batched validity check"]],
+                 ["hsv.trim fallback", f"{single:.2f}", paths["hsv.trim fallback"]],
+                 ["all", f"{total:.2f}", int(ds.status.size)]])
+    return out
+
+
 def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) -> dict[str, Any]:
     res: dict[str, Any] = {}
     hsv.sweep(mach=[8.0], altitude=[85e3], fix={"T0": T0}, workers=1)  # build and cache the generated C
@@ -201,17 +249,19 @@ def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) 
                         "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))},
                         "settled_by": paths}
             rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}",
-                         paths["batched newton"], paths["batched feasibility"], paths["hsv.trim fallback"]])
+                         paths["batched newton"], paths["batched feasibility"], paths["batched validity check"],
+                         paths["hsv.trim fallback"]])
             datasets[diagnosis] = ds
     base = baseline_loop(model)
     res["find_operating_point loop"] = base
     rows.append([f"python-control find_operating_point loop ({base['points']} points)",
                  f"{base['seconds']:.2f}", base["converged"], f"{base['converged_per_s']:,.1f}",
-                 f"{base['points_per_s']:,.1f}", "", "", ""])
+                 f"{base['points_per_s']:,.1f}", "", "", "", ""])
     print_table("--mode trim on Mach 5-12 x 60-110 kft (100 x 100 points), T0 = 2000 R",
                 ["run", "s", "converged", "converged/s", "points/s", "batched newton", "batched feasibility",
-                 "hsv.trim fallback"], rows)
+                 "validity check", "hsv.trim fallback"], rows)
     if full:
+        res["phases"] = phase_times()
         res["agreement_with_hsv_trim"] = agreement(model, datasets["full"], sample)
     for key, r in res.items():
         if "converged_per_s" in r and key != "find_operating_point loop":

@@ -92,12 +92,31 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-6)
                     for k in tp.margins:
                         assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5, abs=1e-7), k
+                elif str(point.method.values) == "batched validity check":
+                    # no valid point (T0 fixed near Mach 5): the same check, so the same point
+                    classified += 1
+                    assert tp.method == "validity check"
+                    assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
+                    for k in tp.margins:
+                        assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-9, abs=1e-12), k
                 else:
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
     assert batched >= 15  # the batched path settles the trims, IPOPT only the rest
-    # the batched feasibility phase classifies most failures; hsv.trim only the rest (T0 fixed:
-    # the Mach 5 points, where no valid point exists and IPOPT's last iterate is the diagnosis)
-    assert classified >= failed - 4 and classified >= 11, (classified, failed)
+    # the batched feasibility phase and the validity check classify every failure here
+    assert classified == failed and classified >= 11, (classified, failed)
+
+
+@pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
+def test_the_sweep_calls_hsv_trim_for_no_point_of_the_28_point_grid(paper_vehicle, fix, monkeypatch):
+    from importlib import import_module
+
+    chunk = import_module("hsv_casadi.sweep.chunk")
+    calls = []
+    single = chunk._single_point
+    monkeypatch.setattr(chunk, "_single_point", lambda *a, **k: calls.append(a[-1]) or single(*a, **k))
+    ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)
+    assert len(calls) <= 1, calls
+    assert sum(str(m).startswith("single-point trim") for m in ds.method.values.ravel()) == len(calls)
 
 
 def test_a_quick_sweep_marks_every_point(paper_vehicle):

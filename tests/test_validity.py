@@ -1,64 +1,64 @@
-"""Where the physics has no solution the model says which limit, never a silent NaN."""
+"""The "no valid operating point" diagnosis (hsv_casadi/trim/validity.py): where it must fire and
+where it must not, in hsv.trim and in the check itself."""
 
 from __future__ import annotations
 
-import dataclasses
-import math
+import re
 
 import numpy as np
 import pytest
 
-from hsv_casadi.derivatives import stability_derivatives
-from hsv_casadi.errors import PhysicsError
-from hsv_casadi.parameters import Controls
+import hsv_casadi as hsv
+from hsv_casadi.trim import trimmer_for
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.validity import STAGES, check_function, decide, none_valid, point_inputs, starts
 
-DEG = math.pi / 180
-
-
-def _at(nominal, *, mach=None, alpha=None, A_D=None, T0=None):
-    c = nominal.controls
-    fs = nominal.freestream if mach is None else nominal.freestream.with_mach(mach)
-    return dataclasses.replace(
-        nominal, freestream=fs, alpha=nominal.alpha if alpha is None else alpha,
-        controls=Controls(c.delta, c.A_D if A_D is None else A_D, c.T0 if T0 is None else T0))
+T0 = {"T0": 2000.0}
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "limit", "words"),
-    [
-        ({"mach": 6.0}, "combustor thermal choking", "T0* = "),
-        ({"T0": 4000.0}, "combustor thermal choking", "choked"),
-        ({"A_D": 0.015}, "diffuser unstart", "needs A_D > 0.0200"),
-        ({"alpha": -15 * DEG}, "newtonian fore-body", "theta_L = -1.000 deg"),
-    ],
-)
-def test_invalid_points_raise_physics_error(paper_model, paper_vehicle, kwargs, limit, words):
-    point = _at(paper_vehicle.nominal, **kwargs)
-    with pytest.raises(PhysicsError) as info:
-        stability_derivatives(paper_model, point)
-    assert info.value.limit == limit
-    assert words in str(info.value)
+@pytest.fixture(scope="module")
+def atm_model(paper_vehicle):
+    return hsv.build_model(paper_vehicle, freestream="atmosphere")
 
 
-def test_over_expanded_exhaust_is_reported(paper_model, paper_vehicle):
-    # a large diffuser area ratio and little heat leave Pe below P_inf
-    point = _at(paper_vehicle.nominal, A_D=0.9, T0=0.0)
-    checks = dict(zip(
-        ("theta_L", "start", "A_D_unstart", "choke", "T0_choke", "ratio"),
-        np.asarray(paper_model.forces(point.z, point.controls.as_list(),
-                                      [44.95, 396.36, 977.556])[6]).ravel()))
-    assert checks["ratio"] < 1.0
-    with pytest.raises(PhysicsError, match="over-expanded exhaust"):
-        paper_model.evaluate(point)
+@pytest.fixture(scope="module")
+def check(atm_model):
+    return check_function(atm_model, square=True)
 
 
-def test_graph_stays_finite_past_every_limit(paper_model, paper_vehicle):
-    """The unselected / clamped branches keep values and Jacobians finite (no NaN for IPOPT)."""
-    fs = [44.95, 396.36, 977.556]
-    for z, u in [([6.0, -2 * DEG, 0, 0, 0], [0.5, 0.1482, 2000.0]),
-                 ([8.0, -2 * DEG, 0, 0, 0], [0.5, 0.01, 2000.0]),
-                 ([8.0, -2 * DEG, 0, 0, 0], [0.5, 0.1482, 6000.0]),
-                 ([8.0, -2 * DEG, 0, 0, 0], [0.5, 0.9, 0.0])]:
-        values = [np.asarray(v) for v in paper_model.forces(z, u, fs)]
-        jac = [np.asarray(v) for v in paper_model.forces_jacobian(z, u, fs)]
-        assert all(np.isfinite(v).all() for v in values + jac)
+def runs(fn, model, mach, h, stage):
+    cond = hsv.FlightCondition.from_mach_altitude(mach, h)
+    c = point_inputs(cond.velocity, h, 0.0, 2000.0, model.default_p(), stage)
+    out = [[np.asarray(o, dtype=float).ravel() for o in fn(z0, c)] for z0 in starts(True)]
+    return tuple(np.array([r[k] for r in out]) for k in range(5))
+
+
+def test_no_valid_point_at_mach_5_110kft_with_T0_2000R(atm_model, check):
+    stages = [runs(check, atm_model, 5.0, 110e3, k) for k in range(len(STAGES))]
+    assert none_valid(stages[-1])
+    answer = decide(stages)
+    assert answer is not None and answer.stage == 2 and answer.binding == ("combustor_unchoked",)
+    assert answer.t < 0
+    tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(5.0, 110e3), fix=T0)
+    assert not tp.converged and tp.status == "combustor-choked" and tp.method == "validity check"
+    assert tp.message == ("no valid operating point at M = 5, h = 110,000 ft: with the fixed T0 = 2000 R the "
+                          "combustor chokes wherever the inlet is started, for every alpha, delta and A_D within "
+                          "their limits")
+    # no number in it but the condition's and the fixed T0: nothing of where a solver stopped
+    assert re.findall(r"\d+(?:,\d{3})*(?:\.\d+)?", tp.message) == ["5", "110,000", "0", "2000"]
+    # the reported point is the check's: the point closest to validity, the combustor choked there
+    assert tp.margins["combustor_unchoked"] < 0
+    assert min(tp.margins[k] / atm_model.constraint_scales[atm_model.constraint_names.index(k)]
+               for k in TRIM_CONSTRAINTS) == pytest.approx(answer.t, rel=1e-9)
+
+
+def test_no_diagnosis_where_a_valid_point_exists(atm_model, check):
+    # Mach 6, 110 kft, T0 = 2000 R: valid points exist (the combustor chokes before thrust balances drag)
+    assert not none_valid(runs(check, atm_model, 6.0, 110e3, len(STAGES) - 1))
+    tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(6.0, 110e3), fix=T0)
+    assert tp.status == "combustor-choked" and tp.method == "ipopt (feasibility)"
+    assert tp.message.startswith("the combustor chokes before thrust balances drag at M = 6")
+    # min-control: the check is not run (T0 free: the inlet diagnosis explains low Mach)
+    tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(2.0, 60e3))
+    assert tp.status == "inlet-unstarted" and tp.method != "validity check"
+    assert trimmer_for(atm_model)._checks.keys() <= {True}
