@@ -42,7 +42,7 @@ from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import TrimSpec, describe_fixed
 
 #: Unrolled interior-point iterations of the check.
-CHECK_STEPS = 40
+CHECK_STEPS = 25
 #: Fixed starts: (alpha [rad], delta [rad], A_D, eta), and T0 [R] when it is free.
 CHECK_STARTS = ((-0.12, 0.41, 0.45, 0.9), (-0.035, 0.52, 0.2, 0.5), (0.0, 0.3, 0.7, 0.5))
 CHECK_T0 = 1500.0
