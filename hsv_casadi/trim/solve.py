@@ -44,6 +44,8 @@ from hsv_casadi.trim.validity import (
     starts,
 )
 
+#: IPOPT's statuses of a solved feasibility problem (its point honours every constraint).
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _OBJECTIVE_WEIGHTS = {"min-control": (1.0, 0.0), "min-fuel": (0.0, 1.0), "none": (0.0, 0.0)}
 
 
@@ -217,13 +219,15 @@ class Trimmer:
 
     def _no_valid(self, condition: FlightCondition, spec: TrimSpec, P: np.ndarray, failed: TrimPoint,
                   t_start: float) -> TrimPoint | None:
-        """Where the failed point of a trim with T0 fixed violates a validity limit: the point closest
+        """Where the feasibility phase of a trim with T0 fixed did not succeed (its point violates a
+        validity limit, or IPOPT stopped short, e.g. off the condition's speed): the point closest
         to validity and the "no valid operating point" diagnosis if the check
         (:mod:`hsv_casadi.trim.validity`) proves that none exists; None otherwise (the feasibility
         point's diagnosis stands). With T0 free no valid point exists only where the inlet cannot
         run the engine (low Mach), and the inlet diagnosis says so."""
         square = "T0" in spec.fixed
-        if not square or spec.fixed.get("q") != 0.0 or not any(failed.margins[k] < -1e-9 for k in TRIM_CONSTRAINTS):
+        violates = any(failed.margins[k] < -1e-9 for k in TRIM_CONSTRAINTS)
+        if not square or spec.fixed.get("q") != 0.0 or not (violates or failed.solver_status not in SOLVED):
             return None
         fn = self._checks.get(square)
         if fn is None:
