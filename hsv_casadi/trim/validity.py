@@ -23,6 +23,14 @@ definite by a modified LDL^T, mu = 0.1 s^T lam / m, fraction to the boundary) wi
 ``CHECK_STEPS`` iterations unrolled, from the fixed starts ``CHECK_STARTS``; the result of the
 converged start with the largest t* is the answer (:func:`decide`). A start whose run does
 not converge proves nothing, and the check then says nothing (the old diagnosis stands).
+
+The problem is not convex, so t* is the best local optimum from those starts: a "proof" as far
+as that optimum is the global one (on the 10,000-point grid of benchmarks/bench_sweep.py, at the
+507 points where it fires, every start converges to the same t* in every stage, to 1e-15, and
+hsv.trim's IPOPT finds no valid point at any of them). It is the same
+deterministic computation in both paths, so they agree by construction either way. hsv.trim
+runs it only with T0 fixed and q = 0, where its own feasibility phase does not succeed
+(:meth:`hsv_casadi.trim.solve.Trimmer._no_valid`); the sweep where its batched one does not.
 """
 
 from __future__ import annotations
@@ -266,7 +274,7 @@ def no_valid_reason(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec
                     answer: NoValid) -> tuple[str, str]:
     """(status, reason) of a point where no valid point exists: the limit that cannot be held,
     in physical words, without a number that depends on where a solver stopped."""
-    kind, words = NO_VALID_WORDS[answer.binding[0]]
+    kind = NO_VALID_WORDS[answer.binding[0]][0]
     words = " and ".join(NO_VALID_WORDS[b][1] for b in answer.binding)
     given = f"with the fixed {describe_fixed(vehicle, condition, spec, spec.user_fixed)} " if spec.user_fixed else ""
     free = "alpha, delta and A_D" if square else "alpha, delta, A_D and T0"
