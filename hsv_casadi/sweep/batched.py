@@ -24,15 +24,15 @@ the model's own f and constraints (:mod:`hsv_casadi.sweep.evaluate`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.spatial import cKDTree
 
 from hsv_casadi.atmosphere import us1976
-from hsv_casadi.codegen import compiled
+from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.trim.nlp import CONTROL_SCALES
 
@@ -155,7 +155,7 @@ class BatchedTrim:
     kkt: ca.Function
     square_near: ca.Function
     use_c: bool = True
-    _mapped: dict[str, ca.Function] = field(default_factory=dict)
+    _mapped: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
@@ -166,12 +166,12 @@ class BatchedTrim:
         if n == 0:
             return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
         name = fn.name()
-        mapped = self._mapped.get(name)
-        if mapped is None:
-            mapped = _fixed_size(fn)
-            mapped = compiled(mapped) if self.use_c else mapped
-            self._mapped[name] = mapped
-        return _chunked(mapped, n, args)
+        ev = self._mapped.get(name)
+        if ev is None:
+            # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
+            ev = BlockEvaluator(fn, block=BLOCK, threads=1, use_c=self.use_c)
+            self._mapped[name] = ev
+        return evaluate_blocks(ev, n, args)
 
     def solve_square(self, w0: np.ndarray, c: np.ndarray, near: bool = False) -> list[np.ndarray]:
         """(w, r, g) of the square Newton from starts w0 (N, 4: alpha, delta, A_D, eta) at inputs
@@ -188,22 +188,10 @@ class BatchedTrim:
 BLOCK = 128
 
 
-def _fixed_size(fn: ca.Function) -> ca.Function:
-    return fn.map(BLOCK, "serial")
-
-
-def _chunked(mapped: ca.Function, n: int, args: tuple[np.ndarray, ...]) -> list[np.ndarray]:
-    """Evaluate a fixed-size map over n points in blocks, padding the last block."""
-    n_blocks = max(1, math.ceil(n / BLOCK))
-    pad = n_blocks * BLOCK - n
-    padded = [np.vstack([a, np.repeat(a[-1:], pad, axis=0)]) if pad else a for a in args]
-    outs: list[list[np.ndarray]] = []
-    for b in range(n_blocks):
-        sl = slice(b * BLOCK, (b + 1) * BLOCK)
-        res = mapped(*(np.ascontiguousarray(a[sl].T) for a in padded))
-        res = res if isinstance(res, tuple) else (res,)
-        outs.append([np.asarray(o, dtype=float).T for o in res])
-    return [np.vstack([o[k] for o in outs])[:n] for k in range(len(outs[0]))]
+def evaluate_blocks(ev: BlockEvaluator, n: int, args: tuple[np.ndarray, ...]) -> list[np.ndarray]:
+    """The outputs (each (n, size)) of a per-point Function behind ``ev`` at n points whose
+    inputs are the rows of ``args``."""
+    return list(ev.split(ev(np.hstack([np.asarray(a, dtype=float).reshape(n, -1) for a in args]))))
 
 
 # -- continuation over a chunk of the grid ------------------------------------------------------
@@ -241,8 +229,7 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
             src = np.flatnonzero(done)
             if todo.size == 0 or src.size == 0:
                 break
-            d = np.sum((coords[todo, None, :] - coords[None, src, :]) ** 2, axis=2)
-            nearest = src[np.argmin(d, axis=1)]
+            nearest = src[cKDTree(coords[src]).query(coords[todo])[1]]
             fresh = nearest != last_source[todo]
             if not np.any(fresh):
                 break

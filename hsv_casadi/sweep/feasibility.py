@@ -33,7 +33,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.codegen import compiled
+from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.model.vehicle import CHECKS, VehicleModel
@@ -42,7 +42,7 @@ from hsv_casadi.sweep.batched import (
     KKT_SCALES,
     POINT_INPUTS,
     SQUARE_SCALES,
-    _chunked,
+    evaluate_blocks,
     scaled_conditions,
     state_of,
 )
@@ -173,15 +173,15 @@ class BatchedFeasibility:
     model: VehicleModel
     fns: TrimFunctions
     use_c: bool = True
-    _mapped: dict[str, ca.Function] = field(default_factory=dict)
+    _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
 
-    def _get(self, key: str, build: Any) -> ca.Function:
-        fn = self._mapped.get(key)
-        if fn is None:
-            fn = build().map(BLOCK, "serial")
-            fn = compiled(fn) if self.use_c else fn
-            self._mapped[key] = fn
-        return fn
+    def _get(self, key: str, build: Any) -> BlockEvaluator:
+        ev = self._mapped.get(key)
+        if ev is None:
+            # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
+            ev = BlockEvaluator(build(), block=BLOCK, threads=1, use_c=self.use_c)
+            self._mapped[key] = ev
+        return ev
 
     def solve(self, w0: np.ndarray, c: np.ndarray, square: bool, near: bool) -> list[np.ndarray]:
         """(w, r, g, lam, kkt, compl) from starts w0 (N, 5 or 6: :func:`unknowns`, unscaled)."""
@@ -189,8 +189,8 @@ class BatchedFeasibility:
         fn = self._get(f"{square}{steps}", lambda: feasibility_function(self.model, square, steps))
         scales = np.concatenate([SQUARE_SCALES if square else KKT_SCALES, [1.0]])
         if len(c) == 0:
-            return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
-        return _chunked(fn, len(c), (w0 / scales, c))
+            return [np.zeros((0, size)) for size in fn.out_sizes]
+        return evaluate_blocks(fn, len(c), (w0 / scales, c))
 
     def check(self, c: np.ndarray, square: bool) -> list[np.ndarray]:
         """The validity check (:mod:`hsv_casadi.trim.validity`) at N points (c: its inputs, (N, k))
@@ -199,8 +199,8 @@ class BatchedFeasibility:
         z0 = starts(square)
         n, k = len(c), len(z0)
         if n == 0:
-            return [np.zeros((0, k, fn.size1_out(i))) for i in range(fn.n_out())]
-        out = _chunked(fn, n * k, (np.tile(z0, (n, 1)), np.repeat(c, k, axis=0)))
+            return [np.zeros((0, k, size)) for size in fn.out_sizes]
+        out = evaluate_blocks(fn, n * k, (np.tile(z0, (n, 1)), np.repeat(c, k, axis=0)))
         return [o.reshape(n, k, -1) for o in out]
 
     def report(self, w_hat: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
@@ -208,7 +208,7 @@ class BatchedFeasibility:
         each output as an (N, rows * cols) array (column-major, as the FlatFunction splits it)."""
         rep = self.fns.report
         fn = self._get("report", lambda: rep.flat)
-        flat = _chunked(fn, len(w_hat), (w_hat, P))[0]
+        flat = evaluate_blocks(fn, len(w_hat), (w_hat, P))[0]
         out, k = {}, 0
         for name, (r, cc) in zip(rep.names, rep.shapes):
             out[name] = flat[:, k:k + r * cc]
