@@ -13,7 +13,6 @@ inputs and outputs, and the coordinates it is in, so that a user can read
 from __future__ import annotations
 
 import os
-import threading
 import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -131,59 +130,6 @@ def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
 
 
 _JACOBIANS: weakref.WeakKeyDictionary[VehicleModel, ca.Function] = weakref.WeakKeyDictionary()
-_FAST: weakref.WeakKeyDictionary[VehicleModel, FlatEvaluator] = weakref.WeakKeyDictionary()
-
-
-class FlatEvaluator:
-    """One Function called through a ``casadi.FunctionBuffer``: inputs packed in one vector,
-    outputs dense in one vector, numpy memory shared with CasADi (no conversions per call).
-
-    Evaluates generated C (:func:`hsv_casadi.codegen.compiled`) where a compiler exists and the
-    SX virtual machine otherwise. A call costs a few microseconds instead of the ~50 us of a
-    plain Python call of a Function with numpy arguments. Calls are serialised by a lock.
-    """
-
-    def __init__(self, fn: ca.Function, *, use_c: bool = True) -> None:
-        from hsv_casadi.codegen import codegen_enabled, compiled
-
-        args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-        outs = fn.call(args)
-        self.in_sizes = [a.numel() for a in args]
-        self.out_shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
-        flat = ca.Function(fn.name() + "_flat", [ca.vertcat(*(ca.vec(a) for a in args))],
-                           [ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs))])
-        self.function = compiled(flat) if (use_c and codegen_enabled()) else flat
-        self._in = np.zeros(sum(self.in_sizes))
-        self._out = np.zeros(flat.nnz_out(0))
-        self._buffer, self._eval = self.function.buffer()
-        # casadi's stub lists a size argument that its Python wrapper takes from the buffer itself
-        self._buffer.set_arg(0, memoryview(self._in))  # type: ignore[call-arg, arg-type]
-        self._buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
-        self._lock = threading.Lock()
-
-    def __call__(self, *args: Any) -> list[np.ndarray]:
-        """The outputs (dense, Fortran order reshaped) at the inputs, as new arrays."""
-        with self._lock:
-            k = 0
-            for a, n in zip(args, self.in_sizes):
-                self._in[k:k + n] = np.ravel(a, order="F")
-                k += n
-            self._eval()
-            v = self._out.copy()
-        out, k = [], 0
-        for r, c in self.out_shapes:
-            out.append(v[k:k + r * c].reshape((r, c), order="F"))
-            k += r * c
-        return out
-
-
-def fast_jacobian(model: VehicleModel) -> FlatEvaluator:
-    """The model's (A, B, xdot) Function behind a buffer, compiled C where possible; built once."""
-    fe = _FAST.get(model)
-    if fe is None:
-        fe = FlatEvaluator(jacobian_function(model))
-        _FAST[model] = fe
-    return fe
 
 
 def jacobian_function(model: VehicleModel) -> ca.Function:
@@ -203,17 +149,21 @@ def jacobian_function(model: VehicleModel) -> ca.Function:
 _BATCH_BLOCK = 1024
 
 
-_BATCH: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int], Any]] = weakref.WeakKeyDictionary()
+_EVALUATORS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int, int], Any]] = (
+    weakref.WeakKeyDictionary())
 
 
-def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int) -> Any:
-    """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator`, built once."""
+def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int, block: int = _BATCH_BLOCK) -> Any:
+    """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator` (a
+    FunctionBuffer over generated C, the VM without a compiler), built once per block size.
+    ``block=1`` is the single-point path of :func:`jacobian_model`: a few microseconds a call
+    instead of the ~50 us of a plain Python call of a casadi Function with numpy arguments."""
     from hsv_casadi.codegen import BlockEvaluator
 
-    cache = _BATCH.setdefault(model, {})
-    key = (use_c, threads)
+    cache = _EVALUATORS.setdefault(model, {})
+    key = (use_c, threads, block)
     if key not in cache:
-        cache[key] = BlockEvaluator(jacobian_function(model), block=_BATCH_BLOCK, threads=threads, use_c=use_c)
+        cache[key] = BlockEvaluator(jacobian_function(model), block=block, threads=threads, use_c=use_c)
     return cache[key]
 
 
@@ -222,7 +172,12 @@ def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str
 
     Any point will do (no trim needed); ``xdot0`` records f there.
     """
-    A, B, xdot = fast_jacobian(model)(x, u, p)
+    ev = _batch_evaluator(model, True, 1, block=1)
+    w = np.concatenate([np.ravel(x), np.ravel(u), np.ravel(p)])[None, :]
+    A, B, xdot = ev.split(ev(w))
+    nx, nu = len(STATES), len(CONTROLS)
+    # each output column-major: A[i, j] at j * 7 + i
+    A, B = A.reshape(nx, nx, order="F"), B.reshape(nx, nu, order="F")
     return LinearModel(A, B, x0=np.ravel(x), u0=np.ravel(u), p=np.ravel(p), xdot0=xdot.ravel(),
                        p_names=model.p_names, description=description)
 

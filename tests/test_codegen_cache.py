@@ -87,14 +87,16 @@ def test_a_failing_compiler_falls_back(cache, atm, tmp_path, capsys):
 
 def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
     """linearize goes through a FunctionBuffer over the compiled C; the plain VM Function agrees."""
-    from hsv_casadi.linearize import FlatEvaluator
+    from hsv_casadi.codegen import BlockEvaluator
 
     model, tp = atm
     A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.controls, tp.p))
     for use_c in (True, False):
-        fe = FlatEvaluator(jacobian_function(model), use_c=use_c)
-        assert (fe.function.class_name() == "External") is use_c
-        A2, B2, xdot2 = fe(tp.x, tp.controls, tp.p)
+        fe = BlockEvaluator(jacobian_function(model), block=1, use_c=use_c)
+        assert fe.uses_c is use_c
+        A2, B2, xdot2 = (v.reshape(shape, order="F") for v, shape in
+                         zip(fe.split(fe(np.concatenate([tp.x, tp.controls, tp.p])[None, :])),
+                             ((7, 7), (7, 3), (7, 1))))
         np.testing.assert_allclose(A2, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
         np.testing.assert_allclose(B2, B, rtol=1e-12, atol=1e-12 * np.max(np.abs(B)))
         np.testing.assert_allclose(xdot2.ravel(), xdot.ravel(), rtol=1e-12, atol=1e-9)

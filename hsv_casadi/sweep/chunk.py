@@ -32,7 +32,6 @@ from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, co
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.result import BOUNDED, margin_names
-from hsv_casadi.trim.spec import CONDITIONS
 
 #: Mode names of the frequency/damping variables.
 MODES = ("short_period", "elastic", "phugoid")
@@ -284,11 +283,9 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
     are the others of those, and the points whose residual is <= 1e-6 (the single trim would run
     IPOPT again from there and may trim) or whose diagnosis names no physics (``not-converged``).
     """
-    from hsv_casadi.trim.spec import steady_spec
 
     model, feas = tools.model, tools.feasibility
     square = spec.fix_T0 is not None
-    lay = tools.trimmer.fns.layout
     cl = c[left]
 
     def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -309,19 +306,9 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
         X, _V = _state({k_: v[pts] for k_, v in cols.items()}, val["alpha"], val["eta"])
         X[:, 6] = val["eta_dot"]
         W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
-        fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
-        conds, specs, P = [], [], []
-        for i in pts:
-            cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
-            tspec = steady_spec(model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
-            conds.append(cond)
-            specs.append(tspec)
-            weights = (1.0, 0.0) if tspec.degrees_of_freedom > 0 else (0.0, 0.0)
-            targets = [tspec.targets.get(name, 0.0) for name in CONDITIONS]
-            P.append(lay.pack(cond.velocity, targets, model.vehicle.nominal.controls.as_list(), weights,
-                              c[i, len(POINT_INPUTS):]))
+        conds, specs, P = _point_problems(spec, tools, cols, c, pts)
         for j, (rnorm, margins, valid, st, msg) in enumerate(
-                classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, np.array(P))):
+                classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, P)):
             if valid and rnorm > 1e-6 and st not in ("converged", "not-converged"):
                 settled[int(pts[j])] = (rnorm, margins, st, msg, "batched feasibility")
     rest = np.array([i for i in left.tolist() if i not in settled], dtype=int)
@@ -335,14 +322,12 @@ def _no_valid(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray],
     """The validity check (:mod:`hsv_casadi.trim.validity`, the one ``hsv.trim`` runs where its
     feasibility point violates a limit) at the points ``pts`` in one batch: where it proves that
     no valid point exists, the point closest to validity and hsv.trim's status and reason."""
-    from hsv_casadi.trim.spec import steady_spec
     from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags
 
     square = spec.fix_T0 is not None
     if pts.size == 0 or not square:  # as hsv.trim: only with T0 fixed
         return {}
     model, feas = tools.model, tools.feasibility
-    lay = tools.trimmer.fns.layout
     _X, V = _state({k_: v[pts] for k_, v in cols.items()}, np.zeros(pts.size), np.zeros(pts.size))
     last = len(STAGES) - 1
 
@@ -371,24 +356,33 @@ def _no_valid(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray],
         val["T0"] = np.full(idx.size, float(spec.fix_T0 or 0.0))
     X, _V = _state({k_: v[idx] for k_, v in cols.items()}, val["alpha"], val["eta"])
     W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
-    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
-    conds, specs, P = [], [], []
-    for i in idx:
-        cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
-        tspec = steady_spec(model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
-        conds.append(cond)
-        specs.append(tspec)
-        weights = (1.0, 0.0) if tspec.degrees_of_freedom > 0 else (0.0, 0.0)
-        targets = [tspec.targets.get(name, 0.0) for name in CONDITIONS]
-        P.append(lay.pack(cond.velocity, targets, model.vehicle.nominal.controls.as_list(), weights,
-                          c[i, len(POINT_INPUTS):]))
+    conds, specs, P = _point_problems(spec, tools, cols, c, idx)
     settled: dict[int, Any] = {}
     for j, (rnorm, margins, _valid, _st, _msg) in enumerate(
-            classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, np.array(P))):
+            classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, P)):
         i = int(idx[j])
         st, msg = no_valid_reason(model.vehicle, conds[j], specs[j], square, found[i])
         settled[i] = (rnorm, margins, st, msg, "batched validity check")
     return settled
+
+
+def _point_problems(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,
+                    points: np.ndarray) -> tuple[list[FlightCondition], list[Any], np.ndarray]:
+    """The single trim's flight condition, specification and NLP parameter vector at each of
+    ``points`` (the Trimmer's own :meth:`~hsv_casadi.trim.solve.Trimmer.parameters`), so that its
+    classification judges a batched point exactly as it judges its own."""
+    from hsv_casadi.trim.spec import steady_spec
+
+    vehicle = tools.model.vehicle
+    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
+    conds, specs, P = [], [], []
+    for i in points:
+        cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
+        tspec = steady_spec(vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+        conds.append(cond)
+        specs.append(tspec)
+        P.append(tools.trimmer.parameters(cond, tspec, tuple(c[i, len(POINT_INPUTS):])))
+    return conds, specs, np.array(P)
 
 
 def _strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:

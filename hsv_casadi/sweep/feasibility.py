@@ -49,19 +49,13 @@ from hsv_casadi.sweep.batched import (
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
-from hsv_casadi.trim.validity import check_function, max_step, modified_solve, starts
+from hsv_casadi.trim.validity import check_function, interior_point, starts
 
 #: Unrolled interior-point iterations (from a seed; from a converged neighbour).
 FEASIBILITY_STEPS = 40
 FEASIBILITY_NEAR_STEPS = 25
 #: Weight of the objective in the least-squares problem (trim/nlp.py's feasibility NLP).
 OBJECTIVE_WEIGHT = 1e-10
-MU_FLOOR = 1e-15
-
-
-#: The interior-point helpers are the validity check's (one implementation).
-_modified_solve = modified_solve
-_max_step = max_step
 
 
 def unknowns(square: bool) -> tuple[str, ...]:
@@ -122,28 +116,10 @@ def feasibility_function(model: VehicleModel, square: bool, steps: int = FEASIBI
     out_fn = ca.Function("feas_out", [zs, c], ca.cse([r, g]))
 
     z0 = ca.SX.sym("z0", n)
-    # the start pulled into the box (1% of each range inside), slacks and multipliers positive
+    # the start pulled into the box (1% of each range inside); slacks and multipliers start positive
     margin = 0.01 * (hi - lo)
     z = ca.fmin(ca.fmax(z0, ca.DM(lo + margin)), ca.DM(hi - margin))
-    g0, _G0, _gl0, _H0 = eval_fn(z, ca.DM.zeros(m), c)
-    s = ca.fmax(g0, 1e-2)
-    mu = ca.SX(0.1)
-    lm = mu / s
-    for _ in range(steps):
-        gk, Gk, gLk, Hk = eval_fn(z, lm, c)
-        sigma = lm / s
-        rp = gk - s
-        M = Hk + Gk.T @ (Gk * ca.repmat(sigma, 1, n))
-        rhs = -gLk + Gk.T @ ((mu - lm * rp) / s - lm)
-        dz = _modified_solve(M, rhs, n)
-        ds = Gk @ dz + rp
-        dl = (mu - s * lm - lm * ds) / s
-        tp = ca.fmin(_max_step(s, ds), 1.0 / (ca.mmax(ca.fabs(dz)) + 1e-300))
-        td = _max_step(lm, dl)
-        z = z + tp * dz
-        s = s + tp * ds
-        lm = lm + td * dl
-        mu = ca.fmax(MU_FLOOR, 0.1 * ca.dot(s, lm) / m)
+    z, lm = interior_point(eval_fn, z, c, m, n, steps)
     g_end, _G, gL_end, _H = eval_fn(z, lm, c)
     r_end, _g = out_fn(z, c)
     kkt = ca.mmax(ca.fabs(gL_end))

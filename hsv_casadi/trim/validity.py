@@ -117,6 +117,38 @@ def max_step(v: Any, dv: Any) -> Any:
     return ca.fmin(1.0, ca.mmin(ratio))
 
 
+def interior_point(eval_fn: ca.Function, y: Any, c: Any, m: int, n: int, steps: int) -> tuple[Any, Any]:
+    """``steps`` unrolled primal-dual interior-point iterations for min f s.t. g(y) >= 0 from y.
+
+    ``eval_fn(y, lam, c) -> (g, dg/dy, grad_y L, hess_y L)`` with L = f - lam^T g; m rows of g,
+    n unknowns. Slacks start at max(g, 0.01), multipliers at mu/s with mu = 0.1; each step solves
+    the condensed Newton system (:func:`modified_solve`), keeps s and lam positive by the
+    fraction-to-the-boundary rule (:func:`max_step`) and sets mu to a tenth of the mean
+    complementarity. Returns the last (y, lam). Shared by the validity check and the sweep's
+    batched feasibility phase.
+    """
+    g0, _G0, _gl0, _H0 = eval_fn(y, ca.DM.zeros(m), c)
+    s = ca.fmax(g0, 1e-2)
+    mu = ca.SX(0.1)
+    lm = mu / s
+    for _ in range(steps):
+        gk, Gk, gLk, Hk = eval_fn(y, lm, c)
+        sigma = lm / s
+        rp = gk - s
+        M = Hk + Gk.T @ (Gk * ca.repmat(sigma, 1, n))
+        rhs = -gLk + Gk.T @ ((mu - lm * rp) / s - lm)
+        dy = modified_solve(M, rhs, n)
+        ds = Gk @ dy + rp
+        dl = (mu - s * lm - lm * ds) / s
+        tp = ca.fmin(max_step(s, ds), 1.0 / (ca.mmax(ca.fabs(dy)) + 1e-300))
+        td = max_step(lm, dl)
+        y = y + tp * dy
+        s = s + tp * ds
+        lm = lm + td * dl
+        mu = ca.fmax(MU_FLOOR, 0.1 * ca.dot(s, lm) / m)
+    return y, lm
+
+
 def names_of(square: bool) -> tuple[str, ...]:
     """The check's unknowns (without t), in order."""
     return ("alpha", "delta", "A_D", "eta") if square else ("alpha", "delta", "A_D", "T0", "eta")
@@ -169,26 +201,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     z = ca.fmin(ca.fmax(z0 / ca.DM(scales), ca.DM(lo + margin)), ca.DM(hi - margin))
     gv0 = valid_fn(ca.vertcat(z, 0.0), c)
     yk = ca.vertcat(z, ca.mmin(gv0) - 0.1)  # every validity row 0.1 inside: strictly feasible
-    g0, _G0, _gl0, _H0 = eval_fn(yk, ca.DM.zeros(m), c)
-    s = ca.fmax(g0, 1e-2)
-    mu = ca.SX(0.1)
-    lm = mu / s
-    k = n + 1
-    for _ in range(steps):
-        gk, Gk, gLk, Hk = eval_fn(yk, lm, c)
-        sigma = lm / s
-        rp = gk - s
-        M = Hk + Gk.T @ (Gk * ca.repmat(sigma, 1, k))
-        rhs = -gLk + Gk.T @ ((mu - lm * rp) / s - lm)
-        dy = modified_solve(M, rhs, k)
-        ds = Gk @ dy + rp
-        dl = (mu - s * lm - lm * ds) / s
-        tp = ca.fmin(max_step(s, ds), 1.0 / (ca.mmax(ca.fabs(dy)) + 1e-300))
-        td = max_step(lm, dl)
-        yk = yk + tp * dy
-        s = s + tp * ds
-        lm = lm + td * dl
-        mu = ca.fmax(MU_FLOOR, 0.1 * ca.dot(s, lm) / m)
+    yk, lm = interior_point(eval_fn, yk, c, m, n + 1, steps)
     g_end, _G, gL_end, _H = eval_fn(yk, lm, c)
     gv_end = valid_fn(yk, c)
     kkt = ca.mmax(ca.fabs(gL_end))
