@@ -578,6 +578,12 @@ def test_plot_refuses_a_swept_coordinate(tmp_path):
     run = invoke("plot", str(nc), "--what", "alpha", "--output", str(tmp_path / "m.png"))
     assert_one_line_failure(run, 2, "swept coordinate")
     assert not (tmp_path / "m.png").exists()
+    fixed = tmp_path / "t0.nc"
+    assert invoke("sweep", "--mach", "7,8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(fixed),
+                  "--workers", "1").code == 0
+    run = invoke("plot", str(fixed), "--what", "T0", "--output", str(tmp_path / "m.png"))
+    assert_one_line_failure(run, 2, "T0 is fixed at 2000 R")
+    assert not (tmp_path / "m.png").exists()
 
 
 def test_report_checks_the_sweep_file_before_writing(tmp_path):

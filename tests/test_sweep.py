@@ -3,6 +3,7 @@ generated C against the VM, local against Dask, kill-and-resume, the Dataset and
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -63,21 +64,34 @@ def test_any_range_text_parses_or_is_refused_as_bad_input(text):
 GRID28 = dict(mach=np.arange(5.0, 12.01, 1.0), altitude=[60e3, 75e3, 90e3, 110e3])
 
 
-@pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
-def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, fix):
-    ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)
+#: The trim forms of a sweep: T0 fixed, another control fixed, and each objective; with how
+#: many converged points the batched path must settle and failures it must classify (of 28).
+FORMS = {
+    "T0-fixed": ({"fix": {"T0": 2000.0}}, 15, 11),
+    "A_D-fixed": ({"fix": {"A_D": 0.3}}, 15, 15),
+    "min-control": ({}, 15, 11),
+    "min-fuel": ({"objective": "min-fuel"}, 14, 11),
+}
+
+
+@pytest.mark.parametrize("form", list(FORMS))
+def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, form):
+    kw, min_batched, min_classified = FORMS[form]
+    ds = hsv.sweep(paper_vehicle, **GRID28, **kw, workers=1, chunk=32)
     assert ds.status.shape == (8, 4)
     batched = failed = classified = 0
     for i, mach in enumerate(ds.mach.values):
         for j, h in enumerate(ds.altitude.values):
-            tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), fix=fix)
+            tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), **kw)
             point = ds.isel(mach=i, altitude=j)
             assert str(point.status.values) == tp.status, (mach, h)
             assert str(point.reason.values) == tp.message, (mach, h)
             if tp.converged:
                 batched += str(point.method.values).startswith("batched")
                 for name in ("alpha", "delta", "A_D", "T0", "eta"):
-                    assert float(point[name]) == pytest.approx(getattr(tp, name), rel=1e-9, abs=1e-12), name
+                    # T0 on its bound 0 (min-fuel): IPOPT ends within its bound relaxation (-5e-10 R)
+                    assert float(point[name]) == pytest.approx(getattr(tp, name), rel=1e-9,
+                                                               abs=1e-8 if name == "T0" else 1e-12), name
                 assert float(point.residual) <= 1e-9
                 lin = hsv.linearize(atm_model, tp)
                 np.testing.assert_allclose(point.A.values, lin.A, rtol=1e-7, atol=1e-9)
@@ -91,7 +105,10 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                     classified += 1
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-6)
                     for k in tp.margins:
-                        assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5, abs=1e-7), k
+                        # to 1e-7 of the variable's scale (T0: 1e3 R) for a bound's margin
+                        scale = atm_model.scales.get(k.rsplit("_", 1)[0], 1.0) if k.endswith(("_min", "_max")) else 1.0
+                        assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5,
+                                                                            abs=1e-7 * scale), k
                 elif str(point.method.values) == "batched validity check":
                     # no valid point (T0 fixed near Mach 5): the same check, so the same point
                     classified += 1
@@ -101,9 +118,9 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                         assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-9, abs=1e-12), k
                 else:
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-9)
-    assert batched >= 15  # the batched path settles the trims, IPOPT only the rest
+    assert batched >= min_batched  # the batched path settles the trims, IPOPT only the rest
     # the batched feasibility phase and the validity check classify every failure here
-    assert classified == failed and classified >= 11, (classified, failed)
+    assert classified == failed and classified >= min_classified, (classified, failed)
 
 
 @pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
@@ -219,7 +236,7 @@ def test_every_variable_has_units_and_the_attributes_say_what_it_is(small_local)
     attrs = small_local.attrs
     assert attrs["case"] == "chavez_schmidt_1994" and len(attrs["case_hash"]) == 16
     assert attrs["hsv_casadi_version"] == hsv.__version__ and attrs["casadi_version"] == casadi.CasadiMeta.version()
-    assert '"fix_T0_R": 2000.0' in attrs["spec"]
+    assert json.loads(attrs["spec"])["fix"] == {"T0_R": [2000.0]}
     assert small_local.eigenvalues.dtype.kind == "c"
     assert {"short_period_frequency", "elastic_damping", "phugoid_frequency", "X_alpha", "margin_T0_max"} <= set(
         small_local.data_vars)
@@ -267,10 +284,60 @@ def test_cli_sweep_and_plot(cli, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_a_fixed_control_range_is_a_dimension_equal_to_one_sweep_per_value(paper_vehicle):
+    grid = dict(mach=[6.0, 8.0, 10.0], altitude=[80e3, 90e3], workers=1)
+    both = hsv.sweep(paper_vehicle, **grid, fix={"T0": [1800.0, 2200.0]})
+    assert both.status.dims == ("mach", "altitude", "T0") and both.T0.attrs["units"] == "R"
+    assert json.loads(both.attrs["spec"])["fix"] == {"T0_R": [1800.0, 2200.0]}
+    for T0 in (1800.0, 2200.0):
+        one = hsv.sweep(paper_vehicle, **grid, fix={"T0": T0})
+        assert float(one.T0) == T0 and "T0" not in one.data_vars  # the fixed value is a coordinate
+        part = both.sel(T0=T0).drop_vars("T0")
+        assert dataset.same_result(part, one.drop_vars("T0")) == []
+    assert np.sum(both.status.values == "converged") >= 6
+
+
+def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "ad.nc"
+    run = cli("sweep", "--mach", "7,8", "--altitude", "85kft", "--fix", "A_D=0.25,0.35", "--output", str(out),
+              "--workers", "1", "--format", "json")
+    assert run.code == 0, run.err
+    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    assert ds.status.dims == ("mach", "altitude", "A_D") and np.all(ds.status.values == "converged")
+    # a larger diffuser area ratio takes more heat for the same thrust at these points
+    assert np.all(ds.T0.sel(A_D=0.35).values > ds.T0.sel(A_D=0.25).values)
+    fuel, control = tmp_path / "fuel.csv", tmp_path / "control.csv"
+    for path, objective in ((fuel, "min-fuel"), (control, "min-control")):
+        run = cli("sweep", "--mach", "7,8", "--altitude", "85kft", "--objective", objective, "--output", str(path),
+                  "--workers", "1")
+        assert run.code == 0, run.err
+    T0 = {}
+    for path in (fuel, control):
+        lines = path.read_text().splitlines()
+        header = lines[0].split(",")
+        assert "flight_path" in header  # the single-valued coordinates are columns too
+        T0[path] = [float(row.split(",")[header.index("T0")]) for row in lines[2:]]
+    assert all(f < c for f, c in zip(T0[fuel], T0[control]))  # min-fuel takes less heat
+
+
 @pytest.mark.parametrize("argv, words", [
     (["sweep", "--mach", "5:4:1", "--altitude", "80kft", "--output", "X/e.nc"], ["--mach", "stop"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--output", "e.txt"], ["suffix"]),
-    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "alpha=1", "--output", "e.nc"], ["T0"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "h=80kft", "--output", "e.nc"], ["--fix", "T0"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=2000R", "--fix", "delta=5deg", "--output", "e.nc"],
+     ["T0 and delta", "one degree of freedom"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=2000R", "--objective", "min-fuel", "--output",
+      "e.nc"], ["--fix T0", "square", "--objective min-fuel"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "A_D=0.5,1.5", "--output", "e.nc"],
+     ["--fix A_D", "1.5", "trim limits"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "delta=80deg", "--output", "e.nc"],
+     ["--fix delta", "80 deg", "trim limits"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=-5R", "--output", "e.nc"], ["--fix T0", "-5"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--objective", "cheap", "--output", "e.nc"], ["cheap"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--mode", "fixed", "--fix", "T0=2000R", "--output", "e.nc"],
+     ["--fix T0", "--mode trim"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--param", "wings=2", "--output", "e.nc"], ["wings"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--alpha", "2", "--output", "e.nc"], ["--mode fixed"]),
     (["plot", "nothing.nc", "--output", "m.png"], ["no such file"]),

@@ -17,7 +17,7 @@ from hsv_casadi.cli.options import add_case_option, load_vehicle
 from hsv_casadi.cli.trim import cli_wording
 from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.sweep.grid import P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
 
 _POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
 
@@ -45,16 +45,16 @@ def _spec(args: argparse.Namespace) -> Any:
         else:
             raise InputError(f"--param {name}: unknown; use {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))}")
         params[name] = parse_range(values, dim, unit, what=f"--param {name}")
-    fix: dict[str, float] = {}
+    fix: dict[str, tuple[float, ...]] = {}
     for text in args.fix:
-        name, _, value = text.partition("=")
-        if name.strip() != "T0" or not value:
-            raise InputError(f"--fix {text!r}: a sweep fixes T0 only, e.g. --fix T0=2000R")
-        if "T0" in fix:
-            raise InputError("--fix T0 given twice; give it once")
-        from hsv_casadi.units import parse_quantity
-
-        fix["T0"] = parse_quantity(value, "temperature", "R", what="--fix T0")
+        name, _, value = (t.strip() for t in text.partition("="))
+        if name not in POINT_AXES or not value:
+            raise InputError(f"--fix {text!r}: expected NAME=RANGE with NAME one of {', '.join(POINT_AXES)}, "
+                             "e.g. --fix T0=2000R or --fix delta=10deg,15deg")
+        if name in fix:
+            raise InputError(f"--fix {name} given twice; give it once")
+        dim, unit = POINT_AXES[name]
+        fix[name] = parse_range(value, dim, unit, what=f"--fix {name}")
     point: dict[str, tuple[float, ...]] = {}
     for flag, name in _POINT_FLAGS.items():
         text = getattr(args, f"point_{flag}")
@@ -142,10 +142,12 @@ def add_sweep_commands(sub: Any) -> None:
                    help="sweep a parameter: " + ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
                    + " (internal units), e.g. Iyy=0.8e6,1e6,1.2e6")
     s.add_argument("--mode", choices=("trim", "fixed"), default="trim", help="trim (default) or fixed")
-    s.add_argument("--fix", action="append", default=[], metavar="T0=VALUE",
-                   help="trim with T0 fixed (square), e.g. T0=2000R; default: the min-control objective")
-    s.add_argument("--objective", choices=("min-control",), default=None,
-                   help="the objective of a trim with T0 free (min-control, the default)")
+    s.add_argument("--fix", action="append", default=[], metavar="NAME=RANGE",
+                   help="trim square with one of alpha, delta, A_D, T0, eta fixed, e.g. T0=2000R; a range "
+                   "(T0=1800R:2200R:100R) is a dimension of the grid; default: the --objective")
+    s.add_argument("--objective", choices=OBJECTIVES, default=None,
+                   help="what chooses the trim when nothing is fixed: min-control (the default; closest to the "
+                   "case's nominal controls) or min-fuel (least T0)")
     g = s.add_argument_group("operating point of --mode fixed (each a value or a range; default: the case's "
                              "nominal point)")
     g.add_argument("--alpha", dest="point_alpha", default=None, help="angle of attack (bare number: deg)")

@@ -69,9 +69,11 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
         label, factor = f"{what.split(':', 1)[1]} margin [{ds[var].attrs.get('units', '')}]", 1.0
     elif what in WHATS:
         var, label, factor = WHATS[what]
-        if var in ds.status.dims:
-            raise InputError(f"--what {what}: {var} is a swept coordinate of this sweep, not a variable; "
-                             f"plot a variable ({', '.join(k for k in WHATS if WHATS[k][0] not in ds.status.dims)})")
+        if var in ds.coords:
+            how = ("a swept coordinate" if var in ds.status.dims else
+                   f"fixed at {float(ds[var]):g} {ds[var].attrs.get('units', '')}".rstrip())
+            raise InputError(f"--what {what}: {var} is {how} in this sweep, not a variable; plot a variable "
+                             f"({', '.join(k for k in WHATS if WHATS[k][0] not in ds.coords)})")
         if var != "status" and var not in ds:
             raise InputError(f"--what {what}: this sweep has no {var}")
     else:

@@ -25,7 +25,8 @@ def _values(v: float | Iterable[float]) -> tuple[float, ...]:
 
 def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable[float],
               altitude: float | Iterable[float], flight_path: float | Iterable[float] = 0.0,
-              params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
+              params: Mapping[str, float | Iterable[float]] | None = None,
+              fix: Mapping[str, float | Iterable[float]] | None = None,
               objective: str | None = None, mode: str = "trim",
               point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500,
               diagnosis: str = "full") -> Any:
@@ -39,14 +40,12 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
     else:
         vehicle, name = load_case(case), str(case)
     fix = dict(fix or {})
-    unknown = set(fix) - {"T0"}
-    if unknown:
-        raise InputError(f"fix: a sweep fixes T0 only (the square trim); got {', '.join(sorted(unknown))}")
-    if "T0" in fix and objective is not None:
-        raise InputError("fix T0 makes the trim square: there is no objective to choose; drop one")
+    if fix and objective is not None:
+        raise InputError(f"fix={{{next(iter(fix))!r}: ...}} makes the trim square: there is no objective to "
+                         f"choose (objective={objective!r}); drop one")
     return SweepSpec(vehicle, name, _values(mach), _values(altitude), _values(flight_path),
                      {k: _values(v) for k, v in (params or {}).items()}, mode,
-                     float(fix["T0"]) if "T0" in fix else None, objective or "min-control",
+                     {k: _values(v) for k, v in fix.items()}, objective or "min-control",
                      {k: _values(v) for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
@@ -71,15 +70,18 @@ def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = N
 
 def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable[float],
           altitude: float | Iterable[float], flight_path: float | Iterable[float] = 0.0,
-          params: Mapping[str, float | Iterable[float]] | None = None, fix: Mapping[str, float] | None = None,
+          params: Mapping[str, float | Iterable[float]] | None = None,
+              fix: Mapping[str, float | Iterable[float]] | None = None,
           objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
           workers: int | None = None, scheduler: str | None = None, output: str | None = None,
           chunk: int = 500, diagnosis: str = "full", use_c: bool = True) -> Any:
     """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
     a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
 
-    Internal units (ft, rad, R). ``fix={"T0": 2000.0}`` trims square with T0 fixed; otherwise
-    the min-control objective. ``params`` sweeps ``k_aero``, ``k_thrust``, ``k_exhaust`` (in p)
+    Internal units (ft, rad, R). ``fix={"T0": 2000.0}`` trims square with T0 fixed (or any one
+    of alpha, delta, A_D, T0, eta; several values make it a dimension, e.g.
+    ``fix={"T0": [1800.0, 2000.0]}``); otherwise ``objective`` (``"min-control"``, the default,
+    or ``"min-fuel"``) chooses the trim. ``params`` sweeps ``k_aero``, ``k_thrust``, ``k_exhaust`` (in p)
     or vehicle parameters (``Iyy``, ``mass``, ``x_cg``, ...; one model per value). ``point``
     (fixed mode) sets alpha, delta, A_D, T0, eta (default: the case's nominal point).
     ``workers`` local processes (default: all cores), or ``scheduler`` a Dask address.

@@ -1,22 +1,25 @@
 """The batched trim path: unrolled Newton steps in one SX Function, mapped over many points.
 
 Level or climbing flight (flight-path angle gamma, q = eta_dot = 0) at a Mach number and an
-altitude of the US 1976 atmosphere, in the form of :mod:`hsv_casadi.trim.nlp`:
+altitude of the US 1976 atmosphere, in the form of :mod:`hsv_casadi.trim.nlp`. theta =
+alpha + gamma and u = V cos(alpha), so the speed and the flight path hold by construction,
+leaving the four force conditions r = (u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L),
+eta_ddot/omega1^2) (docs/conventions.md §4) in the five unknowns (alpha, delta, A_D, T0, eta)
+(:data:`UNKNOWNS`):
 
-* **T0 fixed (square).** theta = alpha + gamma and u = V cos(alpha), so the speed and the
-  flight path hold by construction, leaving the four force conditions
-  r = (u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2) (docs/conventions.md §4)
-  in the four unknowns (alpha, delta, A_D, eta). ``SQUARE_STEPS`` Newton steps on r, each
-  clipped to one scale unit of every variable, are unrolled in the graph.
-* **min-control (T0 free).** The optimality (KKT) conditions of min J(u) subject to r = 0,
-  J = sum(((u - u_nom)/s_u)^2) with the scales of :data:`hsv_casadi.trim.nlp.CONTROL_SCALES`:
-  grad_w J + J_r^T lam = 0 and r = 0, nine equations in (alpha, delta, A_D, T0, eta, lam).
+* **One unknown fixed (square).** Any one of the five (T0 the usual one) is a per-point
+  input; ``SQUARE_STEPS`` Newton steps on r in the other four, each clipped to one scale unit
+  of every variable, are unrolled in the graph.
+* **An objective (none fixed).** The optimality (KKT) conditions of min J(w) subject to r = 0,
+  grad_w J + J_r^T lam = 0 and r = 0, nine equations in (alpha, delta, A_D, T0, eta, lam), with
+  the trim NLP's objectives (:func:`objective`): ``min-control`` J = sum(((u - u_nom)/s_u)^2)
+  with the scales of :data:`hsv_casadi.trim.nlp.CONTROL_SCALES`, ``min-fuel`` J = T0/1000 R.
   This is the equality-constrained problem; a point is accepted only where no bound or
-  validity constraint is active (then it is the optimum IPOPT finds, as for
-  :func:`hsv_casadi.trim.newton.kkt_newton`).
+  validity constraint is active and the Hessian of the Lagrangian is positive on the
+  manifold (then it is the optimum IPOPT finds, as for :func:`hsv_casadi.trim.newton.kkt_newton`).
 
 Each mapped Function is compiled to C once per graph (:func:`hsv_casadi.codegen.compiled`)
-and called on whole arrays: no Python loop per point. :func:`solve_grid` runs the
+and called on whole arrays: no Python loop per point. :func:`continuation` runs the
 continuation across a grid: a first pass from a few starts, then passes from the nearest
 converged neighbour until no point is gained. Acceptance is decided outside the graph from
 the model's own f and constraints (:mod:`hsv_casadi.sweep.evaluate`).
@@ -41,11 +44,49 @@ SQUARE_STEPS = 8
 KKT_STEPS = 10
 #: Steps from a converged neighbour's trim (a close start).
 NEIGHBOUR_STEPS = 5
-#: Scales of the square unknowns (alpha [rad], delta [rad], A_D, eta) and the KKT ones (+ T0 [R]).
-SQUARE_SCALES = np.array([0.1, 0.1, 0.1, 1.0])
-KKT_SCALES = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
-#: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], T0 [R], then the model's p.
-POINT_INPUTS = ("mach", "h", "gamma", "T0")
+#: The unknowns of the level (or climbing) trim, and their scales [rad, rad, -, R, -].
+UNKNOWNS = ("alpha", "delta", "A_D", "T0", "eta")
+UNKNOWN_SCALES = {"alpha": 0.1, "delta": 0.1, "A_D": 0.1, "T0": 1e3, "eta": 1.0}
+#: The objectives a batched trim solves (those of the trim NLP, hsv_casadi.trim.nlp).
+OBJECTIVES = ("min-control", "min-fuel")
+#: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], the fixed unknown's
+#: value (internal units; unused with an objective), then the model's p.
+POINT_INPUTS = ("mach", "h", "gamma", "fixed")
+
+
+def free_unknowns(fixed: str | None) -> tuple[str, ...]:
+    """The unknowns a batched trim solves for: :data:`UNKNOWNS` without the fixed one."""
+    if fixed is not None and fixed not in UNKNOWNS:
+        raise ValueError(f"fixed={fixed!r}: one of {', '.join(UNKNOWNS)}")
+    return tuple(n for n in UNKNOWNS if n != fixed)
+
+
+def scales_of(names: tuple[str, ...]) -> np.ndarray:
+    """The scales of named unknowns (1 for any not in :data:`UNKNOWN_SCALES`, e.g. eta_dot)."""
+    return np.array([UNKNOWN_SCALES.get(n, 1.0) for n in names])
+
+
+#: Scales of the unknowns with T0 fixed (alpha, delta, A_D, eta) and with none fixed.
+SQUARE_SCALES = scales_of(free_unknowns("T0"))
+KKT_SCALES = scales_of(UNKNOWNS)
+
+
+def assemble(names: tuple[str, ...], w: Any, fixed: str | None, value: Any) -> dict[str, Any]:
+    """The five unknowns by name from the solved ones ``w`` (in the order ``names``) and the fixed one."""
+    out = {n: w[i] for i, n in enumerate(names)}
+    if fixed is not None:
+        out[fixed] = value
+    return out
+
+
+def objective(model: VehicleModel, name: str, u: Any) -> Any:
+    """The trim NLP's objective J(u) of :mod:`hsv_casadi.trim.nlp` (u = delta, A_D, T0):
+    ``min-control`` sum(((u - u_nom)/s_u)^2), ``min-fuel`` T0/1000 R."""
+    if name == "min-control":
+        return ca.sumsqr((u - ca.DM(model.vehicle.nominal.controls.as_list())) / ca.DM(CONTROL_SCALES))
+    if name == "min-fuel":
+        return u[2] / 1e3
+    raise ValueError(f"objective {name!r}: the batched trims solve {', '.join(OBJECTIVES)}")
 
 
 def state_of(model: VehicleModel, mach: Any, h: Any, gamma: Any, alpha: Any, eta: Any) -> Any:
@@ -70,42 +111,53 @@ def _clipped(step: Any, limit: float = 1.0) -> Any:
     return step * ca.fmin(1.0, limit / (biggest + 1e-300))
 
 
-def square_function(model: VehicleModel, steps: int = SQUARE_STEPS, name: str = "trim_square") -> ca.Function:
-    """``trim_square(z0, c) -> (z, r)``: ``steps`` Newton steps on the four force conditions.
+def square_function(model: VehicleModel, fixed: str = "T0", steps: int = SQUARE_STEPS,
+                    name: str | None = None) -> ca.Function:
+    """``trim_square(z0, c) -> (w, r, g)``: ``steps`` Newton steps on the four force conditions
+    with the unknown ``fixed`` held at c[3].
 
-    z = scaled (alpha, delta, A_D, eta); c = (Mach, h [ft], gamma [rad], T0 [R], p...).
+    z0 = the scaled other four unknowns (:func:`free_unknowns`); c = (Mach, h [ft], gamma [rad],
+    the fixed value, p...). Out: w unscaled (the same four), r the conditions, g the margins.
     """
     n_p = model.f.size1_in(2)
+    names = free_unknowns(fixed)
+    scales = ca.DM(scales_of(names))
     z0 = ca.SX.sym("z0", 4)
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
-    mach, h, gamma, T0 = c[0], c[1], c[2], c[3]
+    mach, h, gamma = c[0], c[1], c[2]
     p = c[len(POINT_INPUTS):]
+
+    def point(w: Any) -> tuple[Any, Any, Any]:
+        v = assemble(names, w, fixed, c[3])
+        x, V = state_of(model, mach, h, gamma, v["alpha"], v["eta"])
+        return x, ca.vertcat(v["delta"], v["A_D"], v["T0"]), V
+
     zs = ca.SX.sym("z", 4)
-    w = zs * ca.DM(SQUARE_SCALES)
-    x, V = state_of(model, mach, h, gamma, w[0], w[3])
-    r = scaled_conditions(model, x, ca.vertcat(w[1], w[2], T0), p, V)
+    x, u, V = point(zs * scales)
+    r = scaled_conditions(model, x, u, p, V)
     step_fn = ca.Function("square_step", [zs, c], ca.cse([r, ca.jacobian(r, zs)]))
     z = z0
     for _ in range(steps):
         rk, jk = step_fn(z, c)
         z = z + _clipped(-ca.solve(jk, rk))
     r_end, _ = step_fn(z, c)
-    w_end = z * ca.DM(SQUARE_SCALES)
-    x_end, _ = state_of(model, mach, h, gamma, w_end[0], w_end[3])
-    g_end = model.constraints(x_end, ca.vertcat(w_end[1], w_end[2], T0), p)
+    w_end = z * scales
+    x_end, u_end, _ = point(w_end)
+    g_end = model.constraints(x_end, u_end, p)
     # calling the SX step Function on SX arguments inlines it: one SX graph of all the steps
-    return ca.Function(name, [z0, c], [w_end, r_end, g_end], ["z0", "c"], ["w", "r", "g"])
+    return ca.Function(name or ("trim_square" if fixed == "T0" else f"trim_square_{fixed}"), [z0, c],
+                       [w_end, r_end, g_end], ["z0", "c"], ["w", "r", "g"])
 
 
-def kkt_function(model: VehicleModel, steps: int = KKT_STEPS) -> ca.Function:
-    """``trim_kkt(w0, c) -> (w, lam, F)``: Newton on the optimality conditions of min-control.
+def kkt_function(model: VehicleModel, objective_name: str = "min-control", steps: int = KKT_STEPS) -> ca.Function:
+    """``trim_kkt(w0, c) -> (w, lam, F, g, H, Jr)``: Newton on the optimality conditions of the
+    objective (:func:`objective`).
 
-    w = (alpha, delta, A_D, T0, eta) unscaled; c = (Mach, h [ft], gamma [rad], T0 unused, p...);
+    w = (alpha, delta, A_D, T0, eta) unscaled; c = (Mach, h [ft], gamma [rad], unused, p...);
     the multipliers start from the least-squares estimate at w0. F is the KKT residual at the
     end (stationarity in the scaled variables, then the four conditions).
     """
     n_p = model.f.size1_in(2)
-    u_nom = ca.DM(model.vehicle.nominal.controls.as_list())
     w0 = ca.SX.sym("w0", 5)
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
     mach, h, gamma = c[0], c[1], c[2]
@@ -116,7 +168,7 @@ def kkt_function(model: VehicleModel, steps: int = KKT_STEPS) -> ca.Function:
     x, V = state_of(model, mach, h, gamma, w[0], w[4])
     u = ca.vertcat(w[1], w[2], w[3])
     r = scaled_conditions(model, x, u, p, V)
-    J = ca.sumsqr((u - u_nom) / ca.DM(CONTROL_SCALES))
+    J = objective(model, objective_name, u)
     Jr = ca.jacobian(r, ws)
     gJ = ca.gradient(J, ws)
     L = J + ca.dot(lam, r)
@@ -142,46 +194,47 @@ def kkt_function(model: VehicleModel, steps: int = KKT_STEPS) -> ca.Function:
     # the Hessian of the Lagrangian and the condition Jacobian at the end, row-major, for the
     # second-order check (a strict minimum on the constraint manifold)
     H_end, Jr_end = K_end[:5, :5], K_end[5:, :5]
-    return ca.Function("trim_kkt", [w0, c], [w_end, lm, F_end, g_end, ca.vec(H_end.T), ca.vec(Jr_end.T)],
+    name = "trim_kkt" if objective_name == "min-control" else "trim_kkt_" + objective_name.replace("-", "_")
+    return ca.Function(name, [w0, c], [w_end, lm, F_end, g_end, ca.vec(H_end.T), ca.vec(Jr_end.T)],
                        ["w0", "c"], ["w", "lam", "F", "g", "H", "Jr"])
 
 
 @dataclass
 class BatchedTrim:
-    """The mapped, compiled batched Functions of one model (built once per worker)."""
+    """The batched trim Functions of one model, built, mapped and compiled on first use (once
+    per worker): the square Newton for each fixed unknown, the KKT Newton for each objective."""
 
     model: VehicleModel
-    square: ca.Function
-    kkt: ca.Function
-    square_near: ca.Function
     use_c: bool = True
     _mapped: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
-        return cls(model, square_function(model), kkt_function(model),
-                   square_function(model, NEIGHBOUR_STEPS, name="trim_square_near"), use_c)
+        return cls(model, use_c)
 
-    def _call(self, fn: ca.Function, n: int, *args: np.ndarray) -> list[np.ndarray]:
-        if n == 0:
-            return [np.zeros((0, fn.size1_out(i))) for i in range(fn.n_out())]
-        name = fn.name()
-        ev = self._mapped.get(name)
+    def _call(self, key: str, build: Any, n: int, *args: np.ndarray) -> list[np.ndarray]:
+        ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
-            ev = BlockEvaluator(fn, block=BLOCK, threads=1, use_c=self.use_c)
-            self._mapped[name] = ev
+            ev = BlockEvaluator(build(), block=BLOCK, threads=1, use_c=self.use_c)
+            self._mapped[key] = ev
+        if n == 0:
+            return [np.zeros((0, size)) for size in ev.out_sizes]
         return evaluate_blocks(ev, n, args)
 
-    def solve_square(self, w0: np.ndarray, c: np.ndarray, near: bool = False) -> list[np.ndarray]:
-        """(w, r, g) of the square Newton from starts w0 (N, 4: alpha, delta, A_D, eta) at inputs
-        c (N, 4 + n_p); ``near``: fewer steps, for starts at a converged neighbour."""
-        return self._call(self.square_near if near else self.square, len(c), w0 / SQUARE_SCALES, c)
+    def solve_square(self, w0: np.ndarray, c: np.ndarray, near: bool = False, fixed: str = "T0") -> list[np.ndarray]:
+        """(w, r, g) of the square Newton with ``fixed`` held at c[:, 3], from starts w0 (N, 4: the
+        other unknowns, :func:`free_unknowns`) at inputs c (N, 4 + n_p); ``near``: fewer steps,
+        for starts at a converged neighbour."""
+        steps = NEIGHBOUR_STEPS if near else SQUARE_STEPS
+        name = ("trim_square" if fixed == "T0" else f"trim_square_{fixed}") + ("_near" if near else "")
+        return self._call(name, lambda: square_function(self.model, fixed, steps, name), len(c),
+                          w0 / scales_of(free_unknowns(fixed)), c)
 
-    def solve_kkt(self, w0: np.ndarray, c: np.ndarray) -> list[np.ndarray]:
-        """(w, lam, F, g, H, Jr) of Newton on the KKT conditions from w0 (N, 5: alpha, delta, A_D,
-        T0, eta)."""
-        return self._call(self.kkt, len(c), w0, c)
+    def solve_kkt(self, w0: np.ndarray, c: np.ndarray, objective_name: str = "min-control") -> list[np.ndarray]:
+        """(w, lam, F, g, H, Jr) of Newton on the KKT conditions of ``objective_name`` from w0
+        (N, 5: alpha, delta, A_D, T0, eta)."""
+        return self._call(f"kkt {objective_name}", lambda: kkt_function(self.model, objective_name), len(c), w0, c)
 
 
 #: Columns per call of a compiled map (the map of a fixed size is compiled once).

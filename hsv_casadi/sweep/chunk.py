@@ -18,7 +18,15 @@ import numpy as np
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.sweep.batched import POINT_INPUTS, SEED_T0, SEEDS, BatchedTrim, continuation
+from hsv_casadi.sweep.batched import (
+    POINT_INPUTS,
+    SEED_T0,
+    SEEDS,
+    UNKNOWNS,
+    BatchedTrim,
+    continuation,
+    free_unknowns,
+)
 from hsv_casadi.sweep.evaluate import (
     PointEvaluator,
     bound_margins,
@@ -35,6 +43,11 @@ from hsv_casadi.trim.result import BOUNDED, margin_names
 
 #: Mode names of the frequency/damping variables.
 MODES = ("short_period", "elastic", "phugoid")
+#: The fixed unknowns (None: an objective) whose failed points the batched feasibility phase
+#: classifies: on the 28-point envelope grid its point is IPOPT's at every failure of these.
+#: With eta fixed it stops at a worse local least-squares optimum than IPOPT's at 5 of 32
+#: points (M 7-11 at 90 kft), so those failures go to ``hsv.trim``.
+FEASIBILITY_FORMS = (None, "T0", "A_D", "delta", "alpha")
 
 
 @dataclass
@@ -181,22 +194,32 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     feasibility phase and the single trim's diagnosis (``full``), hsv.trim for what stays open."""
     model = tools.model
     n = len(coords)
-    c = np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"],
-                         np.full(n, spec.fix_T0 if spec.fix_T0 is not None else 0.0), k])
+    fixed = spec.fixed
+    c = _inputs(spec, cols, k)
     _X, V_target = _state(cols, np.zeros(n), np.zeros(n))
     rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
     g_scale = np.array([model.constraint_scales[i] for i in rows])
     lo = {name: model.bounds[name][0] for name in BOUNDED}
     hi = {name: model.bounds[name][1] for name in BOUNDED}
-    square = spec.fix_T0 is not None
+    square = fixed is not None
+    free = [UNKNOWNS.index(nm) for nm in free_unknowns(fixed)]
+
+    def five(w: np.ndarray, idx: np.ndarray | slice) -> np.ndarray:
+        """(N, 5) unknowns in UNKNOWNS order from the solved ones and the fixed value."""
+        if not square:
+            return w
+        out = np.empty((len(w), 5))
+        out[:, free] = w
+        out[:, UNKNOWNS.index(fixed)] = c[idx, 3]
+        return out
 
     def inside(W5: np.ndarray, g: np.ndarray, strict: bool) -> np.ndarray:
-        # W5 columns: alpha, delta, A_D, T0, eta
+        # W5 columns: UNKNOWNS (alpha, delta, A_D, T0, eta)
         tol = 1e-6 if strict else -1e-12
         ok = np.all(np.isfinite(W5), axis=1) & np.all(np.isfinite(g), axis=1)
         ok &= np.all(g[:, rows] / g_scale >= (1e-6 if strict else -1e-9), axis=1)
-        for j, name in enumerate(("alpha", "delta", "A_D", "T0", "eta")):
-            if square and name == "T0":
+        for j, name in enumerate(UNKNOWNS):
+            if name == fixed:
                 continue
             s = model.scales[name] if strict else 1.0
             ok &= (W5[:, j] - lo[name]) / s >= tol
@@ -205,25 +228,44 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
 
     if square:
         def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
-            w, r, g = tools.batched.solve_square(starts, c[idx], near)
-            W5 = np.column_stack([w[:, :3], c[idx, 3], w[:, 3]])
-            ok = (np.max(np.abs(r), axis=1) <= 1e-11) & inside(W5, g, strict=False)
+            w, r, g = tools.batched.solve_square(starts, c[idx], near, str(fixed))
+            ok = (np.max(np.abs(r), axis=1) <= 1e-11) & inside(five(w, idx), g, strict=False)
             return w, ok
-
-        seeds = np.array(SEEDS)
     else:
         def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
-            w, _lam, F, g, H, Jr = tools.batched.solve_kkt(starts, c[idx])
+            w, _lam, F, g, H, Jr = tools.batched.solve_kkt(starts, c[idx], spec.objective)
             ok = (np.max(np.abs(F[:, 5:]), axis=1) <= 1e-13) & (np.max(np.abs(F[:, :5]), axis=1) <= 1e-11)
             ok &= inside(w, g, strict=True) & _strict_minimum(H, Jr)
             return w, ok
 
-        seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])
+    seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])[:, free]
     W, done = continuation(solve, seeds, coords)
-    W5 = np.column_stack([W[:, :3], c[:, 3], W[:, 3]]) if square else W
+    W5 = five(W, slice(None))
     status = np.full(n, "converged", dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
-    method = np.full(n, "batched newton" if square else "batched kkt", dtype=object)
+    method = np.full(n, "batched newton" if square else f"batched kkt ({spec.objective})", dtype=object)
+    if not square and spec.objective == "min-fuel" and not np.all(done):
+        # No valid trim has less T0 than its lower bound: where one holds there, it is the
+        # min-fuel trim (the KKT path leaves it: the bound is active). The square Newton with T0
+        # at its bound, on the points left.
+        left = np.flatnonzero(~done)
+        t_free = [UNKNOWNS.index(nm) for nm in free_unknowns("T0")]
+        c_lo = c[left].copy()
+        c_lo[:, 3] = lo["T0"]
+
+        def at_bound(w: np.ndarray) -> np.ndarray:
+            w5 = np.full((len(w), 5), lo["T0"])
+            w5[:, t_free] = w
+            return w5
+
+        def solve_lo(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
+            w, r, g = tools.batched.solve_square(starts, c_lo[idx], near, "T0")
+            return w, (np.max(np.abs(r), axis=1) <= 1e-11) & inside(at_bound(w), g, strict=False)
+
+        W_lo, ok_lo = continuation(solve_lo, seeds[:, t_free], coords[left])
+        W5[left[ok_lo]] = at_bound(W_lo[ok_lo])
+        done[left[ok_lo]] = True
+        method[left[ok_lo]] = "batched newton (min-fuel: T0 at its lower bound)"
     failed_residual: dict[int, float] = {}
     failed_margins: dict[int, dict[str, float]] = {}
     if spec.diagnosis == "quick":
@@ -255,9 +297,8 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         X, _ = _state({k_: v[ok] for k_, v in cols.items()}, W5[ok, 0], W5[ok, 4])
         U = W5[ok, 1:4]
         rep = _report(tools, X, U, k[ok], V_target[ok], cols["flight_path"][ok])
-        fixed = ("T0",) if square else ()
         residual, g_ok, bounds_ok = rep.pop("_residual"), rep.pop("_g"), rep.pop("_bounds")
-        verified = judge(model, residual, g_ok, bounds_ok, fixed)  # type: ignore[arg-type]
+        verified = judge(model, residual, g_ok, bounds_ok, (fixed,) if fixed else ())  # type: ignore[arg-type]
         for key, v in rep.items():
             out[key][ok] = v
         bad = ok[~verified]
@@ -285,24 +326,27 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
     """
 
     model, feas = tools.model, tools.feasibility
-    square = spec.fix_T0 is not None
+    fixed = spec.fixed
+    if fixed not in FEASIBILITY_FORMS:
+        return {}, left
     cl = c[left]
+    names = unknowns(fixed)
 
     def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
-        w, _r, g, _lam, kkt, compl = feas.solve(starts, cl[idx], square, near)
+        w, _r, g, _lam, kkt, compl = feas.solve(starts, cl[idx], fixed, near, spec.objective)
         return w, converged(g, kkt, compl)
 
-    seeds = np.array([[*sd, 0.0] if square else [sd[0], sd[1], sd[2], SEED_T0, sd[3], 0.0] for sd in SEEDS])
+    seeds = np.array([[a, d, ad, SEED_T0, e, 0.0] for a, d, ad, e in SEEDS])[
+        :, [(*UNKNOWNS, "eta_dot").index(nm) for nm in names]]
     Wf, ok = continuation(solve, seeds, coords[left])
     idx = np.flatnonzero(ok)
     settled: dict[int, Any] = {}
     if idx.size:
         pts = left[idx]
         Wk = Wf[idx]
-        names = unknowns(square)
         val = {nm: Wk[:, j] for j, nm in enumerate(names)}
-        if square:
-            val["T0"] = np.full(len(idx), float(spec.fix_T0 or 0.0))
+        if fixed is not None:
+            val[fixed] = c[pts, 3]
         X, _V = _state({k_: v[pts] for k_, v in cols.items()}, val["alpha"], val["eta"])
         X[:, 6] = val["eta_dot"]
         W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
@@ -324,7 +368,7 @@ def _no_valid(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray],
     no valid point exists, the point closest to validity and hsv.trim's status and reason."""
     from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags
 
-    square = spec.fix_T0 is not None
+    square = spec.fixed == "T0"
     if pts.size == 0 or not square:  # as hsv.trim: only with T0 fixed
         return {}
     model, feas = tools.model, tools.feasibility
@@ -352,8 +396,7 @@ def _no_valid(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray],
         return {}
     idx = np.array(sorted(found), dtype=int)
     val = {nm: np.array([found[i].w[k] for i in idx]) for k, nm in enumerate(names_of(square))}
-    if square:
-        val["T0"] = np.full(idx.size, float(spec.fix_T0 or 0.0))
+    val["T0"] = c[idx, 3]
     X, _V = _state({k_: v[idx] for k_, v in cols.items()}, val["alpha"], val["eta"])
     W10 = np.column_stack([X, val["delta"], val["A_D"], val["T0"]])
     conds, specs, P = _point_problems(spec, tools, cols, c, idx)
@@ -371,14 +414,9 @@ def _point_problems(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.nda
     """The single trim's flight condition, specification and NLP parameter vector at each of
     ``points`` (the Trimmer's own :meth:`~hsv_casadi.trim.solve.Trimmer.parameters`), so that its
     classification judges a batched point exactly as it judges its own."""
-    from hsv_casadi.trim.spec import steady_spec
-
-    vehicle = tools.model.vehicle
-    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
     conds, specs, P = [], [], []
     for i in points:
-        cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
-        tspec = steady_spec(vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+        cond, tspec = _point_spec(spec, tools, cols, c, int(i))
         conds.append(cond)
         specs.append(tspec)
         P.append(tools.trimmer.parameters(cond, tspec, tuple(c[i, len(POINT_INPUTS):])))
@@ -403,13 +441,30 @@ def _strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:
     return res
 
 
-def _single_point(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray, i: int) -> Any:
-    """``hsv.trim`` at point i: IPOPT and the full diagnosis (the point the batched path left)."""
+def _inputs(spec: SweepSpec, cols: dict[str, np.ndarray], k: np.ndarray) -> np.ndarray:
+    """The batched Functions' per-point inputs c = (Mach, h, gamma, the fixed value, p...)
+    (:data:`hsv_casadi.sweep.batched.POINT_INPUTS`)."""
+    fixed = cols[spec.fixed] if spec.fixed is not None else np.zeros(len(k))
+    return np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"], fixed, k])
+
+
+def _point_spec(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,
+                i: int) -> tuple[FlightCondition, Any]:
+    """The single trim's flight condition and specification at point i: level or climbing
+    flight with the sweep's fixed unknown at its value there, or the sweep's objective."""
     from hsv_casadi.trim.spec import steady_spec
 
     cond = FlightCondition.from_mach_altitude(float(cols["mach"][i]), float(cols["altitude"][i]))
-    fix = {"T0": float(spec.fix_T0)} if spec.fix_T0 is not None else {}
-    tspec = steady_spec(tools.model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix)
+    fixed = spec.fixed
+    fix = {fixed: float(c[i, 3])} if fixed is not None else {}
+    tspec = steady_spec(tools.model.vehicle, cond, flight_path=float(cols["flight_path"][i]), fix=fix,
+                        objective=None if fixed is not None else spec.objective)
+    return cond, tspec
+
+
+def _single_point(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray, i: int) -> Any:
+    """``hsv.trim`` at point i: IPOPT and the full diagnosis (the point the batched path left)."""
+    cond, tspec = _point_spec(spec, tools, cols, _inputs(spec, cols, k), i)
     return tools.trimmer.trim(cond, tspec, force_scales=tuple(float(v) for v in k[i]))
 
 

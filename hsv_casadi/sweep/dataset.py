@@ -143,12 +143,17 @@ def check_output(path: str) -> Path:
 
 def flat_columns(ds: Any) -> dict[str, np.ndarray]:
     """One column per scalar, per matrix entry (``A_alpha_q``), per eigenvalue (real, imag) and
-    per derivative part (``X_alpha_aero``): the long format, one row per point."""
+    per derivative part (``X_alpha_aero``): the long format, one row per point. The grid's
+    coordinates come first, the single-valued ones (a fixed T0, flight path) as constant columns."""
     dims = [d for d in ds.status.dims]
     stacked = ds.stack(point=dims)
     cols: dict[str, np.ndarray] = {}
+    n = stacked.sizes["point"]
     for d in dims:
         cols[d] = stacked[d].values
+    for name, coord in ds.coords.items():
+        if coord.ndim == 0 and coord.dtype.kind == "f":
+            cols[str(name)] = np.full(n, float(coord))
     for name, var in stacked.data_vars.items():
         values = var.transpose("point", ...).values
         if values.ndim == 1:

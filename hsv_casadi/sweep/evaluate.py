@@ -137,15 +137,18 @@ def bound_margins(model: VehicleModel, W: np.ndarray) -> dict[str, np.ndarray]:
 def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict[str, np.ndarray],
           fixed: tuple[str, ...] = ()) -> np.ndarray:
     """Converged: residual max-norm <= 1e-9, the trim's validity margins >= -1e-9 (scaled),
-    every free variable inside its bounds, everything finite."""
+    every free variable inside its bounds to 1e-9 (scaled; IPOPT, behind ``hsv.trim``, may end
+    within its bound relaxation, e.g. T0 = -5e-10 R at a min-fuel trim on T0 >= 0), everything
+    finite."""
     rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
     scales = np.array([model.constraint_scales[i] for i in rows])
     rnorm = np.max(np.abs(residual), axis=1)
     valid = np.all(g[:, rows] / scales >= -1e-9, axis=1)
     inside = np.ones(len(g), dtype=bool)
     for k, v in bounds.items():
-        if k.rsplit("_", 1)[0] not in fixed:
-            inside &= v >= -1e-12
+        var = k.rsplit("_", 1)[0]
+        if var not in fixed:
+            inside &= v / model.scales[var] >= -1e-9
     finite = np.isfinite(rnorm) & np.all(np.isfinite(g), axis=1)
     return finite & (rnorm <= RESIDUAL_TOLERANCE) & valid & inside
 

@@ -4,7 +4,8 @@ Newton path leaves, by a primal-dual interior-point method unrolled in one SX Fu
 The problem is the feasibility NLP of :mod:`hsv_casadi.trim.nlp` (``TrimFunctions.feasibility``)
 in the reduced form of :mod:`hsv_casadi.sweep.batched`: theta = alpha + gamma, q = 0 and
 u = V cos(alpha) hold the speed and the flight path by construction, leaving the unknowns
-z = scaled (alpha, delta, A_D, eta, eta_dot), + T0 when it is free. eta_dot stays an unknown,
+z = the scaled free unknowns of :mod:`hsv_casadi.sweep.batched` (alpha, delta, A_D, T0, eta
+without the fixed one, if any) and eta_dot. eta_dot stays an unknown,
 as in the NLP: where eta is at a bound, the least squares trade the elastic rate against the
 modal acceleration, and the single trim's feasibility point has eta_dot != 0,
 
@@ -12,7 +13,7 @@ modal acceleration, and the single trim's feasibility point has eta_dot != 0,
 
 with r the targeted scaled conditions (u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L),
 eta_ddot/omega1^2, eta_dot/omega1: the rows the single trim's least-squares objective targets), J its objective
-(min-control; zero for a square trim, as in the NLP) and c the model's validity constraints
+(min-control or min-fuel; zero for a square trim, as in the NLP) and c the model's validity constraints
 without the altitude rows, each divided by its scale, then the scaled distances to the
 variable bounds (:func:`hsv_casadi.trim.spec.variable_ranges`).
 
@@ -39,14 +40,16 @@ from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.model.vehicle import CHECKS, VehicleModel
 from hsv_casadi.sweep.batched import (
     BLOCK,
-    KKT_SCALES,
     POINT_INPUTS,
-    SQUARE_SCALES,
+    assemble,
     evaluate_blocks,
+    free_unknowns,
+    objective,
     scaled_conditions,
+    scales_of,
     state_of,
 )
-from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, TrimFunctions
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
 from hsv_casadi.trim.validity import check_function, interior_point, starts
@@ -58,26 +61,28 @@ FEASIBILITY_NEAR_STEPS = 25
 OBJECTIVE_WEIGHT = 1e-10
 
 
-def unknowns(square: bool) -> tuple[str, ...]:
-    """The unknowns of the reduced feasibility problem, in the order of z and w."""
-    return ("alpha", "delta", "A_D", "eta", "eta_dot") if square else ("alpha", "delta", "A_D", "T0", "eta", "eta_dot")
+def unknowns(fixed: str | None) -> tuple[str, ...]:
+    """The unknowns of the reduced feasibility problem, in the order of z and w: the free ones
+    of the batched trim (:func:`hsv_casadi.sweep.batched.free_unknowns`) and eta_dot."""
+    return (*free_unknowns(fixed), "eta_dot")
 
 
-def feasibility_function(model: VehicleModel, square: bool, steps: int = FEASIBILITY_STEPS,
-                         name: str | None = None) -> ca.Function:
+def feasibility_function(model: VehicleModel, fixed: str | None, objective_name: str = "min-control",
+                         steps: int = FEASIBILITY_STEPS, name: str | None = None) -> ca.Function:
     """``trim_feasibility_batch(z0, c) -> (w, r, g, lam, kkt, compl)``.
 
-    z0 = scaled start (alpha, delta, A_D, eta, eta_dot) when ``square`` (T0 = c[3] fixed), else
-    scaled (alpha, delta, A_D, T0, eta, eta_dot) (scales of :mod:`hsv_casadi.sweep.batched`, 1 for
-    eta_dot); c = (Mach, h [ft], gamma [rad], T0 [R], p...). Out: w unscaled (same order), r the
+    z0 = scaled start of :func:`unknowns` (``fixed`` held at c[3]; with none fixed, the
+    objective ``objective_name`` weighted as in the NLP) (scales of
+    :func:`hsv_casadi.sweep.batched.scales_of`, 1 for eta_dot); c = (Mach, h [ft], gamma [rad],
+    the fixed value, p...). Out: w unscaled (same order), r the
     five scaled targeted conditions (u_dot, alpha_dot, q_dot, eta_ddot, eta_dot), g the
     scaled inequalities c(z) (validity rows, then bounds), lam their multipliers, kkt the
     max-norm of grad f - G^T lam (scaled z) and compl the max of s * lam.
     """
     v = model.vehicle
     n_p = model.f.size1_in(2)
-    scales = np.concatenate([SQUARE_SCALES if square else KKT_SCALES, [1.0]])
-    names = unknowns(square)
+    names = unknowns(fixed)
+    scales = scales_of(names)
     n = len(names)
     rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
     g_scales = ca.DM([model.constraint_scales[i] for i in rows])
@@ -85,22 +90,17 @@ def feasibility_function(model: VehicleModel, square: bool, steps: int = FEASIBI
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
     bscale = np.array([model.scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
-    u_nom = ca.DM(v.nominal.controls.as_list())
 
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
-    mach, h, gamma, T0 = c[0], c[1], c[2], c[3]
+    mach, h, gamma = c[0], c[1], c[2]
     p = c[len(POINT_INPUTS):]
     zs = ca.SX.sym("z", n)
     w = zs * ca.DM(scales)
-    if square:
-        alpha, delta, A_D, eta, eta_dot, T = w[0], w[1], w[2], w[3], w[4], T0
-        J = ca.SX(0.0)
-    else:
-        alpha, delta, A_D, T, eta, eta_dot = w[0], w[1], w[2], w[3], w[4], w[5]
-        J = ca.sumsqr((ca.vertcat(delta, A_D, T) - u_nom) / ca.DM(CONTROL_SCALES))
-    x0, V = state_of(model, mach, h, gamma, alpha, eta)
-    x = ca.vertcat(x0[:6], eta_dot)
-    u = ca.vertcat(delta, A_D, T)
+    val = assemble(names, w, fixed, c[3])
+    x0, V = state_of(model, mach, h, gamma, val["alpha"], val["eta"])
+    x = ca.vertcat(x0[:6], val["eta_dot"])
+    u = ca.vertcat(val["delta"], val["A_D"], val["T0"])
+    J = ca.SX(0.0) if fixed is not None else objective(model, objective_name, u)
     xdot = model.f(x, u, p)
     # the targeted force rows of the NLP's least squares, with eta_dot's (d(eta)/dt / omega1)
     r = ca.vertcat(scaled_conditions(model, x, u, p, V), xdot[5] / v.elastic.omega)
@@ -125,7 +125,11 @@ def feasibility_function(model: VehicleModel, square: bool, steps: int = FEASIBI
     kkt = ca.mmax(ca.fabs(gL_end))
     compl = ca.mmax(ca.fabs(g_end * lm))
     w_end = z * ca.DM(scales)
-    return ca.Function(name or ("feas_square" if square else "feas_kkt") + f"_{steps}", [z0, c],
+    if name is None:
+        name = {"T0": "feas_square", None: "feas_kkt"}.get(fixed, f"feas_square_{fixed}")
+        name += "" if fixed is not None or objective_name == "min-control" else "_" + objective_name.replace("-", "_")
+        name += f"_{steps}"
+    return ca.Function(name, [z0, c],
                        [w_end, r_end, g_end, lm, kkt, compl], ["z0", "c"],
                        ["w", "r", "g", "lam", "kkt", "compl"])
 
@@ -159,11 +163,14 @@ class BatchedFeasibility:
             self._mapped[key] = ev
         return ev
 
-    def solve(self, w0: np.ndarray, c: np.ndarray, square: bool, near: bool) -> list[np.ndarray]:
+    def solve(self, w0: np.ndarray, c: np.ndarray, fixed: str | None, near: bool,
+              objective_name: str = "min-control") -> list[np.ndarray]:
         """(w, r, g, lam, kkt, compl) from starts w0 (N, 5 or 6: :func:`unknowns`, unscaled)."""
         steps = FEASIBILITY_NEAR_STEPS if near else FEASIBILITY_STEPS
-        fn = self._get(f"{square}{steps}", lambda: feasibility_function(self.model, square, steps))
-        scales = np.concatenate([SQUARE_SCALES if square else KKT_SCALES, [1.0]])
+        obj = objective_name if fixed is None else None
+        fn = self._get(f"{fixed} {obj} {steps}",
+                       lambda: feasibility_function(self.model, fixed, obj or "min-control", steps))
+        scales = scales_of(unknowns(fixed))
         if len(c) == 0:
             return [np.zeros((0, size)) for size in fn.out_sizes]
         return evaluate_blocks(fn, len(c), (w0 / scales, c))

@@ -48,6 +48,9 @@ COORD_UNITS: dict[str, str] = {
     **{k: ("1" if v[2] == "-" else v[2]) for k, v in VEHICLE_PARAMETERS.items()},
 }
 MAX_POINTS = 5_000_000
+#: What a trim sweep may fix (one of them; the level trim's unknowns) and its objectives.
+FIXABLE = ("alpha", "delta", "A_D", "T0", "eta")
+OBJECTIVES = ("min-control", "min-fuel")
 
 
 def _value(text: str, dimension: str | None, unit: str, what: str) -> float:
@@ -88,13 +91,20 @@ def parse_range(text: str, dimension: str | None, unit: str, *, what: str) -> tu
     return values
 
 
+def _with_units(axes: Mapping[str, tuple[float, ...]]) -> dict[str, list[float]]:
+    """Axes as JSON with the internal unit in each name (``T0_R``, ``alpha_rad``, ``A_D``)."""
+    return {(k if COORD_UNITS[k] == "1" else f"{k}_{COORD_UNITS[k]}"): list(v) for k, v in axes.items()}
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A sweep, internal units. ``mode`` is ``trim`` or ``fixed``.
 
-    trim: ``fix_T0`` is the fixed combustor temperature rise [R] (the square trim) or None for
-    the ``objective`` (``min-control``). fixed: ``point`` holds the operating-point axes
-    (alpha, delta, A_D, T0, eta); each is one value or several (then a dimension).
+    trim: ``fix`` holds at most one of alpha, delta, A_D, T0, eta (:data:`FIXABLE`) with its
+    value or values (then a dimension of the grid): the square trim; with none fixed the
+    ``objective`` (``min-control`` or ``min-fuel``) chooses. fixed: ``point`` holds the
+    operating-point axes (alpha, delta, A_D, T0, eta); each is one value or several (then a
+    dimension). A fixed or operating-point axis is a coordinate of the result, not a variable.
     """
 
     vehicle: Vehicle
@@ -104,7 +114,7 @@ class SweepSpec:
     flight_path: tuple[float, ...] = (0.0,)
     params: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     mode: str = "trim"
-    fix_T0: float | None = None
+    fix: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     objective: str = "min-control"
     point: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     chunk: int = 500
@@ -122,14 +132,23 @@ class SweepSpec:
         if self.mode == "trim" and self.point:
             raise InputError("the operating point (alpha, delta, A_D, T0, eta) is for mode='fixed'; "
                              "mode='trim' solves for it")
-        if self.mode == "fixed" and self.fix_T0 is not None:
-            raise InputError("fix_T0 is for mode='trim'; in mode='fixed' give T0 in the operating point")
+        if self.mode == "fixed" and self.fix:
+            raise InputError(f"fix={{{next(iter(self.fix))!r}: ...}} is for mode='trim'; in mode='fixed' "
+                             "the operating point (alpha, delta, A_D, T0, eta) sets it")
         if self.diagnosis not in ("full", "quick"):
             raise InputError(f"diagnosis={self.diagnosis!r}: use 'full' or 'quick'")
-        if self.objective != "min-control":
-            raise InputError(f"objective={self.objective!r}: the sweep's batched trims support 'min-control'")
+        if self.objective not in OBJECTIVES:
+            raise InputError(f"objective={self.objective!r}: use {' or '.join(OBJECTIVES)}")
+        for name in self.fix:
+            if name not in FIXABLE:
+                raise InputError(f"fix={{{name!r}: ...}}: a sweep's level trim fixes one of {', '.join(FIXABLE)}"
+                                 + ("; h and u are the grid's altitude and Mach number" if name in ("h", "u") else ""))
+        if len(self.fix) > 1:
+            raise InputError(f"fix: {' and '.join(self.fix)} both fixed, but a level trim has one degree of "
+                             "freedom (five unknowns, four force conditions); fix one of them")
         object.__setattr__(self, "params", dict(self.params))
-        object.__setattr__(self, "point", {k: tuple(v) for k, v in self.point.items()})
+        object.__setattr__(self, "point", {k: tuple(float(x) for x in v) for k, v in self.point.items()})
+        object.__setattr__(self, "fix", {k: tuple(float(x) for x in v) for k, v in self.fix.items()})
         for name in ("mach", "altitude", "flight_path"):
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         for m in self.mach:
@@ -149,10 +168,12 @@ class SweepSpec:
                                  "must be positive and finite")
         limits = {"alpha": (-math.pi / 2, math.pi / 2, False), "delta": (-math.pi / 2, math.pi / 2, False),
                   "A_D": (0.0, 1.0, False), "T0": (0.0, math.inf, True), "eta": (-math.inf, math.inf, False)}
-        for name, values in self.point.items():
+        for name, values in self.point.items():  # fixed values: the trim limits, below
             if name not in limits:
                 raise InputError(f"point[{name!r}]: unknown; the operating point is alpha, delta, A_D, T0, eta")
             lo, hi, closed = limits[name]
+            if not values:
+                raise InputError(f"point[{name!r}]: no value")
             for v in values:
                 inside = (lo <= v < hi) if closed else (lo < v < hi)
                 if not (math.isfinite(v) and inside):
@@ -160,12 +181,29 @@ class SweepSpec:
                     raise InputError(f"point[{name!r}] = {shown}: outside its range "
                                      + {"alpha": "(-90, 90) deg", "delta": "(-90, 90) deg", "A_D": "(0, 1)",
                                         "T0": "[0, inf) R", "eta": "(finite)"}[name])
-        if self.fix_T0 is not None and not (math.isfinite(self.fix_T0) and self.fix_T0 >= 0.0):
-            raise InputError(f"fix_T0 = {self.fix_T0!r} R: the total-temperature rise must be >= 0")
+        from hsv_casadi.model.limits import variable_bounds
+
+        bounds = variable_bounds(self.vehicle.limits, atmosphere=True)
+        for name, values in self.fix.items():
+            lo, hi = bounds[name]
+            if not values:
+                raise InputError(f"fix[{name!r}]: no value")
+            for v in values:
+                if not lo <= v <= hi:
+                    angle = name in ("alpha", "delta")
+                    unit = " deg" if angle else (" R" if name == "T0" else "")
+                    conv = math.degrees if angle else float
+                    raise InputError(f"fix[{name!r}] = {conv(v):g}{unit} is outside the trim limits "
+                                     f"[{conv(lo):g}, {conv(hi):g}]{unit}")
         if self.size > MAX_POINTS:
             raise InputError(f"the grid has {self.size} points; at most {MAX_POINTS}")
         if not self.chunk >= 1:
             raise InputError("chunk must be positive")
+
+    @property
+    def fixed(self) -> str | None:
+        """The name of the unknown a trim sweep holds (its values an axis), or None (an objective)."""
+        return next(iter(self.fix), None)
 
     # -- the grid -----------------------------------------------------------------------
     def point_values(self) -> dict[str, tuple[float, ...]]:
@@ -193,6 +231,8 @@ class SweepSpec:
                 out[name] = self.params[name]
         if self.mode == "fixed":
             out.update(self.point_values())
+        else:
+            out.update(self.fix)
         return out
 
     def dims(self) -> tuple[str, ...]:
@@ -256,8 +296,8 @@ class SweepSpec:
         return {
             "case": self.case, "mode": self.mode, "mach": list(self.mach), "altitude_ft": list(self.altitude),
             "flight_path_rad": list(self.flight_path), "params": {k: list(v) for k, v in self.params.items()},
-            "fix_T0_R": self.fix_T0, "objective": None if self.fix_T0 is not None or self.mode == "fixed"
-            else self.objective, "point": {k: list(v) for k, v in self.point.items()}, "chunk": self.chunk,
+            "fix": _with_units(self.fix), "objective": None if self.fix or self.mode == "fixed" else self.objective,
+            "point": _with_units(self.point), "chunk": self.chunk,
             "diagnosis": self.diagnosis,
         }
 
@@ -270,6 +310,8 @@ class SweepSpec:
 
 __all__ = [
     "COORD_UNITS",
+    "FIXABLE",
+    "OBJECTIVES",
     "POINT_AXES",
     "P_PARAMETERS",
     "VEHICLE_PARAMETERS",
