@@ -19,6 +19,10 @@ In one run, each figure as a ratio against a baseline of the same run:
   equivalent 6 x 6 system (benchmarks/bench_trim.py) at every 50th point of the same grid.
   Each converged trim is verified from f (residual <= 1e-9, every validity margin held).
 
+``--forms`` also runs the other trim forms (A_D or delta fixed, the min-control and min-fuel
+objectives) on the same grid, each against a loop of hsv.trim with its specification at every
+50th point, with the agreement of the two there.
+
 ``--map PATH.png`` also draws the trimmable map of the 10,000-point grid. Nothing is
 asserted; read the ratios (benchmarks/README.md).
 """
@@ -145,7 +149,8 @@ def _paths(method: np.ndarray) -> dict[str, int]:
     """Points settled by each path: the batched Newton (or KKT) trims, the batched feasibility
     phase, and the single-point hsv.trim fallback (quick-classified points apart)."""
     m = np.asarray(method, dtype=str)
-    return {"batched newton": int(np.sum(np.isin(m, ["batched newton", "batched kkt"]))),
+    trims = np.char.startswith(m, "batched newton") | np.char.startswith(m, "batched kkt")
+    return {"batched newton": int(np.sum(trims)),
             "batched feasibility": int(np.sum(m == "batched feasibility")),
             "batched validity check": int(np.sum(m == "batched validity check")),
             "hsv.trim fallback": int(np.sum(np.char.startswith(m, "single-point trim"))),
@@ -274,6 +279,60 @@ def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) 
     return res
 
 
+#: The other trim forms of a sweep: another control fixed, and each objective (``--forms``).
+FORMS = {"A_D = 0.3": {"fix": {"A_D": 0.3}}, "delta = 24 deg": {"fix": {"delta": np.radians(24.0)}},
+         "min-control": {}, "min-fuel": {"objective": "min-fuel"}}
+
+
+def bench_forms(model: Any, every: int = 50) -> dict[str, Any]:
+    """Each of :data:`FORMS` on the 10,000-point grid (diagnosis full, 2 workers), against a loop
+    of hsv.trim with the same specification at every ``every``-th point: the rate of each, the
+    points each path settles, and whether the two agree there (status and reason; the trim to
+    1e-7 relative)."""
+    res: dict[str, Any] = {}
+    rows = []
+    mach, alt = np.meshgrid(GRID["mach"], GRID["altitude"], indexing="ij")
+    pick = np.arange(0, mach.size, every)
+    for name, kw in FORMS.items():
+        # build and cache the generated C of every path (a small grid with failures of each kind)
+        hsv.sweep(mach=[5.0, 7.0, 9.0, 12.0], altitude=[60e3, 75e3, 90e3, 110e3], **kw, workers=1)
+        t0 = time.perf_counter()
+        ds = hsv.sweep(**GRID, **kw, workers=2, diagnosis="full")
+        t_sweep = time.perf_counter() - t0
+        status = ds.status.values.ravel()
+        conv = int(np.sum(status == "converged"))
+        paths = _paths(ds.method.values.ravel())
+        t0 = time.perf_counter()
+        trims = [hsv.trim(model, hsv.FlightCondition.from_mach_altitude(float(mach.flat[i]), float(alt.flat[i])), **kw)
+                 for i in pick]
+        t_loop = time.perf_counter() - t0
+        same = same_reason = 0
+        worst = 0.0
+        for i, tp in zip(pick, trims):
+            same += str(status[i]) == tp.status
+            same_reason += str(ds.reason.values.ravel()[i]) == tp.message
+            if tp.converged and status[i] == "converged":
+                for v in ("alpha", "delta", "A_D", "T0", "eta"):
+                    got = float(ds[v].values.ravel()[i]) if ds[v].ndim else float(ds[v])
+                    worst = max(worst, abs(got - getattr(tp, v)) / (1.0 + abs(getattr(tp, v))))
+        n_conv_loop = sum(tp.converged for tp in trims)
+        res[name] = {"seconds": t_sweep, "converged": conv, "converged_per_s": conv / t_sweep,
+                     "points_per_s": status.size / t_sweep, "settled_by": paths,
+                     "hsv_trim_loop": {"points": len(pick), "seconds": t_loop, "converged": n_conv_loop,
+                                       "points_per_s": len(pick) / t_loop},
+                     "vs_hsv_trim_loop": (status.size / t_sweep) / (len(pick) / t_loop),
+                     "same_status": same, "same_reason": same_reason, "largest_relative_difference": worst}
+        rows.append([name, f"{t_sweep:.2f}", conv, f"{status.size / t_sweep:,.0f}", paths["batched newton"],
+                     paths["batched feasibility"], paths["hsv.trim fallback"], f"{len(pick) / t_loop:,.0f}",
+                     f"{res[name]['vs_hsv_trim_loop']:,.0f}x", f"{same}/{len(pick)}", f"{same_reason}/{len(pick)}",
+                     f"{worst:.1e}"])
+    print_table("other trim forms on the 10,000-point grid (diagnosis full, 2 workers) against a loop of "
+                f"hsv.trim at every {every}th point",
+                ["form", "s", "converged", "points/s", "batched trims", "batched feasibility", "hsv.trim fallback",
+                 "hsv.trim loop points/s", "ratio", "same status", "same reason", "largest rel. diff"], rows)
+    return res
+
+
 def graph_sizes() -> dict[str, Any]:
     vehicle = hsv.load_case("chavez_schmidt_1994")
     out = {}
@@ -292,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--full", action="store_true", help="also run diagnosis='full' on the 10,000-point grid")
     p.add_argument("--map", default=None, help="draw the trimmable map of the grid to this .png")
     p.add_argument("--trim-only", action="store_true", help="only the --mode trim benchmark")
+    p.add_argument("--forms", action="store_true",
+                   help="also the other trim forms (A_D or delta fixed, min-control, min-fuel) on the grid")
     p.add_argument("--sample", type=int, default=200,
                    help="failed points compared with hsv.trim after the full sweep (with --full)")
     args = p.parse_args(argv)
@@ -304,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
         results["scalar_rate_instructions_per_s"] = rate
         results["fixed"] = bench_fixed(model, args.repeat, rate)
     results["trim"] = bench_trim(model, args.full, args.map, args.sample)
+    if args.forms:
+        results["forms"] = bench_forms(model)
     if args.output:
         write_json(args.output, results)
     return 0

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -65,18 +66,20 @@ GRID28 = dict(mach=np.arange(5.0, 12.01, 1.0), altitude=[60e3, 75e3, 90e3, 110e3
 
 
 #: The trim forms of a sweep: T0 fixed, another control fixed, and each objective; with how
-#: many converged points the batched path must settle and failures it must classify (of 28).
+#: many converged points the batched path must settle, failures it must classify (of 28) and
+#: points it may leave to hsv.trim (min-fuel: two trims on the combustor limit, M 5 and 6 at
+#: 75 and 90 kft, whose KKT iterates and neighbours do not point at that limit).
 FORMS = {
-    "T0-fixed": ({"fix": {"T0": 2000.0}}, 15, 11),
-    "A_D-fixed": ({"fix": {"A_D": 0.3}}, 15, 15),
-    "min-control": ({}, 15, 11),
-    "min-fuel": ({"objective": "min-fuel"}, 14, 11),
+    "T0-fixed": ({"fix": {"T0": 2000.0}}, 17, 15, 0),
+    "A_D-fixed": ({"fix": {"A_D": 0.3}}, 16, 16, 0),
+    "min-control": ({}, 20, 12, 0),
+    "min-fuel": ({"objective": "min-fuel"}, 18, 12, 2),
 }
 
 
 @pytest.mark.parametrize("form", list(FORMS))
 def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehicle, atm_model, form):
-    kw, min_batched, min_classified = FORMS[form]
+    kw, min_batched, min_classified, _ = FORMS[form]
     ds = hsv.sweep(paper_vehicle, **GRID28, **kw, workers=1, chunk=32)
     assert ds.status.shape == (8, 4)
     batched = failed = classified = 0
@@ -123,17 +126,63 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
     assert classified == failed and classified >= min_classified, (classified, failed)
 
 
-@pytest.mark.parametrize("fix", [{"T0": 2000.0}, {}], ids=["T0-fixed", "min-control"])
-def test_the_sweep_calls_hsv_trim_for_no_point_of_the_28_point_grid(paper_vehicle, fix, monkeypatch):
+@pytest.mark.parametrize("form", list(FORMS))
+def test_the_sweep_calls_hsv_trim_for_almost_no_point_of_the_28_point_grid(paper_vehicle, form, monkeypatch):
     from importlib import import_module
 
+    kw, _, _, most = FORMS[form]
     chunk = import_module("hsv_casadi.sweep.chunk")
     calls = []
     single = chunk._single_point
     monkeypatch.setattr(chunk, "_single_point", lambda *a, **k: calls.append(a[-1]) or single(*a, **k))
-    ds = hsv.sweep(paper_vehicle, **GRID28, fix=fix, workers=1, chunk=32)
-    assert len(calls) <= 1, calls
+    ds = hsv.sweep(paper_vehicle, **GRID28, **kw, workers=1, chunk=32)
+    assert len(calls) <= most, calls
     assert sum(str(m).startswith("single-point trim") for m in ds.method.values.ravel()) == len(calls)
+
+
+def test_an_active_inequality_trim_is_the_single_trim_and_its_multiplier_the_slope_along_the_trims(atm_model):
+    """min-fuel at M 5, 75 kft: hsv.trim ends on the combustor limit. Holding that limit, the
+    active-set Newton returns its point, and mu equals (dJ/ds)/(dg/ds) along the curve of trims
+    (its tangent from central differences of the force conditions); from a start near the
+    curve's other crossing of the limit, mu < 0: not a minimum, refused."""
+    from scipy.linalg import null_space
+
+    from hsv_casadi.sweep.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
+
+    tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(5.0, 75e3), objective="min-fuel")
+    assert tp.converged and tp.active_constraints == ("combustor_unchoked",)
+    names = inequality_names(atm_model)
+    e = np.zeros((2, len(names)))
+    e[:, names.index("combustor_unchoked")] = 1.0
+    c = np.tile([5.0, 75e3, 0.0, 0.0, 1.0, 1.0, 1.0], (2, 1))
+    w_tp = np.array([tp.alpha, tp.delta, tp.A_D, tp.T0, tp.eta])
+    starts = np.array([w_tp * 1.02, [-0.09, 0.47, 0.34, 1400.0, 1.1]])
+    w, r, g, mu = BatchedTrim.build(atm_model).solve_active(starts, c, e, objective_name="min-fuel")
+    assert np.max(np.abs(r)) <= 1e-12 and np.min(g) >= -1e-12
+    np.testing.assert_allclose(w[0], w_tp, rtol=1e-8, atol=1e-10)
+    assert mu[0, 0] > 0 > mu[1, 0]
+
+    scales = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
+
+    def conditions(z: np.ndarray) -> np.ndarray:
+        x, V = state_of(atm_model, 5.0, 75e3, 0.0, z[0] * 0.1, z[4])
+        return np.asarray(ca.evalf(scaled_conditions(atm_model, x, ca.DM(z[1:4] * scales[1:4]), atm_model.default_p(),
+                                                     V))).ravel()
+
+    def margin(z: np.ndarray) -> float:
+        x, _ = state_of(atm_model, 5.0, 75e3, 0.0, z[0] * 0.1, z[4])
+        row = atm_model.constraint_names.index("combustor_unchoked")
+        return float(atm_model.constraints(x, ca.DM(z[1:4] * scales[1:4]), atm_model.default_p())[row]) \
+            / atm_model.constraint_scales[row]
+
+    z0, h = w[0] / scales, 1e-6
+    E = np.eye(5)
+    Jr = np.column_stack([(conditions(z0 + h * E[j]) - conditions(z0 - h * E[j])) / (2 * h) for j in range(5)])
+    dg = np.array([(margin(z0 + h * E[j]) - margin(z0 - h * E[j])) / (2 * h) for j in range(5)])
+    t = null_space(Jr)[:, 0]
+    t *= np.sign(dg @ t)  # into the valid side
+    dJ = t[3] * scales[3] / 1e3  # J = T0 / 1000 R
+    assert mu[0, 0] == pytest.approx(dJ / (dg @ t), rel=1e-5)
 
 
 def test_a_quick_sweep_marks_every_point(paper_vehicle):

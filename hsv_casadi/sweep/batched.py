@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.trim.nlp import CONTROL_SCALES
+from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS
 
 #: Unrolled Newton steps of the square trim, and of the KKT system.
 SQUARE_STEPS = 8
@@ -199,6 +199,61 @@ def kkt_function(model: VehicleModel, objective_name: str = "min-control", steps
                        ["w0", "c"], ["w", "lam", "F", "g", "H", "Jr"])
 
 
+def inequality_names(model: VehicleModel) -> tuple[str, ...]:
+    """The inequalities of an objective trim, in the order of :func:`active_function`'s g: the
+    trim's validity rows (:data:`hsv_casadi.trim.nlp.TRIM_CONSTRAINTS`), then each unknown's
+    lower and upper bound (``alpha_min``, ``alpha_max``, ...)."""
+    return (*TRIM_CONSTRAINTS, *(f"{n}_{side}" for n in UNKNOWNS for side in ("min", "max")))
+
+
+def active_function(model: VehicleModel, objective_name: str = "min-control", steps: int = SQUARE_STEPS,
+                    name: str | None = None) -> ca.Function:
+    """``trim_active(z0, c, e) -> (w, r, g, mu)``: an objective's trim with one inequality active.
+
+    ``steps`` Newton steps, clipped as the square ones, on the five equations
+    (r(w), e . g(w)) = 0 in the five unknowns: the force conditions and the inequality that the
+    one-hot ``e`` selects (:func:`inequality_names`; g scaled as the NLP's: validity rows over
+    their scales, bound distances over the variables' scales). Then the multiplier mu of that
+    inequality from stationarity, grad J + J_r^T lam - mu grad g_k = 0 (:func:`objective`). With
+    mu > 0 and every other inequality held the point is a strict local minimum: the trims form a
+    curve, and along it into the valid side J rises at the rate mu (d g_k/ds).
+    z0 scaled (alpha, delta, A_D, T0, eta); c = (Mach, h [ft], gamma [rad], unused, p...).
+    """
+    n_p = model.f.size1_in(2)
+    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
+    g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+    lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
+    hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
+    s_model = np.array([model.scales[nm] for nm in UNKNOWNS])
+    m = len(inequality_names(model))
+    z0 = ca.SX.sym("z0", 5)
+    c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
+    e = ca.SX.sym("e", m)
+    mach, h, gamma = c[0], c[1], c[2]
+    p = c[len(POINT_INPUTS):]
+    zs = ca.SX.sym("z", 5)
+    w = zs * ca.DM(KKT_SCALES)
+    x, V = state_of(model, mach, h, gamma, w[0], w[4])
+    u = ca.vertcat(w[1], w[2], w[3])
+    r = scaled_conditions(model, x, u, p, V)
+    dist = [((w[j] - lo[j]) / s_model[j], (hi[j] - w[j]) / s_model[j]) for j in range(5)]
+    g = ca.vertcat(model.constraints(x, u, p)[rows] / g_scales, *(d for pair in dist for d in pair))
+    F = ca.vertcat(r, ca.dot(e, g))
+    A = ca.jacobian(F, zs)
+    step_fn = ca.Function("active_step", [zs, c, e], ca.cse([F, A]))
+    gJ = ca.gradient(objective(model, objective_name, u), zs)
+    mu_fn = ca.Function("active_mu", [zs, c, e], ca.cse([-ca.solve(A.T, -gJ)[4], r, g]))
+    z = z0
+    for _ in range(steps):
+        Fk, Ak = step_fn(z, c, e)
+        z = z + _clipped(-ca.solve(Ak, Fk))
+    mu, r_end, g_end = mu_fn(z, c, e)
+    if name is None:
+        name = "trim_active_" + objective_name.replace("-", "_") + (f"_{steps}" if steps != SQUARE_STEPS else "")
+    return ca.Function(name, [z0, c, e], [z * ca.DM(KKT_SCALES), r_end, g_end, mu], ["z0", "c", "e"],
+                       ["w", "r", "g", "mu"])
+
+
 @dataclass
 class BatchedTrim:
     """The batched trim Functions of one model, built, mapped and compiled on first use (once
@@ -231,6 +286,14 @@ class BatchedTrim:
         return self._call(name, lambda: square_function(self.model, fixed, steps, name), len(c),
                           w0 / scales_of(free_unknowns(fixed)), c)
 
+    def solve_active(self, w0: np.ndarray, c: np.ndarray, e: np.ndarray, near: bool = False,
+                     objective_name: str = "min-control") -> list[np.ndarray]:
+        """(w, r, g, mu) of the objective's trim with the inequality e (N, one-hot) active, from
+        starts w0 (N, 5: alpha, delta, A_D, T0, eta) (:func:`active_function`)."""
+        steps = NEIGHBOUR_STEPS if near else SQUARE_STEPS
+        return self._call(f"active {objective_name} {steps}",
+                          lambda: active_function(self.model, objective_name, steps), len(c), w0 / KKT_SCALES, c, e)
+
     def solve_kkt(self, w0: np.ndarray, c: np.ndarray, objective_name: str = "min-control") -> list[np.ndarray]:
         """(w, lam, F, g, H, Jr) of Newton on the KKT conditions of ``objective_name`` from w0
         (N, 5: alpha, delta, A_D, T0, eta)."""
@@ -256,13 +319,15 @@ SEED_T0 = 1500.0
 MAX_PASSES = 12
 
 
-def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray,
+                 start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Solve every point: from each seed in turn, then from the nearest converged neighbour
     (normalised grid coordinates), repeated while points are gained.
 
     ``solve(idx, starts, near) -> (w, accepted)`` solves the points ``idx`` from ``starts``
     (``near``: the starts are converged neighbours). A later seed is tried only while no point
-    has converged (continuation from a converged neighbour is closer than any seed).
+    has converged (continuation from a converged neighbour is closer than any seed). ``start``
+    (N, k), where finite, is each point's own first start, tried before the seeds.
     Returns (w (N, k), accepted (N,)); w is NaN where nothing was accepted.
     """
     n = len(coords)
@@ -270,13 +335,8 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
     W = np.full((n, k), np.nan)
     done = np.zeros(n, dtype=bool)
     last_source = np.full(n, -1)
-    for seed in seeds:
-        todo = np.flatnonzero(~done)
-        if todo.size == 0 or np.any(done):
-            break
-        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0), False)
-        W[todo[ok]] = w[ok]
-        done[todo[ok]] = True
+
+    def spread() -> None:
         for _ in range(MAX_PASSES):
             todo = np.flatnonzero(~done)
             src = np.flatnonzero(done)
@@ -293,4 +353,20 @@ def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray) -> tuple[np.
                 continue
             W[todo[ok]] = w[ok]
             done[todo[ok]] = True
+
+    if start is not None:
+        todo = np.flatnonzero(np.all(np.isfinite(start), axis=1))
+        if todo.size:
+            w, ok = solve(todo, start[todo], False)
+            W[todo[ok]] = w[ok]
+            done[todo[ok]] = True
+            spread()
+    for seed in seeds:
+        todo = np.flatnonzero(~done)
+        if todo.size == 0 or np.any(done):
+            break
+        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0), False)
+        W[todo[ok]] = w[ok]
+        done[todo[ok]] = True
+        spread()
     return W, done

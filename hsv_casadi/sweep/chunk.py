@@ -232,8 +232,13 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
             ok = (np.max(np.abs(r), axis=1) <= 1e-11) & inside(five(w, idx), g, strict=False)
             return w, ok
     else:
+        # the last KKT iterate of every point: where it is not accepted, the inequality it
+        # violates most is the one to hold active (below)
+        last_w, last_g = np.full((n, 5), np.nan), np.full((n, model.constraints.size1_out(0)), np.nan)
+
         def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
             w, _lam, F, g, H, Jr = tools.batched.solve_kkt(starts, c[idx], spec.objective)
+            last_w[idx], last_g[idx] = w, g
             ok = (np.max(np.abs(F[:, 5:]), axis=1) <= 1e-13) & (np.max(np.abs(F[:, :5]), axis=1) <= 1e-11)
             ok &= inside(w, g, strict=True) & _strict_minimum(H, Jr)
             return w, ok
@@ -244,28 +249,12 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     status = np.full(n, "converged", dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
     method = np.full(n, "batched newton" if square else f"batched kkt ({spec.objective})", dtype=object)
-    if not square and spec.objective == "min-fuel" and not np.all(done):
-        # No valid trim has less T0 than its lower bound: where one holds there, it is the
-        # min-fuel trim (the KKT path leaves it: the bound is active). The square Newton with T0
-        # at its bound, on the points left.
+    if not square and not np.all(done):
         left = np.flatnonzero(~done)
-        t_free = [UNKNOWNS.index(nm) for nm in free_unknowns("T0")]
-        c_lo = c[left].copy()
-        c_lo[:, 3] = lo["T0"]
-
-        def at_bound(w: np.ndarray) -> np.ndarray:
-            w5 = np.full((len(w), 5), lo["T0"])
-            w5[:, t_free] = w
-            return w5
-
-        def solve_lo(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
-            w, r, g = tools.batched.solve_square(starts, c_lo[idx], near, "T0")
-            return w, (np.max(np.abs(r), axis=1) <= 1e-11) & inside(at_bound(w), g, strict=False)
-
-        W_lo, ok_lo = continuation(solve_lo, seeds[:, t_free], coords[left])
-        W5[left[ok_lo]] = at_bound(W_lo[ok_lo])
-        done[left[ok_lo]] = True
-        method[left[ok_lo]] = "batched newton (min-fuel: T0 at its lower bound)"
+        w_a, ok_a, held = _active_set(spec, tools, c, coords, done, W5, last_w, last_g, seeds)
+        W5[left[ok_a]] = w_a[ok_a]
+        done[left[ok_a]] = True
+        method[left[ok_a]] = [f"batched kkt ({spec.objective}, {h} active)" for h in held[ok_a]]
     failed_residual: dict[int, float] = {}
     failed_margins: dict[int, dict[str, float]] = {}
     if spec.diagnosis == "quick":
@@ -310,6 +299,78 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
             out[f"margin_{name}"][j] = value
     out["status"], out["reason"], out["method"] = status, reason, method
     return out
+
+
+#: How many inequalities are tried as the active one at a point, at most.
+ACTIVE_CANDIDATES = 3
+
+
+def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.ndarray, done: np.ndarray,
+                W5: np.ndarray, last_w: np.ndarray, last_g: np.ndarray,
+                seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The objective's trims with one inequality active at the points the KKT path did not
+    accept (``~done``; :func:`hsv_casadi.sweep.batched.active_function`).
+
+    The inequalities tried at a point, in turn (at most ``ACTIVE_CANDIDATES``): the one its last
+    KKT iterate violates most, the one closest to active at its nearest accepted neighbour,
+    then the iterate's next. Each is held at zero from that neighbour's trim (else the iterate),
+    the seeds and converged neighbours; a point is accepted where the conditions hold (scaled
+    residual <= 1e-11), every inequality holds (scaled, >= -1e-9) and the multiplier of the held
+    one is positive (a strict local minimum). Returns, for the points ``~done`` in order,
+    (w (., 5), accepted, the held inequality's name)."""
+    from scipy.spatial import cKDTree
+
+    from hsv_casadi.sweep.batched import inequality_names
+
+    model = tools.model
+    left, src = np.flatnonzero(~done), np.flatnonzero(done)
+    names = np.array(inequality_names(model), dtype=object)
+    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
+    g_scale = np.array([model.constraint_scales[i] for i in rows])
+    lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
+    hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
+    s = np.array([model.scales[nm] for nm in UNKNOWNS])
+
+    def scaled(w: np.ndarray, g: np.ndarray) -> np.ndarray:
+        dist = np.stack([(w - lo) / s, (hi - w) / s], axis=2).reshape(len(w), -1)
+        G = np.column_stack([g[:, rows] / g_scale, dist])
+        return np.where(np.isfinite(G), G, np.inf)
+
+    own = np.argsort(scaled(last_w[left], last_g[left]), axis=1, kind="stable")
+    own_ok = np.all(np.isfinite(last_w[left]), axis=1)
+    start = last_w[left].copy()
+    near_k = np.full(len(left), -1)  # the inequality closest to active at the nearest accepted point
+    if src.size:
+        nb = src[cKDTree(coords[src]).query(coords[left])[1]]
+        near_k = np.argmin(scaled(W5[nb], last_g[nb]), axis=1)
+        start = W5[nb]
+    candidates = []
+    for j in range(len(left)):
+        order = ([own[j, 0]] if own_ok[j] else []) + ([near_k[j]] if near_k[j] >= 0 else []) + \
+            ([own[j, 1]] if own_ok[j] else [])
+        candidates.append(list(dict.fromkeys(int(k) for k in order))[:ACTIVE_CANDIDATES])
+    W = np.full((len(left), 5), np.nan)
+    ok = np.zeros(len(left), dtype=bool)
+    held = np.full(len(left), "", dtype=object)
+    for rank in range(ACTIVE_CANDIDATES):
+        todo = np.array([j for j in range(len(left)) if not ok[j] and len(candidates[j]) > rank], dtype=int)
+        if todo.size == 0:
+            break
+        k = np.array([candidates[j][rank] for j in todo])
+        e = np.zeros((todo.size, len(names)))
+        e[np.arange(todo.size), k] = 1.0
+        ct = c[left[todo]]
+
+        def solve(idx: np.ndarray, starts: np.ndarray, near: bool) -> tuple[np.ndarray, np.ndarray]:
+            w, r, g, mu = tools.batched.solve_active(starts, ct[idx], e[idx], near, spec.objective)  # noqa: B023
+            good = np.all(np.isfinite(w), axis=1) & np.all(np.isfinite(g), axis=1) & np.isfinite(mu.ravel())
+            return w, good & (np.max(np.abs(r), axis=1) <= 1e-11) & np.all(g >= -1e-9, axis=1) & (mu.ravel() > 1e-12)
+
+        w, got = continuation(solve, seeds, coords[left[todo]], start=start[todo])
+        W[todo[got]] = w[got]
+        ok[todo[got]] = True
+        held[todo[got]] = names[k[got]]
+    return W, ok, held
 
 
 def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,
