@@ -26,6 +26,7 @@ from hsv_casadi.sweep.batched import (
     BatchedTrim,
     continuation,
     free_unknowns,
+    inequality_names,
 )
 from hsv_casadi.sweep.evaluate import (
     PointEvaluator,
@@ -249,12 +250,21 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     status = np.full(n, "converged", dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
     method = np.full(n, "batched newton" if square else f"batched kkt ({spec.objective})", dtype=object)
-    if not square and not np.all(done):
-        left = np.flatnonzero(~done)
-        w_a, ok_a, held = _active_set(spec, tools, c, coords, done, W5, last_w, last_g, seeds)
-        W5[left[ok_a]] = w_a[ok_a]
-        done[left[ok_a]] = True
-        method[left[ok_a]] = [f"batched kkt ({spec.objective}, {h} active)" for h in held[ok_a]]
+    if not square:
+        # rounds: the points an active-set trim settles are neighbours of the next round
+        held = np.full(n, -1)
+        for first in (True, *(False,) * (ACTIVE_ROUNDS - 1)):
+            left = np.flatnonzero(~done)
+            if left.size == 0:
+                break
+            w_a, ok_a, k_a = _active_set(spec, tools, c, coords, done, W5, last_w, last_g, held, seeds, first)
+            if not np.any(ok_a):
+                break
+            W5[left[ok_a]] = w_a[ok_a]
+            done[left[ok_a]] = True
+            held[left[ok_a]] = k_a[ok_a]
+        names = inequality_names(model)
+        method[held >= 0] = [f"batched kkt ({spec.objective}, {names[k]} active)" for k in held[held >= 0]]
     failed_residual: dict[int, float] = {}
     failed_margins: dict[int, dict[str, float]] = {}
     if spec.diagnosis == "quick":
@@ -301,26 +311,27 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     return out
 
 
-#: How many inequalities are tried as the active one at a point, at most.
+#: How many inequalities are tried as the active one at a point, at most; rounds of it.
 ACTIVE_CANDIDATES = 3
+ACTIVE_ROUNDS = 3
 
 
 def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.ndarray, done: np.ndarray,
-                W5: np.ndarray, last_w: np.ndarray, last_g: np.ndarray,
-                seeds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The objective's trims with one inequality active at the points the KKT path did not
-    accept (``~done``; :func:`hsv_casadi.sweep.batched.active_function`).
+                W5: np.ndarray, last_w: np.ndarray, last_g: np.ndarray, held: np.ndarray, seeds: np.ndarray,
+                first: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The objective's trims with one inequality active at the points not yet accepted
+    (``~done``; :func:`hsv_casadi.sweep.batched.active_function`).
 
     The inequalities tried at a point, in turn (at most ``ACTIVE_CANDIDATES``): the one its last
-    KKT iterate violates most, the one closest to active at its nearest accepted neighbour,
-    then the iterate's next. Each is held at zero from that neighbour's trim (else the iterate),
-    the seeds and converged neighbours; a point is accepted where the conditions hold (scaled
-    residual <= 1e-11), every inequality holds (scaled, >= -1e-9) and the multiplier of the held
-    one is positive (a strict local minimum). Returns, for the points ``~done`` in order,
-    (w (., 5), accepted, the held inequality's name)."""
+    KKT iterate violates most, the one its nearest accepted neighbour holds active (``held``,
+    an index of :func:`~hsv_casadi.sweep.batched.inequality_names`, or -1) or else is closest
+    to, then the iterate's next; after the ``first`` round only the neighbour's. Each is held
+    at zero from that neighbour's trim (else the iterate), the seeds and converged neighbours;
+    a point is accepted where the conditions hold (scaled residual <= 1e-11), every inequality
+    holds (scaled, >= -1e-9) and the multiplier of the held one is positive (a strict local
+    minimum). Returns, for the points ``~done`` in order, (w (., 5), accepted, the held
+    inequality's index)."""
     from scipy.spatial import cKDTree
-
-    from hsv_casadi.sweep.batched import inequality_names
 
     model = tools.model
     left, src = np.flatnonzero(~done), np.flatnonzero(done)
@@ -339,19 +350,20 @@ def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.
     own = np.argsort(scaled(last_w[left], last_g[left]), axis=1, kind="stable")
     own_ok = np.all(np.isfinite(last_w[left]), axis=1)
     start = last_w[left].copy()
-    near_k = np.full(len(left), -1)  # the inequality closest to active at the nearest accepted point
+    near_k = np.full(len(left), -1)  # held at the nearest accepted point, or closest to active there
     if src.size:
         nb = src[cKDTree(coords[src]).query(coords[left])[1]]
-        near_k = np.argmin(scaled(W5[nb], last_g[nb]), axis=1)
+        near_k = np.where(held[nb] >= 0, held[nb], np.argmin(scaled(W5[nb], last_g[nb]), axis=1))
         start = W5[nb]
     candidates = []
     for j in range(len(left)):
-        order = ([own[j, 0]] if own_ok[j] else []) + ([near_k[j]] if near_k[j] >= 0 else []) + \
-            ([own[j, 1]] if own_ok[j] else [])
+        mine = own_ok[j] and first
+        order = ([own[j, 0]] if mine else []) + ([near_k[j]] if near_k[j] >= 0 else []) + \
+            ([own[j, 1]] if mine else [])
         candidates.append(list(dict.fromkeys(int(k) for k in order))[:ACTIVE_CANDIDATES])
     W = np.full((len(left), 5), np.nan)
     ok = np.zeros(len(left), dtype=bool)
-    held = np.full(len(left), "", dtype=object)
+    k_held = np.full(len(left), -1)
     for rank in range(ACTIVE_CANDIDATES):
         todo = np.array([j for j in range(len(left)) if not ok[j] and len(candidates[j]) > rank], dtype=int)
         if todo.size == 0:
@@ -369,8 +381,8 @@ def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.
         w, got = continuation(solve, seeds, coords[left[todo]], start=start[todo])
         W[todo[got]] = w[got]
         ok[todo[got]] = True
-        held[todo[got]] = names[k[got]]
-    return W, ok, held
+        k_held[todo[got]] = k[got]
+    return W, ok, k_held
 
 
 def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], c: np.ndarray,

@@ -1,5 +1,5 @@
 """The batched feasibility phase: the valid point closest to trim, for every point the batched
-Newton path leaves, by a primal-dual interior-point method unrolled in one SX Function.
+Newton path leaves, by a primal-dual interior-point method unrolled in SX Functions.
 
 The problem is the feasibility NLP of :mod:`hsv_casadi.trim.nlp` (``TrimFunctions.feasibility``)
 in the reduced form of :mod:`hsv_casadi.sweep.batched`: theta = alpha + gamma, q = 0 and
@@ -21,15 +21,16 @@ Method: slacks s > 0 with c(z) - s = 0 and multipliers lam > 0; each iteration a
 on the perturbed KKT system grad f - G^T lam = 0, c - s = 0, s lam = mu (the exact Hessian of
 the Lagrangian, made positive definite by a modified LDL^T factorisation), mu = 0.1 s^T lam / m
 (floored at 1e-15), fraction-to-the-boundary rule (tau = 0.995) separately for s and lam, the
-primal step clipped to one scale unit. ``FEASIBILITY_STEPS`` iterations are unrolled, mapped
-and compiled like the batched trims; convergence (KKT residual and complementarity small, the
+primal step clipped to one scale unit. ``FEASIBILITY_STEPS`` iterations run in blocks of
+``FEASIBILITY_BLOCK`` unrolled ones (:func:`feasibility_functions`), mapped and compiled like
+the batched trims; convergence (KKT residual and complementarity small, the
 constraints held) is checked outside the graph (:func:`converged`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -52,11 +53,13 @@ from hsv_casadi.sweep.batched import (
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
-from hsv_casadi.trim.validity import check_function, interior_point, starts
+from hsv_casadi.trim.validity import check_function, interior_point_start, interior_point_steps, starts
 
-#: Unrolled interior-point iterations (from a seed; from a converged neighbour).
+#: Interior-point iterations (from a seed; from a converged neighbour), and how many are
+#: unrolled in one compiled Function (both counts are multiples of it).
 FEASIBILITY_STEPS = 40
 FEASIBILITY_NEAR_STEPS = 25
+FEASIBILITY_BLOCK = 5
 #: Weight of the objective in the least-squares problem (trim/nlp.py's feasibility NLP).
 OBJECTIVE_WEIGHT = 1e-10
 
@@ -67,17 +70,30 @@ def unknowns(fixed: str | None) -> tuple[str, ...]:
     return (*free_unknowns(fixed), "eta_dot")
 
 
-def feasibility_function(model: VehicleModel, fixed: str | None, objective_name: str = "min-control",
-                         steps: int = FEASIBILITY_STEPS, name: str | None = None) -> ca.Function:
-    """``trim_feasibility_batch(z0, c) -> (w, r, g, lam, kkt, compl)``.
+class FeasibilityFunctions(NamedTuple):
+    """The feasibility phase in three Functions: ``start(z0, c) -> state``, ``iterate(state, c)
+    -> state`` (``FEASIBILITY_BLOCK`` interior-point iterations) and ``finish(state, c) -> (w, r,
+    g, lam, kkt, compl)``; state = (y, s, lam, mu), everything the next iteration needs
+    (``iterate`` names its output ``next``)."""
+
+    start: ca.Function
+    iterate: ca.Function
+    finish: ca.Function
+
+
+def feasibility_functions(model: VehicleModel, fixed: str | None,
+                          objective_name: str = "min-control") -> FeasibilityFunctions:
+    """The batched feasibility phase (:class:`FeasibilityFunctions`).
 
     z0 = scaled start of :func:`unknowns` (``fixed`` held at c[3]; with none fixed, the
     objective ``objective_name`` weighted as in the NLP) (scales of
     :func:`hsv_casadi.sweep.batched.scales_of`, 1 for eta_dot); c = (Mach, h [ft], gamma [rad],
-    the fixed value, p...). Out: w unscaled (same order), r the
-    five scaled targeted conditions (u_dot, alpha_dot, q_dot, eta_ddot, eta_dot), g the
-    scaled inequalities c(z) (validity rows, then bounds), lam their multipliers, kkt the
-    max-norm of grad f - G^T lam (scaled z) and compl the max of s * lam.
+    the fixed value, p...). Out of ``finish``: w unscaled (same order), r the five scaled
+    targeted conditions (u_dot, alpha_dot, q_dot, eta_ddot, eta_dot), g the scaled
+    inequalities c(z) (validity rows, then bounds), lam their multipliers, kkt the max-norm of
+    grad f - G^T lam (scaled z) and compl the max of s * lam. The iterations are compiled in
+    blocks of ``FEASIBILITY_BLOCK`` rather than unrolled 40 at once: the same iterates, an
+    eighth of the generated C to compile.
     """
     v = model.vehicle
     n_p = model.f.size1_in(2)
@@ -115,23 +131,27 @@ def feasibility_function(model: VehicleModel, fixed: str | None, objective_name:
     eval_fn = ca.Function("feas_eval", [zs, lam, c], ca.cse([g, G, grad_L, H]))
     out_fn = ca.Function("feas_out", [zs, c], ca.cse([r, g]))
 
+    name = {"T0": "feas_square", None: "feas_kkt"}.get(fixed, f"feas_square_{fixed}")
+    name += "" if fixed is not None or objective_name == "min-control" else "_" + objective_name.replace("-", "_")
+    state = ca.SX.sym("state", n + 2 * m + 1)
+    y, s, lm, mu = state[:n], state[n:n + m], state[n + m:n + 2 * m], state[n + 2 * m]
+
     z0 = ca.SX.sym("z0", n)
     # the start pulled into the box (1% of each range inside); slacks and multipliers start positive
     margin = 0.01 * (hi - lo)
     z = ca.fmin(ca.fmax(z0, ca.DM(lo + margin)), ca.DM(hi - margin))
-    z, lm = interior_point(eval_fn, z, c, m, n, steps)
-    g_end, _G, gL_end, _H = eval_fn(z, lm, c)
-    r_end, _g = out_fn(z, c)
+    s0, lm0, mu0 = interior_point_start(eval_fn, z, c, m)
+    start = ca.Function(f"{name}_start", [z0, c], [ca.vertcat(z, s0, lm0, mu0)], ["z0", "c"], ["state"])
+    iterate = ca.Function(f"{name}_iterate_{FEASIBILITY_BLOCK}", [state, c],
+                          [ca.vertcat(*interior_point_steps(eval_fn, y, s, lm, mu, c, m, n, FEASIBILITY_BLOCK))],
+                          ["state", "c"], ["next"])
+    g_end, _G, gL_end, _H = eval_fn(y, lm, c)
+    r_end, _g = out_fn(y, c)
     kkt = ca.mmax(ca.fabs(gL_end))
     compl = ca.mmax(ca.fabs(g_end * lm))
-    w_end = z * ca.DM(scales)
-    if name is None:
-        name = {"T0": "feas_square", None: "feas_kkt"}.get(fixed, f"feas_square_{fixed}")
-        name += "" if fixed is not None or objective_name == "min-control" else "_" + objective_name.replace("-", "_")
-        name += f"_{steps}"
-    return ca.Function(name, [z0, c],
-                       [w_end, r_end, g_end, lm, kkt, compl], ["z0", "c"],
-                       ["w", "r", "g", "lam", "kkt", "compl"])
+    finish = ca.Function(f"{name}_finish", [state, c], [y * ca.DM(scales), r_end, g_end, lm, kkt, compl],
+                         ["state", "c"], ["w", "r", "g", "lam", "kkt", "compl"])
+    return FeasibilityFunctions(start, iterate, finish)
 
 
 #: Convergence of the interior-point result (checked outside the graph).
@@ -154,6 +174,7 @@ class BatchedFeasibility:
     fns: TrimFunctions
     use_c: bool = True
     _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
+    _functions: dict[str, FeasibilityFunctions] = field(default_factory=dict)
 
     def _get(self, key: str, build: Any) -> BlockEvaluator:
         ev = self._mapped.get(key)
@@ -168,12 +189,17 @@ class BatchedFeasibility:
         """(w, r, g, lam, kkt, compl) from starts w0 (N, 5 or 6: :func:`unknowns`, unscaled)."""
         steps = FEASIBILITY_NEAR_STEPS if near else FEASIBILITY_STEPS
         obj = objective_name if fixed is None else None
-        fn = self._get(f"{fixed} {obj} {steps}",
-                       lambda: feasibility_function(self.model, fixed, obj or "min-control", steps))
-        scales = scales_of(unknowns(fixed))
+        key = f"{fixed} {obj}"
+        if key not in self._functions:
+            self._functions[key] = feasibility_functions(self.model, fixed, obj or "min-control")
+        fns = self._functions[key]
+        start, iterate, finish = (self._get(f"{key} {fn.name()}", lambda fn=fn: fn) for fn in fns)
         if len(c) == 0:
-            return [np.zeros((0, size)) for size in fn.out_sizes]
-        return evaluate_blocks(fn, len(c), (w0 / scales, c))
+            return [np.zeros((0, size)) for size in finish.out_sizes]
+        state = evaluate_blocks(start, len(c), (w0 / scales_of(unknowns(fixed)), c))[0]
+        for _ in range(steps // FEASIBILITY_BLOCK):
+            state = evaluate_blocks(iterate, len(c), (state, c))[0]
+        return evaluate_blocks(finish, len(c), (state, c))
 
     def check(self, c: np.ndarray, square: bool) -> list[np.ndarray]:
         """The validity check (:mod:`hsv_casadi.trim.validity`) at N points (c: its inputs, (N, k))
@@ -225,5 +251,5 @@ def classify_points(tools_model: VehicleModel, fns: TrimFunctions, batched: Batc
 SOLVER_STATUS = "batched interior point converged"
 
 
-__all__ = ["FEASIBILITY_STEPS", "SOLVER_STATUS", "BatchedFeasibility", "classify_points", "converged",
-           "feasibility_function", "unknowns"]
+__all__ = ["FEASIBILITY_STEPS", "SOLVER_STATUS", "BatchedFeasibility", "FeasibilityFunctions", "classify_points",
+           "converged", "feasibility_functions", "unknowns"]

@@ -117,20 +117,19 @@ def max_step(v: Any, dv: Any) -> Any:
     return ca.fmin(1.0, ca.mmin(ratio))
 
 
-def interior_point(eval_fn: ca.Function, y: Any, c: Any, m: int, n: int, steps: int) -> tuple[Any, Any]:
-    """``steps`` unrolled primal-dual interior-point iterations for min f s.t. g(y) >= 0 from y.
-
-    ``eval_fn(y, lam, c) -> (g, dg/dy, grad_y L, hess_y L)`` with L = f - lam^T g; m rows of g,
-    n unknowns. Slacks start at max(g, 0.01), multipliers at mu/s with mu = 0.1; each step solves
-    the condensed Newton system (:func:`modified_solve`), keeps s and lam positive by the
-    fraction-to-the-boundary rule (:func:`max_step`) and sets mu to a tenth of the mean
-    complementarity. Returns the last (y, lam). Shared by the validity check and the sweep's
-    batched feasibility phase.
-    """
+def interior_point_start(eval_fn: ca.Function, y: Any, c: Any, m: int) -> tuple[Any, Any, Any]:
+    """The slacks, multipliers and barrier parameter :func:`interior_point` starts from at y:
+    s = max(g(y), 0.01), mu = 0.1, lam = mu / s."""
     g0, _G0, _gl0, _H0 = eval_fn(y, ca.DM.zeros(m), c)
     s = ca.fmax(g0, 1e-2)
     mu = ca.SX(0.1)
-    lm = mu / s
+    return s, mu / s, mu
+
+
+def interior_point_steps(eval_fn: ca.Function, y: Any, s: Any, lm: Any, mu: Any, c: Any, m: int, n: int,
+                         steps: int) -> tuple[Any, Any, Any, Any]:
+    """``steps`` iterations of :func:`interior_point` from the full iterate (y, s, lam, mu):
+    the next (y, s, lam, mu). Iterations split over several calls give the same iterates."""
     for _ in range(steps):
         gk, Gk, gLk, Hk = eval_fn(y, lm, c)
         sigma = lm / s
@@ -146,6 +145,22 @@ def interior_point(eval_fn: ca.Function, y: Any, c: Any, m: int, n: int, steps: 
         s = s + tp * ds
         lm = lm + td * dl
         mu = ca.fmax(MU_FLOOR, 0.1 * ca.dot(s, lm) / m)
+    return y, s, lm, mu
+
+
+def interior_point(eval_fn: ca.Function, y: Any, c: Any, m: int, n: int, steps: int) -> tuple[Any, Any]:
+    """``steps`` unrolled primal-dual interior-point iterations for min f s.t. g(y) >= 0 from y.
+
+    ``eval_fn(y, lam, c) -> (g, dg/dy, grad_y L, hess_y L)`` with L = f - lam^T g; m rows of g,
+    n unknowns. Slacks start at max(g, 0.01), multipliers at mu/s with mu = 0.1; each step solves
+    the condensed Newton system (:func:`modified_solve`), keeps s and lam positive by the
+    fraction-to-the-boundary rule (:func:`max_step`) and sets mu to a tenth of the mean
+    complementarity. Returns the last (y, lam). Shared by the validity check and the sweep's
+    batched feasibility phase (which runs it in blocks: :func:`interior_point_start`,
+    :func:`interior_point_steps`).
+    """
+    s, lm, mu = interior_point_start(eval_fn, y, c, m)
+    y, s, lm, _mu = interior_point_steps(eval_fn, y, s, lm, mu, c, m, n, steps)
     return y, lm
 
 
