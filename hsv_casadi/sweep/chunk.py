@@ -122,7 +122,8 @@ def _state(cols: dict[str, np.ndarray], alpha: np.ndarray, eta: np.ndarray) -> t
     from hsv_casadi.atmosphere import us1976
 
     h = cols["altitude"]
-    V = cols["mach"] * np.asarray(us1976(h)[3])
+    levels, where = np.unique(h, return_inverse=True)  # a grid repeats its altitudes: each once
+    V = cols["mach"] * np.asarray(us1976(levels)[3]).reshape(-1)[where.reshape(-1)]
     z = np.zeros_like(h)
     return np.column_stack([h, V * np.cos(alpha), alpha, alpha + cols["flight_path"], z, eta, z]), V
 
