@@ -374,9 +374,11 @@ def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
 @pytest.mark.parametrize("argv, words", [
     (["sweep", "--mach", "5:4:1", "--altitude", "80kft", "--output", "X/e.nc"], ["--mach", "stop"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--output", "e.txt"], ["suffix"]),
-    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "h=80kft", "--output", "e.nc"], ["--fix", "T0"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "h=80kft", "--output", "e.nc"],
+     ["--fix h", "--altitude"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=2000R", "--fix", "delta=5deg", "--output", "e.nc"],
-     ["T0 and delta", "one degree of freedom"]),
+     ["--fix T0 and --fix delta", "one degree of freedom"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "wings=2", "--output", "e.nc"], ["--fix", "A_D, T0"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=2000R", "--objective", "min-fuel", "--output",
       "e.nc"], ["--fix T0", "square", "--objective min-fuel"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "A_D=0.5,1.5", "--output", "e.nc"],

@@ -48,6 +48,9 @@ def _spec(args: argparse.Namespace) -> Any:
     fix: dict[str, tuple[float, ...]] = {}
     for text in args.fix:
         name, _, value = (t.strip() for t in text.partition("="))
+        if name in ("h", "u", "V", "mach", "altitude"):
+            raise InputError(f"--fix {name}: the grid sets the altitude and Mach number (--altitude, --mach); "
+                             f"a sweep fixes one of {', '.join(POINT_AXES)}")
         if name not in POINT_AXES or not value:
             raise InputError(f"--fix {text!r}: expected NAME=RANGE with NAME one of {', '.join(POINT_AXES)}, "
                              "e.g. --fix T0=2000R or --fix delta=10deg,15deg")
@@ -55,6 +58,9 @@ def _spec(args: argparse.Namespace) -> Any:
             raise InputError(f"--fix {name} given twice; give it once")
         dim, unit = POINT_AXES[name]
         fix[name] = parse_range(value, dim, unit, what=f"--fix {name}")
+    if len(fix) > 1:
+        raise InputError(f"{' and '.join('--fix ' + n for n in fix)} given, but a level trim has one degree of "
+                         "freedom (five unknowns, four force conditions); fix one of them")
     point: dict[str, tuple[float, ...]] = {}
     for flag, name in _POINT_FLAGS.items():
         text = getattr(args, f"point_{flag}")
