@@ -333,6 +333,20 @@ def test_cli_sweep_and_plot(cli, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.parametrize("fix, words", [
+    ({"T0": [2000.0, 2000.0]}, ["fix['T0']", "repeated"]),
+    ({"T0": "abc"}, ["fix['T0']", "not a number"]),
+    ({"T0": None}, ["fix['T0']", "no value"]),
+    ({"T0": float("nan")}, ["fix['T0']", "not finite"]),
+    ({"A_D": [0.3, 1.2]}, ["fix['A_D'] = 1.2", "trim limits"]),
+])
+def test_bad_fixed_values_are_refused_in_the_api(paper_vehicle, fix, words):
+    with pytest.raises(InputError) as info:
+        make_spec(paper_vehicle, mach=[8.0], altitude=[85e3], fix=fix)
+    for word in words:
+        assert word in str(info.value), (word, str(info.value))
+
+
 def test_a_fixed_control_range_is_a_dimension_equal_to_one_sweep_per_value(paper_vehicle):
     grid = dict(mach=[6.0, 8.0, 10.0], altitude=[80e3, 90e3], workers=1)
     both = hsv.sweep(paper_vehicle, **grid, fix={"T0": [1800.0, 2200.0]})
@@ -387,6 +401,8 @@ def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
      ["--fix delta", "80 deg", "trim limits"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--fix", "T0=-5R", "--output", "e.nc"], ["--fix T0", "-5"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--objective", "cheap", "--output", "e.nc"], ["cheap"]),
+    (["sweep", "--mach", "8", "--altitude", "80kft", "--mode", "fixed", "--objective", "min-fuel", "--output",
+      "e.nc"], ["--objective min-fuel", "--mode trim"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--mode", "fixed", "--fix", "T0=2000R", "--output", "e.nc"],
      ["--fix T0", "--mode trim"]),
     (["sweep", "--mach", "8", "--altitude", "80kft", "--param", "wings=2", "--output", "e.nc"], ["wings"]),

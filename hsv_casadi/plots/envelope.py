@@ -70,8 +70,9 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
     elif what in WHATS:
         var, label, factor = WHATS[what]
         if var in ds.coords:
+            unit = str(ds[var].attrs.get("units", ""))
             how = ("a swept coordinate" if var in ds.status.dims else
-                   f"fixed at {float(ds[var]):g} {ds[var].attrs.get('units', '')}".rstrip())
+                   f"fixed at {float(ds[var]):g}" + (f" {unit}" if unit not in ("", "1") else ""))
             raise InputError(f"--what {what}: {var} is {how} in this sweep, not a variable; plot a variable "
                              f"({', '.join(k for k in WHATS if WHATS[k][0] not in ds.coords)})")
         if var != "status" and var not in ds:

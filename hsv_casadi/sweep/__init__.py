@@ -19,8 +19,21 @@ import numpy as np
 from hsv_casadi.parameters import Vehicle
 
 
-def _values(v: float | Iterable[float]) -> tuple[float, ...]:
-    return tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float)).ravel())
+def _values(v: float | Iterable[float], what: str = "value") -> tuple[float, ...]:
+    """One or several numbers as a tuple of floats; bad input (exit 2) names ``what``."""
+    from hsv_casadi.errors import InputError
+
+    if v is None:
+        raise InputError(f"{what} = None: no value")
+    try:
+        values = tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float)).ravel())
+    except (TypeError, ValueError):
+        raise InputError(f"{what} = {v!r}: not a number or a list of numbers") from None
+    if not all(np.isfinite(values)):
+        raise InputError(f"{what} = {v!r}: not finite")
+    if len(set(values)) != len(values):
+        raise InputError(f"{what} = {v!r}: repeated values")
+    return values
 
 
 def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable[float],
@@ -40,13 +53,16 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
     else:
         vehicle, name = load_case(case), str(case)
     fix = dict(fix or {})
+    if mode == "fixed" and objective is not None:
+        raise InputError(f"objective={objective!r} is for mode='trim'; mode='fixed' does not trim")
     if fix and objective is not None:
         raise InputError(f"fix={{{next(iter(fix))!r}: ...}} makes the trim square: there is no objective to "
                          f"choose (objective={objective!r}); drop one")
-    return SweepSpec(vehicle, name, _values(mach), _values(altitude), _values(flight_path),
-                     {k: _values(v) for k, v in (params or {}).items()}, mode,
-                     {k: _values(v) for k, v in fix.items()}, objective or "min-control",
-                     {k: _values(v) for k, v in (point or {}).items()}, chunk, diagnosis)
+    return SweepSpec(vehicle, name, _values(mach, "mach"), _values(altitude, "altitude"),
+                     _values(flight_path, "flight_path"),
+                     {k: _values(v, f"params[{k!r}]") for k, v in (params or {}).items()}, mode,
+                     {k: _values(v, f"fix[{k!r}]") for k, v in fix.items()}, objective or "min-control",
+                     {k: _values(v, f"point[{k!r}]") for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
 def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,

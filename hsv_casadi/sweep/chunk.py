@@ -45,7 +45,7 @@ from hsv_casadi.trim.result import BOUNDED, margin_names
 #: Mode names of the frequency/damping variables.
 MODES = ("short_period", "elastic", "phugoid")
 #: The fixed unknowns (None: an objective) whose failed points the batched feasibility phase
-#: classifies: on the 28-point envelope grid its point is IPOPT's at every failure of these.
+#: classifies: on the tests' 32-point grid its point is IPOPT's at every failure of these.
 #: With eta fixed it stops at a worse local least-squares optimum than IPOPT's at 5 of 32
 #: points (M 7-11 at 90 kft), so those failures go to ``hsv.trim``.
 FEASIBILITY_FORMS = (None, "T0", "A_D", "delta", "alpha")

@@ -260,7 +260,9 @@ def same_result(a: Any, b: Any, rtol: float = 1e-9, atol: float = 1e-12) -> list
                 diff.append(name)
         elif not np.allclose(x, y, rtol=rtol, atol=atol, equal_nan=True):
             diff.append(name)
-    for name in ("mach", "altitude"):
-        if not np.array_equal(a[name].values, b[name].values):
+    for name in sorted({*a.coords, *b.coords} - {"state", "state_in", "control", "part", "eigen"}):
+        # the grid's coordinates: mach, altitude, any swept or fixed axis
+        if name not in a.coords or name not in b.coords or \
+                not np.array_equal(np.asarray(a[name].values), np.asarray(b[name].values)):
             diff.append(name)
     return diff

@@ -147,8 +147,8 @@ class SweepSpec:
             raise InputError(f"fix: {' and '.join(self.fix)} both fixed, but a level trim has one degree of "
                              "freedom (five unknowns, four force conditions); fix one of them")
         object.__setattr__(self, "params", dict(self.params))
-        object.__setattr__(self, "point", {k: tuple(float(x) for x in v) for k, v in self.point.items()})
-        object.__setattr__(self, "fix", {k: tuple(float(x) for x in v) for k, v in self.fix.items()})
+        object.__setattr__(self, "point", {k: tuple(float(x) for x in np.atleast_1d(v)) for k, v in self.point.items()})
+        object.__setattr__(self, "fix", {k: tuple(float(x) for x in np.atleast_1d(v)) for k, v in self.fix.items()})
         for name in ("mach", "altitude", "flight_path"):
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         for m in self.mach:
