@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS
+from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, trim_rows
 
 #: Unrolled Newton steps of the square trim, and of the KKT system.
 SQUARE_STEPS = 8
@@ -220,8 +220,8 @@ def active_function(model: VehicleModel, objective_name: str = "min-control", st
     z0 scaled (alpha, delta, A_D, T0, eta); c = (Mach, h [ft], gamma [rad], unused, p...).
     """
     n_p = model.f.size1_in(2)
-    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
-    g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+    rows, scales_g = trim_rows(model)
+    g_scales = ca.DM(scales_g)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
     hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
     s_model = np.array([model.scales[nm] for nm in UNKNOWNS])

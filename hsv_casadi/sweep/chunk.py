@@ -39,7 +39,7 @@ from hsv_casadi.sweep.evaluate import (
 )
 from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, converged, unknowns
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
-from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.nlp import trim_rows
 from hsv_casadi.trim.result import BOUNDED, margin_names
 
 #: Mode names of the frequency/damping variables.
@@ -199,8 +199,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     fixed = spec.fixed
     c = _inputs(spec, cols, k)
     _X, V_target = _state(cols, np.zeros(n), np.zeros(n))
-    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
-    g_scale = np.array([model.constraint_scales[i] for i in rows])
+    rows, g_scale = trim_rows(model)
     lo = {name: model.bounds[name][0] for name in BOUNDED}
     hi = {name: model.bounds[name][1] for name in BOUNDED}
     square = fixed is not None
@@ -337,8 +336,7 @@ def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.
     model = tools.model
     left, src = np.flatnonzero(~done), np.flatnonzero(done)
     names = np.array(inequality_names(model), dtype=object)
-    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
-    g_scale = np.array([model.constraint_scales[i] for i in rows])
+    rows, g_scale = trim_rows(model)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
     hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
     s = np.array([model.scales[nm] for nm in UNKNOWNS])

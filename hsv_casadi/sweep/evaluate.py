@@ -25,7 +25,7 @@ from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.derivatives import row_name, row_order, row_unit
 from hsv_casadi.model.vehicle import CONTROLS, PARTS, STATES, VehicleModel
 from hsv_casadi.trim.diagnosis import RESIDUAL_TOLERANCE
-from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.nlp import trim_rows
 from hsv_casadi.trim.result import BOUNDED
 
 #: Names and (internal) units of the 32 split derivatives, Table 5's order.
@@ -140,8 +140,7 @@ def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict
     every free variable inside its bounds to 1e-9 (scaled; IPOPT, behind ``hsv.trim``, may end
     within its bound relaxation, e.g. T0 = -5e-10 R at a min-fuel trim on T0 >= 0), everything
     finite."""
-    rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
-    scales = np.array([model.constraint_scales[i] for i in rows])
+    rows, scales = trim_rows(model)
     rnorm = np.max(np.abs(residual), axis=1)
     valid = np.all(g[:, rows] / scales >= -1e-9, axis=1)
     inside = np.ones(len(g), dtype=bool)
@@ -156,8 +155,7 @@ def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict
 def inactive(model: VehicleModel, g: np.ndarray, bounds: dict[str, np.ndarray], fixed: tuple[str, ...]) -> np.ndarray:
     """No validity constraint or free bound within 1e-6 (scaled) of being active: the
     equality-constrained optimum is then the optimum of the full problem."""
-    rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
-    scales = np.array([model.constraint_scales[i] for i in rows])
+    rows, scales = trim_rows(model)
     ok = np.all(g[:, rows] / scales >= 1e-6, axis=1)
     for k, v in bounds.items():
         var = k.rsplit("_", 1)[0]

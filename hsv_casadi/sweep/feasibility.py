@@ -50,7 +50,7 @@ from hsv_casadi.sweep.batched import (
     scales_of,
     state_of,
 )
-from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
+from hsv_casadi.trim.nlp import TrimFunctions, trim_rows
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
 from hsv_casadi.trim.validity import check_function, interior_point_start, interior_point_steps, starts
@@ -100,8 +100,8 @@ def feasibility_functions(model: VehicleModel, fixed: str | None,
     names = unknowns(fixed)
     scales = scales_of(names)
     n = len(names)
-    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
-    g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+    rows, scales_g = trim_rows(model)
+    g_scales = ca.DM(scales_g)
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales

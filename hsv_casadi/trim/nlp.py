@@ -26,6 +26,15 @@ from hsv_casadi.trim.spec import CONDITIONS, VARIABLES
 
 #: The model margins the trim keeps >= 0 (h is fixed, so not the altitude's).
 TRIM_CONSTRAINTS = FIXED_FREESTREAM_CONSTRAINTS
+
+
+def trim_rows(model: VehicleModel) -> tuple[list[int], np.ndarray]:
+    """The rows of :data:`TRIM_CONSTRAINTS` in the model's ``constraints`` and their scales (a
+    trim's inequalities are those rows over their scales)."""
+    rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
+    return rows, np.array([model.constraint_scales[i] for i in rows])
+
+
 #: Scales of the min-control objective (delta [rad], A_D, T0 [R]).
 CONTROL_SCALES = np.array([0.1, 0.1, 1e3])
 IPOPT_OPTIONS: dict[str, Any] = {
@@ -72,8 +81,8 @@ class TrimFunctions:
         mp, el = v.mass, v.elastic
         self.layout = ParameterLayout(model.f.size1_in(2))
         self.scales = scales
-        rows = [model.constraint_names.index(n) for n in TRIM_CONSTRAINTS]
-        g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+        rows, scales_g = trim_rows(model)
+        g_scales = ca.DM(scales_g)
         lay = self.layout
         w_hat = ca.SX.sym("w_hat", N_W)
         w = w_hat * ca.DM(scales)
@@ -141,4 +150,5 @@ class TrimFunctions:
         return dict(zip(CHECKS, np.asarray(out[model.outputs.name_out().index("checks")]).ravel()))
 
 
-__all__ = ["CONTROL_SCALES", "IPOPT_OPTIONS", "TRIM_CONSTRAINTS", "VARIABLES", "FlatFunction", "TrimFunctions"]
+__all__ = ["CONTROL_SCALES", "IPOPT_OPTIONS", "TRIM_CONSTRAINTS", "VARIABLES", "FlatFunction", "TrimFunctions",
+           "trim_rows"]

@@ -46,7 +46,7 @@ from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
+from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, trim_rows
 from hsv_casadi.trim.spec import TrimSpec, describe_fixed
 
 #: Unrolled interior-point iterations of the check.
@@ -181,9 +181,9 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     names = names_of(square)
     scales = SQUARE if square else FREE
     n = len(names)
-    rows = [model.constraint_names.index(nm) for nm in TRIM_CONSTRAINTS]
+    rows, scales_g = trim_rows(model)
     n_v = len(rows)
-    g_scales = ca.DM([model.constraint_scales[i] for i in rows])
+    g_scales = ca.DM(scales_g)
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
