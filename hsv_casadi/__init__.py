@@ -18,6 +18,7 @@ from hsv_casadi.analysis.sensitivity import Sensitivity, family_at_trim, force_s
 from hsv_casadi.analysis.zeros import Zeros, transmission_zeros
 from hsv_casadi.atmosphere import AtmosphereError
 from hsv_casadi.case_file import CaseFileError, list_cases, load_case
+from hsv_casadi.codegen import use_generated_c
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
@@ -79,5 +80,6 @@ __all__ = [
     "sweep",
     "transmission_zeros",
     "trim",
+    "use_generated_c",
 ]
 

@@ -6,7 +6,19 @@ under ``$HSV_CASADI_CACHE`` (else ``$XDG_CACHE_HOME/hsv_casadi``, else
 ``~/.cache/hsv_casadi``) and keyed by the Function's serialised graph, the CasADi version
 and the compiler flags. Where no C compiler is found, or compiling fails, it returns ``fn``
 itself (the SX virtual machine) and says so once on stderr: everything still works, slower.
-``HSV_CASADI_CODEGEN=0`` turns generated C off.
+
+One switch decides whether generated C is used at all: :func:`enabled`. It starts from
+``HSV_CASADI_CODEGEN`` (``0``, ``false``, ``no`` or ``off`` turn it off), read once when this
+module is imported, and :func:`use_generated_c` changes it for the process, or for a
+``with`` block. With the switch off, :func:`compiled` returns ``fn`` itself, so every caller
+(linearisation, sweeps, MPC) runs on the VM. A sweep's worker processes run under the
+switch of the process that started the sweep.
+
+What is derived from one model (its Jacobian Function, the evaluators over it, the trim's
+solver) lives on the model (``VehicleModel.derived``). What this module keeps for the whole
+process is keyed by content, not by model: the compiled libraries on disk and the ones
+loaded (``_LOADED``, by library path, which carries the graph's hash), so two models with the
+same graph share one library and one loading; and the messages already said once.
 
 Compilation writes to a temporary file beside the cache entry and renames it, so parallel
 workers and interrupted builds never load a half-written library.
@@ -21,6 +33,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +42,8 @@ import casadi as ca
 #: Flags of every compilation (part of the cache key).
 CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
 _WARNED: set[str] = set()
+#: The libraries loaded in this process, by file path (the path carries the graph's hash): keyed
+#: by content, so every model with the same graph shares one loading; not state of any model.
 _LOADED: dict[str, ca.Function] = {}
 
 
@@ -41,9 +56,43 @@ def cache_dir() -> Path:
     return Path(base) / "hsv_casadi"
 
 
-def codegen_enabled() -> bool:
-    """False when ``HSV_CASADI_CODEGEN=0``: then every Function runs on the SX virtual machine."""
+def _switch_from_environment() -> bool:
     return os.environ.get("HSV_CASADI_CODEGEN", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+#: The switch of :func:`enabled`: from ``HSV_CASADI_CODEGEN`` at import, then :func:`use_generated_c`.
+_ENABLED: bool = _switch_from_environment()
+
+
+def enabled() -> bool:
+    """Whether Functions are evaluated through generated C (where a compiler exists); when
+    False every Function runs on the SX virtual machine. See :func:`use_generated_c`."""
+    return _ENABLED
+
+
+@contextlib.contextmanager
+def _restoring(previous: bool) -> Iterator[None]:
+    global _ENABLED
+    try:
+        yield
+    finally:
+        _ENABLED = previous
+
+
+def use_generated_c(on: bool = True) -> contextlib.AbstractContextManager[None]:
+    """Turn generated C on or off for this process, now; used in a ``with`` statement, only for
+    the block (the previous setting comes back at its end)::
+
+        hsv_casadi.codegen.use_generated_c(False)         # from now on: the VM
+        with hsv_casadi.codegen.use_generated_c(False):   # the VM inside the block only
+            ds = hsv.sweep(...)
+
+    What is built while the switch is off (evaluators, a controller's stages) stays on the VM;
+    a model's evaluators are kept per setting, so switching back uses the compiled ones again.
+    """
+    global _ENABLED
+    previous, _ENABLED = _ENABLED, bool(on)
+    return _restoring(previous)
 
 
 def find_compiler() -> str | None:
@@ -99,7 +148,10 @@ def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
 
 
 def compiled(fn: ca.Function, *, compiler: str | None = None) -> ca.Function:
-    """``fn`` evaluated through generated, compiled C (cached on disk), or ``fn`` itself without a compiler."""
+    """``fn`` evaluated through generated, compiled C (cached on disk), or ``fn`` itself without a
+    compiler or with generated C switched off (:func:`enabled`)."""
+    if not enabled():
+        return fn
     try:
         lib = library_for(fn, compiler=compiler)
     except OSError as exc:
@@ -128,13 +180,14 @@ class BlockEvaluator:
     points are an (N, n_in) array in and an (N, n_out) array out, shared with CasADi without
     conversions. Points go in blocks of ``block`` through the compiled per-point C
     (:func:`compiled`) mapped over ``threads`` threads (CasADi's ``map(block, "thread", k)``),
-    or the VM where there is no compiler or ``use_c`` is False. A call of a casadi Function
+    or the VM where there is no compiler or generated C is off (:func:`enabled`, read when the
+    evaluator is built; ``uses_c`` says which). A call of a casadi Function
     with numpy arguments costs more in conversions than a compiled block evaluates, so this is
     the fast path of every batched evaluation (``linearize_batch``, sweeps).
     Not thread-safe: calls are serialised by a lock.
     """
 
-    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1, use_c: bool = True) -> None:
+    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1) -> None:
         import threading
 
         import numpy as np
@@ -145,7 +198,7 @@ class BlockEvaluator:
         self.out_sizes = [fn.size1_out(i) * fn.size2_out(i) for i in range(fn.n_out())]
         flat = ca.Function(fn.name() + "_point", [ca.vertcat(*(ca.vec(a) for a in args))],
                            [ca.densify(ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs)))])
-        point = compiled(flat) if (use_c and codegen_enabled()) else flat
+        point = compiled(flat)
         self.uses_c = point.class_name() == "External"
         self.block = int(block)
         self.threads = max(1, int(threads))

@@ -13,7 +13,6 @@ inputs and outputs, and the coordinates it is in, so that a user can read
 from __future__ import annotations
 
 import os
-import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -129,42 +128,33 @@ def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
     return ev[order]
 
 
-_JACOBIANS: weakref.WeakKeyDictionary[VehicleModel, ca.Function] = weakref.WeakKeyDictionary()
-
-
 def jacobian_function(model: VehicleModel) -> ca.Function:
-    """The named Function ``f_jac(x, u, p) -> (A, B, xdot)`` of a model, built once per model."""
-    fn = _JACOBIANS.get(model)
-    if fn is None:
+    """The named Function ``f_jac(x, u, p) -> (A, B, xdot)`` of a model, built once and kept on the model."""
+
+    def build() -> ca.Function:
         f = model.f
         x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
         xdot = f(x, u, p)
-        fn = ca.Function("f_jac", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u), xdot],
-                         ["x", "u", "p"], ["A", "B", "xdot"])
-        _JACOBIANS[model] = fn
-    return fn
+        return ca.Function("f_jac", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u), xdot],
+                           ["x", "u", "p"], ["A", "B", "xdot"])
+
+    return model.derived("f_jac", build)
 
 
 #: Points per call of the compiled map; larger batches are evaluated in blocks of this size.
 _BATCH_BLOCK = 1024
 
 
-_EVALUATORS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int, int], Any]] = (
-    weakref.WeakKeyDictionary())
-
-
-def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int, block: int = _BATCH_BLOCK) -> Any:
+def _batch_evaluator(model: VehicleModel, threads: int, block: int = _BATCH_BLOCK) -> Any:
     """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator` (a
-    FunctionBuffer over generated C, the VM without a compiler), built once per block size.
+    FunctionBuffer over generated C, the VM without a compiler or with generated C off), kept on
+    the model per code-generation switch, thread count and block size.
     ``block=1`` is the single-point path of :func:`jacobian_model`: a few microseconds a call
     instead of the ~50 us of a plain Python call of a casadi Function with numpy arguments."""
-    from hsv_casadi.codegen import BlockEvaluator
+    from hsv_casadi import codegen
 
-    cache = _EVALUATORS.setdefault(model, {})
-    key = (use_c, threads, block)
-    if key not in cache:
-        cache[key] = BlockEvaluator(jacobian_function(model), block=block, threads=threads, use_c=use_c)
-    return cache[key]
+    return model.derived(("f_jac evaluator", codegen.enabled(), threads, block),
+                         lambda: codegen.BlockEvaluator(jacobian_function(model), block=block, threads=threads))
 
 
 def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
@@ -172,7 +162,7 @@ def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str
 
     Any point will do (no trim needed); ``xdot0`` records f there.
     """
-    ev = _batch_evaluator(model, True, 1, block=1)
+    ev = _batch_evaluator(model, 1, block=1)
     w = np.concatenate([np.ravel(x), np.ravel(u), np.ravel(p)])[None, :]
     A, B, xdot = ev.split(ev(w))
     nx, nu = len(STATES), len(CONTROLS)
@@ -202,14 +192,15 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
     return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
 
 
-def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool = True,
+def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *,
                     threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).
 
     Returns arrays of shape (N, 7, 7) and (N, 7, 3), internal units. Points are evaluated in
     blocks through a FunctionBuffer over generated C (:class:`hsv_casadi.codegen.BlockEvaluator`)
-    on ``threads`` threads (default: every core) where a C compiler exists and ``use_c``, else on
-    CasADi's virtual machine; both give the same result.
+    on ``threads`` threads (default: every core) where a C compiler exists and generated C is on
+    (:func:`hsv_casadi.codegen.use_generated_c`), else on CasADi's virtual machine; both give
+    the same result.
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     U = np.atleast_2d(np.asarray(U, dtype=float))
@@ -228,7 +219,7 @@ def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool 
         return np.zeros((0, nx, nx)), np.zeros((0, nx, nu))
     if threads is None:
         threads = os.cpu_count() or 1
-    ev = _batch_evaluator(model, use_c, threads)
+    ev = _batch_evaluator(model, threads)
     A, B, _ = ev.split(ev(np.hstack([X, U, P])))
     # each output column-major per point: A[i, j] at j * 7 + i
     return A.reshape(n, nx, nx).transpose(0, 2, 1), B.reshape(n, nu, nx).transpose(0, 2, 1)

@@ -1,8 +1,12 @@
-"""Generated C compiled once per graph and cached on disk; the SX VM where no compiler is found."""
+"""Generated C compiled once per graph and cached on disk; the SX VM where no compiler is found
+or where the one switch (``codegen.use_generated_c``) turns generated C off."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 
 import casadi as ca
 import numpy as np
@@ -10,7 +14,8 @@ import pytest
 
 import hsv_casadi as hsv
 from hsv_casadi import codegen
-from hsv_casadi.linearize import jacobian_function
+from hsv_casadi.linearize import _batch_evaluator, jacobian_function
+from hsv_casadi.sweep import chunk, make_spec, runner
 
 pytestmark = pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler on this machine")
 
@@ -19,7 +24,8 @@ pytestmark = pytest.mark.skipif(codegen.find_compiler() is None, reason="no C co
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("HSV_CASADI_CACHE", str(tmp_path / "cache"))
     codegen.clear_loaded()
-    yield tmp_path / "cache"
+    with codegen.use_generated_c(True):
+        yield tmp_path / "cache"
     codegen.clear_loaded()
 
 
@@ -91,9 +97,10 @@ def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
 
     model, tp = atm
     A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.controls, tp.p))
-    for use_c in (True, False):
-        fe = BlockEvaluator(jacobian_function(model), block=1, use_c=use_c)
-        assert fe.uses_c is use_c
+    for on in (True, False):
+        with codegen.use_generated_c(on):
+            fe = BlockEvaluator(jacobian_function(model), block=1)
+        assert fe.uses_c is on
         A2, B2, xdot2 = (v.reshape(shape, order="F") for v, shape in
                          zip(fe.split(fe(np.concatenate([tp.x, tp.controls, tp.p])[None, :])),
                              ((7, 7), (7, 3), (7, 1))))
@@ -104,8 +111,78 @@ def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
     np.testing.assert_allclose(lin.A, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
 
 
-def test_codegen_can_be_turned_off(monkeypatch):
-    monkeypatch.setenv("HSV_CASADI_CODEGEN", "0")
-    assert not codegen.codegen_enabled()
-    monkeypatch.setenv("HSV_CASADI_CODEGEN", "1")
-    assert codegen.codegen_enabled()
+def test_the_switch_starts_from_the_environment_and_the_setter_changes_it():
+    script = ("from hsv_casadi import codegen; a = codegen.enabled(); codegen.use_generated_c(True); "
+              "print(a, codegen.enabled())")
+    for value, first in (("0", "False"), ("1", "True")):
+        env = {**os.environ, "HSV_CASADI_CODEGEN": value}
+        out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.split() == [first, "True"], value
+
+
+def test_the_switch_as_a_setter_and_as_a_context_manager():
+    before = codegen.enabled()
+    try:
+        codegen.use_generated_c(False)
+        assert not codegen.enabled()
+        with codegen.use_generated_c(True):
+            assert codegen.enabled()
+            with hsv.use_generated_c(False):
+                assert not codegen.enabled()
+            assert codegen.enabled()
+        assert not codegen.enabled()
+    finally:
+        codegen.use_generated_c(before)
+    with pytest.raises(RuntimeError), codegen.use_generated_c(False):
+        raise RuntimeError
+    assert codegen.enabled() is before
+
+
+def test_the_switch_turns_generated_c_off_and_on_for_linearize(cache, atm):
+    model, tp = atm
+    with codegen.use_generated_c(False):
+        assert codegen.compiled(model.f) is model.f
+        point_vm = _batch_evaluator(model, 1, block=1)
+        batch_vm = _batch_evaluator(model, 2)
+        lin_vm = hsv.linearize(model, tp)
+        A_vm, _ = hsv.linearize_batch(model, tp.x[None, :], tp.controls[None, :], tp.p, threads=2)
+    assert not point_vm.uses_c and not batch_vm.uses_c
+    point_c = _batch_evaluator(model, 1, block=1)
+    assert point_c.uses_c and _batch_evaluator(model, 2).uses_c
+    assert _batch_evaluator(model, 1, block=1) is point_c  # kept on the model, per setting
+    with codegen.use_generated_c(False):
+        assert _batch_evaluator(model, 1, block=1) is point_vm
+    lin_c = hsv.linearize(model, tp)
+    A_c, _ = hsv.linearize_batch(model, tp.x[None, :], tp.controls[None, :], tp.p, threads=2)
+    np.testing.assert_allclose(lin_c.A, lin_vm.A, rtol=1e-12, atol=1e-12 * np.max(np.abs(lin_vm.A)))
+    np.testing.assert_allclose(A_c, A_vm, rtol=1e-12, atol=1e-12 * np.max(np.abs(A_vm)))
+
+
+def test_the_switch_turns_generated_c_off_and_on_for_the_sweeps_evaluator(paper_vehicle):
+    """A worker's tools are kept on its model, one set per setting of the switch."""
+    with codegen.use_generated_c(False):
+        vm = chunk.context().for_vehicle(paper_vehicle)
+    with codegen.use_generated_c(True):
+        c = chunk.context().for_vehicle(paper_vehicle)
+        assert chunk.context().for_vehicle(paper_vehicle) is c
+    assert c.model is vm.model and c is not vm
+    assert not vm.evaluator.evaluator.uses_c and c.evaluator.evaluator.uses_c
+    X = np.array([[85e3, 7800.0, 0.01, 0.01, 0.0, 0.0, 0.0]])
+    U, P = np.array([[0.3, 0.2, 1000.0]]), np.ones((1, 3))
+    for name, value in vm.evaluator(X, U, P).items():
+        np.testing.assert_allclose(c.evaluator(X, U, P)[name], value, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_sweep_workers_run_under_the_switch_of_the_process_that_starts_them(paper_vehicle, monkeypatch):
+    spec = make_spec(paper_vehicle, mach=[6.0, 8.0], altitude=[80e3], chunk=1)
+    monkeypatch.setattr(runner, "solve_chunk", lambda spec, start, stop: {"generated_c": codegen.enabled()})
+    before = codegen.enabled()
+    for on in (False, True):
+        with codegen.use_generated_c(on):
+            for workers in (1, 2):
+                results = dict(runner.iterate_chunks(spec, spec.chunks(), workers=workers))
+                assert [r["generated_c"] for r in results.values()] == [on, on], (on, workers)
+            # what a worker runs: the chunk under the submitter's setting, whatever its own
+            assert runner._solve_chunk(not on, spec, 0, 1)["generated_c"] is (not on)
+            assert codegen.enabled() is on
+    assert codegen.enabled() is before

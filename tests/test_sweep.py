@@ -228,7 +228,8 @@ def test_linearize_batch_equals_a_loop(atm_model):
                          rng.uniform(-0.1, 0.0, n), np.zeros(n), rng.uniform(0, 1, n), np.zeros(n)])
     U = np.column_stack([rng.uniform(0.3, 0.5, n), rng.uniform(0.2, 0.5, n), rng.uniform(500, 2000, n)])
     A, B = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0])
-    A_vm, B_vm = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0], use_c=False)
+    with hsv.use_generated_c(False):
+        A_vm, B_vm = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0])
     for i in range(n):
         lin = hsv.jacobian_model(atm_model, X[i], U[i], [1.0, 1.0, 1.0])
         np.testing.assert_allclose(A[i], lin.A, rtol=1e-12, atol=1e-12)
@@ -248,7 +249,8 @@ def small_local(paper_vehicle):
 
 
 def test_generated_c_equals_the_virtual_machine(paper_vehicle, small_local):
-    vm = hsv.sweep(paper_vehicle, **SMALL, workers=1, chunk=4, use_c=False)
+    with hsv.use_generated_c(False):
+        vm = hsv.sweep(paper_vehicle, **SMALL, workers=1, chunk=4)
     assert dataset.same_result(small_local, vm) == []
     assert np.all(small_local.status.values == "converged")
 

@@ -23,7 +23,6 @@ the chosen channel (a real zero by its value, a complex pair by |z| and its damp
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
@@ -97,22 +96,20 @@ def paper_family(vehicle: Vehicle, derivatives: Derivatives, *, retrim: Callable
                         retrim is not None)
 
 
-_SCALE_JACOBIANS: weakref.WeakKeyDictionary[VehicleModel, ca.Function] = weakref.WeakKeyDictionary()
-
-
 def scale_jacobian_function(model: VehicleModel) -> ca.Function:
-    """``f_jac_k(x, u, p) -> dA_dk, dB_dk``: d vec(A)/dk, d vec(B)/dk (column-major vec), built once."""
-    fn = _SCALE_JACOBIANS.get(model)
-    if fn is None:
+    """``f_jac_k(x, u, p) -> dA_dk, dB_dk``: d vec(A)/dk, d vec(B)/dk (column-major vec), built
+    once and kept on the model."""
+
+    def build() -> ca.Function:
         f = model.f
         x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
         A, B, _ = jacobian_function(model)(x, u, p)
         # p's last three entries are the scales: differentiate w.r.t. p and keep those columns
         dA = ca.jacobian(ca.vec(A), p)[:, p.numel() - 3:]
         dB = ca.jacobian(ca.vec(B), p)[:, p.numel() - 3:]
-        fn = ca.Function("f_jac_k", [x, u, p], [ca.cse(dA), ca.cse(dB)], ["x", "u", "p"], ["dA_dk", "dB_dk"])
-        _SCALE_JACOBIANS[model] = fn
-    return fn
+        return ca.Function("f_jac_k", [x, u, p], [ca.cse(dA), ca.cse(dB)], ["x", "u", "p"], ["dA_dk", "dB_dk"])
+
+    return model.derived("f_jac_k", build)
 
 
 def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarray, *,

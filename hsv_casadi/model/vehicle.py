@@ -30,8 +30,9 @@ k_thrust, k_exhaust), default 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
+from typing import Any, TypeVar, cast
 
 import casadi as ca
 import numpy as np
@@ -82,6 +83,7 @@ CHECKS = (
 
 #: Largest |residual| of an area-Mach inversion accepted as converged.
 INVERSION_TOLERANCE = 1e-12
+_D = TypeVar("_D")
 
 
 def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, Any, ca.SX]:
@@ -169,6 +171,33 @@ class VehicleModel:
         checks_d = dict(zip(CHECKS, checks))
         check_validity(checks_d, point=point)
         return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations)), float(th[0]), checks_d)
+
+    #: What is derived from this model and built once (see :meth:`derived`); not part of its
+    #: equality, repr or pickle.
+    _derived: dict[Hashable, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def derived(self, key: Hashable, build: Callable[[], _D]) -> _D:
+        """What ``build()`` returns, built the first time ``key`` is asked for and kept on this
+        model for as long as it lives: its Jacobian Function, the trim's solver, RK4 steps,
+        evaluators over generated C. ``key`` names the thing and whatever else it depends on
+        (``("rk4_step", dt, substeps)``, the code-generation switch for compiled code).
+
+        A pickled model travels without them (solvers and loaded libraries do not pickle) and
+        builds its own on first use; so does a copy made with ``dataclasses.replace``.
+        """
+        try:
+            return cast(_D, self._derived[key])
+        except KeyError:
+            return cast(_D, self._derived.setdefault(key, build()))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        del state["_derived"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.__dict__["_derived"] = {}
 
 
 @dataclass(frozen=True)

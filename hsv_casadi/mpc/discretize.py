@@ -11,7 +11,6 @@ and code-generates), together with its Jacobians ``F_jac(x, u, p) -> (A_d, B_d)`
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -57,22 +56,20 @@ def rk4(f: ca.Function, x: Any, u: Any, p: Any, dt: float, substeps: int = 1) ->
     return x
 
 
-_STEPS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[float, int], ca.Function]] = weakref.WeakKeyDictionary()
-
-
 def step_function(model: VehicleModel, dt: float, substeps: int = 1) -> ca.Function:
-    """The RK4 step ``F(x, u, p) -> x_next`` alone (no Jacobians), built once per model, dt and substeps."""
+    """The RK4 step ``F(x, u, p) -> x_next`` alone (no Jacobians), built once per dt and substeps
+    and kept on the model."""
     _check_dt(dt, substeps)
-    cache = _STEPS.setdefault(model, {})
-    key = (float(dt), substeps)
-    if key not in cache:
+
+    def build() -> ca.Function:
         f = model.f
         x = ca.SX.sym("x", f.size1_in(0))
         u = ca.SX.sym("u", f.size1_in(1))
         p = ca.SX.sym("p", f.size1_in(2))
-        cache[key] = ca.Function("F", [x, u, p], [ca.cse(rk4(f, x, u, p, dt, substeps))], ["x", "u", "p"],
-                                 ["x_next"])
-    return cache[key]
+        return ca.Function("F", [x, u, p], [ca.cse(rk4(f, x, u, p, dt, substeps))], ["x", "u", "p"],
+                           ["x_next"])
+
+    return model.derived(("rk4_step", float(dt), substeps), build)
 
 
 def discretize(model: VehicleModel, dt: float, method: Method = "rk4", substeps: int = 1) -> DiscreteModel:

@@ -355,12 +355,12 @@ class NonlinearMPC(_Controller):
 
     method = "rti"
 
-    def __init__(self, *args: Any, use_c: bool = True, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         stage = stage_function(self.model, self.scaling, self.dt, self.margin_rows, self.margin_scales)
         mapped = stage.map(self.N)
         self.stage = stage
-        self.stages = compiled(mapped) if use_c else mapped
+        self.stages = compiled(mapped)
         self._xbar = np.zeros((self.N + 1, self.na))  # the guess, scaled and augmented
         self._ubar = np.zeros((self.N, len(CONTROLS)))
         self._active: tuple[int, ...] = ()

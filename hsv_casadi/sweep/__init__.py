@@ -66,7 +66,7 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
 
 
 def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-             progress: Callable[[int], None] | None = None, use_c: bool = True) -> Any:
+             progress: Callable[[int], None] | None = None) -> Any:
     """Run a specification; with ``output`` checkpoint beside it, resume, and write it atomically."""
     from hsv_casadi.sweep import dataset, runner
     from hsv_casadi.sweep.store import CheckpointStore
@@ -76,7 +76,7 @@ def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = N
     if output is not None:
         dataset.check_output(output)
         store = CheckpointStore.beside(output, spec)
-    results = runner.run(spec, workers=workers, scheduler=scheduler, store=store, progress=progress, use_c=use_c)
+    results = runner.run(spec, workers=workers, scheduler=scheduler, store=store, progress=progress)
     ds = dataset.build(spec, runner.merge(spec, results))
     if output is not None and store is not None:
         dataset.write(ds, output)
@@ -90,7 +90,7 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
               fix: Mapping[str, float | Iterable[float]] | None = None,
           objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
           workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-          chunk: int = 500, diagnosis: str = "full", use_c: bool = True) -> Any:
+          chunk: int = 500, diagnosis: str = "full") -> Any:
     """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
     a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
 
@@ -109,7 +109,7 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
     spec = make_spec(case, mach=mach, altitude=altitude, flight_path=flight_path, params=params, fix=fix,
                      objective=objective, mode=mode, point=point, chunk=chunk,
                      diagnosis=diagnosis)
-    return run_spec(spec, workers=workers, scheduler=scheduler, output=output, use_c=use_c)
+    return run_spec(spec, workers=workers, scheduler=scheduler, output=output)
 
 
 __all__ = ["make_spec", "run_spec", "sweep"]

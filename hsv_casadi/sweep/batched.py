@@ -260,18 +260,17 @@ class BatchedTrim:
     per worker): the square Newton for each fixed unknown, the KKT Newton for each objective."""
 
     model: VehicleModel
-    use_c: bool = True
     _mapped: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
-        return cls(model, use_c)
+    def build(cls, model: VehicleModel) -> BatchedTrim:
+        return cls(model)
 
     def _call(self, key: str, build: Any, n: int, *args: np.ndarray) -> list[np.ndarray]:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
-            ev = BlockEvaluator(build(), block=BLOCK, threads=1, use_c=self.use_c)
+            ev = BlockEvaluator(build(), block=BLOCK, threads=1)
             self._mapped[key] = ev
         if n == 0:
             return [np.zeros((0, size)) for size in ev.out_sizes]

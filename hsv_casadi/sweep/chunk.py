@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from hsv_casadi import codegen
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
@@ -72,45 +73,49 @@ class VehicleTools:
     @property
     def feasibility(self) -> BatchedFeasibility:
         if self._feasibility is None:
-            self._feasibility = BatchedFeasibility(self.model, self.trimmer.fns, self.batched.use_c)
+            self._feasibility = BatchedFeasibility(self.model, self.trimmer.fns)
         return self._feasibility
 
 
 @dataclass
 class WorkerContext:
-    """Per-process cache of :class:`VehicleTools`, keyed by the case's hash."""
+    """Per-process cache of models, keyed by the case's hash; each model keeps its
+    :class:`VehicleTools` (``model.derived``), one set per code-generation switch
+    (:func:`hsv_casadi.codegen.enabled`).
 
-    use_c: bool = True
-    tools: dict[str, VehicleTools] = field(default_factory=dict)
+    Keyed by content, not by model: a worker is sent the specification (the case's numbers),
+    not a model, and finds here the model it built for that case.
+    """
+
+    models: dict[str, VehicleModel] = field(default_factory=dict)
 
     def for_vehicle(self, vehicle: Vehicle) -> VehicleTools:
         key = case_hash(vehicle)
-        t = self.tools.get(key)
-        if t is None:
+        model = self.models.get(key)
+        if model is None:
             model = build_model(vehicle, freestream="atmosphere")
-            t = VehicleTools(model, BatchedTrim.build(model, use_c=self.use_c),
-                             PointEvaluator(model, use_c=self.use_c))
-            self.tools[key] = t
-        return t
+            self.models[key] = model
+        return model.derived(("sweep tools", codegen.enabled()),
+                             lambda: VehicleTools(model, BatchedTrim.build(model), PointEvaluator(model)))
 
 
 _CONTEXT: WorkerContext | None = None
 
 
-def context(use_c: bool = True) -> WorkerContext:
+def context() -> WorkerContext:
     """This process's WorkerContext (built on first use)."""
     global _CONTEXT
-    if _CONTEXT is None or _CONTEXT.use_c != use_c:
-        _CONTEXT = WorkerContext(use_c)
+    if _CONTEXT is None:
+        _CONTEXT = WorkerContext()
     return _CONTEXT
 
 
-def solve_chunk(spec: SweepSpec, start: int, stop: int, use_c: bool = True) -> dict[str, np.ndarray]:
+def solve_chunk(spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]:
     """The results of flat points [start, stop) of ``spec``'s grid (every point a status)."""
     index = np.arange(start, stop)
     cols = spec.columns(index)
     vehicle = spec.vehicle_at({k: cols[k][0] for k in VEHICLE_PARAMETERS if k in cols})
-    tools = context(use_c).for_vehicle(vehicle)
+    tools = context().for_vehicle(vehicle)
     k = np.column_stack([cols[name] if name in cols else np.ones(len(index)) for name in P_PARAMETERS])
     out = _fixed(tools, cols, k) if spec.mode == "fixed" else _trim(spec, tools, cols, k, spec.grid_coordinates(index))
     out["index"] = index

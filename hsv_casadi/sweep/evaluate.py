@@ -81,12 +81,12 @@ class PointEvaluator:
 
     BLOCK = 512
 
-    def __init__(self, model: VehicleModel, *, use_c: bool = True, threads: int = 1) -> None:
+    def __init__(self, model: VehicleModel, *, threads: int = 1) -> None:
         self.model = model
         self.fn = point_function(model)
         self.layout = Layout(model.constraints.size1_out(0)).slices()
         # blocks through a FunctionBuffer over the compiled point (no numpy <-> casadi conversions)
-        self.evaluator = BlockEvaluator(self.fn, block=self.BLOCK, threads=threads, use_c=use_c)
+        self.evaluator = BlockEvaluator(self.fn, block=self.BLOCK, threads=threads)
 
     def __call__(self, X: np.ndarray, U: np.ndarray, P: np.ndarray) -> dict[str, np.ndarray]:
         """The named outputs at N points: X (N, 7), U (N, 3), P (N, n_p)."""

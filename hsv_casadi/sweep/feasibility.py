@@ -172,7 +172,6 @@ class BatchedFeasibility:
 
     model: VehicleModel
     fns: TrimFunctions
-    use_c: bool = True
     _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
     _functions: dict[str, FeasibilityFunctions] = field(default_factory=dict)
 
@@ -180,7 +179,7 @@ class BatchedFeasibility:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
-            ev = BlockEvaluator(build(), block=BLOCK, threads=1, use_c=self.use_c)
+            ev = BlockEvaluator(build(), block=BLOCK, threads=1)
             self._mapped[key] = ev
         return ev
 

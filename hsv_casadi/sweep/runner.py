@@ -8,6 +8,9 @@
   ``dask.distributed`` cluster (extra ``hsv-casadi[distributed]``); what travels is the
   specification (the case's numbers), not solvers.
 
+Workers run under the code-generation switch of the process that starts the sweep
+(:func:`hsv_casadi.codegen.use_generated_c`): its setting travels with each chunk.
+
 Chunks are fixed by the specification (:meth:`~hsv_casadi.sweep.grid.SweepSpec.chunks`),
 whatever the number of workers, and each is saved on arrival when a
 :class:`~hsv_casadi.sweep.store.CheckpointStore` is given; a failed point is data, not an
@@ -27,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from hsv_casadi import codegen
 from hsv_casadi.errors import InputError
 from hsv_casadi.sweep.chunk import solve_chunk
 from hsv_casadi.sweep.grid import SweepSpec
@@ -45,24 +49,31 @@ def _pool_context() -> Any:
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
+def _solve_chunk(generated_c: bool, spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]:
+    """:func:`~hsv_casadi.sweep.chunk.solve_chunk` in a worker, under the switch of the process
+    that submitted it (a spawned or Dask worker has its own, from its environment)."""
+    with codegen.use_generated_c(generated_c):
+        return solve_chunk(spec, start, stop)
+
+
 def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: int | None = None,
-                   scheduler: str | None = None, use_c: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+                   scheduler: str | None = None) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """(start, result) of each chunk as it completes."""
     if not chunks:
         return
     if scheduler is not None:
-        yield from _dask(spec, chunks, scheduler, use_c)
+        yield from _dask(spec, chunks, scheduler)
         return
     n = (os.cpu_count() or 1) if workers is None else workers
     if n < 1:
         raise InputError(f"--workers {n}: at least 1")
     if n == 1 or len(chunks) == 1:
         for start, stop in chunks:
-            yield start, solve_chunk(spec, start, stop, use_c)
+            yield start, solve_chunk(spec, start, stop)
         return
     with ProcessPoolExecutor(max_workers=min(n, len(chunks)), mp_context=_pool_context(),
                              initializer=_ignore_sigint) as pool:
-        pending = {pool.submit(solve_chunk, spec, a, b, use_c): a for a, b in chunks}
+        pending = {pool.submit(_solve_chunk, codegen.enabled(), spec, a, b): a for a, b in chunks}
         try:
             while pending:
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -74,8 +85,8 @@ def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: i
                 fut.cancel()
 
 
-def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
-          use_c: bool) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
+          scheduler: str) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -85,7 +96,8 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
-        futures = [client.submit(solve_chunk, spec, a, b, use_c, pure=False, key=f"hsv-sweep-{spec.key()}-{a}")
+        futures = [client.submit(_solve_chunk, codegen.enabled(), spec, a, b, pure=False,
+                                 key=f"hsv-sweep-{spec.key()}-{a}")
                    for a, b in chunks]
         start_of = {f.key: a for f, (a, _b) in zip(futures, chunks)}
         for fut in as_completed(futures):
@@ -95,8 +107,7 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
 
 
 def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
-        store: CheckpointStore | None = None, progress: Progress | None = None,
-        use_c: bool = True) -> dict[int, dict[str, np.ndarray]]:
+        store: CheckpointStore | None = None, progress: Progress | None = None) -> dict[int, dict[str, np.ndarray]]:
     """Every chunk's result by start index: those in ``store`` loaded, the rest computed (and saved)."""
     results: dict[int, dict[str, np.ndarray]] = {}
     chunks = spec.chunks()
@@ -106,7 +117,7 @@ def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = 
     if progress is not None and results:
         progress(sum(len(r["index"]) for r in results.values()))
     todo = [(a, b) for a, b in chunks if a not in results]
-    for start, result in iterate_chunks(spec, todo, workers=workers, scheduler=scheduler, use_c=use_c):
+    for start, result in iterate_chunks(spec, todo, workers=workers, scheduler=scheduler):
         if store is not None:
             store.save(start, result)
         results[start] = result

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import weakref
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
@@ -270,14 +269,9 @@ class Trimmer:
         return self._result(condition, spec, w, P, stats["return_status"], stats["iter_count"], t_start, method,
                             warm=WarmData(s.copy(), lam, None) if np.all(np.isfinite(lam)) else None)
 
-_TRIMMERS: weakref.WeakKeyDictionary[VehicleModel, Trimmer] = weakref.WeakKeyDictionary()
-
-
 def trimmer_for(model: VehicleModel) -> Trimmer:
-    """The Trimmer of a model (one NLP per model), kept as long as the model lives."""
-    if model not in _TRIMMERS:
-        _TRIMMERS[model] = Trimmer(model)
-    return _TRIMMERS[model]
+    """The Trimmer of a model (one NLP per model), kept on the model (``model.derived``)."""
+    return model.derived("trimmer", lambda: Trimmer(model))
 
 
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
