@@ -1,8 +1,9 @@
 """The ``sweep`` and ``plot`` commands (docs/sweep.md).
 
 ``sweep`` writes the grid's Dataset to ``--output`` (.nc, .npz, .mat, .csv), checkpointing
-as chunks finish: a killed sweep rerun with the same command resumes; Ctrl-C writes the
-points so far (status ``not-computed`` elsewhere) and says how to resume. It exits 0
+as chunks finish: a killed sweep rerun with the same command resumes; Ctrl-C (once or many
+times) stops the workers, writes the points so far (status ``not-computed`` elsewhere; beside
+``--output`` as ``<stem>.partial<suffix>`` when a file is already there) and says how to resume. It exits 0
 however many points failed (failures are data) and says how many converged.
 """
 
@@ -11,13 +12,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from hsv_casadi.cli.options import add_case_option, load_vehicle
 from hsv_casadi.cli.trim import cli_wording
 from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
+from hsv_casadi.sweep.store import CheckpointStore
 
 _POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
 
@@ -90,20 +92,13 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     resumed = len(store.done())
     progress = runner.LogProgress(spec.size, stream=getattr(args, "user_stderr", sys.stderr))
     results: dict[int, dict[str, np.ndarray]] = {}
-    try:
-        results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
-                             progress=progress)
-    except KeyboardInterrupt:
-        progress.close()
-        done = store.done()
-        if done:
-            partial = {s: store.load(s) for s in done}
-            ds = dataset.build(spec, runner.merge(spec, partial), complete=False)
-            dataset.write(ds, args.sweep_output)
-            n = sum(len(r["index"]) for r in partial.values())
-            raise Interrupted(f"interrupted; {n} of {spec.size} points written to {args.sweep_output} "
-                              "(the rest: status not-computed); rerun the same command to resume") from None
-        raise Interrupted("interrupted before any chunk finished; nothing written") from None
+    with runner.one_interrupt():  # a second Ctrl-C cannot cut the partial file short
+        try:
+            results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
+                                 progress=progress)
+        except KeyboardInterrupt:
+            progress.close()
+            _write_partial(spec, store, args.sweep_output)
     progress.close()
     ds = dataset.build(spec, runner.merge(spec, results))
     dataset.write(ds, args.sweep_output)
@@ -124,6 +119,32 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     payload = {"points": spec.size, good: n_good, "status_counts": {r[0]: r[1] for r in rows},
                "output": str(args.sweep_output), "dims": list(spec.dims()), "shape": list(spec.shape)}
     return Report(table, payload), 0
+
+
+def partial_path(output: str | Path) -> Path:
+    """Where an interrupted sweep writes its partial file: ``output`` itself, unless a file is
+    already there (a finished earlier sweep must not be replaced by a partial one): then
+    ``<stem>.partial<suffix>`` beside it."""
+    out = Path(output)
+    return out if not out.exists() else out.with_name(f"{out.stem}.partial{out.suffix}")
+
+
+def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoReturn:
+    """After Ctrl-C: the finished chunks as a partial file, and how to resume (exit 130)."""
+    from hsv_casadi.sweep import dataset, runner
+
+    resume = "rerun the same command to resume (finished chunks are kept in " f"{store.directory})"
+    done = store.done()
+    if not done:
+        raise Interrupted(f"interrupted before any chunk finished; nothing written; {resume}") from None
+    partial = {s: store.load(s) for s in done}
+    ds = dataset.build(spec, runner.merge(spec, partial), complete=False)
+    target = partial_path(output)
+    dataset.write(ds, target)
+    n = sum(len(r["index"]) for r in partial.values())
+    kept = f" ({output} already existed and is kept)" if str(target) != str(output) else ""
+    raise Interrupted(f"interrupted; {n} of {spec.size} points written to {target}{kept} "
+                      f"(the rest: status not-computed); {resume}") from None
 
 
 def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:

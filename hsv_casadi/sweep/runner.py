@@ -16,10 +16,13 @@ exception. :func:`merge` puts the chunks back in grid order.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -35,9 +38,67 @@ from hsv_casadi.sweep.store import CheckpointStore
 Progress = Callable[[int], None]
 
 
-def _ignore_sigint() -> None:
-    # Ctrl-C is the parent's: it stops the pool and writes the partial file
+#: Linux's prctl option that sends the child a signal when its parent dies.
+_PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent: int) -> None:
+    """A pool worker's start: Ctrl-C is the parent's (it stops the pool and writes the partial
+    file), and the worker ends when its parent does, however the parent ended (SIGKILL included):
+    ``PR_SET_PDEATHSIG`` on Linux, and everywhere a thread that exits the worker once it has been
+    reparented. Without this a killed sweep left its workers idle for good, holding the caller's
+    stdout and stderr open."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the signal was asked for
+        os._exit(1)
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True, name="hsv-parent-watch").start()
+
+
+def _exit_when_orphaned(parent: int, every: float = 1.0) -> None:
+    while os.getppid() == parent:
+        time.sleep(every)
+    os._exit(1)
+
+
+@contextlib.contextmanager
+def one_interrupt() -> Iterator[None]:
+    """The first Ctrl-C raises ``KeyboardInterrupt`` and any further ones are ignored until the
+    block ends, so the work it interrupts (stopping the pool, writing the partial file) finishes
+    in bounded time whatever number of interrupts follow. Only in the main thread (elsewhere
+    signals cannot be handled and nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def first(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, first)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """End a pool now: pending chunks cancelled, running workers terminated (their chunks are
+    lost, the finished ones are already checkpointed), nothing left to wait for at exit."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the executor has no public handle
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    for proc in processes:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=2.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=2.0)
 
 
 def _pool_context() -> Any:
@@ -60,18 +121,19 @@ def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: i
         for start, stop in chunks:
             yield start, solve_chunk(spec, start, stop, use_c)
         return
-    with ProcessPoolExecutor(max_workers=min(n, len(chunks)), mp_context=_pool_context(),
-                             initializer=_ignore_sigint) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(n, len(chunks)), mp_context=_pool_context(),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    try:
         pending = {pool.submit(solve_chunk, spec, a, b, use_c): a for a, b in chunks}
-        try:
-            while pending:
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    start = pending.pop(fut)
-                    yield start, fut.result()
-        finally:
-            for fut in pending:
-                fut.cancel()
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                start = pending.pop(fut)
+                yield start, fut.result()
+    except BaseException:  # Ctrl-C, a failed chunk, or the caller closing the generator
+        _stop(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
@@ -106,12 +168,14 @@ def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = 
     if progress is not None and results:
         progress(sum(len(r["index"]) for r in results.values()))
     todo = [(a, b) for a, b in chunks if a not in results]
-    for start, result in iterate_chunks(spec, todo, workers=workers, scheduler=scheduler, use_c=use_c):
-        if store is not None:
-            store.save(start, result)
-        results[start] = result
-        if progress is not None:
-            progress(len(result["index"]))
+    # closed at once on any exit, so an interrupted sweep stops its pool before anything else
+    with contextlib.closing(iterate_chunks(spec, todo, workers=workers, scheduler=scheduler, use_c=use_c)) as it:
+        for start, result in it:
+            if store is not None:
+                store.save(start, result)
+            results[start] = result
+            if progress is not None:
+                progress(len(result["index"]))
     return results
 
 
@@ -174,4 +238,4 @@ class LogProgress:
             self.bar.close()
 
 
-__all__ = ["LogProgress", "iterate_chunks", "merge", "run"]
+__all__ = ["LogProgress", "iterate_chunks", "merge", "one_interrupt", "run"]
