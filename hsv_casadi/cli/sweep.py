@@ -89,13 +89,15 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: at least 1")
     store = CheckpointStore.beside(args.sweep_output, spec)
+    user_stderr = getattr(args, "user_stderr", sys.stderr)
     resumed = len(store.done())
-    progress = runner.LogProgress(spec.size, stream=getattr(args, "user_stderr", sys.stderr))
+    progress = runner.LogProgress(spec.size, stream=user_stderr)
     results: dict[int, dict[str, np.ndarray]] = {}
     with runner.one_interrupt():  # a second Ctrl-C cannot cut the partial file short
         try:
             results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
-                                 progress=progress)
+                                 progress=progress, notice=lambda line: print(
+                                     f"hsv-casadi sweep: {line}", file=user_stderr, flush=True))
         except KeyboardInterrupt:
             progress.close()
             _write_partial(spec, store, args.sweep_output)
@@ -134,10 +136,9 @@ def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoRe
     from hsv_casadi.sweep import dataset, runner
 
     resume = "rerun the same command to resume (finished chunks are kept in " f"{store.directory})"
-    done = store.done()
-    if not done:
+    partial = runner.load_checkpoints(store, spec.chunks(), notice=lambda line: None)
+    if not partial:
         raise Interrupted(f"interrupted before any chunk finished; nothing written; {resume}") from None
-    partial = {s: store.load(s) for s in done}
     ds = dataset.build(spec, runner.merge(spec, partial), complete=False)
     target = partial_path(output)
     dataset.write(ds, target)

@@ -15,6 +15,17 @@ from pathlib import Path
 
 from hsv_casadi.errors import InputError
 
+#: The longest file name most file systems take (NAME_MAX).
+NAME_MAX = 255
+
+
+def temp_prefix(p: Path) -> str:
+    """The prefix of a temporary file beside ``p``: ``.<name>.``, the name cut short enough that
+    the temporary name (prefix, 8 random characters, a suffix) still fits in NAME_MAX."""
+    room = NAME_MAX - 40
+    name = p.name if len(p.name.encode()) <= room else p.name.encode()[:room].decode(errors="ignore")
+    return f".{name}."
+
 
 def check_target(path: str | os.PathLike[str], what: str = "output path") -> Path:
     """The path, refused (InputError) when it cannot be a new or replaced regular file."""
@@ -33,8 +44,10 @@ def check_target(path: str | os.PathLike[str], what: str = "output path") -> Pat
         raise InputError(f"{what} {p}: the directory {parent} is not writable")
     if p.exists() and not p.is_file():
         raise InputError(f"{what} {p}: not a regular file")
+    if len(p.name.encode()) > NAME_MAX:
+        raise InputError(f"{what}: the file name is {len(p.name.encode())} bytes long; at most {NAME_MAX}")
     try:  # the access check passes for root everywhere: try a temporary file beside the target
-        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+        fd, probe = tempfile.mkstemp(prefix=temp_prefix(p), suffix=".probe", dir=parent)
     except OSError as exc:
         raise InputError(f"{what} {p}: cannot write in the directory {parent} ({exc.strerror or exc})") from None
     os.close(fd)
@@ -51,7 +64,7 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], None], wh
     """
     p = check_target(path, what)
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part" + p.suffix, dir=p.parent)
+        fd, tmp_name = tempfile.mkstemp(prefix=temp_prefix(p), suffix=".part" + p.suffix, dir=p.parent)
     except OSError as exc:
         raise InputError(f"{what} {p}: cannot write ({exc.strerror or exc})") from None
     os.close(fd)

@@ -11,6 +11,7 @@ system library), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per poi
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -212,7 +213,12 @@ def write(ds: Any, path: str | Path) -> Path:
 
     def dump(tmp: Path) -> None:
         if suffix == ".nc":
-            ds.to_netcdf(tmp, engine="h5netcdf")
+            # built in memory and written by Python: h5py writing straight to a full disk crashes
+            # the interpreter (SIGSEGV) instead of raising, and leaves its temporary file behind
+            buffer = io.BytesIO()
+            ds.to_netcdf(buffer, engine="h5netcdf")
+            with open(tmp, "wb") as fh:
+                fh.write(buffer.getbuffer())
         elif suffix == ".csv":
             import csv
 

@@ -24,7 +24,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+import warnings
+from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
@@ -33,9 +34,11 @@ import numpy as np
 from hsv_casadi.errors import InputError
 from hsv_casadi.sweep.chunk import solve_chunk
 from hsv_casadi.sweep.grid import SweepSpec
-from hsv_casadi.sweep.store import CheckpointStore
+from hsv_casadi.sweep.store import CheckpointStore, DamagedChunk
 
 Progress = Callable[[int], None]
+#: (start, result) of each chunk as it completes
+Chunks = Generator[tuple[int, dict[str, np.ndarray]], None, None]
 
 
 #: Linux's prctl option that sends the child a signal when its parent dies.
@@ -107,7 +110,7 @@ def _pool_context() -> Any:
 
 
 def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: int | None = None,
-                   scheduler: str | None = None, use_c: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+                   scheduler: str | None = None, use_c: bool = True) -> Chunks:
     """(start, result) of each chunk as it completes."""
     if not chunks:
         return
@@ -158,13 +161,13 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
 
 def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
         store: CheckpointStore | None = None, progress: Progress | None = None,
-        use_c: bool = True) -> dict[int, dict[str, np.ndarray]]:
-    """Every chunk's result by start index: those in ``store`` loaded, the rest computed (and saved)."""
+        use_c: bool = True, notice: Callable[[str], None] | None = None) -> dict[int, dict[str, np.ndarray]]:
+    """Every chunk's result by start index: those in ``store`` loaded, the rest computed (and saved).
+    ``notice`` receives one line per damaged checkpoint discarded (default: a ``RuntimeWarning``)."""
     results: dict[int, dict[str, np.ndarray]] = {}
     chunks = spec.chunks()
     if store is not None:
-        for start in sorted(store.done() & {a for a, _ in chunks}):
-            results[start] = store.load(start)
+        results = load_checkpoints(store, chunks, notice)
     if progress is not None and results:
         progress(sum(len(r["index"]) for r in results.values()))
     todo = [(a, b) for a, b in chunks if a not in results]
@@ -177,6 +180,26 @@ def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = 
             if progress is not None:
                 progress(len(result["index"]))
     return results
+
+
+def load_checkpoints(store: CheckpointStore, chunks: list[tuple[int, int]],
+                     notice: Callable[[str], None] | None = None) -> dict[int, dict[str, np.ndarray]]:
+    """The usable checkpointed chunks of ``chunks`` by start index; a damaged one is named
+    (``notice``, default a ``RuntimeWarning``), discarded and left to be computed again."""
+    out: dict[int, dict[str, np.ndarray]] = {}
+    done = store.done()
+    for start, stop in chunks:
+        if start not in done:
+            continue
+        try:
+            out[start] = store.load(start, stop)
+        except DamagedChunk as exc:
+            store.discard(start)
+            if notice is None:
+                warnings.warn(str(exc), RuntimeWarning, stacklevel=2)
+            else:
+                notice(str(exc))
+    return out
 
 
 def merge(spec: SweepSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -238,4 +261,4 @@ class LogProgress:
             self.bar.close()
 
 
-__all__ = ["LogProgress", "iterate_chunks", "merge", "one_interrupt", "run"]
+__all__ = ["LogProgress", "iterate_chunks", "load_checkpoints", "merge", "one_interrupt", "run"]

@@ -1,0 +1,128 @@
+"""Sweeps on full, read-only and damaged disks: one clear line and no leftover temporary file,
+damaged checkpoints named, discarded and recomputed, checkpoints reused whatever the output's
+suffix, and output names as long as the file system allows."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_run import assert_one_line_failure
+
+xr = pytest.importorskip("xarray")
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID = ["--mach", "7,8,9", "--altitude", "85kft", "--fix", "T0=2000R", "--workers", "1", "--chunk", "1"]
+
+
+@contextlib.contextmanager
+def small_disk(path: Path, size_kb: int):
+    """A tmpfs of ``size_kb`` at ``path`` (root only; else the test is skipped)."""
+    path.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_kb}k", "tmpfs", str(path)],
+                                           capture_output=True, check=False).returncode != 0:
+        pytest.skip("needs root to mount a small tmpfs")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True, check=False)
+
+
+def _leftovers(directory: Path) -> list[str]:
+    return sorted(p.name for p in directory.iterdir() if ".part" in p.name or p.name.endswith(".probe"))
+
+
+def _interrupt_after_first_chunk(monkeypatch) -> None:
+    from hsv_casadi.sweep import runner
+
+    real = runner.iterate_chunks
+
+    def interrupted(*args, **kwargs):
+        for n, item in enumerate(real(*args, **kwargs)):
+            if n == 2:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
+
+
+@pytest.mark.parametrize("fill_kb", [0, 40])
+def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb):
+    """With no room at all the checkpoint fails; with room for the checkpoints the final .nc
+    does (h5py writing there crashed the interpreter)."""
+    with small_disk(tmp_path / "disk", 64) as disk:
+        filler = disk / "filler"
+        with open(filler, "wb") as fh:  # leave fill_kb free
+            while True:
+                free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+                if free <= fill_kb * 1024:
+                    break
+                try:
+                    fh.write(b"\0" * min(4096, free - fill_kb * 1024))
+                    fh.flush()
+                except OSError:
+                    break
+        out = disk / "envelope.nc"
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        proc = subprocess.run([sys.executable, "-m", "hsv_casadi", "sweep", *GRID, "--output", str(out)],
+                              capture_output=True, text=True, env=env, check=False)
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert "No space left on device" in proc.stderr
+        assert not out.exists() and _leftovers(disk) == []
+
+
+def test_a_checkpoint_that_cannot_be_saved_is_one_line(cli, tmp_path, monkeypatch):
+    from hsv_casadi.sweep import store
+
+    def refuse(*args, **kwargs):
+        raise OSError(30, "Read-only file system")
+
+    monkeypatch.setattr(store.np, "savez", refuse)
+    out = tmp_path / "envelope.nc"
+    line = assert_one_line_failure(cli("sweep", *GRID, "--output", str(out)), 2, "cannot save a checkpoint",
+                                   "Read-only file system", "rerun the same command to resume")
+    assert str(tmp_path) in line and not out.exists() and _leftovers(tmp_path) == []
+
+
+def test_a_damaged_checkpoint_is_named_discarded_and_recomputed(cli, tmp_path, monkeypatch):
+    out = tmp_path / "envelope.nc"
+    _interrupt_after_first_chunk(monkeypatch)
+    assert cli("sweep", *GRID, "--output", str(out)).code == 130
+    monkeypatch.undo()
+    out.unlink()  # the partial file
+    chunks = sorted(tmp_path.glob(".envelope.*.sweep/chunk_*.npz"))
+    assert len(chunks) == 2
+    chunks[0].write_bytes(b"not a zip file")
+    run = cli("sweep", *GRID, "--output", str(out))
+    assert run.code == 0, run.err
+    assert f"checkpoint {chunks[0]} is damaged" in run.err and "computing its points again" in run.err
+    whole = tmp_path / "whole.nc"
+    assert cli("sweep", *GRID, "--output", str(whole)).code == 0
+    from hsv_casadi.sweep import dataset
+
+    a, b = (xr.open_dataset(p, engine="h5netcdf").load() for p in (out, whole))
+    assert dataset.same_result(a, b) == []
+
+
+def test_a_killed_nc_sweep_resumes_as_npz(cli, tmp_path, monkeypatch):
+    _interrupt_after_first_chunk(monkeypatch)
+    assert cli("sweep", *GRID, "--output", str(tmp_path / "envelope.nc")).code == 130
+    monkeypatch.undo()
+    run = cli("sweep", *GRID, "--output", str(tmp_path / "envelope.npz"))
+    assert run.code == 0 and "resumed from 2 checkpointed chunks" in run.out
+    with np.load(tmp_path / "envelope.npz") as data:
+        assert list(data["status"].ravel()) == ["converged"] * 3
+
+
+@pytest.mark.parametrize("length", [232, 239, 250])
+def test_long_output_names_that_pass_the_check_also_checkpoint(cli, tmp_path, length):
+    out = tmp_path / ("e" * (length - 3) + ".nc")
+    run = cli("sweep", *GRID, "--output", str(out))
+    assert run.code == 0, run.err
+    assert out.exists() and not list(tmp_path.glob(".*.sweep"))
