@@ -54,7 +54,7 @@ def _start(output: Path) -> tuple[subprocess.Popen[bytes], set[int]]:
     workers: set[int] = set()
     while time.monotonic() < deadline and proc.poll() is None:
         workers |= _children(proc.pid)
-        if len(workers) >= 2 and list(output.parent.glob(f".{output.name}.*.sweep/chunk_*.npz")):
+        if len(workers) >= 2 and list(output.parent.glob(f".{output.stem}.*.sweep/chunk_*.npz")):
             return proc, workers
         time.sleep(0.05)
     proc.kill()

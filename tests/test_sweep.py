@@ -462,7 +462,7 @@ def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
     deadline = time.monotonic() + 120
     chunks: list[Path] = []
     while time.monotonic() < deadline and proc.poll() is None:
-        chunks = list(tmp_path.glob(".killed.nc.*.sweep/chunk_*.npz"))
+        chunks = list(tmp_path.glob(".killed.*.sweep/chunk_*.npz"))
         if len(chunks) >= 2:
             break
         time.sleep(0.02)
@@ -471,7 +471,7 @@ def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
     proc.wait()
     assert not killed.exists() and len(chunks) >= 2
     subprocess.run(cmd, env=env, check=True, capture_output=True)
-    assert not list(tmp_path.glob(".killed.nc.*.sweep"))  # checkpoints removed once written
+    assert not list(tmp_path.glob(".killed.*.sweep"))  # checkpoints removed once written
     whole = tmp_path / "whole.nc"
     subprocess.run([*cmd[:-1], str(whole)], env=env, check=True, capture_output=True)
     a = xr.open_dataset(killed, engine="h5netcdf").load()
