@@ -59,14 +59,14 @@ class DoMPCController:
         for i, n in enumerate(STATES):
             m.set_rhs(n, x_next[i])
         a = STATES.index("alpha")
-        r_hat = (alpha_ref - sc.x0[a]) / sc.s_x[a]
-        m.set_rhs("alpha_integral", z + DT * ((x[a] - sc.x0[a]) / sc.s_x[a] - r_hat))
+        alpha_ref_hat = (alpha_ref - sc.x0[a]) / sc.s_x[a]
+        m.set_rhs("alpha_integral", z + DT * ((x[a] - sc.x0[a]) / sc.s_x[a] - alpha_ref_hat))
         e = ca.vertcat((x - ca.DM(sc.x0)) / ca.DM(sc.s_x), z)
-        e[a] -= r_hat
+        e[a] -= alpha_ref_hat
         du = (u - ca.DM(sc.u0)) / ca.DM(sc.s_u)
         margins = model.constraints(x, u, ca.DM(self.p))
-        m.set_expression("stage_cost", ca.bilin(ca.DM(np.diag(ref.q)), e, e) + ca.bilin(ca.DM(np.diag(ref.r)), du, du))
-        m.set_expression("terminal_cost", ca.bilin(ca.DM(ref.P), e, e))
+        m.set_expression("stage_cost", ca.bilin(ca.DM(ref.Q), e, e) + ca.bilin(ca.DM(ref.R), du, du))
+        m.set_expression("terminal_cost", ca.bilin(ca.DM(ref.Q_terminal), e, e))
         m.set_expression("margins", margins / ca.DM(model.constraint_scales))
         m.setup()
         c = do_mpc.controller.MPC(m)
@@ -82,7 +82,7 @@ class DoMPCController:
             c.scaling["_u", n] = model.scales[n]
         for n in STATES:
             c.scaling["_x", n] = model.scales[n]
-        for n in ("alpha", "q", "eta", "eta_dot"):
+        for n in (STATES[i] for i in ref.bounded_states):  # the state bounds hsv_casadi.mpc keeps
             lo, hi = model.bounds[n]
             c.bounds["lower", "_x", n], c.bounds["upper", "_x", n] = lo, hi
         for i, n in enumerate(model.constraint_names):
@@ -108,7 +108,7 @@ class DoMPCController:
         c.u0 = np.asarray(tp.controls, dtype=float)
         c.set_initial_guess()
 
-    def step(self, x: Any, reference: Mapping[str, float] | None = None) -> Step:
+    def step(self, x: np.ndarray, reference: Mapping[str, float] | None = None) -> Step:
         t0 = time.perf_counter()
         self._alpha_ref = float(reference["alpha"]) if reference else float(self.trim_point.alpha)
         xa = np.append(np.asarray(x, dtype=float), self.z).reshape(-1, 1)

@@ -55,7 +55,7 @@ def perturbed(s: Setup) -> np.ndarray:
 
 
 def run_open_loop(s: Setup) -> Trajectory:
-    return open_loop(s.model, perturbed(s), s.trim.controls, DURATION, DT, p=s.trim.p)
+    return open_loop(s.model, perturbed(s), s.trim.controls, DURATION, DT)
 
 
 def run_scenarios(s: Setup, controller: Any) -> dict[str, Trajectory]:
@@ -63,11 +63,11 @@ def run_scenarios(s: Setup, controller: Any) -> dict[str, Trajectory]:
     runs: dict[str, Trajectory] = {}
     step_ref = {"alpha": s.trim.alpha + PERTURBATION}
     for k in K_AERO:
-        p = np.array([k, 1.0, 1.0])
+        plant = {"k_aero": k}
         controller.reset()
-        runs[f"perturbation k_aero={k:g}"] = closed_loop(s.model, controller, perturbed(s), DURATION, p_plant=p)
+        runs[f"perturbation k_aero={k:g}"] = closed_loop(s.model, controller, perturbed(s), DURATION, params=plant)
         controller.reset()
-        runs[f"step k_aero={k:g}"] = closed_loop(s.model, controller, s.trim.x, DURATION, p_plant=p,
+        runs[f"step k_aero={k:g}"] = closed_loop(s.model, controller, s.trim.x, DURATION, params=plant,
                                                  reference=lambda _t: step_ref)
     return runs
 
@@ -98,7 +98,7 @@ def violations(s: Setup, name: str, traj: Trajectory) -> list[str]:
         if not np.all((v >= lo) & (v <= hi)):
             out.append(f"{name}: state {n} leaves [{lo:g}, {hi:g}]")
     worst = traj.margins.min(axis=0)
-    for n, m in zip(traj.margin_names, worst):
+    for n, m in zip(traj.margin_names, worst, strict=True):
         if not m >= 0.0:
             out.append(f"{name}: validity margin {n} = {m:.3g} < 0")
     return out

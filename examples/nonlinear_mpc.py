@@ -43,12 +43,12 @@ def plot(s: Setup, path: str) -> None:
     n_ol = int(np.argmax(off)) if off.any() else ol.t.size
     rows = [("alpha", "alpha [deg]", True), ("q", "q [deg/s]", True), ("eta", "eta [-]", False),
             ("delta", "delta [deg]", True), ("T0", "T0 [R]", False)]
-    for ax, (name, label, deg) in zip(axes, rows):
+    for ax, (name, label, deg) in zip(axes, rows, strict=True):
         conv = math.degrees(1.0) if deg else 1.0
         for tr, n, style, lab in ((ol, n_ol, "--", "open loop (trim controls held)"),
                                   (cl, cl.t.size, "-", "NMPC (RTI), closed loop")):
             if name in ("delta", "T0"):
-                y, t = tr.control(name) * conv, tr.t[:-1]
+                y, t = tr.input(name) * conv, tr.t[:-1]
             else:
                 y, t = tr.state(name) * conv, tr.t
             ax.plot(t[:n], y[:n], style, label=lab)

@@ -9,7 +9,15 @@ from __future__ import annotations
 
 
 class InputError(ValueError):
-    """An argument the user gave is malformed or contradictory (exit code 2)."""
+    """An argument the user gave is malformed or contradictory (exit code 2).
+
+    ``argument`` names the offending Python parameter or case-file key (``"dt"``, ``"params"``;
+    empty where no single one is at fault), so a caller maps it without parsing the message.
+    """
+
+    def __init__(self, message: str, argument: str = "") -> None:
+        super().__init__(message)
+        self.argument = argument
 
 
 class FreestreamModeError(InputError):

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import math
+import re
 import warnings
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.linalg import solve_discrete_are
 
 import hsv_casadi as hsv
 from hsv_casadi import mpc
+from hsv_casadi.mpc.discretize import RK4_STABILITY
 from hsv_casadi.mpc.qp import DenseQP
 
 
@@ -41,7 +45,7 @@ def test_acados_fields_are_the_model(setup):
     assert np.array_equal(xdot, np.asarray(model.f(x, tp.controls, tp.p)).ravel())
     assert np.array_equal(h, np.asarray(model.constraints(x, tp.controls, tp.p)).ravel())
     assert np.all(np.asarray(fi(xdot, x, tp.controls, tp.p)) == 0.0)
-    assert a.x_names == hsv.STATES and a.h_names == model.constraint_names
+    assert a.state_names == hsv.STATES and a.constraint_names == model.constraint_names
     assert [a.x[i].name() for i in range(7)] == list(hsv.STATES)
 
 
@@ -50,7 +54,7 @@ def test_dompc_model_has_our_rhs(setup):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")
-        m = mpc.dompc_model(model, tp.p)
+        m = mpc.dompc_model(model)
     x = _perturbed(tp)
     rhs = ca.Function("rhs", [m.x, m.u], [m._rhs])  # do-mpc keeps the stacked rhs here
     got = np.asarray(rhs(x, tp.controls)).ravel()
@@ -131,14 +135,12 @@ def test_dense_qp_matches_qpoases():
 
 def test_linear_mpc_without_active_constraints_is_the_lqr(setup):
     """With the Riccati cost-to-go on the last node, the unconstrained finite-horizon MPC is the LQR."""
-    from scipy.linalg import solve_discrete_are
-
     model, tp = setup
     c = mpc.ocp(model, tp, horizon=50, dt=0.02, method="linear")
     x = _perturbed(tp, 1e-4, 1e-4)
     step = c.step(x)
     assert step.active == 0
-    A, B, Q, R = c.A_trim, c.B_trim, np.diag(c.q), np.diag(c.r)
+    A, B, Q, R = c.A_trim, c.B_trim, c.Q, c.R
     P = solve_discrete_are(A, B, Q, R)
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     u_lqr = c.scaling.unscale_u(-K @ np.append(c.scaling.scale_x(x), 0.0))
@@ -181,7 +183,7 @@ def test_ipopt_fallback_stabilises(setup):
 
 def test_open_loop_diverges(setup):
     model, tp = setup
-    tr = mpc.open_loop(model, _perturbed(tp, math.radians(1.0), 0.0), tp.controls, 2.0, 0.02, p=tp.p)
+    tr = mpc.open_loop(model, _perturbed(tp, math.radians(1.0), 0.0), tp.controls, 2.0, 0.02)
     assert np.abs(tr.state("alpha")[-1] - tp.alpha) > 10 * math.radians(1.0)
 
 
@@ -222,9 +224,6 @@ def test_ocp_refuses_unknown_constraints_method_and_reference(setup):
 
 def test_docs_mpc_example_runs():
     """The Python block of docs/mpc.md runs as written and meets the issue's settling criterion."""
-    import re
-    from pathlib import Path
-
     text = (Path(__file__).resolve().parents[1] / "docs" / "mpc.md").read_text()
     block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     assert len(block.strip().splitlines()) <= 10
@@ -232,3 +231,84 @@ def test_docs_mpc_example_runs():
     exec(compile(block.replace("print(", "_result = ("), "docs/mpc.md", "exec"), scope)
     err_deg, min_margin, median_s = scope["_result"]
     assert abs(err_deg) < 0.05 and min_margin >= 0.0 and median_s > 0.0
+
+
+def test_settings_object_or_fields_by_name(setup):
+    model, tp = setup
+    s = mpc.MPCSettings(horizon=20, Q={"alpha": 50.0})
+    x = _perturbed(tp)
+    by_object = mpc.ocp(model, tp, s, method="linear")
+    by_name = mpc.ocp(model, tp, horizon=20, Q={"alpha": 50.0}, method="linear")
+    assert by_object.settings == by_name.settings == s and s.Q["alpha"] == 50.0 and s.Q["q"] == 1.0
+    assert np.array_equal(by_object.step(x).u, by_name.step(x).u)
+    # "margins" stands for every validity margin of the model, in its order
+    assert by_object.constraint_names == (*model.constraint_names, "alpha", "q", "eta", "eta_dot")
+    assert by_object.margin_names == model.constraint_names
+    with pytest.raises(hsv.InputError, match="horizn") as err:
+        mpc.ocp(model, tp, horizn=5, method="linear")
+    assert err.value.argument == "horizn"
+    with pytest.raises(hsv.InputError, match="ipopt_options"):
+        mpc.ocp(model, tp, s, method="linear", ipopt_options={"ipopt.max_iter": 5})
+    with pytest.raises(hsv.InputError, match="constraints") as err:
+        mpc.MPCSettings(constraints="margins")  # type: ignore[arg-type]
+    assert err.value.argument == "constraints"
+
+
+def test_plant_parameters_by_name(setup, paper_vehicle):
+    model, tp = setup
+    c = mpc.ocp(model, tp, horizon=10, method="linear")
+    x = _perturbed(tp)
+    run = mpc.closed_loop(model, c, x, 0.1, params={"k_aero": 0.9})
+    assert run.params == {"k_aero": 0.9, "k_thrust": 1.0, "k_exhaust": 1.0} and run.p_names == model.p_names
+    c.reset()
+    nominal = mpc.closed_loop(model, c, x, 0.1)
+    assert nominal.params == {"k_aero": 1.0, "k_thrust": 1.0, "k_exhaust": 1.0}
+    assert not np.allclose(run.x[-1], nominal.x[-1], rtol=1e-9, atol=0)
+    ol = mpc.open_loop(model, x, tp.controls, 0.1, 0.02, params={"k_thrust": 1.1})
+    p = np.array([1.0, 1.1, 1.0])
+    F = mpc.discretize(model, 0.005, substeps=1).F
+    x_ref = np.asarray(x, dtype=float)
+    for _ in range(4):
+        x_ref = np.asarray(F(x_ref, tp.controls, p)).ravel()
+    assert np.allclose(ol.x[1], x_ref, rtol=1e-12, atol=0)
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
+    pv = mpc.parameter_vector(fixed, {"P_inf": 500.0, "k_exhaust": 0.8})
+    given = [fixed.p_names.index("P_inf"), fixed.p_names.index("k_exhaust")]
+    assert list(pv[given]) == [500.0, 0.8]
+    assert np.array_equal(np.delete(pv, given), np.delete(fixed.default_p(), given))
+    for bad in ({"k_aero": 0.0}, {"k_aero": math.nan}, {"k_aero": "0.9"}, {"P_inf": 500.0}):
+        with pytest.raises(hsv.InputError, match=re.escape(f"params[{next(iter(bad))!r}]")) as err:
+            mpc.closed_loop(model, c, x, 0.1, params=bad)  # type: ignore[arg-type]
+        assert err.value.argument == "params"
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(name=st.text(min_size=1, max_size=12).filter(lambda s: s not in ("k_aero", "k_thrust", "k_exhaust")))
+def test_unknown_parameter_names_are_refused(setup, name):
+    model, tp = setup
+    with pytest.raises(hsv.InputError, match="unknown parameter") as err:
+        mpc.open_loop(model, tp.x, tp.controls, 0.04, 0.02, params={name: 1.0})
+    assert err.value.argument == "params" and repr(name) in str(err.value)
+    with pytest.raises(hsv.InputError, match="unknown parameter"):
+        mpc.parameter_vector(model, {name: 1.0})
+
+
+def test_sample_time_check_in_the_library(setup):
+    """RK4 is refused a step longer than 2.785 / |lambda_max| at the trim, at the API level."""
+    model, tp = setup
+    lin = hsv.linearize(model, tp)
+    limit = RK4_STABILITY / float(np.max(np.abs(np.linalg.eigvals(lin.A))))
+    mpc.check_sample_time(lin, 0.99 * limit)
+    mpc.check_sample_time(lin.A, 0.99 * limit)
+    mpc.check_sample_time(lin, 1.98 * limit, substeps=2)
+    for system, dt, substeps in ((lin, 1.01 * limit, 1), (lin.A, 1.01 * limit, 1), (lin, 2.02 * limit, 2)):
+        with pytest.raises(hsv.InputError, match="unstable above") as err:
+            mpc.check_sample_time(system, dt, substeps)
+        assert err.value.argument == "dt"
+    with pytest.raises(hsv.InputError, match="sample time") as err:
+        mpc.check_sample_time(lin, -0.02)
+    assert err.value.argument == "dt"
+    for method in ("rti", "ipopt"):
+        with pytest.raises(hsv.InputError, match="unstable above") as err:
+            mpc.ocp(model, tp, horizon=5, dt=1.01 * limit, method=method)
+        assert err.value.argument == "dt"

@@ -2,7 +2,8 @@
 
 ``hsv-casadi export --format casadi|c|acados|mat [trim options] [--dt 0.02s] --output DIR``
 (:mod:`hsv_casadi.mpc.export`). ``--format`` here names what is written into DIR, which must
-exist; stdout lists the files written. No trim, no files (exit 1).
+exist; stdout lists the files written. No trim, no files (exit 1); a ``--dt`` the RK4 step
+cannot take at the trim is refused by the library's check (``mpc.discretize.check_sample_time``).
 """
 
 from __future__ import annotations
@@ -10,27 +11,11 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import numpy as np
-
 from hsv_casadi.cli.options import add_case_option
 from hsv_casadi.cli.trim import add_condition_options
 from hsv_casadi.errors import InputError
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.units import parse_quantity
-
-#: |lambda| h below which explicit RK4 is stable on the negative real axis (2.785...).
-RK4_STABILITY = 2.785
-
-
-def _check_sample_time(model: Any, tp: Any, dt: float) -> None:
-    """Refuse a sample time at which the exported RK4 step cannot follow the vehicle's fastest mode."""
-    from hsv_casadi.linearize import linearize
-
-    fastest = float(np.max(np.abs(linearize(model, tp).eigenvalues())))
-    if fastest * dt > RK4_STABILITY:
-        raise InputError(f"--dt {dt:g} s: the fastest mode at this trim is {fastest:.3g} rad/s, so one RK4 step "
-                         f"of the discrete model is unstable above {RK4_STABILITY / fastest:.3g} s; give a "
-                         "smaller --dt")
 
 
 def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
@@ -49,7 +34,6 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
         report = trim_report(vehicle, tp, None)
         report.error = f"no trim to export about: {tp.message}"
         return report, 1
-    _check_sample_time(model, tp, dt)
     out = export(model, tp, args.output, args.format, dt=dt)
     rows = [[name, str((out.directory / name).stat().st_size)] for name in out.files]
     table = (f"exported ({args.format}) at Mach {tp.mach:g}, h = {tp.x[0]:.0f} ft, dt = {dt:g} s, "

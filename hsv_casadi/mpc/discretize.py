@@ -6,6 +6,12 @@ by ``substeps`` explicit steps unrolled in one SX graph (so it maps, differentia
 and code-generates), together with its Jacobians ``F_jac(x, u, p) -> (A_d, B_d)``.
 ``discretize_linear(lin, dt)`` is the exact zero-order-hold discretisation of a
 :class:`~hsv_casadi.linearize.LinearModel` (block matrix exponential, ``scipy.linalg.expm``).
+
+``check_sample_time(lin, dt, substeps)`` refuses a step an explicit RK4 step cannot take:
+the step ``h = dt / substeps`` times the magnitude of the fastest eigenvalue of the linear
+model must stay below 2.785, where RK4's stability region crosses the negative real axis.
+It needs an operating point (``discretize`` builds the graph for any ``dt``); the export and
+the RK4-based controllers (``method="rti"``, ``"ipopt"``) call it at their trim.
 """
 
 from __future__ import annotations
@@ -13,10 +19,11 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal, TypeVar
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 from scipy.linalg import expm
 
 from hsv_casadi.errors import InputError
@@ -25,6 +32,10 @@ from hsv_casadi.linearize import LinearModel
 from hsv_casadi.model.vehicle import VehicleModel
 
 Method = Literal["rk4", "euler"]
+#: what RK4 steps: CasADi symbols or a numeric matrix
+Sym = TypeVar("Sym", ca.SX, ca.MX, ca.DM)
+#: |lambda| h below which explicit RK4 is stable on the negative real axis (2.785...).
+RK4_STABILITY = 2.785
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,12 +51,29 @@ class DiscreteModel:
 
 def _check_dt(dt: float, substeps: int) -> None:
     if not (math.isfinite(dt) and dt > 0.0):
-        raise InputError(f"dt = {dt!r} s: the sample time must be a positive finite number of seconds")
+        raise InputError(f"dt = {dt!r} s: the sample time must be a positive finite number of seconds",
+                         argument="dt")
     if not (isinstance(substeps, int) and substeps >= 1):
-        raise InputError(f"substeps = {substeps!r}: a whole number >= 1")
+        raise InputError(f"substeps = {substeps!r}: a whole number >= 1", argument="substeps")
 
 
-def rk4(f: ca.Function, x: Any, u: Any, p: Any, dt: float, substeps: int = 1) -> Any:
+def check_sample_time(system: LinearModel | npt.ArrayLike, dt: float, substeps: int = 1) -> None:
+    """Refuse a sample time ``dt`` [s] at which ``substeps`` RK4 steps cannot follow the fastest mode.
+
+    ``system`` is a :class:`~hsv_casadi.linearize.LinearModel` (e.g. ``hsv.linearize(model,
+    trim_point)``) or its continuous-time state matrix A. Raises :class:`InputError` (argument
+    ``"dt"``) when ``max |lambda(A)| dt / substeps > RK4_STABILITY``.
+    """
+    _check_dt(dt, substeps)
+    A = system.A if isinstance(system, LinearModel) else np.asarray(system, dtype=float)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0))
+    if fastest * dt / substeps > RK4_STABILITY:
+        raise InputError(f"dt = {dt:g} s: the fastest mode at this operating point is {fastest:.3g} rad/s, so the "
+                         f"RK4 step of the discrete model ({substeps} per sample) is unstable above "
+                         f"{RK4_STABILITY * substeps / fastest:.3g} s; give a smaller dt", argument="dt")
+
+
+def rk4(f: ca.Function, x: Sym, u: Sym, p: Sym, dt: float, substeps: int = 1) -> Sym:
     """``substeps`` classical RK4 steps of ``xdot = f(x, u, p)`` over ``dt``, the control held."""
     h = dt / substeps
     for _ in range(substeps):
@@ -79,22 +107,18 @@ def discretize(model: VehicleModel, dt: float, method: Method = "rk4", substeps:
     """The nonlinear model stepped over ``dt`` by ``substeps`` RK4 (or explicit Euler) steps."""
     _check_dt(dt, substeps)
     if method not in ("rk4", "euler"):
-        raise InputError(f"method = {method!r}: use 'rk4' or 'euler'")
+        raise InputError(f"method = {method!r}: use 'rk4' or 'euler'", argument="method")
     f = model.f
     x = ca.SX.sym("x", f.size1_in(0))
     u = ca.SX.sym("u", f.size1_in(1))
     p = ca.SX.sym("p", f.size1_in(2))
-    h = dt / substeps
-    xk = x
-    for _ in range(substeps):
-        if method == "euler":
+    if method == "euler":
+        h = dt / substeps
+        xk = x
+        for _ in range(substeps):
             xk = xk + h * f(xk, u, p)
-        else:
-            k1 = f(xk, u, p)
-            k2 = f(xk + 0.5 * h * k1, u, p)
-            k3 = f(xk + 0.5 * h * k2, u, p)
-            k4 = f(xk + h * k3, u, p)
-            xk = xk + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    else:
+        xk = rk4(f, x, u, p, dt, substeps)
     x_next = ca.cse(xk)
     F = ca.Function("F", [x, u, p], [x_next], ["x", "u", "p"], ["x_next"])
     F_jac = ca.Function("F_jac", [x, u, p], ca.cse([ca.jacobian(x_next, x), ca.jacobian(x_next, u), x_next]),

@@ -35,13 +35,16 @@ from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
+from scipy.io import savemat
 
+from hsv_casadi import __version__
 from hsv_casadi.errors import InputError
 from hsv_casadi.linearize import jacobian_function, linearize
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
-from hsv_casadi.mpc.discretize import discretize, discretize_linear
+from hsv_casadi.mpc.discretize import check_sample_time, discretize, discretize_linear
 from hsv_casadi.mpc.forms import acados_model
 from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_names
+from hsv_casadi.output.report import _jsonable
 from hsv_casadi.parameters import case_hash
 from hsv_casadi.trim.result import TrimPoint
 
@@ -75,8 +78,6 @@ def _signature(fn: ca.Function) -> dict[str, Any]:
 
 def _manifest(model: VehicleModel, point: TrimPoint, dt: float, fmt: str, fns: dict[str, ca.Function],
               substeps: int) -> dict[str, Any]:
-    from hsv_casadi import __version__
-
     return {
         "format": fmt,
         "casadi_version": ca.CasadiMeta.version(),
@@ -103,7 +104,7 @@ def _y_units(model: VehicleModel) -> list[tuple[str, str]]:
     rows: list[tuple[str, str]] = []
     for n in Y_OUTPUTS:
         if n == "margins":
-            rows.extend(zip(model.constraint_names, model.constraint_units))
+            rows.extend(zip(model.constraint_names, model.constraint_units, strict=True))
         else:
             rows.append((n, OUTPUT_UNITS[n]))
     return rows
@@ -150,9 +151,9 @@ def _write_acados(tmp: Path, model: VehicleModel) -> tuple[list[str], dict[str, 
     }
     names = _write_casadi(tmp, fns)
     info = {
-        "name": a.name, "x": list(a.x_names), "x_units": list(a.x_units), "u": list(a.u_names),
-        "u_units": list(a.u_units), "p": list(a.p_names), "con_h": list(a.h_names),
-        "con_h_units": list(model.constraint_units), "lh": [0.0] * len(a.h_names),
+        "name": a.name, "x": list(a.state_names), "x_units": list(a.state_units), "u": list(a.input_names),
+        "u_units": list(a.input_units), "p": list(a.p_names), "con_h": list(a.constraint_names),
+        "con_h_units": list(model.constraint_units), "lh": [0.0] * len(a.constraint_names),
         "lbu": [model.bounds[n][0] for n in CONTROLS], "ubu": [model.bounds[n][1] for n in CONTROLS],
         "usage": "f = casadi.Function.load('f_expl.casadi'); model.f_expl_expr = f(model.x, model.u, model.p)",
     }
@@ -176,8 +177,6 @@ def linear_export(model: VehicleModel, point: TrimPoint, dt: float) -> dict[str,
 
 
 def _write_mat(tmp: Path, data: dict[str, Any]) -> list[str]:
-    from scipy.io import savemat
-
     mat = {k: (np.asarray(v, dtype=object) if isinstance(v, list) and v and isinstance(v[0], str) else v)
            for k, v in data.items()}
     savemat(tmp / "linear_model.mat", mat)
@@ -185,9 +184,8 @@ def _write_mat(tmp: Path, data: dict[str, Any]) -> list[str]:
     return ["linear_model.mat", "linear_model.json"]
 
 
-def _finite(obj: Any) -> Any:
-    from hsv_casadi.output.report import _jsonable
-
+def _finite(obj: object) -> object:
+    """``obj`` as JSON takes it: arrays as lists, non-finite numbers as null."""
     return _jsonable(obj)
 
 
@@ -203,10 +201,15 @@ def check_directory(directory: str | os.PathLike[str]) -> Path:
 
 def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[str], fmt: Format = "casadi",
            dt: float = 0.02, substeps: int = 1) -> Exported:
-    """Write the ``fmt`` files (see the module docstring) into the existing ``directory``."""
+    """Write the ``fmt`` files (see the module docstring) into the existing ``directory``.
+
+    Refuses a ``dt`` at which the RK4 step cannot follow the fastest mode at ``point``
+    (:func:`~hsv_casadi.mpc.discretize.check_sample_time`), before anything is written.
+    """
     if fmt not in FORMATS:
-        raise InputError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
+        raise InputError(f"format {fmt!r}: use one of {', '.join(FORMATS)}", argument="fmt")
     target = check_directory(directory)
+    check_sample_time(linearize(model, point), dt, substeps)
     try:  # a place to write before any work (root passes the access checks of /proc, for one)
         staging = tempfile.TemporaryDirectory(dir=target, prefix=".hsv_export_")
     except OSError as exc:

@@ -19,12 +19,17 @@ docs/conventions.md, "Validity").
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import casadi as ca
 
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
+from hsv_casadi.mpc.params import parameter_vector
+
+if TYPE_CHECKING:
+    import do_mpc
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,14 +44,14 @@ class AcadosFields:
     f_expl_expr: ca.SX  #: f(x, u, p)
     f_impl_expr: ca.SX  #: xdot - f(x, u, p)
     con_h_expr: ca.SX  #: validity margins, >= 0 where valid (set lh = 0, uh = large)
-    x_names: tuple[str, ...]
-    x_units: tuple[str, ...]
-    u_names: tuple[str, ...]
-    u_units: tuple[str, ...]
+    state_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_names: tuple[str, ...]
+    input_units: tuple[str, ...]
     p_names: tuple[str, ...]
-    h_names: tuple[str, ...]
+    constraint_names: tuple[str, ...]  #: the rows of ``con_h_expr``
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, str | ca.SX]:
         """The acados attribute names and values only."""
         keys = ("name", "x", "u", "p", "xdot", "f_expl_expr", "f_impl_expr", "con_h_expr")
         return {k: getattr(self, k) for k in keys}
@@ -69,26 +74,25 @@ def acados_model(model: VehicleModel, name: str = "hsv") -> AcadosFields:
                         STATES, STATE_UNITS, CONTROLS, CONTROL_UNITS, model.p_names, model.constraint_names)
 
 
-def dompc_rhs(model: VehicleModel, x: Any, u: Any, p: Any) -> dict[str, Any]:
+def dompc_rhs(model: VehicleModel, x: ca.SX, u: ca.SX, p: ca.SX | ca.DM) -> dict[str, ca.SX]:
     """``{state name: rhs expression}`` of f at the given symbols (do-mpc ``set_rhs``)."""
     xdot = model.f(x, u, p)
     return {n: xdot[i] for i, n in enumerate(STATES)}
 
 
-def dompc_model(model: VehicleModel, p_values: Any = None) -> Any:
+def dompc_model(model: VehicleModel, params: Mapping[str, float] | None = None) -> do_mpc.model.Model:
     """A ``do_mpc.model.Model`` of the vehicle, set up: states and inputs by name, p as
-    constants (default ``model.default_p()``), the validity margins as the expression
-    ``margins`` (needs the ``mpc`` extra: ``pip install 'hsv-casadi[mpc]'``)."""
+    constants (``params`` by name, the others ``model.default_p()``), the validity margins as
+    the expression ``margins`` (needs the ``mpc`` extra: ``pip install 'hsv-casadi[mpc]'``)."""
     try:
         import do_mpc
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError("do-mpc is needed: pip install 'hsv-casadi[mpc]'") from exc
-    import numpy as np
 
     m = do_mpc.model.Model("continuous", "SX")
     x = ca.vertcat(*(m.set_variable("_x", n) for n in STATES))
     u = ca.vertcat(*(m.set_variable("_u", n) for n in CONTROLS))
-    p = ca.DM(np.asarray(model.default_p() if p_values is None else p_values, dtype=float))
+    p = ca.DM(parameter_vector(model, params))
     for n, e in dompc_rhs(model, x, u, p).items():
         m.set_rhs(n, e)
     m.set_expression("margins", model.constraints(x, u, p))

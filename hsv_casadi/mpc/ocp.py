@@ -1,13 +1,14 @@
 """Ready MPC problems about a trim: linear MPC, real-time-iteration NMPC, and IPOPT.
 
-``ocp(model, trim_point, horizon, dt, Q, R, terminal="lqr", constraints=..., method=...)``
-returns a controller whose ``step(x, reference)`` gives the control to apply now:
+``ocp(model, trim_point, settings, method=...)`` (or ``ocp(model, trim_point, horizon=50,
+dt=0.02, ...)`` with fields of :class:`~hsv_casadi.mpc.settings.MPCSettings` by name) returns a
+controller whose ``step(x, reference)`` gives the input to apply now:
 
 * ``method="linear"``: the trim's exact linearisation (``hsv.linearize``), discretised by
-  zero-order hold (``discretize_linear``), condensed into a dense QP in the controls only.
-  Its Hessian and constraint matrix are constant, factored once; each sample solves the QP
-  by the dual active-set method of :mod:`hsv_casadi.mpc.qp`, warm-started with the
-  previous working set.
+  zero-order hold (``discretize_linear``), condensed into a dense QP in the inputs only
+  (:mod:`hsv_casadi.mpc.condense`). Its Hessian and constraint matrix are constant, factored
+  once; each sample solves the QP by the dual active-set method of :mod:`hsv_casadi.mpc.qp`,
+  warm-started with the previous working set.
 * ``method="rti"``: nonlinear MPC by real-time iteration (Diehl et al. 2005): one
   Gauss-Newton SQP step per sample on the multiple-shooting problem of the RK4 step
   ``F(x, u, p)`` (:func:`~hsv_casadi.mpc.discretize.discretize`). The discrete Jacobians
@@ -19,77 +20,76 @@ returns a controller whose ``step(x, reference)`` gives the control to apply now
   each sample, warm-started from the shifted previous solution: the general fallback.
 
 All three work in the scaled variables of :mod:`hsv_casadi.mpc.scaling` about the trim,
-``x_hat = (x - x_trim) / s_x``, ``u_hat = (u - u_trim) / s_u``; ``Q`` and ``R`` weight
-those (dimensionless). An integral state ``z`` of the angle-of-attack error
-(``z_{k+1} = z_k + dt (alpha_hat_k - alpha_hat_ref)``, weight ``Q["alpha_integral"]``)
+``x_hat = (x - x_trim) / s_x``, ``u_hat = (u - u_trim) / s_u``; the weights ``Q`` and ``R``
+of the settings weight those (dimensionless). An integral state ``z`` of the angle-of-attack
+error (``z_{k+1} = z_k + dt (alpha_hat_k - alpha_hat_ref)``, weight ``Q["alpha_integral"]``)
 gives offset-free tracking when the plant differs from the model (k_aero != 1).
 
-``constraints`` names what the OCP keeps on every node besides the control bounds:
-validity margins of ``model.constraints`` (``combustor_unchoked``, ``diffuser_started``, ...,
->= 0; docs/conventions.md, "Validity") and states whose ``model.bounds`` apply
-(``alpha``, ``q``, ...). All constraints are hard. ``terminal="lqr"`` puts the cost-to-go
-of the discrete LQR of the trim's linear model (Riccati equation) on the last node.
+The settings' ``constraints`` name what the OCP keeps on every node besides the input bounds:
+validity margins of ``model.constraints`` (``"margins"`` for all of them, or by name:
+``combustor_unchoked``, ``diffuser_started``, ..., >= 0; docs/conventions.md, "Validity") and
+states whose ``model.bounds`` apply (``alpha``, ``q``, ...). All constraints are hard.
+``terminal="lqr"`` puts the cost-to-go of the discrete LQR of the trim's linear model
+(Riccati equation) on the last node. The RK4-based methods refuse a sample time at which one
+RK4 step cannot follow the trim's fastest mode (:func:`~hsv_casadi.mpc.discretize.check_sample_time`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
-from typing import Any, Literal
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING, Any, Literal
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 from scipy.linalg import solve_discrete_are
 
 from hsv_casadi.codegen import compiled
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array
-from hsv_casadi.linearize import linearize
+from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.discretize import discretize_linear, rk4
+from hsv_casadi.mpc.condense import Prediction, hessian, node_rows, on_nodes, predict, state_rows
+from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4
 from hsv_casadi.mpc.qp import DenseQP
-from hsv_casadi.mpc.scaling import Scaling, scaling
+from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
+from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings
 from hsv_casadi.trim.result import TrimPoint
 
+if TYPE_CHECKING:
+    from threadpoolctl import ThreadpoolController
+
 Method = Literal["linear", "rti", "ipopt"]
+METHODS: tuple[Method, ...] = ("linear", "rti", "ipopt")
 ALPHA = STATES.index("alpha")
-
-#: Default weights on the scaled states (and the alpha-error integral), and on the scaled controls.
-DEFAULT_Q: dict[str, float] = {"h": 0.0, "u": 1e-4, "alpha": 100.0, "theta": 0.0, "q": 1.0, "eta": 10.0,
-                               "eta_dot": 1.0, "alpha_integral": 1000.0}
-DEFAULT_R: dict[str, float] = {"delta": 3.0, "A_D": 30.0, "T0": 30.0}
-#: States whose bounds the OCP keeps by default (the validity margins are kept too).
-DEFAULT_STATE_BOUNDS = ("alpha", "q", "eta", "eta_dot")
-
-
-def default_constraints(model: VehicleModel) -> tuple[str, ...]:
-    """Every validity margin of the model, then the bounds of :data:`DEFAULT_STATE_BOUNDS`."""
-    return (*model.constraint_names, *DEFAULT_STATE_BOUNDS)
+N_X, N_U = len(STATES), len(CONTROLS)
+#: the prediction's state: the model's seven, then the integral of the alpha error
+N_AUG = N_X + 1
 
 
 @dataclass(frozen=True, eq=False)
 class MPCStep:
     """One sample of a controller, internal units."""
 
-    u: np.ndarray  #: the control to apply now [delta rad, A_D -, T0 R]
+    u: np.ndarray  #: the input to apply now [delta rad, A_D -, T0 R]
     solve_time: float  #: wall time of the step [s], linearisation and QP included
     iterations: int  #: QP active-set iterations (IPOPT iterations for method "ipopt")
     active: int  #: constraints active in the QP (nodes x rows)
     predicted_x: np.ndarray  #: predicted states over the horizon, (horizon + 1) x 7
-    predicted_u: np.ndarray  #: planned controls, horizon x 3
+    predicted_u: np.ndarray  #: planned inputs, horizon x 3
 
     def __post_init__(self) -> None:
         for name in ("u", "predicted_x", "predicted_u"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
 
 
-_BLAS: list[Any] = []
+_BLAS: list[ThreadpoolController | None] = []
 
 
-def single_threaded_blas() -> Any:
+def single_threaded_blas() -> contextlib.AbstractContextManager[object]:
     """A context holding BLAS to one thread (threadpoolctl, in the ``mpc`` extra), else a no-op.
 
     The QP data are small (150 x 400); a multi-threaded BLAS on a shared 2-core machine can
@@ -107,108 +107,103 @@ def single_threaded_blas() -> Any:
     return contextlib.nullcontext() if ctl is None else ctl.limit(limits=1, user_api="blas")
 
 
-def _weights(given: Any, default: Mapping[str, float], names: tuple[str, ...], what: str) -> np.ndarray:
-    if given is None:
-        given = default
-    if isinstance(given, Mapping):
-        unknown = set(given) - set(names)
-        if unknown:
-            raise InputError(f"{what}: unknown name {sorted(unknown)[0]!r}; the names are {', '.join(names)}")
-        merged = {**default, **given}
-        w = np.array([float(merged[n]) for n in names])
-    else:
-        w = np.asarray(given, dtype=float).ravel()
-        if w.size != len(names):
-            raise InputError(f"{what}: {len(names)} diagonal weights expected ({', '.join(names)}), got {w.size}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
-        raise InputError(f"{what}: weights must be finite and >= 0")
-    return w
+def augment(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """A, B of the scaled model (stacked over leading axes, or one pair) with the alpha-error
+    integral appended as the last state: ``z_next = z + dt alpha_hat`` (less the reference,
+    which enters as an offset)."""
+    Aa = np.zeros((*A.shape[:-2], N_AUG, N_AUG))
+    Aa[..., :N_X, :N_X] = A
+    Aa[..., N_X, ALPHA] = dt
+    Aa[..., N_X, N_X] = 1.0
+    Ba = np.zeros((*B.shape[:-2], N_AUG, B.shape[-1]))
+    Ba[..., :N_X, :] = B
+    return Aa, Ba
+
+
+def _stack(bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Blocks of bounds b0 + b_x x_0 + b_ref ref stacked into one (b0, b_x, b_ref)."""
+    b0, b_x, b_ref = zip(*bounds, strict=True)
+    return np.concatenate(b0), np.vstack(b_x), np.concatenate(b_ref)
+
+
+def _constraint_names(model: VehicleModel, names: tuple[str, ...]) -> tuple[str, ...]:
+    """The settings' constraint names for this model: ``"margins"`` expanded, each name once."""
+    known = (*model.constraint_names, *STATES)
+    out: list[str] = []
+    for n in names:
+        if n != MARGINS and n not in known:
+            raise InputError(f"constraints: unknown name {n!r}; use validity margins ({MARGINS!r} for all: "
+                             f"{', '.join(model.constraint_names)}) or states ({', '.join(STATES)})",
+                             argument="constraints")
+        out.extend(model.constraint_names if n == MARGINS else (n,))
+    return tuple(dict.fromkeys(out))
 
 
 class _Controller:
-    """What every method shares: scaling, weights, constraints, the integral state."""
+    """What every method shares: settings, scaling, weights, constraints, the integral state."""
 
-    method: str
+    method: Method
 
-    def __init__(self, model: VehicleModel, trim_point: TrimPoint, horizon: int, dt: float, Q: Any, R: Any,
-                 terminal: str, constraints: tuple[str, ...] | None) -> None:
-        if not (isinstance(horizon, int) and horizon >= 1):
-            raise InputError(f"horizon = {horizon!r}: a whole number of samples >= 1")
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise InputError(f"dt = {dt!r} s: the sample time must be a positive finite number of seconds")
-        if terminal not in ("lqr", "none"):
-            raise InputError(f"terminal = {terminal!r}: use 'lqr' or 'none'")
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
+        if not isinstance(settings, MPCSettings):
+            raise InputError(f"settings = {settings!r}: an MPCSettings", argument="settings")
         if not trim_point.converged:
             raise PhysicsError(f"no converged trim to build an MPC about: {trim_point.message}", limit="trim")
-        self.model, self.trim_point, self.N, self.dt = model, trim_point, horizon, float(dt)
-        self.p = np.asarray(trim_point.p, dtype=float)
+        self.model, self.trim_point, self.settings = model, trim_point, settings
+        self.p = np.asarray(trim_point.p, dtype=float)  #: the model's parameter vector, the trim's
         self.scaling: Scaling = scaling(model, trim_point.x, trim_point.controls)
         sc = self.scaling
-        self.q = _weights(Q, DEFAULT_Q, (*STATES, "alpha_integral"), "Q")
-        self.r = _weights(R, DEFAULT_R, CONTROLS, "R")
-        if np.any(self.r <= 0.0):
-            raise InputError("R: every control weight must be > 0 (the QP needs a positive definite Hessian)")
-        names = default_constraints(model) if constraints is None else tuple(constraints)
-        known = (*model.constraint_names, *STATES)
-        for n in names:
-            if n not in known:
-                raise InputError(f"constraints: unknown name {n!r}; use validity margins "
-                                 f"({', '.join(model.constraint_names)}) or states ({', '.join(STATES)})")
-        self.margin_rows = [model.constraint_names.index(n) for n in names if n in model.constraint_names]
-        self.margin_scales = np.array([model.constraint_scales[i] for i in self.margin_rows])
-        self.bounded_states = [STATES.index(n) for n in names if n in STATES]
+        #: the weights as matrices: Q over the augmented state (the model's, then alpha_integral), R over the inputs
+        self.Q = np.diag(settings.state_weights)
+        self.R = np.diag(settings.input_weights)
+        self.constraint_names = _constraint_names(model, settings.constraints)
+        #: the validity margins kept, and c_hat(x_hat, u_hat, p) of them (scaled, scaled variables)
+        self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
+        self.margins_hat = scaled_margins(model, sc, self.margin_names)
+        self.bounded_states = [STATES.index(n) for n in self.constraint_names if n in STATES]
         lo = np.array([model.bounds[STATES[i]][0] for i in self.bounded_states])
         hi = np.array([model.bounds[STATES[i]][1] for i in self.bounded_states])
         s = sc.s_x[self.bounded_states]
         self.x_lo = (lo - sc.x0[self.bounded_states]) / s
         self.x_hi = (hi - sc.x0[self.bounded_states]) / s
-        ulo = np.array([model.bounds[n][0] for n in CONTROLS])
-        uhi = np.array([model.bounds[n][1] for n in CONTROLS])
-        self.u_lo, self.u_hi = sc.scale_u(ulo), sc.scale_u(uhi)
-        self.constraint_names = names
+        self.u_lo = sc.scale_u([model.bounds[n][0] for n in CONTROLS])
+        self.u_hi = sc.scale_u([model.bounds[n][1] for n in CONTROLS])
         # the trim's linear model, scaled and discretised; the integral state appended
-        lin = linearize(model, trim_point)
-        zoh = discretize_linear(lin, dt)
-        A, B = sc.scale_linear(zoh.A_d, zoh.B_d)
-        self.A_trim, self.B_trim = self._augment(A, B)
-        self.P = self._terminal_weight() if terminal == "lqr" else np.diag(self.q)
-        self.terminal = terminal
+        self.linear_model: LinearModel = linearize(model, trim_point)
+        zoh = discretize_linear(self.linear_model, self.dt)
+        self.A_trim, self.B_trim = augment(*sc.scale_linear(zoh.A_d, zoh.B_d), self.dt)
+        #: the weight of the last node: the LQR cost-to-go, or Q
+        self.Q_terminal = self._lqr_cost_to_go() if settings.terminal == "lqr" else self.Q.copy()
         self.z = 0.0  # the integral of the alpha error (scaled), the controller's own state
         self.last: MPCStep | None = None
         single_threaded_blas()  # finds the BLAS libraries now (about 10 ms), not in the first step
 
     @property
-    def na(self) -> int:
-        return len(STATES) + 1
+    def horizon(self) -> int:
+        return self.settings.horizon
 
-    def _augment(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n = len(STATES)
-        Aa = np.zeros((n + 1, n + 1))
-        Aa[:n, :n] = A
-        Aa[n, ALPHA] = self.dt
-        Aa[n, n] = 1.0
-        Ba = np.zeros((n + 1, B.shape[1]))
-        Ba[:n] = B
-        return Aa, Ba
+    @property
+    def dt(self) -> float:
+        return self.settings.dt
 
-    def _terminal_weight(self) -> np.ndarray:
+    def _lqr_cost_to_go(self) -> np.ndarray:
         """The discrete-time LQR cost-to-go of the augmented trim model (Riccati equation)."""
-        Q = np.diag(self.q)
         try:
-            P = solve_discrete_are(self.A_trim, self.B_trim, Q, np.diag(self.r))
+            P = solve_discrete_are(self.A_trim, self.B_trim, self.Q, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise InputError(f"terminal='lqr': the Riccati equation has no stabilising solution for these "
-                             f"weights ({exc}); weight the unstable and integral states, or use terminal='none'"
-                             ) from None
+                             f"weights ({exc}); weight the unstable and integral states, or use terminal='none'",
+                             argument="terminal") from None
         return 0.5 * (P + P.T)
 
-    def _reference(self, reference: Mapping[str, float] | None) -> float:
+    def _alpha_ref_hat(self, reference: Mapping[str, float] | None) -> float:
         """The scaled alpha reference (the only tracked signal; the other states regulate to the trim)."""
         if not reference:
             return 0.0
         unknown = set(reference) - {"alpha"}
         if unknown:
-            raise InputError(f"reference: only 'alpha' [rad] can be commanded, got {sorted(unknown)[0]!r}")
+            raise InputError(f"reference: only 'alpha' [rad] can be commanded, got {sorted(unknown)[0]!r}",
+                             argument="reference")
         return float((reference["alpha"] - self.scaling.x0[ALPHA]) / self.scaling.s_x[ALPHA])
 
     def reset(self) -> None:
@@ -216,21 +211,21 @@ class _Controller:
         self.z = 0.0
         self.last = None
 
-    def step(self, x: Any, reference: Mapping[str, float] | None = None) -> MPCStep:
-        """The control to apply now at the measured state ``x`` (internal units), tracking
+    def step(self, x: npt.ArrayLike, reference: Mapping[str, float] | None = None) -> MPCStep:
+        """The input to apply now at the measured state ``x`` (internal units), tracking
         ``reference`` (``{"alpha": rad}``; default: regulate to the trim). ``solve_time`` is the
         step's whole wall time."""
         t0 = time.perf_counter()
         with single_threaded_blas():
-            out = self._step(x, reference)
+            out = self._step(np.asarray(x, dtype=float).ravel(), reference)
         self.last = replace(out, solve_time=time.perf_counter() - t0)
         return self.last
 
-    def _step(self, x: Any, reference: Mapping[str, float] | None) -> MPCStep:
+    def _step(self, x: np.ndarray, reference: Mapping[str, float] | None) -> MPCStep:
         raise NotImplementedError
 
-    def _advance_integral(self, x_hat: np.ndarray, r_alpha: float) -> None:
-        self.z += self.dt * (float(x_hat[ALPHA]) - r_alpha)
+    def _advance_integral(self, x_hat: np.ndarray, alpha_ref_hat: float) -> None:
+        self.z += self.dt * (float(x_hat[ALPHA]) - alpha_ref_hat)
 
 
 class LinearMPC(_Controller):
@@ -238,113 +233,91 @@ class LinearMPC(_Controller):
 
     method = "linear"
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        N, na, nu = self.N, self.na, len(CONTROLS)
-        A, B = self.A_trim, self.B_trim
-        # x_k = Phi_k x_0 + Gam_k U + psi_k r, k = 0..N (r: the scaled alpha reference, through the integral)
-        Phi = np.zeros((N + 1, na, na))
-        Gam = np.zeros((N + 1, na, N * nu))
-        psi = np.zeros((N + 1, na))
-        d = np.zeros(na)
-        d[-1] = -self.dt
-        Phi[0] = np.eye(na)
-        for k in range(N):
-            Phi[k + 1] = A @ Phi[k]
-            Gam[k + 1] = A @ Gam[k]
-            Gam[k + 1, :, k * nu:(k + 1) * nu] = B
-            psi[k + 1] = A @ psi[k] + d
-        Qbar = np.zeros((N * na, N * na))  # diag(Q) on x_1..x_{N-1}, P on x_N
-        Qbar[: (N - 1) * na, : (N - 1) * na] = np.diag(np.tile(self.q, N - 1))
-        Qbar[(N - 1) * na:, (N - 1) * na:] = self.P
-        G1 = Gam[1:].reshape(N * na, N * nu)
-        H = G1.T @ Qbar @ G1 + np.diag(np.tile(self.r, N))
-        ref_unit = np.zeros((N, na))
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
+        super().__init__(model, trim_point, settings)
+        N = self.horizon
+        d = np.zeros(N_AUG)
+        d[-1] = -self.dt  # a unit scaled alpha reference enters through the integral only
+        # x_k = Phi_k x_0 + Gam_k U + phi_k ref, k = 0..N (ref: the scaled alpha reference)
+        pred = predict(np.broadcast_to(self.A_trim, (N, N_AUG, N_AUG)), np.broadcast_to(self.B_trim, (N, N_AUG, N_U)),
+                       np.broadcast_to(d, (N, N_AUG)))
+        assert pred.Phi is not None
+        Phi = pred.Phi
+        H, W = hessian(pred.Gam, np.diag(self.Q), self.Q_terminal, np.diag(self.R))
+        ref_unit = np.zeros((N, N_AUG))
         ref_unit[:, ALPHA] = 1.0
-        self._g_x = G1.T @ Qbar @ Phi[1:].reshape(N * na, na)
-        self._g_r = G1.T @ Qbar @ (psi[1:].reshape(-1) - ref_unit.reshape(-1))
-        # constraints: margins on (x_k, u_k), k = 0..N-1, linearised at the trim; state bounds on x_1..x_N
+        self._g_x = W.T @ Phi[1:].reshape(N * N_AUG, N_AUG)
+        self._g_ref = W.T @ (pred.phi[1:] - ref_unit).reshape(-1)
+        # constraints lb <= G U <= ub, each bound affine in (x_0, ref): b0 + b_x x_0 + b_ref ref.
+        # margins on (x_k, u_k), k = 0..N-1, linearised at the trim; state bounds on x_1..x_N; input bounds
+        rows: list[np.ndarray] = []
+        lo: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        hi: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         c0, Cx, Cu = self._margin_linearisation()
-        rows, lo_c, lo_x, lo_r, hi_c, hi_x, hi_r = [], [], [], [], [], [], []
-        if len(c0):
-            for k in range(N):
-                E = np.zeros((nu, N * nu))
-                E[:, k * nu:(k + 1) * nu] = np.eye(nu)
-                rows.append(Cx @ Gam[k, :-1] + Cu @ E)
-                lo_c.append(-c0)
-                lo_x.append(-Cx @ Phi[k, :-1])
-                lo_r.append(-Cx @ psi[k, :-1])
-                hi_c.append(np.full(len(c0), np.inf))
-                hi_x.append(np.zeros((len(c0), na)))
-                hi_r.append(np.zeros(len(c0)))
+        nm = c0.size
+        if nm:
+            Cx_k, Cu_k = np.broadcast_to(Cx, (N, nm, N_X)), np.broadcast_to(Cu, (N, nm, N_U))
+            rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
+            lo.append((np.tile(-c0, N), -on_nodes(Cx_k, Phi).reshape(N * nm, N_AUG),
+                       -on_nodes(Cx_k, pred.phi).reshape(-1)))
+            hi.append((np.full(N * nm, np.inf), np.zeros((N * nm, N_AUG)), np.zeros(N * nm)))
         sel = self.bounded_states
         if sel:
-            for k in range(1, N + 1):
-                rows.append(Gam[k, sel])
-                lo_c.append(self.x_lo)
-                hi_c.append(self.x_hi)
-                lo_x.append(-Phi[k, sel])
-                hi_x.append(-Phi[k, sel])
-                lo_r.append(-psi[k, sel])
-                hi_r.append(-psi[k, sel])
-        rows.append(np.eye(N * nu))
-        lo_c.append(np.tile(self.u_lo, N))
-        hi_c.append(np.tile(self.u_hi, N))
-        lo_x.append(np.zeros((N * nu, na)))
-        hi_x.append(np.zeros((N * nu, na)))
-        lo_r.append(np.zeros(N * nu))
-        hi_r.append(np.zeros(N * nu))
+            rows.append(state_rows(pred.Gam, sel))
+            free = (-Phi[1:, sel].reshape(N * len(sel), N_AUG), -pred.phi[1:, sel].reshape(-1))
+            lo.append((np.tile(self.x_lo, N), *free))
+            hi.append((np.tile(self.x_hi, N), *free))
+        rows.append(np.eye(N * N_U))
+        none = (np.zeros((N * N_U, N_AUG)), np.zeros(N * N_U))
+        lo.append((np.tile(self.u_lo, N), *none))
+        hi.append((np.tile(self.u_hi, N), *none))
         self.G = np.vstack(rows)
-        self._lb = (np.concatenate(lo_c), np.vstack(lo_x), np.concatenate(lo_r))
-        self._ub = (np.concatenate(hi_c), np.vstack(hi_x), np.concatenate(hi_r))
+        self._lb, self._ub = _stack(lo), _stack(hi)
         self.qp = DenseQP(H, self.G)
-        self._Phi, self._Gam, self._psi = Phi, Gam, psi
+        self._prediction: Prediction = pred
 
     def _margin_linearisation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Scaled margins c0 + Cx x_hat + Cu u_hat at the trim (rows divided by their scales)."""
-        if not self.margin_rows:
-            return np.zeros(0), np.zeros((0, len(STATES))), np.zeros((0, len(CONTROLS)))
-        sc, tp = self.scaling, self.trim_point
-        x = ca.SX.sym("x", len(STATES))
-        u = ca.SX.sym("u", len(CONTROLS))
-        g = self.model.constraints(x, u, ca.DM(self.p))[self.margin_rows]
-        jac = ca.Function("margin_jac", [x, u], [g, ca.jacobian(g, x), ca.jacobian(g, u)])
-        c0, Cx, Cu = (np.asarray(v, dtype=float) for v in jac(tp.x, tp.controls))
-        s = self.margin_scales[:, None]
-        return c0.ravel() / s.ravel(), Cx * sc.s_x[None, :] / s, Cu * sc.s_u[None, :] / s
+        """Scaled margins c0 + C_x x_hat + C_u u_hat at the trim (x_hat = 0, u_hat = 0)."""
+        if not self.margin_names:
+            return np.zeros(0), np.zeros((0, N_X)), np.zeros((0, N_U))
+        xh = ca.SX.sym("x_hat", N_X)
+        uh = ca.SX.sym("u_hat", N_U)
+        c = self.margins_hat(xh, uh, ca.DM(self.p))
+        jac = ca.Function("margin_jac", [xh, uh], [c, ca.jacobian(c, xh), ca.jacobian(c, uh)])
+        c0, Cx, Cu = (np.asarray(v, dtype=float) for v in jac(np.zeros(N_X), np.zeros(N_U)))
+        return c0.ravel(), Cx, Cu
 
-    def _step(self, x: Any, reference: Mapping[str, float] | None = None) -> MPCStep:
-        """The control to apply at state ``x`` (internal units), tracking ``reference`` (alpha [rad])."""
+    def _step(self, x: np.ndarray, reference: Mapping[str, float] | None) -> MPCStep:
+        """The input to apply at state ``x`` (internal units), tracking ``reference`` (alpha [rad])."""
         t0 = time.perf_counter()
-        r = self._reference(reference)
-        x_hat = self.scaling.scale_x(np.asarray(x, dtype=float).ravel())
+        ref = self._alpha_ref_hat(reference)
+        x_hat = self.scaling.scale_x(x)
         xa = np.append(x_hat, self.z)
-        g = self._g_x @ xa + self._g_r * r
-        lb = self._lb[0] + self._lb[1] @ xa + self._lb[2] * r
-        ub = self._ub[0] + self._ub[1] @ xa + self._ub[2] * r
+        g = self._g_x @ xa + self._g_ref * ref
+        lb = self._lb[0] + self._lb[1] @ xa + self._lb[2] * ref
+        ub = self._ub[0] + self._ub[1] @ xa + self._ub[2] * ref
         res = self.qp.solve(g, lb, ub)
-        nu = len(CONTROLS)
-        U = res.z.reshape(self.N, nu)
+        U = res.z.reshape(self.horizon, N_U)
         u_now = self.scaling.unscale_u(U[0])
         elapsed = time.perf_counter() - t0
-        X = (self._Phi @ xa + self._Gam @ res.z + self._psi * r)[:, :-1]
-        self._advance_integral(x_hat, r)
+        pred = self._prediction
+        assert pred.Phi is not None
+        X = (pred.Phi @ xa + pred.Gam @ res.z + pred.phi * ref)[:, :-1]
+        self._advance_integral(x_hat, ref)
         self.last = MPCStep(u_now, elapsed, res.iterations, len(res.active),
                             self.scaling.unscale_x(X.T).T, self.scaling.unscale_u(U.T).T)
         return self.last
 
 
-def stage_function(model: VehicleModel, sc: Scaling, dt: float, margin_rows: list[int],
-                   margin_scales: np.ndarray, substeps: int = 1) -> ca.Function:
+def stage_function(sc: Scaling, margins_hat: ca.Function, dt: float, substeps: int = 1) -> ca.Function:
     """``stage(x_hat, u_hat, p) -> (A, B, x_hat_next, c, C_x, C_u)``: one RK4 step of the scaled
-    model with its Jacobians, and the scaled validity margins with theirs, at one node."""
-    xh = ca.SX.sym("x_hat", len(STATES))
-    uh = ca.SX.sym("u_hat", len(CONTROLS))
-    p = ca.SX.sym("p", model.f.size1_in(2))
+    model with its Jacobians, and the scaled validity margins ``margins_hat`` (:func:`scaled_margins`)
+    with theirs, at one node."""
+    xh = ca.SX.sym("x_hat", N_X)
+    uh = ca.SX.sym("u_hat", N_U)
+    p = ca.SX.sym("p", sc.f_hat.size1_in(2))
     xk = rk4(sc.f_hat, xh, uh, p, dt, substeps)
-    x = ca.DM(sc.x0) + ca.DM(sc.s_x) * xh
-    u = ca.DM(sc.u0) + ca.DM(sc.s_u) * uh
-    c = model.constraints(x, u, p)[margin_rows] / ca.DM(margin_scales) if margin_rows else ca.SX(0, 1)
+    c = margins_hat(xh, uh, p)
     outs = [ca.jacobian(xk, xh), ca.jacobian(xk, uh), xk, c, ca.jacobian(c, xh), ca.jacobian(c, uh)]
     return ca.Function("mpc_stage", [xh, uh, p], ca.cse(outs), ["x_hat", "u_hat", "p"],
                        ["A", "B", "x_hat_next", "c", "C_x", "C_u"])
@@ -355,14 +328,16 @@ class NonlinearMPC(_Controller):
 
     method = "rti"
 
-    def __init__(self, *args: Any, use_c: bool = True, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        stage = stage_function(self.model, self.scaling, self.dt, self.margin_rows, self.margin_scales)
-        mapped = stage.map(self.N)
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS, *,
+                 use_c: bool = True) -> None:
+        super().__init__(model, trim_point, settings)
+        check_sample_time(self.linear_model, self.dt)
+        stage = stage_function(self.scaling, self.margins_hat, self.dt)
+        mapped = stage.map(self.horizon)
         self.stage = stage
         self.stages = compiled(mapped) if use_c else mapped
-        self._xbar = np.zeros((self.N + 1, self.na))  # the guess, scaled and augmented
-        self._ubar = np.zeros((self.N, len(CONTROLS)))
+        self._xbar = np.zeros((self.horizon + 1, N_AUG))  # the guess, scaled and augmented
+        self._ubar = np.zeros((self.horizon, N_U))
         self._active: tuple[int, ...] = ()
 
     def reset(self) -> None:
@@ -371,59 +346,41 @@ class NonlinearMPC(_Controller):
         self._ubar[:] = 0.0
         self._active = ()
 
-    def _step(self, x: Any, reference: Mapping[str, float] | None = None) -> MPCStep:
-        """One real-time iteration at state ``x`` (internal units); returns the control to apply now."""
+    def _step(self, x: np.ndarray, reference: Mapping[str, float] | None) -> MPCStep:
+        """One real-time iteration at state ``x`` (internal units); returns the input to apply now."""
         t0 = time.perf_counter()
-        N, na, nu, n = self.N, self.na, len(CONTROLS), len(STATES)
-        r = self._reference(reference)
-        x_hat = self.scaling.scale_x(np.asarray(x, dtype=float).ravel())
+        N, n, nu = self.horizon, N_X, N_U
+        ref = self._alpha_ref_hat(reference)
+        x_hat = self.scaling.scale_x(x)
         xbar, ubar = self._xbar, self._ubar
         xbar[0, :n] = x_hat
         xbar[0, n] = self.z
         out = self.stages(xbar[:N, :n].T, ubar.T, self.p)
         A_s, B_s, xn, c, Cx, Cu = (np.asarray(v, dtype=float) for v in out)
-        A = np.zeros((N, na, na))
-        A[:, :n, :n] = A_s.reshape(n, N, n).transpose(1, 0, 2)
-        A[:, n, ALPHA] = self.dt
-        A[:, n, n] = 1.0
-        B = np.zeros((N, na, nu))
-        B[:, :n, :] = B_s.reshape(n, N, nu).transpose(1, 0, 2)
-        defect = np.empty((N, na))
+        A, B = augment(A_s.reshape(n, N, n).transpose(1, 0, 2), B_s.reshape(n, N, nu).transpose(1, 0, 2), self.dt)
+        defect = np.empty((N, N_AUG))
         defect[:, :n] = xn.T - xbar[1:, :n]
-        defect[:, n] = xbar[:N, n] + self.dt * (xbar[:N, ALPHA] - r) - xbar[1:, n]
+        defect[:, n] = xbar[:N, n] + self.dt * (xbar[:N, ALPHA] - ref) - xbar[1:, n]
         # condense: dx_k = phi_k + Gam_k dU
-        Gam = np.zeros((N + 1, na, N * nu))
-        phi = np.zeros((N + 1, na))
-        for k in range(N):
-            Gam[k + 1, :, :k * nu] = A[k] @ Gam[k, :, :k * nu]
-            Gam[k + 1, :, k * nu:(k + 1) * nu] = B[k]
-            phi[k + 1] = A[k] @ phi[k] + defect[k]
-        G1 = Gam[1:].reshape(N * na, N * nu)
-        W = Gam[1:].copy()
-        W[:N - 1] *= self.q[None, :, None]
-        W[N - 1] = self.P @ Gam[N]
-        Wf = W.reshape(N * na, N * nu)
-        H = G1.T @ Wf + np.diag(np.tile(self.r, N))
-        e = xbar[1:] + phi[1:]
-        e[:, ALPHA] -= r
-        g = Wf.T @ e.reshape(-1) + np.tile(self.r, N) * ubar.reshape(-1)
+        pred = predict(A, B, defect, initial_state=False)
+        r_diag = np.diag(self.R)
+        H, W = hessian(pred.Gam, np.diag(self.Q), self.Q_terminal, r_diag)
+        e = xbar[1:] + pred.phi[1:]
+        e[:, ALPHA] -= ref
+        g = W.T @ e.reshape(-1) + np.tile(r_diag, N) * ubar.reshape(-1)
         # constraints
         rows, lo, hi = [], [], []
-        nm = len(self.margin_rows)
+        nm = len(self.margin_names)
         if nm:
             Cx_k = Cx.reshape(nm, N, n).transpose(1, 0, 2)  # N x nm x n
             Cu_k = Cu.reshape(nm, N, nu).transpose(1, 0, 2)
-            Gm = np.einsum("kij,kjl->kil", Cx_k, Gam[:N, :n])
-            for k in range(N):
-                Gm[k, :, k * nu:(k + 1) * nu] += Cu_k[k]
-            rows.append(Gm.reshape(N * nm, N * nu))
-            cc = c.T + np.einsum("kij,kj->ki", Cx_k, phi[:N, :n])
-            lo.append(-cc.reshape(-1))
+            rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
+            lo.append(-(c.T + on_nodes(Cx_k, pred.phi)).reshape(-1))
             hi.append(np.full(N * nm, np.inf))
         sel = self.bounded_states
         if sel:
-            rows.append(Gam[1:, sel].reshape(N * len(sel), N * nu))
-            base = (xbar[1:, sel] + phi[1:, sel])
+            rows.append(state_rows(pred.Gam, sel))
+            base = xbar[1:, sel] + pred.phi[1:, sel]
             lo.append((self.x_lo[None, :] - base).reshape(-1))
             hi.append((self.x_hi[None, :] - base).reshape(-1))
         rows.append(np.eye(N * nu))
@@ -436,13 +393,13 @@ class NonlinearMPC(_Controller):
         self._active = res.active
         dU = res.z.reshape(N, nu)
         ubar += dU
-        xbar += phi + (Gam @ res.z)
+        xbar += pred.phi + (pred.Gam @ res.z)
         u_now = self.scaling.unscale_u(ubar[0])
         X, U = xbar[:, :n].copy(), ubar.copy()
         # shift for the next sample
         xbar[:-1] = xbar[1:].copy()
         ubar[:-1] = ubar[1:].copy()
-        self._advance_integral(x_hat, r)
+        self._advance_integral(x_hat, ref)
         elapsed = time.perf_counter() - t0
         self.last = MPCStep(u_now, elapsed, res.iterations, len(res.active), self.scaling.unscale_x(X.T).T,
                             self.scaling.unscale_u(U.T).T)
@@ -454,44 +411,43 @@ class IpoptMPC(_Controller):
 
     method = "ipopt"
 
-    def __init__(self, *args: Any, ipopt_options: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        N, na, nu, n = self.N, self.na, len(CONTROLS), len(STATES)
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS, *,
+                 ipopt_options: Mapping[str, Any] | None = None) -> None:
+        super().__init__(model, trim_point, settings)
+        check_sample_time(self.linear_model, self.dt)
+        N, na, nu, n = self.horizon, N_AUG, N_U, N_X
         sc = self.scaling
         X = ca.SX.sym("X", na, N + 1)
         U = ca.SX.sym("U", nu, N)
-        par = ca.SX.sym("par", na + 1 + self.p.size)  # x0 (augmented), alpha reference, p
-        x0, r, p = par[:na], par[na], par[na + 1:]
+        # the NLP's parameter: the initial state (scaled, augmented), the scaled alpha reference, the model's p
+        nlp_param = ca.SX.sym("nlp_param", na + 1 + self.p.size)
+        x0_hat, ref, p = nlp_param[:na], nlp_param[na], nlp_param[na + 1:]
         xs, us, ps = ca.SX.sym("x_hat", n), ca.SX.sym("u_hat", nu), ca.SX.sym("p", self.p.size)
-        Fs = ca.Function("F_hat", [xs, us, ps], [ca.cse(rk4(sc.f_hat, xs, us, ps, self.dt, 1))])
-        xu = ca.SX.sym("x_hat", n)
-        uu = ca.SX.sym("u_hat", nu)
-        cfun = ca.Function("c", [xu, uu, p],
-                           [self.model.constraints(ca.DM(sc.x0) + ca.DM(sc.s_x) * xu,
-                                                   ca.DM(sc.u0) + ca.DM(sc.s_u) * uu, p)[self.margin_rows]
-                            / ca.DM(self.margin_scales) if self.margin_rows else ca.SX(0, 1)])
-        J: Any = 0
-        g = [X[:, 0] - x0]
+        F_hat = ca.Function("F_hat", [xs, us, ps], [ca.cse(rk4(sc.f_hat, xs, us, ps, self.dt, 1))])
+        nm = len(self.margin_names)
+        J = ca.SX(0)
+        g = [X[:, 0] - x0_hat]
         lbg, ubg = [np.zeros(na)], [np.zeros(na)]
-        Qd = ca.DM(np.diag(self.q))
-        ref = ca.vertcat(*[r if i == ALPHA else 0 for i in range(na)])
+        Qd = ca.DM(self.Q)
+        x_ref = ca.vertcat(*[ref if i == ALPHA else 0 for i in range(na)])
+        r_sqrt = ca.sqrt(ca.DM(np.diag(self.R)))
         for k in range(N):
             xk, uk = X[:n, k], U[:, k]
-            nxt = ca.vertcat(Fs(xk, uk, p), X[n, k] + self.dt * (X[ALPHA, k] - r))
+            nxt = ca.vertcat(F_hat(xk, uk, p), X[n, k] + self.dt * (X[ALPHA, k] - ref))
             g.append(X[:, k + 1] - nxt)
             lbg.append(np.zeros(na))
             ubg.append(np.zeros(na))
-            if self.margin_rows:
-                g.append(cfun(xk, uk, p))
-                lbg.append(np.zeros(len(self.margin_rows)))
-                ubg.append(np.full(len(self.margin_rows), np.inf))
-            e = X[:, k + 1] - ref
-            W = Qd if k < N - 1 else ca.DM(self.P)
-            J += ca.bilin(W, e, e) + ca.sumsqr(ca.sqrt(ca.DM(self.r)) * uk)
+            if nm:
+                g.append(self.margins_hat(xk, uk, p))
+                lbg.append(np.zeros(nm))
+                ubg.append(np.full(nm, np.inf))
+            e = X[:, k + 1] - x_ref
+            W = Qd if k < N - 1 else ca.DM(self.Q_terminal)
+            J += ca.bilin(W, e, e) + ca.sumsqr(r_sqrt * uk)
         w = ca.vertcat(ca.vec(X), ca.vec(U))
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.warm_start_init_point": "yes", "ipopt.tol": 1e-8, **(ipopt_options or {})}
-        self.solver = ca.nlpsol("mpc_ipopt", "ipopt", {"x": w, "p": par, "f": J, "g": ca.vertcat(*g)}, opts)
+        self.solver = ca.nlpsol("mpc_ipopt", "ipopt", {"x": w, "p": nlp_param, "f": J, "g": ca.vertcat(*g)}, opts)
         lbx = np.full((na, N + 1), -np.inf)
         ubx = np.full((na, N + 1), np.inf)
         for j, i in enumerate(self.bounded_states):
@@ -507,13 +463,13 @@ class IpoptMPC(_Controller):
         self._w[:] = 0.0
         self._lam_g[:] = 0.0
 
-    def _step(self, x: Any, reference: Mapping[str, float] | None = None) -> MPCStep:
+    def _step(self, x: np.ndarray, reference: Mapping[str, float] | None) -> MPCStep:
         t0 = time.perf_counter()
-        N, na, nu, n = self.N, self.na, len(CONTROLS), len(STATES)
-        r = self._reference(reference)
-        x_hat = self.scaling.scale_x(np.asarray(x, dtype=float).ravel())
+        N, na, nu, n = self.horizon, N_AUG, N_U, N_X
+        ref = self._alpha_ref_hat(reference)
+        x_hat = self.scaling.scale_x(x)
         xa = np.append(x_hat, self.z)
-        sol = self.solver(x0=self._w, lam_g0=self._lam_g, p=np.concatenate([xa, [r], self.p]),
+        sol = self.solver(x0=self._w, lam_g0=self._lam_g, p=np.concatenate([xa, [ref], self.p]),
                           lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
         stats = self.solver.stats()
         if not stats["success"]:
@@ -528,7 +484,7 @@ class IpoptMPC(_Controller):
         Us = np.vstack([U[1:], U[-1:]])
         self._w = np.concatenate([Xs.reshape(-1), Us.reshape(-1)])
         self._lam_g = np.asarray(sol["lam_g"], dtype=float).ravel()
-        self._advance_integral(x_hat, r)
+        self._advance_integral(x_hat, ref)
         g = np.asarray(sol["g"]).ravel()
         active = int(np.sum(np.isfinite(self._ubg) & (g <= self._lbg + 1e-7) & (self._ubg > self._lbg)))
         self.last = MPCStep(u_now, time.perf_counter() - t0, int(stats["iter_count"]), active,
@@ -537,20 +493,34 @@ class IpoptMPC(_Controller):
 
 
 Controller = LinearMPC | NonlinearMPC | IpoptMPC
+_SETTING_NAMES = tuple(f.name for f in fields(MPCSettings))
 
 
-def ocp(model: VehicleModel, trim_point: TrimPoint, horizon: int = 50, dt: float = 0.02, Q: Any = None,
-        R: Any = None, terminal: str = "lqr", constraints: tuple[str, ...] | None = None,
-        method: Method = "rti", **options: Any) -> Controller:
+def ocp(model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS, *,
+        method: Method = "rti", use_c: bool = True, ipopt_options: Mapping[str, Any] | None = None,
+        **changes: Any) -> Controller:
     """A ready MPC about ``trim_point`` (see the module docstring); ``step(x, reference)`` per sample.
 
-    ``Q``: weights of the scaled states and of ``alpha_integral`` (a mapping by name, merged
-    with :data:`DEFAULT_Q`, or 8 numbers); ``R``: of the scaled controls (:data:`DEFAULT_R`).
-    ``constraints``: names of validity margins and bounded states (default
-    :func:`default_constraints`). ``method``: ``"linear"``, ``"rti"`` or ``"ipopt"``.
+    ``settings``: the problem (:class:`~hsv_casadi.mpc.settings.MPCSettings`); ``changes``:
+    fields of it by name, replacing those of ``settings`` (``horizon=``, ``dt=``, ``Q=``, ``R=``,
+    ``terminal=``, ``constraints=``; a weight mapping is merged with the defaults). ``method``:
+    ``"linear"``, ``"rti"`` or ``"ipopt"``; ``use_c``: compile the RTI's stage Function to C;
+    ``ipopt_options``: for ``method="ipopt"`` only.
     """
-    classes: dict[str, type[_Controller]] = {"linear": LinearMPC, "rti": NonlinearMPC, "ipopt": IpoptMPC}
-    if method not in classes:
-        raise InputError(f"method = {method!r}: use 'linear', 'rti' or 'ipopt'")
-    ctrl = classes[method](model, trim_point, horizon, dt, Q, R, terminal, constraints, **options)
-    return ctrl  # type: ignore[return-value]
+    if method not in METHODS:
+        raise InputError(f"method = {method!r}: use 'linear', 'rti' or 'ipopt'", argument="method")
+    for name in changes:
+        if name not in _SETTING_NAMES:
+            raise InputError(f"ocp: unknown setting {name!r}; the settings are {', '.join(_SETTING_NAMES)}",
+                             argument=name)
+    if not isinstance(settings, MPCSettings):
+        raise InputError(f"settings = {settings!r}: an MPCSettings", argument="settings")
+    if ipopt_options is not None and method != "ipopt":
+        raise InputError(f"ipopt_options are for method='ipopt', not {method!r}", argument="ipopt_options")
+    if changes:
+        settings = replace(settings, **changes)
+    if method == "linear":
+        return LinearMPC(model, trim_point, settings)
+    if method == "rti":
+        return NonlinearMPC(model, trim_point, settings, use_c=use_c)
+    return IpoptMPC(model, trim_point, settings, ipopt_options=ipopt_options)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from hsv_casadi.errors import InputError
 from hsv_casadi.model.vehicle import VehicleModel
 
 #: name -> unit of each output Function of :func:`output_functions`
@@ -62,9 +63,7 @@ def output_function(model: VehicleModel, names: tuple[str, ...] = ("alpha", "q",
     fns = output_functions(model, station_ft)
     unknown = [n for n in names if n not in fns]
     if unknown:
-        from hsv_casadi.errors import InputError
-
-        raise InputError(f"unknown output {unknown[0]!r}; the outputs are {', '.join(fns)}")
+        raise InputError(f"unknown output {unknown[0]!r}; the outputs are {', '.join(fns)}", argument="names")
     f = model.f
     x = ca.SX.sym("x", f.size1_in(0))
     u = ca.SX.sym("u", f.size1_in(1))

@@ -104,7 +104,7 @@ class DenseQP:
                 lam = lam + float(np.min(ratios)) * (target - lam)
                 lam[np.flatnonzero(neg)[int(np.argmin(ratios))]] = 0.0  # the blocking row leaves
                 keep = lam > 1e-14
-                signed = [a for a, k in zip(signed, keep) if k]
+                signed = [a for a, k in zip(signed, keep, strict=True) if k]
                 lam = lam[keep]
                 if not signed:
                     break
@@ -161,7 +161,7 @@ class DenseQP:
             lam = self._multipliers(G, Gz0, lb, ub, signed)
             if np.all(lam >= 0.0):
                 return lam, signed
-            signed = [a for a, v in zip(signed, lam) if v >= 0.0]
+            signed = [a for a, v in zip(signed, lam, strict=True) if v >= 0.0]
         return np.zeros(0), []
 
     def _hinv_gt(self, G: np.ndarray, signed: list[int], lam: np.ndarray) -> np.ndarray:

@@ -5,16 +5,18 @@ controllability matrix has a condition number of about 1e11. Dividing every stat
 control by its typical magnitude (``model.scales``, :data:`hsv_casadi.model.limits.VARIABLE_SCALES`)
 and measuring it from an operating point (usually a trim) gives variables of order one.
 ``Scaling.f_hat`` is the model in those variables:
-``x_hat_dot = f(x0 + s_x x_hat, u0 + s_u u_hat, p) / s_x``.
+``x_hat_dot = f(x0 + s_x x_hat, u0 + s_u u_hat, p) / s_x``; :func:`scaled_margins` gives the
+validity margins in them, each divided by its typical magnitude (``model.constraint_scales``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.frozen import frozen_array
@@ -35,24 +37,24 @@ class Scaling:
         for name in ("x0", "u0", "s_x", "s_u"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
 
-    def scale_x(self, x: Any) -> np.ndarray:
+    def scale_x(self, x: npt.ArrayLike) -> np.ndarray:
         """x_hat of physical states (a vector, or one column per point)."""
         x = np.asarray(x, dtype=float)
         return (x - _col(self.x0, x)) / _col(self.s_x, x)
 
-    def unscale_x(self, x_hat: Any) -> np.ndarray:
+    def unscale_x(self, x_hat: npt.ArrayLike) -> np.ndarray:
         x_hat = np.asarray(x_hat, dtype=float)
         return _col(self.x0, x_hat) + _col(self.s_x, x_hat) * x_hat
 
-    def scale_u(self, u: Any) -> np.ndarray:
+    def scale_u(self, u: npt.ArrayLike) -> np.ndarray:
         u = np.asarray(u, dtype=float)
         return (u - _col(self.u0, u)) / _col(self.s_u, u)
 
-    def unscale_u(self, u_hat: Any) -> np.ndarray:
+    def unscale_u(self, u_hat: npt.ArrayLike) -> np.ndarray:
         u_hat = np.asarray(u_hat, dtype=float)
         return _col(self.u0, u_hat) + _col(self.s_u, u_hat) * u_hat
 
-    def scale_linear(self, A: Any, B: Any) -> tuple[np.ndarray, np.ndarray]:
+    def scale_linear(self, A: npt.ArrayLike, B: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """A_hat = S_x^-1 A S_x, B_hat = S_x^-1 B S_u (continuous or discrete alike)."""
         A = np.asarray(A, dtype=float)
         B = np.asarray(B, dtype=float)
@@ -63,7 +65,7 @@ def _col(v: np.ndarray, like: np.ndarray) -> np.ndarray:
     return v if like.ndim <= 1 else v[:, None]
 
 
-def scaling(model: VehicleModel, x0: Any = None, u0: Any = None) -> Scaling:
+def scaling(model: VehicleModel, x0: npt.ArrayLike | None = None, u0: npt.ArrayLike | None = None) -> Scaling:
     """The case's scales about (x0, u0) (default: zero offsets, pure scaling)."""
     s_x = np.array([model.scales[n] for n in STATES], dtype=float)
     s_u = np.array([model.scales[n] for n in CONTROLS], dtype=float)
@@ -71,7 +73,7 @@ def scaling(model: VehicleModel, x0: Any = None, u0: Any = None) -> Scaling:
     u0 = np.zeros(len(CONTROLS)) if u0 is None else np.asarray(u0, dtype=float).ravel()
     if x0.shape != s_x.shape or u0.shape != s_u.shape:
         raise InputError(f"scaling: x0 needs {len(STATES)} entries and u0 {len(CONTROLS)}, "
-                         f"got {x0.size} and {u0.size}")
+                         f"got {x0.size} and {u0.size}", argument="x0" if x0.shape != s_x.shape else "u0")
     f = model.f
     xh = ca.SX.sym("x_hat", len(STATES))
     uh = ca.SX.sym("u_hat", len(CONTROLS))
@@ -80,3 +82,20 @@ def scaling(model: VehicleModel, x0: Any = None, u0: Any = None) -> Scaling:
     f_hat = ca.Function("f_hat", [xh, uh, p], [ca.cse(xdot / ca.DM(s_x))], ["x_hat", "u_hat", "p"],
                         ["x_hat_dot"])
     return Scaling(x0, u0, s_x, s_u, f_hat)
+
+
+def scaled_margins(model: VehicleModel, sc: Scaling, names: Sequence[str]) -> ca.Function:
+    """``c_hat(x_hat, u_hat, p) -> c``: the named validity margins of ``model.constraints`` at
+    x = x0 + s_x x_hat, u = u0 + s_u u_hat, each divided by its typical magnitude
+    (``model.constraint_scales``), so they are of order one (>= 0 where the model is valid)."""
+    rows = [model.constraint_names.index(n) for n in names]
+    xh = ca.SX.sym("x_hat", len(STATES))
+    uh = ca.SX.sym("u_hat", len(CONTROLS))
+    p = ca.SX.sym("p", model.f.size1_in(2))
+    if rows:
+        x = ca.DM(sc.x0) + ca.DM(sc.s_x) * xh
+        u = ca.DM(sc.u0) + ca.DM(sc.s_u) * uh
+        c = model.constraints(x, u, p)[rows] / ca.DM([model.constraint_scales[i] for i in rows])
+    else:
+        c = ca.SX(0, 1)
+    return ca.Function("c_hat", [xh, uh, p], [c], ["x_hat", "u_hat", "p"], ["c"])
