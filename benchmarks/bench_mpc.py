@@ -66,12 +66,10 @@ def _evaluations(model: hsv.VehicleModel, tp: hsv.TrimPoint, repeat: int) -> tup
     return rows, out
 
 
-def _closed_loop_times(s: Any, ctrl: Any, duration: float) -> dict[str, np.ndarray]:
-    from mpc_common import perturbed
-
+def _closed_loop_times(s: Any, ctrl: Any, duration: float, x_perturbed: np.ndarray) -> dict[str, np.ndarray]:
     ref = {"alpha": s.trim.alpha + math.radians(1.0)}
     ctrl.reset()
-    a = mpc.closed_loop(s.model, ctrl, perturbed(s), duration).solve_times
+    a = mpc.closed_loop(s.model, ctrl, x_perturbed, duration).solve_times
     ctrl.reset()
     b = mpc.closed_loop(s.model, ctrl, s.trim.x, duration, reference=lambda _t: ref).solve_times
     return {"perturbation": np.asarray(a), "step": np.asarray(b)}
@@ -106,7 +104,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     for name, ctrl, duration in controllers:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            times = _closed_loop_times(s, ctrl, duration)
+            times = _closed_loop_times(s, ctrl, duration, mpc_common.perturbed(s))
         allt = np.concatenate(list(times.values()))
         medians[name] = float(np.median(allt))
         steps[name] = {k: {"median_ms": float(np.median(v)) * 1e3, "worst_ms": float(v.max()) * 1e3,

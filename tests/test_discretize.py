@@ -3,12 +3,15 @@ zero-order hold of the linearisation."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 import hsv_casadi as hsv
-from hsv_casadi.mpc import discretize, discretize_linear
+from hsv_casadi.mpc import check_sample_time, discretize, discretize_linear
+from hsv_casadi.mpc.discretize import RK4_STABILITY
 
 
 @pytest.fixture(scope="module")
@@ -68,3 +71,23 @@ def test_bad_sample_times_are_refused(setup):
         discretize(model, 0.02, method="rk45")  # type: ignore[arg-type]
     with pytest.raises(hsv.InputError, match="sample time"):
         discretize_linear(hsv.linearize(model, tp), float("nan"))
+
+
+def test_sample_time_check(setup):
+    """RK4 is refused a step longer than 2.785 / |lambda_max| of the linear model at an operating point."""
+    model, tp = setup
+    lin = hsv.linearize(model, tp)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(lin.A))))
+    assert fastest == pytest.approx(16.9, rel=1e-2)  # the elastic mode at the Mach 8 trim
+    limit = RK4_STABILITY / fastest
+    check_sample_time(lin, 0.99 * limit)
+    check_sample_time(lin.A, 0.99 * limit)
+    check_sample_time(lin, 1.98 * limit, substeps=2)
+    for system, dt, substeps in ((lin, 1.01 * limit, 1), (lin.A, 1.01 * limit, 1), (lin, 2.02 * limit, 2)):
+        with pytest.raises(hsv.InputError, match="unstable above") as err:
+            check_sample_time(system, dt, substeps)
+        assert err.value.argument == "dt"
+    for dt, substeps, argument in ((-0.02, 1, "dt"), (math.nan, 1, "dt"), (0.02, 0, "substeps")):
+        with pytest.raises(hsv.InputError) as err:
+            check_sample_time(lin, dt, substeps)
+        assert err.value.argument == argument

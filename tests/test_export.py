@@ -15,7 +15,8 @@ from scipy.io import loadmat
 
 import hsv_casadi as hsv
 from hsv_casadi.mpc import discretize_linear
-from hsv_casadi.mpc.export import case_hash, export, model_functions
+from hsv_casadi.mpc.discretize import RK4_STABILITY
+from hsv_casadi.mpc.export import build_c, case_hash, export, model_functions
 
 FUNCTIONS = ("f", "F", "F_jac", "f_jac", "y", "constraints")
 
@@ -68,7 +69,7 @@ def test_casadi_files_load_without_hsv_casadi(setup, tmp_path):
     fns = model_functions(model, 0.02)
     for n in FUNCTIONS:
         ref = fns[n].map(x.shape[1]).call([x, u, np.ones(3)])
-        for a, b in zip(loaded[n], ref):
+        for a, b in zip(loaded[n], ref, strict=True):
             assert _relative(a, b) <= 1e-12, n
 
 
@@ -76,8 +77,6 @@ def test_casadi_files_load_without_hsv_casadi(setup, tmp_path):
 def test_generated_c_builds_and_matches(setup, tmp_path):
     if shutil.which("gcc") is None or shutil.which("make") is None:
         pytest.fail("gcc and make are needed for the C export test (both are on the CI machine)")
-    from hsv_casadi.mpc.export import build_c
-
     model, tp = setup
     out = export(model, tp, tmp_path, "c", dt=0.02)
     assert {"hsv_model.c", "hsv_model.h", "Makefile"} <= set(out.files)
@@ -90,7 +89,7 @@ def test_generated_c_builds_and_matches(setup, tmp_path):
     for n in FUNCTIONS:
         ext = ca.external(n, str(lib))
         for k in range(x.shape[1]):
-            for a, b in zip(ext.call([x[:, k], u[:, k], tp.p]), fns[n].call([x[:, k], u[:, k], tp.p])):
+            for a, b in zip(ext.call([x[:, k], u[:, k], tp.p]), fns[n].call([x[:, k], u[:, k], tp.p]), strict=True):
                 assert _relative(a, b) <= 1e-12, n
 
 
@@ -122,6 +121,19 @@ def test_mat_and_json_linear_model(setup, tmp_path):
     j = json.loads((tmp_path / "linear_model.json").read_text())
     assert np.array_equal(np.array(j["A_d"]), zoh.A_d) and j["dt_s"] == 0.05
     assert j["x0"] == list(tp.x) and j["u0"] == list(tp.controls) and j["altitude_ft"] == 85000.0
+
+
+def test_export_refuses_a_sample_time_rk4_cannot_follow(setup, tmp_path):
+    """The library refuses it (not only the CLI), for every format, before writing anything."""
+    model, tp = setup
+    limit = RK4_STABILITY / float(np.max(np.abs(np.linalg.eigvals(hsv.linearize(model, tp).A))))
+    for fmt in ("casadi", "mat"):
+        with pytest.raises(hsv.InputError, match="unstable above") as err:
+            export(model, tp, tmp_path, fmt, dt=1.01 * limit)
+        assert err.value.argument == "dt"
+        assert list(tmp_path.iterdir()) == []
+    out = export(model, tp, tmp_path, "casadi", dt=1.01 * limit, substeps=2)  # two RK4 steps per sample
+    assert out.manifest["rk4_substeps"] == 2
 
 
 def test_cli_export(cli, tmp_path):

@@ -293,21 +293,10 @@ def test_unknown_parameter_names_are_refused(setup, name):
         mpc.parameter_vector(model, {name: 1.0})
 
 
-def test_sample_time_check_in_the_library(setup):
-    """RK4 is refused a step longer than 2.785 / |lambda_max| at the trim, at the API level."""
+def test_rk4_controllers_refuse_a_sample_time_rk4_cannot_follow(setup):
+    """The RTI and IPOPT controllers step RK4 once per sample: dt above 2.785 / |lambda_max| is refused."""
     model, tp = setup
-    lin = hsv.linearize(model, tp)
-    limit = RK4_STABILITY / float(np.max(np.abs(np.linalg.eigvals(lin.A))))
-    mpc.check_sample_time(lin, 0.99 * limit)
-    mpc.check_sample_time(lin.A, 0.99 * limit)
-    mpc.check_sample_time(lin, 1.98 * limit, substeps=2)
-    for system, dt, substeps in ((lin, 1.01 * limit, 1), (lin.A, 1.01 * limit, 1), (lin, 2.02 * limit, 2)):
-        with pytest.raises(hsv.InputError, match="unstable above") as err:
-            mpc.check_sample_time(system, dt, substeps)
-        assert err.value.argument == "dt"
-    with pytest.raises(hsv.InputError, match="sample time") as err:
-        mpc.check_sample_time(lin, -0.02)
-    assert err.value.argument == "dt"
+    limit = RK4_STABILITY / float(np.max(np.abs(np.linalg.eigvals(hsv.linearize(model, tp).A))))
     for method in ("rti", "ipopt"):
         with pytest.raises(hsv.InputError, match="unstable above") as err:
             mpc.ocp(model, tp, horizon=5, dt=1.01 * limit, method=method)
