@@ -82,7 +82,7 @@ class DoMPCController:
             c.scaling["_u", n] = model.scales[n]
         for n in STATES:
             c.scaling["_x", n] = model.scales[n]
-        for n in (STATES[i] for i in ref.bounded_states):  # the state bounds hsv_casadi.mpc keeps
+        for n in (STATES[i] for i in ref.bounded_state_indices):  # the state bounds hsv_casadi.mpc keeps
             lo, hi = model.bounds[n]
             c.bounds["lower", "_x", n], c.bounds["upper", "_x", n] = lo, hi
         for i, n in enumerate(model.constraint_names):

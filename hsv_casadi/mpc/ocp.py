@@ -160,12 +160,12 @@ class _Controller:
         #: the validity margins kept, and c_hat(x_hat, u_hat, p) of them (scaled, scaled variables)
         self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
         self.margins_hat = scaled_margins(model, sc, self.margin_names)
-        self.bounded_states = [STATES.index(n) for n in self.constraint_names if n in STATES]
-        lo = np.array([model.bounds[STATES[i]][0] for i in self.bounded_states])
-        hi = np.array([model.bounds[STATES[i]][1] for i in self.bounded_states])
-        s = sc.s_x[self.bounded_states]
-        self.x_lo = (lo - sc.x0[self.bounded_states]) / s
-        self.x_hi = (hi - sc.x0[self.bounded_states]) / s
+        self.bounded_state_indices = [STATES.index(n) for n in self.constraint_names if n in STATES]
+        lo = np.array([model.bounds[STATES[i]][0] for i in self.bounded_state_indices])
+        hi = np.array([model.bounds[STATES[i]][1] for i in self.bounded_state_indices])
+        s = sc.s_x[self.bounded_state_indices]
+        self.x_lo = (lo - sc.x0[self.bounded_state_indices]) / s
+        self.x_hi = (hi - sc.x0[self.bounded_state_indices]) / s
         self.u_lo = sc.scale_u([model.bounds[n][0] for n in CONTROLS])
         self.u_hi = sc.scale_u([model.bounds[n][1] for n in CONTROLS])
         # the trim's linear model, scaled and discretised; the integral state appended
@@ -180,21 +180,23 @@ class _Controller:
 
     @property
     def horizon(self) -> int:
+        """The prediction horizon [samples] (``settings.horizon``)."""
         return self.settings.horizon
 
     @property
     def dt(self) -> float:
+        """The sample time [s] (``settings.dt``)."""
         return self.settings.dt
 
     def _lqr_cost_to_go(self) -> np.ndarray:
         """The discrete-time LQR cost-to-go of the augmented trim model (Riccati equation)."""
         try:
-            P = solve_discrete_are(self.A_trim, self.B_trim, self.Q, self.R)
+            cost_to_go = solve_discrete_are(self.A_trim, self.B_trim, self.Q, self.R)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise InputError(f"terminal='lqr': the Riccati equation has no stabilising solution for these "
                              f"weights ({exc}); weight the unstable and integral states, or use terminal='none'",
                              argument="terminal") from None
-        return 0.5 * (P + P.T)
+        return 0.5 * (cost_to_go + cost_to_go.T)
 
     def _alpha_ref_hat(self, reference: Mapping[str, float] | None) -> float:
         """The scaled alpha reference (the only tracked signal; the other states regulate to the trim)."""
@@ -261,16 +263,16 @@ class LinearMPC(_Controller):
             lo.append((np.tile(-c0, N), -on_nodes(Cx_k, Phi).reshape(N * nm, N_AUG),
                        -on_nodes(Cx_k, pred.phi).reshape(-1)))
             hi.append((np.full(N * nm, np.inf), np.zeros((N * nm, N_AUG)), np.zeros(N * nm)))
-        sel = self.bounded_states
+        sel = self.bounded_state_indices
         if sel:
             rows.append(state_rows(pred.Gam, sel))
             free = (-Phi[1:, sel].reshape(N * len(sel), N_AUG), -pred.phi[1:, sel].reshape(-1))
             lo.append((np.tile(self.x_lo, N), *free))
             hi.append((np.tile(self.x_hi, N), *free))
         rows.append(np.eye(N * N_U))
-        none = (np.zeros((N * N_U, N_AUG)), np.zeros(N * N_U))
-        lo.append((np.tile(self.u_lo, N), *none))
-        hi.append((np.tile(self.u_hi, N), *none))
+        constant = (np.zeros((N * N_U, N_AUG)), np.zeros(N * N_U))
+        lo.append((np.tile(self.u_lo, N), *constant))
+        hi.append((np.tile(self.u_hi, N), *constant))
         self.G = np.vstack(rows)
         self._lb, self._ub = _stack(lo), _stack(hi)
         self.qp = DenseQP(H, self.G)
@@ -377,7 +379,7 @@ class NonlinearMPC(_Controller):
             rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
             lo.append(-(c.T + on_nodes(Cx_k, pred.phi)).reshape(-1))
             hi.append(np.full(N * nm, np.inf))
-        sel = self.bounded_states
+        sel = self.bounded_state_indices
         if sel:
             rows.append(state_rows(pred.Gam, sel))
             base = xbar[1:, sel] + pred.phi[1:, sel]
@@ -450,7 +452,7 @@ class IpoptMPC(_Controller):
         self.solver = ca.nlpsol("mpc_ipopt", "ipopt", {"x": w, "p": nlp_param, "f": J, "g": ca.vertcat(*g)}, opts)
         lbx = np.full((na, N + 1), -np.inf)
         ubx = np.full((na, N + 1), np.inf)
-        for j, i in enumerate(self.bounded_states):
+        for j, i in enumerate(self.bounded_state_indices):
             lbx[i, 1:], ubx[i, 1:] = self.x_lo[j], self.x_hi[j]
         self._lbx = np.concatenate([lbx.T.reshape(-1), np.tile(self.u_lo, N)])
         self._ubx = np.concatenate([ubx.T.reshape(-1), np.tile(self.u_hi, N)])
