@@ -69,8 +69,9 @@ def check_sample_time(system: LinearModel | npt.ArrayLike, dt: float, substeps: 
     fastest = float(np.max(np.abs(np.linalg.eigvals(A)), initial=0.0))
     if fastest * dt / substeps > RK4_STABILITY:
         raise InputError(f"dt = {dt:g} s: the fastest mode at this operating point is {fastest:.3g} rad/s, so the "
-                         f"RK4 step of the discrete model ({substeps} per sample) is unstable above "
-                         f"{RK4_STABILITY * substeps / fastest:.3g} s; give a smaller dt", argument="dt")
+                         f"discrete model's RK4 step ({substeps} substep{'s' if substeps > 1 else ''} per sample) "
+                         f"is unstable above {RK4_STABILITY * substeps / fastest:.3g} s; give a smaller dt",
+                         argument="dt")
 
 
 def rk4(f: ca.Function, x: Sym, u: Sym, p: Sym, dt: float, substeps: int = 1) -> Sym:
