@@ -15,6 +15,7 @@ import numpy as np
 
 from hsv_casadi.model.vehicle import LOAD_UNITS, LOADS, PARTS, VehicleModel, point_args
 from hsv_casadi.parameters import OperatingPoint
+from hsv_casadi.threads import serialized
 
 #: Columns of the 4x8 derivative arrays: the five stability variables z, then the controls u.
 COLUMNS = ("M", "alpha", "q", "eta", "eta_dot", "delta", "A_D", "T0")
@@ -83,6 +84,7 @@ class Derivatives:
         return rows
 
 
+@serialized
 def stability_derivatives(model: VehicleModel, point: OperatingPoint, *, check: bool = True) -> Derivatives:
     """Algorithmic Jacobians of the aero, thrust and exhaust loads at ``point``.
 

@@ -22,6 +22,7 @@ import numpy as np
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array, same_arrays
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
+from hsv_casadi.threads import serialized
 
 if TYPE_CHECKING:
     from hsv_casadi.trim import TrimPoint
@@ -157,6 +158,7 @@ def _batch_evaluator(model: VehicleModel, threads: int, block: int = _BATCH_BLOC
                          lambda: codegen.BlockEvaluator(jacobian_function(model), block=block, threads=threads))
 
 
+@serialized
 def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
     """A = df/dx, B = df/du of the nonlinear model at (x, u, p), by algorithmic differentiation.
 
@@ -172,6 +174,7 @@ def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str
                        p_names=model.p_names, description=description)
 
 
+@serialized
 def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: bool = False) -> LinearModel:
     """A = df/dx, B = df/du at a trim point (algorithmic Jacobians), with named signals.
 
@@ -192,6 +195,7 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
     return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
 
 
+@serialized
 def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *,
                     threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).

@@ -54,6 +54,7 @@ from hsv_casadi.model.limits import (
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
 from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.threads import LOCK, serialized
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
 #: eta is the dimensionless generalized coordinate of the bending mode: the ramps' slopes change
@@ -188,7 +189,10 @@ class VehicleModel:
         try:
             return cast(_D, self._derived[key])
         except KeyError:
-            return cast(_D, self._derived.setdefault(key, build()))
+            with LOCK:  # built once, by one thread (graph construction is not reentrant)
+                if key not in self._derived:
+                    self._derived[key] = build()
+                return cast(_D, self._derived[key])
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -267,6 +271,7 @@ def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = N
             "a Mach number is too close to 1", limit="area-Mach inversion")
 
 
+@serialized
 def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.FIXED) -> VehicleModel:
     """Build the vehicle's named Functions once.
 

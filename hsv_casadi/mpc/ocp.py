@@ -57,6 +57,7 @@ from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings
+from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
 
 if TYPE_CHECKING:
@@ -144,6 +145,7 @@ class _Controller:
 
     method: Method
 
+    @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         if not isinstance(settings, MPCSettings):
             raise InputError(f"settings = {settings!r}: an MPCSettings", argument="settings")
@@ -213,6 +215,7 @@ class _Controller:
         self.z = 0.0
         self.last = None
 
+    @serialized
     def step(self, x: npt.ArrayLike, reference: Mapping[str, float] | None = None) -> MPCStep:
         """The input to apply now at the measured state ``x`` (internal units), tracking
         ``reference`` (``{"alpha": rad}``; default: regulate to the trim). ``solve_time`` is the
@@ -235,6 +238,7 @@ class LinearMPC(_Controller):
 
     method = "linear"
 
+    @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         super().__init__(model, trim_point, settings)
         N = self.horizon
@@ -330,6 +334,7 @@ class NonlinearMPC(_Controller):
 
     method = "rti"
 
+    @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         super().__init__(model, trim_point, settings)
         check_sample_time(self.linear_model, self.dt)
@@ -412,6 +417,7 @@ class IpoptMPC(_Controller):
 
     method = "ipopt"
 
+    @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS, *,
                  ipopt_options: Mapping[str, Any] | None = None) -> None:
         super().__init__(model, trim_point, settings)

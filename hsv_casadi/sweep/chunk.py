@@ -40,6 +40,7 @@ from hsv_casadi.sweep.evaluate import (
 )
 from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, converged, unknowns
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
+from hsv_casadi.threads import serialized
 from hsv_casadi.trim.nlp import trim_rows
 from hsv_casadi.trim.result import BOUNDED, margin_names
 
@@ -110,6 +111,7 @@ def context() -> WorkerContext:
     return _CONTEXT
 
 
+@serialized
 def solve_chunk(spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]:
     """The results of flat points [start, stop) of ``spec``'s grid (every point a status)."""
     index = np.arange(start, stop)

@@ -24,6 +24,7 @@ from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
+from hsv_casadi.threads import serialized
 from hsv_casadi.trim.diagnosis import badness
 from hsv_casadi.trim.layout import N_W, W
 from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
@@ -139,6 +140,7 @@ class Trimmer:
                         warm)
 
     # -- solving ----------------------------------------------------------------------------
+    @serialized
     def trim(self, condition: FlightCondition, spec: TrimSpec | None = None, *, warm_start: TrimPoint | None = None,
              force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
         """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective.
