@@ -142,7 +142,8 @@ def _numbers(text: str) -> list[float]:
 
 def test_report_end_to_end(tmp_path):
     """`hsv-casadi report` as a separate process: files exist, PNGs valid, numbers equal the API's."""
-    from hsv_casadi.analysis.report import pct, reproduction
+    from hsv_casadi.analysis.report import reproduction
+    from hsv_casadi.plots.report import pct
 
     xr = pytest.importorskip("xarray")
     sweep = tmp_path / "sweep.nc"

@@ -6,7 +6,8 @@ sensitivity and the one-page reproduction report (docs/analysis.md).
 * :mod:`~hsv_casadi.analysis.zeros`: transmission zeros from the Rosenbrock system matrix;
 * :mod:`~hsv_casadi.analysis.sensitivity`: changes of poles and zeros under scaled force parts
   (k_aero, k_thrust, k_exhaust), re-evaluated and to first order by AD;
-* :mod:`~hsv_casadi.analysis.report`: the Markdown page with PNGs.
+* :mod:`~hsv_casadi.analysis.report`: the numbers of the reproduction report (the page itself:
+  :mod:`hsv_casadi.plots.report`).
 """
 
 from hsv_casadi.analysis.modes import (

@@ -189,7 +189,7 @@ class ModeClassification:
         return found[number]
 
 
-def _sorted_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def eigen_decomposition(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues in the documented order with their left and right eigenvectors."""
     w, vl, vr = scipy.linalg.eig(np.asarray(A, dtype=float), left=True, right=True)
     order = np.lexsort((-np.round(w.imag, 12), -np.round(w.real, 12)))
@@ -198,7 +198,7 @@ def _sorted_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(eigenvalues in the documented order, |p_ki| normalised so each column sums to 1)."""
-    w, vl, vr = _sorted_eig(A)
+    w, vl, vr = eigen_decomposition(A)
     P = np.abs(vl.conj() * vr)
     return w, P / P.sum(axis=0, keepdims=True)
 
@@ -301,6 +301,7 @@ __all__ = [
     "Mode",
     "ModeClassification",
     "classify_modes",
+    "eigen_decomposition",
     "modal_analysis",
     "pair_frequency",
     "paper_coordinates",

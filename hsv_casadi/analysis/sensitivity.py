@@ -31,7 +31,13 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from hsv_casadi.analysis.modes import ModeClassification, _sorted_eig, classify_modes, paper_coordinates
+from hsv_casadi.analysis.modes import (
+    ModeClassification,
+    classify_modes,
+    eigen_decomposition,
+    pair_frequency,
+    paper_coordinates,
+)
 from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, system_pencil, transmission_zeros
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
@@ -208,7 +214,7 @@ class Sensitivity:
 
 def eigenvalue_derivatives(A: np.ndarray, dA: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(eigenvalues in the documented order, ds_j/dk_i = y_j^H dA_i x_j / (y_j^H x_j), shape (3, n))."""
-    w, vl, vr = _sorted_eig(A)
+    w, vl, vr = eigen_decomposition(A)
     den = np.einsum("ij,ij->j", vl.conj(), vr)
     num = np.einsum("ij,kil,lj->kj", vl.conj(), dA, vr)
     return w, num / den[None, :]
@@ -237,10 +243,9 @@ def _pct(new: float, old: float) -> float:
 
 
 def _pair(s1: complex, s2: complex) -> tuple[float, float]:
-    prod = (s1 * s2).real
-    wn = math.sqrt(abs(prod)) if math.isfinite(prod) else float("nan")
-    zeta = -(s1 + s2).real / (2.0 * wn) if prod > 0.0 else float("nan")
-    return wn, zeta
+    """:func:`~hsv_casadi.analysis.modes.pair_frequency` with NaN for a damping ratio it has not."""
+    wn, zeta = pair_frequency(s1, s2)
+    return wn, math.nan if zeta is None else zeta
 
 
 def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float], *,
@@ -259,7 +264,7 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
     w0, dw = eigenvalue_derivatives(lin0.A, dA)
     cls = classify_modes(lin0)
     w0 = cls.eigenvalues
-    w1 = match(w0, _sorted_eig(lin1.A)[0])
+    w1 = match(w0, eigen_decomposition(lin1.A)[0])
     rows: list[SensitivityRow] = []
     label_of = {i: m.label for m in cls.modes for i in m.indices}
     count: dict[str, int] = {}

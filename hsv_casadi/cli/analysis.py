@@ -145,7 +145,7 @@ def _plot_option(p: argparse.ArgumentParser, what: str) -> None:
 
 def check_plot(args: argparse.Namespace) -> None:
     if getattr(args, "plot", None) is not None:
-        from hsv_casadi.plots.modes import check_png
+        from hsv_casadi.plots.figures import check_png
 
         check_png(args.plot)
 
@@ -228,7 +228,7 @@ def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
     report.payload["classified_modes"] = rows
     report.payload.update(where.json())
     if args.plot is not None:
-        from hsv_casadi.plots.modes import save_png
+        from hsv_casadi.plots.figures import save_png
 
         save_png(modes_figure_for(lin, f"{where.vehicle.name}: {lin.description}; {where.describe()}"), args.plot)
     return report, 0
@@ -319,7 +319,8 @@ def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
                "zero_unit": "rad/s", "channels": payload_channels,
                "poles": [[s.real, s.imag] for s in lin.eigenvalues()]}
     if args.plot is not None:
-        from hsv_casadi.plots.modes import save_png, zeros_figure
+        from hsv_casadi.plots.figures import save_png
+        from hsv_casadi.plots.modes import zeros_figure
 
         if len(results) != 1:
             raise InputError("--plot draws one channel; choose it with --input and --output-signal")
@@ -402,7 +403,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
 # --- report ---------------------------------------------------------------------------------
 
 def cmd_report(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.analysis.report import write_report
+    from hsv_casadi.plots.report import write_report
 
     directory = Path(args.directory)
     if not directory.is_dir():
@@ -484,7 +485,7 @@ def trim_plot(args: argparse.Namespace, lin: LinearModel | None, vehicle: Vehicl
     if args.plot is None or lin is None:
         return
     from hsv_casadi.analysis import paper_coordinates
-    from hsv_casadi.plots.modes import save_png
+    from hsv_casadi.plots.figures import save_png
 
     save_png(modes_figure_for(paper_coordinates(lin, vehicle.elastic.dtau1), title), args.plot)
 

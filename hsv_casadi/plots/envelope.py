@@ -1,20 +1,28 @@
 """Maps of a sweep over Mach x altitude (matplotlib, the optional ``plot`` extra).
 
-:func:`plot_envelope` draws a filled map of one variable of a sweep's Dataset; every
+:func:`envelope_figure` draws a filled map of one variable of a sweep's Dataset; every
 untrimmable area is hatched and labelled with its failure kind (the ``status`` of
 :func:`hsv_casadi.trim` there). Other dimensions than Mach and altitude are shown at their
-first value (the title says which).
+first value (the title says which). :func:`load_sweep` reads and checks a sweep file;
+:func:`plot_envelope` is both, written to an image file.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.ndimage import label as regions
 
+from hsv_casadi.analysis.modes import PAIR_FREQUENCY
 from hsv_casadi.errors import InputError
+from hsv_casadi.plots.figures import check_image, new_figure, save_image
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.figure import Figure
 
 #: --what -> (variable, label, display factor)
 WHATS: dict[str, tuple[str, str, float]] = {
@@ -27,40 +35,53 @@ WHATS: dict[str, tuple[str, str, float]] = {
     "elastic": ("elastic_frequency", "elastic-mode frequency [rad/s]", 1.0),
     "time-to-double": ("time_to_double", "time to double [s]", 1.0),
 }
+#: Variables that are a mode's frequency, drawn with the definition the mode classifier uses.
+FREQUENCIES = ("short_period_frequency", "elastic_frequency")
 _HATCHES = ("//", "\\\\", "xx", "..", "++", "oo", "--", "||", "**")
 
 
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise InputError("plotting needs matplotlib: pip install 'hsv-casadi[plot]'") from None
-    return plt
-
-
-def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
-    """Draw ``what`` of a sweep (a Dataset or the path of its .nc file) to ``output`` (atomic)."""
-    import xarray as xr
-
-    from hsv_casadi.output.atomic import check_target, write_atomic
-
-    out = check_target(output, what="--output")
-    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise InputError(f"--output {out}: a plot is .png, .pdf or .svg")
+def load_sweep(source: str | Path | xr.Dataset, what: str | None = None) -> xr.Dataset:
+    """The Dataset of a sweep (a Dataset or the path of its .nc file), checked to have a
+    ``status`` over ``mach`` and ``altitude``; every refusal is a one-line InputError that
+    starts with ``what`` (default: the path)."""
+    what = str(source) if what is None else what
     if isinstance(source, (str, Path)):
+        try:
+            import xarray as xr
+        except ImportError:  # pragma: no cover - depends on the environment
+            raise InputError(f"{what}: reading a sweep file needs xarray: pip install 'hsv-casadi[sweep]'") from None
         if not Path(source).is_file():
-            raise InputError(f"{source}: no such file")
+            raise InputError(f"{what}: no such file")
         try:
             ds = xr.open_dataset(source, engine="h5netcdf").load()
         except (OSError, ValueError) as exc:
-            raise InputError(f"{source}: not a sweep NetCDF file ({exc})") from None
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise InputError(f"{what}: not a sweep NetCDF file ({first})") from None
     else:
         ds = source
     if "status" not in ds or not {"mach", "altitude"} <= set(ds.status.dims):
-        raise InputError(f"{source}: not a sweep over mach and altitude")
+        raise InputError(f"{what}: not a sweep over mach and altitude")
+    return ds
+
+
+def trimmed_mask(ds: xr.Dataset) -> np.ndarray:
+    """Where the sweep trimmed (or, in fixed mode, is inside every validity limit): altitude x Mach,
+    other dimensions at their first value."""
+    status, good = _status(ds)
+    return (status == good) | (status == "valid")
+
+
+def _status(ds: xr.Dataset) -> tuple[np.ndarray, str]:
+    extra = {d: 0 for d in ds.status.dims if d not in ("mach", "altitude")}
+    sel = ds.isel(extra) if extra else ds
+    status = sel.status.transpose("altitude", "mach").values.astype(str)
+    good = "converged" if "converged" in ds.attrs.get("title", "") or np.any(status == "converged") else "valid"
+    return status, good
+
+
+def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
+    """The map of ``what`` (a key of :data:`WHATS` or ``margin:NAME``) over Mach x altitude."""
+    ds = load_sweep(ds, what="sweep")
     if what.startswith("margin:"):
         var = "margin_" + what.split(":", 1)[1]
         if var not in ds:
@@ -79,27 +100,34 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
             raise InputError(f"--what {what}: this sweep has no {var}")
     else:
         raise InputError(f"--what {what}: use {', '.join(WHATS)} or margin:NAME")
+
     extra = {d: 0 for d in ds.status.dims if d not in ("mach", "altitude")}
     sel = ds.isel(extra) if extra else ds
     note = ", ".join(f"{d} = {float(ds[d].values[0]):g} {ds[d].attrs.get('units', '')}" for d in extra)
-    status = sel.status.transpose("altitude", "mach").values.astype(str)
+    status, good = _status(ds)
     mach = sel.mach.values
     alt_kft = sel.altitude.values / 1e3
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    good = "converged" if "converged" in ds.attrs.get("title", "") or np.any(status == "converged") else "valid"
+    if var != "status":
+        values = sel[var].transpose("altitude", "mach", ...).values * factor
+        values = np.where(np.isfinite(values), values, np.nan)
+        if not np.isfinite(values).any():
+            raise InputError(f"--what {what}: {var} has no finite value in this sweep"
+                             + (f" ({note})" if note else "") + "; nothing to draw")
+    fig = new_figure(8, 5.5)
+    ax = fig.add_subplot(1, 1, 1)
     if var == "status":
         ok = (status == good) | (status == "valid")
         ax.contourf(mach, alt_kft, ok.astype(float), levels=[0.5, 1.5], colors=["#9fd89f"])
         title = "trimmable region (green)" if good == "converged" else "region inside every validity limit (green)"
     else:
-        values = sel[var].transpose("altitude", "mach", ...).values * factor
-        values = np.where(np.isfinite(values), values, np.nan)
         mesh = ax.pcolormesh(mach, alt_kft, values, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label)
-        title = label
+        n_finite = int(np.isfinite(values).sum())
+        title = label + (f" ({n_finite} of {values.size} points have a value)" if n_finite < values.size else "")
+        if var in FREQUENCIES:  # the classifier's definition (also the sweep's and the modes command's)
+            title += f"\nfrequency = {PAIR_FREQUENCY}"
     kinds = [k for k in np.unique(status) if k not in (good, "valid", "converged")]
-    from matplotlib.patches import Patch
+    from matplotlib.patches import Patch  # the plot extra, present once new_figure has succeeded
 
     handles = []
     big = max(4, status.size // 100)  # regions labelled in place; every kind is in the legend
@@ -110,8 +138,6 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
         mask = (status == kind).astype(float)
         ax.contourf(mach, alt_kft, mask, levels=[0.5, 1.5], colors="none", hatches=[_HATCHES[i % len(_HATCHES)]])
         ax.contour(mach, alt_kft, mask, levels=[0.5], colors="k", linewidths=0.6)
-        from scipy.ndimage import label as regions
-
         labelled, n_regions = regions(mask > 0.5)
         for r in range(1, n_regions + 1):
             jj, ii = np.nonzero(labelled == r)
@@ -126,15 +152,16 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
                   framealpha=0.9)
     ax.set_xlabel("Mach [-]")
     ax.set_ylabel("altitude [kft]")
-    ax.set_title(f"{ds.attrs.get('case', '')}: {title}" + (f" ({note})" if note else ""), fontsize=10)
-
-    def dump(tmp: Path) -> None:
-        fig.savefig(tmp, dpi=120, format=out.suffix.lower().lstrip("."))
-
-    try:
-        return write_atomic(out, dump, what="--output")
-    finally:
-        plt.close(fig)
+    case = str(ds.attrs.get("case", ""))
+    ax.set_title((f"{case}: " if case else "") + title + (f" ({note})" if note else ""), fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
-__all__ = ["WHATS", "plot_envelope"]
+def plot_envelope(source: str | Path | xr.Dataset, what: str, output: str | Path) -> Path:
+    """Draw ``what`` of a sweep (a Dataset or the path of its .nc file) to ``output`` (atomic)."""
+    out = check_image(output, what="--output")
+    return save_image(envelope_figure(load_sweep(source), what), out, what="--output")
+
+
+__all__ = ["FREQUENCIES", "WHATS", "envelope_figure", "load_sweep", "plot_envelope", "trimmed_mask"]

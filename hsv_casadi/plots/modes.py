@@ -5,59 +5,32 @@ drawn as bars of its normalised magnitude (largest component 1) over the scaled 
 [dh (1000 ft), du (100 ft/s), dalpha (deg), dtheta (deg), dq (deg/s), dtau1 deta (deg),
 dtau1 deta_dot (deg/s)]; the phase of each component (deg, relative to the largest) is
 printed above its bar. Figures are built on matplotlib's object API (no pyplot state) and
-written atomically as PNG (docs/conventions.md §8).
+written atomically as PNG (:mod:`hsv_casadi.plots.figures`).
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hsv_casadi.errors import InputError
-from hsv_casadi.output.atomic import check_target, write_atomic
+from hsv_casadi.analysis.modes import KIND_LABELS, ModeClassification
+from hsv_casadi.analysis.zeros import Zeros
+from hsv_casadi.plots.figures import new_figure
 
 if TYPE_CHECKING:
-    from hsv_casadi.analysis.modes import ModeClassification
-    from hsv_casadi.analysis.zeros import Zeros
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 #: Marker colour of each class on the pole map.
 COLOURS = {"height": "tab:blue", "pitch": "tab:red", "elastic": "tab:green", "zero": "tab:gray"}
 
 
-def _figure(width: float, height: float) -> Any:
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise InputError("plots need matplotlib: pip install 'hsv-casadi[plot]'") from exc
-    fig = Figure(figsize=(width, height), dpi=100)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def check_png(path: str | Path, what: str = "--plot") -> Path:
-    """Refuse (InputError) a plot path that is not a writable new or existing .png file."""
-    p = check_target(path, what=what)
-    if p.suffix.lower() != ".png":
-        raise InputError(f"{what} {p}: plots are written as PNG; give a path ending in .png")
-    return p
-
-
-def save_png(fig: Any, path: str | Path, what: str = "--plot") -> Path:
-    """Write ``fig`` to ``path`` as PNG, atomically."""
-    p = check_png(path, what)
-    return write_atomic(p, lambda tmp: fig.savefig(tmp, format="png"), what=what)
-
-
-def _pole_map(ax: Any, cls: ModeClassification, zeros: Zeros | None) -> None:
+def _pole_map(ax: Axes, cls: ModeClassification, zeros: Zeros | None) -> None:
     for kind, colour in COLOURS.items():
-        pts = [s for s, k in zip(cls.eigenvalues, cls.kinds) if k == kind]
+        pts = [s for s, k in zip(cls.eigenvalues, cls.kinds, strict=True) if k == kind]
         if pts:
-            from hsv_casadi.analysis.modes import KIND_LABELS
-
             ax.plot([s.real for s in pts], [s.imag for s in pts], "x", color=colour, ms=9, mew=2,
                     label=KIND_LABELS[kind])
     for s in cls.eigenvalues:
@@ -75,9 +48,7 @@ def _pole_map(ax: Any, cls: ModeClassification, zeros: Zeros | None) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
-def _bars(ax: Any, cls: ModeClassification, index: int, labels: list[str]) -> None:
-    from hsv_casadi.analysis.modes import KIND_LABELS
-
+def _bars(ax: Axes, cls: ModeClassification, index: int, labels: list[str]) -> None:
     mode = next(m for m in cls.modes if index in m.indices)
     entry = next(md for md in mode.modes if abs(md.eigenvalue - cls.eigenvalues[index]) <= 1e-9 * max(
         1.0, abs(md.eigenvalue)))
@@ -85,7 +56,7 @@ def _bars(ax: Any, cls: ModeClassification, index: int, labels: list[str]) -> No
     mag = np.abs(v)
     ax.bar(range(len(v)), mag, color=COLOURS[cls.kinds[index]])
     s = entry.eigenvalue
-    for i, (m_i, z) in enumerate(zip(mag, v)):
+    for i, (m_i, z) in enumerate(zip(mag, v, strict=True)):
         if m_i > 0.02:
             phase = round(math.degrees(float(np.angle(z)))) or 0  # no "-0°"
             ax.text(i, m_i + 0.03, f"{phase:d}°", ha="center", fontsize=7)
@@ -98,14 +69,14 @@ def _bars(ax: Any, cls: ModeClassification, index: int, labels: list[str]) -> No
 
 
 def modes_figure(cls: ModeClassification, display_units: tuple[str, ...], *, title: str = "",
-                 zeros: Zeros | None = None) -> Any:
+                 zeros: Zeros | None = None) -> Figure:
     """The pole map and one bar chart per mode (each complex pair once, each real pole once)."""
     shown = [i for i, s in enumerate(cls.eigenvalues) if s.imag >= 0.0]
     n = 1 + len(shown)
     cols = 3
     rows = math.ceil(n / cols)
-    fig = _figure(5.0 * cols, 3.8 * rows)
-    labels = [f"{name} [{unit}]" for name, unit in zip(cls.states, display_units)]
+    fig = new_figure(5.0 * cols, 3.8 * rows)
+    labels = [f"{name} [{unit}]" for name, unit in zip(cls.states, display_units, strict=True)]
     ax = fig.add_subplot(rows, cols, 1)
     _pole_map(ax, cls, zeros)
     for k, i in enumerate(shown, start=2):
@@ -116,9 +87,9 @@ def modes_figure(cls: ModeClassification, display_units: tuple[str, ...], *, tit
     return fig
 
 
-def zeros_figure(cls: ModeClassification, zeros: Zeros, *, title: str = "") -> Any:
+def zeros_figure(cls: ModeClassification, zeros: Zeros, *, title: str = "") -> Figure:
     """The pole-zero map of one channel."""
-    fig = _figure(6.5, 5.0)
+    fig = new_figure(6.5, 5.0)
     ax = fig.add_subplot(1, 1, 1)
     _pole_map(ax, cls, zeros)
     rhp = [z.value for z in zeros.zeros if z.right_half_plane and not z.cancels_pole]
@@ -130,3 +101,6 @@ def zeros_figure(cls: ModeClassification, zeros: Zeros, *, title: str = "") -> A
         ax.set_title(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+__all__ = ["COLOURS", "modes_figure", "zeros_figure"]
