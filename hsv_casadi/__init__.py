@@ -28,8 +28,7 @@ from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimPoint, TrimSpec, require_converged, steady_spec, trim
 from hsv_casadi.units import UnitError
-
-__version__ = "0.1.0"
+from hsv_casadi.version import __version__
 
 __all__ = [
     "CONTROLS",

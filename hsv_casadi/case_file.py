@@ -27,7 +27,6 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
-from hsv_casadi import units
 from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
@@ -41,6 +40,7 @@ from hsv_casadi.parameters import (
     ParameterError,
     Vehicle,
 )
+from hsv_casadi.units import INTERNAL_UNIT, UNITS, from_internal, to_internal, units_of
 
 __all__ = ["DEFAULT_CASE", "CaseFileError", "list_cases", "load_case"]
 
@@ -76,7 +76,7 @@ class _Key:
         """Every accepted spelling of the key: the stem plus each unit suffix of its dimension."""
         if self.dimension == _DIMENSIONLESS:
             return [self.stem]
-        return [f"{self.stem}_{unit}" for unit in units.units_of(self.dimension)]
+        return [f"{self.stem}_{unit}" for unit in units_of(self.dimension)]
 
     def describe(self) -> str:
         """What the key takes, for messages: ``a length: length_ft, length_m, ...``."""
@@ -323,8 +323,8 @@ class _CaseReader:
                 return spec
         for spec in _SCHEMA[table]:
             suffix = key.removeprefix(spec.stem + "_")
-            if spec.dimension != _DIMENSIONLESS and suffix != key and suffix in units.UNITS:
-                dimension = units.UNITS[suffix][0].replace("_", " ")
+            if spec.dimension != _DIMENSIONLESS and suffix != key and suffix in UNITS:
+                dimension = UNITS[suffix][0].replace("_", " ")
                 raise self.error(f"{table}.{key} = {raw!r}: {suffix!r} is a unit of {dimension}, but "
                                  f"{spec.stem} is {spec.describe()}")
         spellings = [s for spec in _SCHEMA[table] for s in spec.spellings()]
@@ -340,10 +340,10 @@ class _CaseReader:
         if spec.dimension == _DIMENSIONLESS:
             return float(raw)
         unit = key.removeprefix(spec.stem + "_")
-        value = units.to_internal(raw, unit, spec.dimension, what=f"{table}.{key}")
+        value = to_internal(raw, unit, spec.dimension, what=f"{table}.{key}")
         if not math.isfinite(value):
             raise self.error(f"{table}.{key} = {raw!r}: too large, {value} "
-                             f"{units.INTERNAL_UNIT[spec.dimension]} in internal units")
+                             f"{INTERNAL_UNIT[spec.dimension]} in internal units")
         return value
 
     # -- validation ----------------------------------------------------------------------------
@@ -375,15 +375,15 @@ class _CaseReader:
         if spec is None or spec.dimension == _DIMENSIONLESS or (exc.low is None and exc.high is None):
             return ""
         unit = key[len(spec.stem) + 1:]
-        if not unit or unit == units.INTERNAL_UNIT.get(spec.dimension):
+        if not unit or unit == INTERNAL_UNIT.get(spec.dimension):
             return ""
-        lo = "-inf" if exc.low is None else f"{units.from_internal(exc.low, unit, spec.dimension):g}"
-        hi = "inf" if exc.high is None else f"{units.from_internal(exc.high, unit, spec.dimension):g}"
+        lo = "-inf" if exc.low is None else f"{from_internal(exc.low, unit, spec.dimension):g}"
+        hi = "inf" if exc.high is None else f"{from_internal(exc.high, unit, spec.dimension):g}"
         return f", i.e. ({lo}, {hi}) {unit}"
 
     def _check_closure(self, geometry: Geometry, given: dict[str, _Given]) -> None:
         """Printed h, L1, L2 (optional) must agree with those derived from L, tau1, tau2."""
-        ft = units.INTERNAL_UNIT["length"]
+        ft = INTERNAL_UNIT["length"]
         if "L1" in given and "L2" in given:
             l1, l2 = given["L1"], given["L2"]
             total = l1.value + l2.value

@@ -41,11 +41,11 @@ from hsv_casadi.analysis.modes import (
 from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, system_pencil, transmission_zeros
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.linearize import LinearModel, jacobian_function
+from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
 from hsv_casadi.model.vehicle import SCALES, VehicleModel
 from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
-from hsv_casadi.statespace import paper_state_space
-from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+from hsv_casadi.trim import TrimPoint, require_converged, trim
 
 #: Command-line names of the scale factors, in p's order.
 SCALE_NAMES = ("aero", "thrust", "exhaust")
@@ -138,8 +138,6 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
         return np.concatenate([p[:-3], k])
 
     def held(k: np.ndarray) -> LinearModel:
-        from hsv_casadi.linearize import jacobian_model
-
         return paper_coordinates(jacobian_model(model, x, u, p_at(k), description=description), dtau1)
 
     def linear(k: np.ndarray) -> LinearModel:
@@ -161,8 +159,6 @@ def paper_point_family(model: VehicleModel, point: OperatingPoint, *, kind: str 
     """The family at a case operating point (no trim): ``kind`` "paper" (A_ss) or "nonlinear" (graph)."""
     if kind == "paper":
         return paper_family(model.vehicle, stability_derivatives(model, point))
-    from hsv_casadi.statespace import nonlinear_state_space
-
     model.evaluate(point)
     lin = nonlinear_state_space(model, point)
     dtau1 = model.vehicle.elastic.dtau1
@@ -345,9 +341,6 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     """The family at a converged trim: ``kind`` "nonlinear" (exact Jacobian) or "paper" (A_ss from
     the derivatives at the trim's operating point); with ``retrim`` the re-evaluation re-trims
     at the scaled forces (same condition and specification), else the point is held."""
-    from hsv_casadi.linearize import linearize
-    from hsv_casadi.trim import require_converged, trim
-
     require_converged(tp)
     dtau1 = model.vehicle.elastic.dtau1
 

@@ -12,18 +12,24 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import math
 import re
 import sys
 from collections.abc import Sequence
-from dataclasses import replace
+from pathlib import Path
 from typing import Any, NoReturn
 
-from hsv_casadi import __version__
-from hsv_casadi.cli.options import parse_mach, parse_number
+from hsv_casadi.atmosphere import AtmosphereError
+from hsv_casadi.case_file import CaseFileError
+from hsv_casadi.cli.analysis import add_analysis_commands
+from hsv_casadi.cli.export import add_export_command
+from hsv_casadi.cli.sweep import add_sweep_commands
+from hsv_casadi.cli.trim import add_trim_commands
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
-from hsv_casadi.units import UnitError, parse_quantity
+from hsv_casadi.output.atomic import check_target
+from hsv_casadi.output.report import SUFFIXES
+from hsv_casadi.parameters import ParameterError
+from hsv_casadi.units import UnitError
+from hsv_casadi.version import __version__
 
 PROG = "hsv-casadi"
 
@@ -52,58 +58,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def add_point_options(p: argparse.ArgumentParser) -> None:
-    """Operating-point overrides of the paper's fixed freestream (derivatives, modes)."""
-    p.add_argument("--mach", type=str, default=None,
-                   help="free-stream Mach number; keeps P_inf, T_inf and the case's speed of sound (V = M a)")
-    p.add_argument("--alpha", type=str, default=None, help="angle of attack (bare number: deg; or 0.01rad)")
-    p.add_argument("--delta", type=str, default=None, help="control-surface deflection (bare number: deg)")
-    p.add_argument("--ad", type=str, default=None, help="diffuser area ratio A_D, in (0, 1)")
-    p.add_argument("--t0", type=str, default=None,
-                   help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
-
-
-def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
-    """The case's nominal point with the command-line overrides applied (validated)."""
-    nominal = vehicle.nominal
-    fs = nominal.freestream
-    if args.mach is not None:
-        fs = fs.with_mach(parse_mach(args.mach))
-    alpha = nominal.alpha if args.alpha is None else parse_quantity(args.alpha, "angle", "deg", what="--alpha")
-    c = nominal.controls
-    delta = c.delta if args.delta is None else parse_quantity(args.delta, "angle", "deg", what="--delta")
-    A_D = c.A_D if args.ad is None else parse_number("--ad", args.ad)
-    T0 = c.T0 if args.t0 is None else parse_quantity(args.t0, "temperature", "R", what="--t0")
-    if not 0.0 < A_D < 1.0:
-        raise InputError(f"--ad {A_D:g}: the diffuser area ratio A_D must be in (0, 1)")
-    if T0 < 0.0:
-        raise InputError(f"--t0 {T0:g} R: the total-temperature rise T0 must be >= 0")
-    if not abs(delta) < math.pi / 2:
-        raise InputError(f"--delta {math.degrees(delta):g} deg: must be within (-90, 90) deg")
-    if not abs(alpha) < math.pi / 2:
-        raise InputError(f"--alpha {math.degrees(alpha):g} deg: must be within (-90, 90) deg")
-    return replace(nominal, freestream=fs, alpha=alpha, controls=Controls(delta, A_D, T0))
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="Trim and linearisation of air-breathing hypersonic vehicles "
                      "(Chavez & Schmidt 1994 model) on CasADi.")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-
-    from hsv_casadi.cli.analysis import add_analysis_commands
-
     add_analysis_commands(sub)
-
-    from hsv_casadi.cli.trim import add_trim_commands
-
     add_trim_commands(sub)
-    from hsv_casadi.cli.sweep import add_sweep_commands
-
     add_sweep_commands(sub)
-    from hsv_casadi.cli.export import add_export_command
-
     add_export_command(sub)
     return parser
 
@@ -137,14 +100,7 @@ def _join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
 
 
 #: Exceptions that mean bad input (exit code 2); anything else is a bug and is not disguised.
-INPUT_ERRORS = (InputError, UnitError, ParameterError)
-
-
-def _input_errors() -> tuple[type[Exception], ...]:
-    from hsv_casadi.atmosphere import AtmosphereError
-    from hsv_casadi.case_file import CaseFileError
-
-    return (*INPUT_ERRORS, CaseFileError, AtmosphereError)
+INPUT_ERRORS = (InputError, UnitError, ParameterError, CaseFileError, AtmosphereError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -188,7 +144,7 @@ def _main(argv: Sequence[str] | None) -> int:
     except PhysicsError as exc:
         print(f"{prefix}: no answer: {exc}", file=sys.stderr)
         return 1
-    except _input_errors() as exc:
+    except INPUT_ERRORS as exc:
         print(f"{prefix}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
@@ -198,11 +154,6 @@ def _main(argv: Sequence[str] | None) -> int:
 
 def check_output_path(path: str) -> None:
     """Refuse an --output path that cannot be written, before the computation (exit 2)."""
-    from pathlib import Path
-
-    from hsv_casadi.output.atomic import check_target
-    from hsv_casadi.output.report import SUFFIXES
-
     p = check_target(path, what="--output")
     if p.suffix.lower() not in SUFFIXES:
         raise InputError(f"--output {p}: unknown suffix {Path(path).suffix!r}; use one of {', '.join(SUFFIXES)}")

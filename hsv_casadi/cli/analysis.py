@@ -15,13 +15,30 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_number
+from hsv_casadi.analysis import classify_modes, modal_analysis, paper_coordinates
+from hsv_casadi.analysis.sensitivity import (
+    SCALE_NAMES,
+    LinearFamily,
+    Sensitivity,
+    family_at_trim,
+    force_sensitivity,
+    paper_point_family,
+    scale_vector,
+    trim_operating_point,
+)
+from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, Zero, Zeros, transmission_zeros
+from hsv_casadi.cli.conditions import add_condition_options, flight_condition, trim_spec
+from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.plotting import add_plot_option, check_plot, save_modes_plot, save_zeros_plot
+from hsv_casadi.cli.reports import condition_json, derivatives_report, modes_report, point_json
+from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.errors import InputError
-from hsv_casadi.linearize import LinearModel
-from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.parameters import OperatingPoint, Vehicle
-from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.linearize import LinearModel, linearize
+from hsv_casadi.model import VehicleModel, build_model
+from hsv_casadi.output import Report, format_table
+from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
+from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+from hsv_casadi.trim import TrimPoint, require_converged, trim
 from hsv_casadi.units import parse_quantity
 
 #: Options that make a command trim first (a flight condition).
@@ -35,8 +52,6 @@ _POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "ad": "--ad", "t0": "--t
 
 def add_analysis_point_options(p: argparse.ArgumentParser) -> None:
     """The case point's overrides and the trim's flight-condition and specification options."""
-    from hsv_casadi.cli.trim import add_condition_options
-
     add_condition_options(p)
     g = p.add_argument_group("operating point without a trim (the case's point, overridden; --mach keeps "
                              "P_inf, T_inf and the case's speed of sound)")
@@ -60,9 +75,24 @@ def wants_trim(args: argparse.Namespace) -> bool:
 
 def case_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
     """The case's nominal point with --mach, --alpha, ..., --eta-dot applied (validated)."""
-    from hsv_casadi.cli import operating_point
-
-    point = operating_point(vehicle, args)
+    nominal = vehicle.nominal
+    fs = nominal.freestream
+    if args.mach is not None:
+        fs = fs.with_mach(parse_mach(args.mach))
+    alpha = nominal.alpha if args.alpha is None else parse_quantity(args.alpha, "angle", "deg", what="--alpha")
+    c = nominal.controls
+    delta = c.delta if args.delta is None else parse_quantity(args.delta, "angle", "deg", what="--delta")
+    A_D = c.A_D if args.ad is None else parse_number("--ad", args.ad)
+    T0 = c.T0 if args.t0 is None else parse_quantity(args.t0, "temperature", "R", what="--t0")
+    if not 0.0 < A_D < 1.0:
+        raise InputError(f"--ad {A_D:g}: the diffuser area ratio A_D must be in (0, 1)")
+    if T0 < 0.0:
+        raise InputError(f"--t0 {T0:g} R: the total-temperature rise T0 must be >= 0")
+    if not abs(delta) < math.pi / 2:
+        raise InputError(f"--delta {math.degrees(delta):g} deg: must be within (-90, 90) deg")
+    if not abs(alpha) < math.pi / 2:
+        raise InputError(f"--alpha {math.degrees(alpha):g} deg: must be within (-90, 90) deg")
+    point = replace(nominal, freestream=fs, alpha=alpha, controls=Controls(delta, A_D, T0))
     q = point.q if args.q is None else parse_quantity(args.q, "angular_rate", "deg_per_s", what="--q")
     eta = point.eta if args.eta is None else parse_number("--eta", args.eta)
     eta_dot = point.eta_dot if args.eta_dot is None else parse_number("--eta-dot", args.eta_dot)
@@ -87,8 +117,6 @@ class Where:
                 f"eta = {tp.eta:.4g} (residual {tp.residual_norm:.1e})")
 
     def json(self) -> dict[str, Any]:
-        from hsv_casadi.cli.reports import condition_json, point_json
-
         out: dict[str, Any] = {"operating_point": point_json(self.point)}
         if self.trim is not None:
             out["trim"] = {"flight_condition": condition_json(self.trim.condition), "mode": self.trim.spec.mode,
@@ -98,9 +126,6 @@ class Where:
 
 def resolve(args: argparse.Namespace) -> Where:
     """Trim first when a flight condition is given, else the case's (overridden) point."""
-    from hsv_casadi.analysis.sensitivity import trim_operating_point
-    from hsv_casadi.model import build_model
-
     vehicle = load_vehicle(args.case)
     if not wants_trim(args):
         spec_given = [f"--{d.replace('_', '-')}" for d in _SPEC_DESTS if _given(args, d)]
@@ -113,41 +138,21 @@ def resolve(args: argparse.Namespace) -> Where:
     if overrides:
         raise InputError(f"{', '.join(overrides)}: overrides of the case's point (no trim); at a trim fix a "
                          "variable with --fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
-    from hsv_casadi.cli.trim import flight_condition, trim_spec
-    from hsv_casadi.trim import TrimSession, require_converged, trimmer_for
-
     condition = flight_condition(vehicle, args)
     spec = trim_spec(vehicle, condition, args)
-    model = TrimSession(vehicle).model_for(condition)
-    tp = require_converged(trimmer_for(model).trim(condition, spec))
+    model = build_model(vehicle, freestream=condition.source)
+    tp = require_converged(trim(model, condition, spec))
     return Where(vehicle, model, trim_operating_point(tp), tp)
 
 
 def linear_model(where: Where, kind: str) -> LinearModel:
     """The linear model to analyse, in the paper's coordinates (dtau1 eta, dtau1 eta_dot)."""
-    from hsv_casadi.analysis import paper_coordinates
-    from hsv_casadi.derivatives import stability_derivatives
-    from hsv_casadi.linearize import linearize
-    from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
-
     if kind == "paper":
         return paper_state_space(where.vehicle, stability_derivatives(where.model, where.point))
     if where.trim is None:
         where.model.evaluate(where.point)
         return nonlinear_state_space(where.model, where.point)
     return paper_coordinates(linearize(where.model, where.trim), where.vehicle.elastic.dtau1)
-
-
-def _plot_option(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help=f"also draw {what} as PNG (needs the plot extra: pip install 'hsv-casadi[plot]')")
-
-
-def check_plot(args: argparse.Namespace) -> None:
-    if getattr(args, "plot", None) is not None:
-        from hsv_casadi.plots.figures import check_png
-
-        check_png(args.plot)
 
 
 def _model_option(p: argparse.ArgumentParser) -> None:
@@ -160,9 +165,6 @@ def _model_option(p: argparse.ArgumentParser) -> None:
 
 def cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
     """Table 5 at the case's point, an overridden one, or a trim."""
-    from hsv_casadi.cli.reports import derivatives_report
-    from hsv_casadi.derivatives import stability_derivatives
-
     where = resolve(args)
     report = derivatives_report(where.vehicle, stability_derivatives(where.model, where.point))
     if where.trim is not None:
@@ -183,8 +185,6 @@ def _pole_text(s: complex) -> str:
 
 def classification_table(lin: LinearModel) -> tuple[str, list[dict[str, Any]]]:
     """The classified modes as a table and as JSON rows."""
-    from hsv_casadi.analysis import classify_modes, modal_analysis
-
     cls = classify_modes(lin)
     plain = modal_analysis(lin)
     number = {complex(m.eigenvalue): i for i, m in enumerate(plain, 1)}
@@ -206,17 +206,7 @@ def classification_table(lin: LinearModel) -> tuple[str, list[dict[str, Any]]]:
     return format_table(header, body), rows
 
 
-def modes_figure_for(lin: LinearModel, title: str, zeros: Any = None) -> Any:
-    from hsv_casadi.analysis import classify_modes, modal_analysis
-    from hsv_casadi.plots.modes import modes_figure
-
-    return modes_figure(classify_modes(lin), modal_analysis(lin)[0].display_units, title=title, zeros=zeros)
-
-
 def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.analysis import modal_analysis
-    from hsv_casadi.cli.reports import modes_report
-
     check_plot(args)
     where = resolve(args)
     lin = linear_model(where, args.model)
@@ -228,9 +218,7 @@ def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
     report.payload["classified_modes"] = rows
     report.payload.update(where.json())
     if args.plot is not None:
-        from hsv_casadi.plots.figures import save_png
-
-        save_png(modes_figure_for(lin, f"{where.vehicle.name}: {lin.description}; {where.describe()}"), args.plot)
+        save_modes_plot(args.plot, lin, f"{where.vehicle.name}: {lin.description}; {where.describe()}")
     return report, 0
 
 
@@ -261,14 +249,14 @@ def _station(args: argparse.Namespace) -> float | None:
     return parse_quantity(args.station, "length", "ft", what="--station")
 
 
-def zero_rows(zeros: Any) -> list[dict[str, Any]]:
+def zero_rows(zeros: Zeros) -> list[dict[str, Any]]:
     return [{"real_rad_per_s": z.value.real, "imag_rad_per_s": z.value.imag, "abs_rad_per_s": abs(z.value),
              "damping_ratio": (-z.value.real / abs(z.value)) if z.value != 0 else None,
              "right_half_plane": z.right_half_plane, "cancels_pole": z.cancels_pole, "at_origin": z.at_origin}
             for z in zeros.zeros]
 
 
-def _zero_flags(z: Any) -> str:
+def _zero_flags(z: Zero) -> str:
     flags = []
     if z.at_origin:
         flags.append("at the origin")
@@ -280,9 +268,6 @@ def _zero_flags(z: Any) -> str:
 
 
 def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.analysis import classify_modes
-    from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, transmission_zeros
-
     check_plot(args)
     where = resolve(args)
     lin = linear_model(where, args.model)
@@ -319,13 +304,9 @@ def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
                "zero_unit": "rad/s", "channels": payload_channels,
                "poles": [[s.real, s.imag] for s in lin.eigenvalues()]}
     if args.plot is not None:
-        from hsv_casadi.plots.figures import save_png
-        from hsv_casadi.plots.modes import zeros_figure
-
         if len(results) != 1:
             raise InputError("--plot draws one channel; choose it with --input and --output-signal")
-        save_png(zeros_figure(classify_modes(lin), results[0], title=f"{results[0].channel}: {lin.description}"),
-                 args.plot)
+        save_zeros_plot(args.plot, lin, results[0], f"{results[0].channel}: {lin.description}")
     return Report("\n".join(parts), payload, ["channel", "real_rad_per_s", "imag_rad_per_s", "abs_rad_per_s",
                                               "right_half_plane", "cancels_pole"], csv_rows), 0
 
@@ -333,8 +314,6 @@ def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
 # --- sensitivity ----------------------------------------------------------------------------
 
 def parse_scales(texts: list[str]) -> dict[str, float]:
-    from hsv_casadi.analysis.sensitivity import SCALE_NAMES
-
     out: dict[str, float] = {}
     for text in texts:
         if "=" not in text:
@@ -351,9 +330,7 @@ def parse_scales(texts: list[str]) -> dict[str, float]:
     return out
 
 
-def family_for(where: Where, kind: str, retrim: bool) -> Any:
-    from hsv_casadi.analysis.sensitivity import family_at_trim, paper_point_family
-
+def family_for(where: Where, kind: str, retrim: bool) -> LinearFamily:
     if where.trim is None:
         if retrim:
             raise InputError("--retrim re-trims at the scaled forces: give a flight condition to trim at "
@@ -362,7 +339,7 @@ def family_for(where: Where, kind: str, retrim: bool) -> Any:
     return family_at_trim(where.model, where.trim, kind=kind, retrim=retrim)
 
 
-def sensitivity_table(result: Any) -> str:
+def sensitivity_table(result: Sensitivity) -> str:
     body = [[r.quantity, r.unit, r.nominal, r.scaled, _fmt(r.change_percent, "{:+.3f}"),
              _fmt(r.first_order_percent, "{:+.3f}")] for r in result.rows]
     return format_table(["quantity", "unit", "nominal", "scaled", "change [%]", "first order (AD) [%]"], body,
@@ -370,8 +347,6 @@ def sensitivity_table(result: Any) -> str:
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.analysis.sensitivity import SCALE_NAMES, force_sensitivity, scale_vector
-
     scales = parse_scales(args.scale)
     if not scales:
         raise InputError("give at least one --scale PART=FACTOR (e.g. --scale aero=0.9)")
@@ -390,7 +365,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
         "percent of the nominal value (a pole's magnitude for a real pole)",
         "frequencies: sqrt(|s1 s2|) of each pair (= omega_n for a complex pair)", "",
         sensitivity_table(res)])
-    payload = {"case": v.name, "scales": dict(zip(SCALE_NAMES, map(float, k))), "model": res.description,
+    payload = {"case": v.name, "scales": dict(zip(SCALE_NAMES, map(float, k), strict=True)), "model": res.description,
                "retrim": res.retrim, **where.json(), "rows": [r.as_dict for r in res.rows],
                "eigenvalues": [[s.real, s.imag] for s in res.eigenvalues],
                "scaled_eigenvalues": [[s.real, s.imag] for s in res.scaled_eigenvalues],
@@ -403,7 +378,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
 # --- report ---------------------------------------------------------------------------------
 
 def cmd_report(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.plots.report import write_report
+    from hsv_casadi.plots.report import write_report  # the plot extra (see cli.plotting)
 
     directory = Path(args.directory)
     if not directory.is_dir():
@@ -436,7 +411,7 @@ def add_analysis_commands(sub: Any) -> None:
     add_case_option(m)
     add_analysis_point_options(m)
     _model_option(m)
-    _plot_option(m, "the pole map and one eigenvector bar chart per mode (like Fig. 6)")
+    add_plot_option(m, "the pole map and one eigenvector bar chart per mode (like Fig. 6)")
     add_output_options(m, suffixes=".json, .csv, .npz, .mat")
     m.set_defaults(handler=cmd_modes)
 
@@ -448,7 +423,7 @@ def add_analysis_commands(sub: Any) -> None:
     add_analysis_point_options(z)
     _model_option(z)
     _channel_options(z, "")
-    _plot_option(z, "the pole-zero map of the channel")
+    add_plot_option(z, "the pole-zero map of the channel")
     add_output_options(z, suffixes=".json, .csv")
     z.set_defaults(handler=cmd_zeros)
 
@@ -480,12 +455,4 @@ def add_analysis_commands(sub: Any) -> None:
     r.set_defaults(handler=cmd_report, output=None)
 
 
-def trim_plot(args: argparse.Namespace, lin: LinearModel | None, vehicle: Vehicle, title: str) -> None:
-    """``trim --plot``: the modes figure of the linearisation at the trim."""
-    if args.plot is None or lin is None:
-        return
-    from hsv_casadi.analysis import paper_coordinates
-    from hsv_casadi.plots.figures import save_png
-
-    save_png(modes_figure_for(paper_coordinates(lin, vehicle.elastic.dtau1), title), args.plot)
-
+__all__ = ["add_analysis_commands"]

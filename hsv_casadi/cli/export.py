@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from hsv_casadi.cli.conditions import add_condition_options, solve_trim
 from hsv_casadi.cli.options import add_case_option
-from hsv_casadi.cli.trim import add_condition_options
 from hsv_casadi.errors import InputError
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.units import parse_quantity
@@ -35,7 +35,6 @@ def _check_sample_time(model: Any, tp: Any, dt: float) -> None:
 
 def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.cli.reports import trim_report
-    from hsv_casadi.cli.trim import _solve
     from hsv_casadi.mpc.export import check_directory, export
 
     if args.output is None:
@@ -44,7 +43,7 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     dt = parse_quantity(args.dt, "time", "s", what="--dt")
     if not dt > 0.0:
         raise InputError(f"--dt {args.dt}: the sample time must be > 0 s")
-    vehicle, model, tp = _solve(args)
+    vehicle, model, tp = solve_trim(args)
     if not tp.converged:
         report = trim_report(vehicle, tp, None)
         report.error = f"no trim to export about: {tp.message}"

@@ -6,7 +6,9 @@ import argparse
 import math
 from collections.abc import Sequence
 
+from hsv_casadi.case_file import DEFAULT_CASE, load_case
 from hsv_casadi.errors import InputError
+from hsv_casadi.flight import check_mach
 from hsv_casadi.parameters import Vehicle
 
 
@@ -24,8 +26,6 @@ def parse_number(flag: str, text: str) -> float:
 
 
 def parse_mach(text: str) -> float:
-    from hsv_casadi.flight import check_mach
-
     value = parse_number("--mach", text)
     check_mach(value, what="--mach")
     return value
@@ -44,6 +44,4 @@ def add_output_options(p: argparse.ArgumentParser, formats: Sequence[str] = ("ta
 
 
 def load_vehicle(case: str | None) -> Vehicle:
-    from hsv_casadi.case_file import DEFAULT_CASE, load_case
-
     return load_case(DEFAULT_CASE if case is None else case)

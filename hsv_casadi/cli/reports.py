@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from hsv_casadi.analysis import Mode
+from hsv_casadi.analysis import Mode, modal_analysis
 from hsv_casadi.derivatives import Derivatives
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, sorted_eigenvalues
@@ -316,7 +316,6 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
         payload["reason"] = tp.message
         report_error = tp.message
     if lin is not None:
-        from hsv_casadi.analysis import modal_analysis
 
         eig = sorted_eigenvalues(lin.A)
         parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian"

@@ -13,19 +13,21 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from hsv_casadi.case_file import DEFAULT_CASE
+from hsv_casadi.cli.conditions import cli_wording
 from hsv_casadi.cli.options import add_case_option, load_vehicle
-from hsv_casadi.cli.trim import cli_wording
 from hsv_casadi.errors import InputError, Interrupted
-from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.output import Report, format_table
+from hsv_casadi.sweep import dataset, make_spec, runner
+from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
+from hsv_casadi.sweep.store import CheckpointStore
 
 _POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
 
 
-def _spec(args: argparse.Namespace) -> Any:
-    from hsv_casadi.case_file import DEFAULT_CASE
-    from hsv_casadi.sweep import make_spec
-
+def _spec(args: argparse.Namespace) -> SweepSpec:
     vehicle = load_vehicle(args.case)
     mach = parse_range(args.mach, None, "-", what="--mach")
     altitude = parse_range(args.altitude, "length", "ft", what="--altitude")
@@ -76,11 +78,6 @@ def _spec(args: argparse.Namespace) -> Any:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
-    import numpy as np
-
-    from hsv_casadi.sweep import dataset, runner
-    from hsv_casadi.sweep.store import CheckpointStore
-
     spec = _spec(args)
     dataset.require_extra(Path(args.sweep_output).suffix.lower())
     dataset.check_output(args.sweep_output)
@@ -112,8 +109,8 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     kinds, counts = np.unique(status, return_counts=True)
     good = "converged" if spec.mode == "trim" else "valid"
     n_good = int(np.sum(status == good))
-    rows = [[str(k), int(c)] for k, c in zip(kinds, counts)]
-    grid = " x ".join(f"{d} {n}" for d, n in zip(spec.dims(), spec.shape))
+    rows = [[str(k), int(c)] for k, c in zip(kinds, counts, strict=True)]
+    grid = " x ".join(f"{d} {n}" for d, n in zip(spec.dims(), spec.shape, strict=True))
     table = "\n".join([
         f"{spec.mode} sweep of {spec.case}: {spec.size} points ({grid})",
         f"{n_good} of {spec.size} {good}" + (f"; resumed from {resumed} checkpointed chunks" if resumed else ""),
@@ -127,7 +124,7 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
 
 
 def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.plots.envelope import plot_envelope
+    from hsv_casadi.plots.envelope import plot_envelope  # the plot extra (see cli.plotting)
 
     path = plot_envelope(args.input, args.what, args.plot_output)
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0

@@ -75,7 +75,7 @@ def _signature(fn: ca.Function) -> dict[str, Any]:
 
 def _manifest(model: VehicleModel, point: TrimPoint, dt: float, fmt: str, fns: dict[str, ca.Function],
               substeps: int) -> dict[str, Any]:
-    from hsv_casadi import __version__
+    from hsv_casadi.version import __version__
 
     return {
         "format": fmt,
@@ -186,9 +186,9 @@ def _write_mat(tmp: Path, data: dict[str, Any]) -> list[str]:
 
 
 def _finite(obj: Any) -> Any:
-    from hsv_casadi.output.report import _jsonable
+    from hsv_casadi.output.report import jsonable
 
-    return _jsonable(obj)
+    return jsonable(obj)
 
 
 def check_directory(directory: str | os.PathLike[str]) -> Path:

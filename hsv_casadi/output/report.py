@@ -36,7 +36,7 @@ class Report:
     error: str = ""  #: one-line reason printed on stderr when the command has no answer (exit 1)
 
     def json_text(self) -> str:
-        return json.dumps(_jsonable(self.payload), indent=2, allow_nan=False) + "\n"
+        return json.dumps(jsonable(self.payload), indent=2, allow_nan=False) + "\n"
 
     def csv_text(self) -> str:
         if not self.csv_rows:
@@ -80,7 +80,7 @@ class Report:
                 with open(tmp, "wb") as fh:
                     np.savez(fh, **self.arrays)  # type: ignore[arg-type]  # numpy stub: **kwds could be allow_pickle
             else:
-                from scipy.io import savemat
+                from scipy.io import savemat  # 50 ms to import: kept off every CLI start (--help)
 
                 # string arrays as cell arrays of char (MATLAB cellstr), not space-padded char matrices
                 savemat(tmp, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
@@ -89,14 +89,14 @@ class Report:
         return write_atomic(p, dump)
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
     """Plain JSON types; non-finite floats become null (never NaN in JSON)."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)
         return v if math.isfinite(v) else None
@@ -111,8 +111,13 @@ def format_table(header: list[str], rows: list[list[Any]], *, floatfmt: str = "{
     """A plain aligned text table (right-aligned numbers)."""
     cells = [[c if isinstance(c, str) else floatfmt.format(c) for c in row] for row in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)]
-    lines = ["  ".join(h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(header, widths)))]
+    lines = ["  ".join(h.ljust(w) if i == 0 else h.rjust(w)
+                       for i, (h, w) in enumerate(zip(header, widths, strict=True)))]
     lines.append("  ".join("-" * w for w in widths))
     for r in cells:
-        lines.append("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        lines.append("  ".join(c.ljust(w) if i == 0 else c.rjust(w)
+                               for i, (c, w) in enumerate(zip(r, widths, strict=True))))
     return "\n".join(lines)
+
+
+__all__ = ["SUFFIXES", "Report", "format_table", "jsonable"]

@@ -65,7 +65,7 @@ def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True
     import casadi
     import xarray as xr
 
-    from hsv_casadi import __version__
+    from hsv_casadi.version import __version__
 
     dims = spec.dims()
     shape = spec.shape

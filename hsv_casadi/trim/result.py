@@ -200,4 +200,4 @@ def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition
 
 
 __all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "bound_margins", "classify",
-           "margin_definitions", "margin_names", "margin_units"]
+           "margin_definitions", "margin_info", "margin_names", "margin_units"]
