@@ -16,18 +16,24 @@ only where the model's ``constraints`` Function is >= 0 (docs/conventions.md, "V
 from hsv_casadi.analysis import ClassifiedMode, Mode, ModeClassification, classify_modes, modal_analysis
 from hsv_casadi.analysis.sensitivity import Sensitivity, family_at_trim, force_sensitivity, paper_point_family
 from hsv_casadi.analysis.zeros import Zeros, transmission_zeros
-from hsv_casadi.atmosphere import AtmosphereError
-from hsv_casadi.case_file import CaseFileError, list_cases, load_case
+from hsv_casadi.case_file import list_cases, load_case
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
-from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
+from hsv_casadi.errors import (
+    AtmosphereError,
+    CaseFileError,
+    FreestreamModeError,
+    InputError,
+    ParameterError,
+    PhysicsError,
+    UnitError,
+)
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, ParameterError, Vehicle
+from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimPoint, TrimSpec, require_converged, steady_spec, trim
-from hsv_casadi.units import UnitError
 from hsv_casadi.version import __version__
 
 __all__ = [

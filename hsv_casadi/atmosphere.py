@@ -47,6 +47,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.errors import AtmosphereError
 from hsv_casadi.units import FT_PER_M, PSF_PER_PA, RANKINE_PER_KELVIN
 
 # --- constants of the standard, in internal units -----------------------------------------------
@@ -88,10 +89,6 @@ _FT_PER_KM = 1000.0 * FT_PER_M
 #: atmosphere); beyond these the values are held.  Geopotential ft.
 _H_CONTINUE_LOW_FT = -5.0 * _FT_PER_KM
 _H_CONTINUE_HIGH_FT = 100.0 * _FT_PER_KM
-
-
-class AtmosphereError(ValueError):
-    """An altitude outside the range of the standard atmosphere; the message names it and the range."""
 
 
 @dataclass(frozen=True)
@@ -240,12 +237,12 @@ def check_altitude(h_ft: float) -> None:
     if not math.isfinite(h):
         raise AtmosphereError(
             f"altitude h = {h!r} ft ({km:.9g} km) is not a finite number; the U.S. Standard "
-            f"Atmosphere 1976 is evaluated for {_range_text()}"
+            f"Atmosphere 1976 is evaluated for {_range_text()}", argument="altitude"
         )
     if h < H_MIN_FT or h > H_MAX_FT:
         raise AtmosphereError(
             f"altitude h = {h!r} ft ({km:.9g} km) is outside the valid range {_range_text()} "
-            "of the U.S. Standard Atmosphere 1976"
+            "of the U.S. Standard Atmosphere 1976", argument="altitude"
         )
 
 

@@ -27,6 +27,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
+from hsv_casadi.errors import CaseFileError, ParameterError
 from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
@@ -37,12 +38,11 @@ from hsv_casadi.parameters import (
     Limits,
     MassProperties,
     OperatingPoint,
-    ParameterError,
     Vehicle,
 )
 from hsv_casadi.units import INTERNAL_UNIT, UNITS, from_internal, to_internal, units_of
 
-__all__ = ["DEFAULT_CASE", "CaseFileError", "list_cases", "load_case"]
+__all__ = ["DEFAULT_CASE", "list_cases", "load_case"]
 
 DEFAULT_CASE = "chavez_schmidt_1994"
 
@@ -57,10 +57,6 @@ FREESTREAM_TOLERANCE = 0.02
 _REPO_ROOT = Path(__file__).resolve().parent.parent
 _DIMENSIONLESS = "dimensionless"
 _T = TypeVar("_T")
-
-
-class CaseFileError(ValueError):
-    """A case file that cannot be found, read or turned into a valid vehicle (one-line message)."""
 
 
 @dataclass(frozen=True)
@@ -203,11 +199,13 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[Traversable, str]:
     if is_path:
         path = Path(text)
         if not path.is_file():
-            raise CaseFileError(f"case file {text} not found (or not a file); available cases: {available}")
+            raise CaseFileError(f"case file {text} not found (or not a file); available cases: {available}",
+                                argument="name_or_path")
         return path, path.stem
     candidate = _case_dir() / f"{text}.toml"
     if not candidate.is_file():
-        raise CaseFileError(f"no case named {text!r} in {_case_dir()}; available cases: {available}")
+        raise CaseFileError(f"no case named {text!r} in {_case_dir()}; available cases: {available}",
+                            argument="name_or_path")
     return candidate, text
 
 
@@ -240,8 +238,9 @@ class _CaseReader:
         self.label = label
         self.document = document
 
-    def error(self, message: str) -> CaseFileError:
-        return CaseFileError(f"{self.label}: {message}")
+    def error(self, message: str, argument: str | None = None) -> CaseFileError:
+        """``message`` about this file; ``argument`` the key (``table.key``) it concerns, if one."""
+        return CaseFileError(f"{self.label}: {message}", argument=argument)
 
     def vehicle(self, name: str) -> Vehicle:
         self._check_tables()
@@ -278,21 +277,22 @@ class _CaseReader:
         known = ["source", *_SCHEMA]
         for name, value in self.document.items():
             if name not in known:
-                raise self.error(f"unknown table [{name}]{_suggest(name, known, '[{}]')}")
+                raise self.error(f"unknown table [{name}]{_suggest(name, known, '[{}]')}", argument=name)
             if not isinstance(value, dict):
-                raise self.error(f"{name} = {value!r}: expected a table [{name}]")
+                raise self.error(f"{name} = {value!r}: expected a table [{name}]", argument=name)
         for name in known:
             if name not in self.document and name not in _OPTIONAL_TABLES:
-                raise self.error(f"missing table [{name}]")
+                raise self.error(f"missing table [{name}]", argument=name)
 
     def _source(self) -> tuple[tuple[str, str], ...]:
         """The [source] table as (key, value) string pairs; ``citation`` is required."""
         source = self.document["source"]
         if "citation" not in source:
-            raise self.error("missing key source.citation (the publication the case comes from)")
+            raise self.error("missing key source.citation (the publication the case comes from)",
+                             argument="source.citation")
         for key, value in source.items():
             if isinstance(value, bool) or not isinstance(value, (str, int)):
-                raise self.error(f"source.{key} = {value!r}: expected a string")
+                raise self.error(f"source.{key} = {value!r}: expected a string", argument=f"source.{key}")
         return tuple((key, str(value)) for key, value in source.items())
 
     def _table(self, table: str) -> dict[str, _Given]:
@@ -304,11 +304,12 @@ class _CaseReader:
             spec = self._match(table, key, raw)
             if spec.field in given:
                 raise self.error(f"{table}.{given[spec.field].key} and {table}.{key} both set "
-                                 f"{table}.{spec.stem}; keep one")
+                                 f"{table}.{spec.stem}; keep one", argument=f"{table}.{key}")
             given[spec.field] = _Given(key, raw, self._value(table, key, raw, spec))
         for spec in keys:
             if spec.required and spec.field not in given:
-                raise self.error(f"missing key {table}.{spec.stem} ({spec.describe()})")
+                raise self.error(f"missing key {table}.{spec.stem} ({spec.describe()})",
+                                 argument=f"{table}.{spec.stem}")
         return given
 
     def _match(self, table: str, key: str, raw: Any) -> _Key:
@@ -318,7 +319,7 @@ class _CaseReader:
                 return spec
             if key == spec.stem:
                 raise self.error(f"{table}.{key} = {raw!r} has no unit suffix; {spec.stem} is "
-                                 f"{spec.describe()}")
+                                 f"{spec.describe()}", argument=f"{table}.{key}")
             if key in spec.spellings():
                 return spec
         for spec in _SCHEMA[table]:
@@ -326,24 +327,25 @@ class _CaseReader:
             if spec.dimension != _DIMENSIONLESS and suffix != key and suffix in UNITS:
                 dimension = UNITS[suffix][0].replace("_", " ")
                 raise self.error(f"{table}.{key} = {raw!r}: {suffix!r} is a unit of {dimension}, but "
-                                 f"{spec.stem} is {spec.describe()}")
+                                 f"{spec.stem} is {spec.describe()}", argument=f"{table}.{key}")
         spellings = [s for spec in _SCHEMA[table] for s in spec.spellings()]
-        raise self.error(f"unknown key {table}.{key}{_suggest(key, spellings, table + '.{}')}")
+        raise self.error(f"unknown key {table}.{key}{_suggest(key, spellings, table + '.{}')}",
+                         argument=f"{table}.{key}")
 
     def _value(self, table: str, key: str, raw: Any, spec: _Key) -> float:
         """``raw`` in internal units, after checking that it is a finite number."""
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             hint = " (the unit belongs in the key)" if isinstance(raw, str) else ""
-            raise self.error(f"{table}.{key} = {raw!r}: expected a number{hint}")
+            raise self.error(f"{table}.{key} = {raw!r}: expected a number{hint}", argument=f"{table}.{key}")
         if not math.isfinite(raw):
-            raise self.error(f"{table}.{key} = {raw!r}: expected a finite number")
+            raise self.error(f"{table}.{key} = {raw!r}: expected a finite number", argument=f"{table}.{key}")
         if spec.dimension == _DIMENSIONLESS:
             return float(raw)
         unit = key.removeprefix(spec.stem + "_")
-        value = to_internal(raw, unit, spec.dimension, what=f"{table}.{key}")
+        value = to_internal(raw, unit, spec.dimension, what=f"{table}.{key}")  # a UnitError names the key
         if not math.isfinite(value):
             raise self.error(f"{table}.{key} = {raw!r}: too large, {value} "
-                             f"{INTERNAL_UNIT[spec.dimension]} in internal units")
+                             f"{INTERNAL_UNIT[spec.dimension]} in internal units", argument=f"{table}.{key}")
         return value
 
     # -- validation ----------------------------------------------------------------------------
@@ -358,16 +360,18 @@ class _CaseReader:
             raise self._parameter_error(table, given, exc) from exc
 
     def _parameter_error(self, table: str, given: dict[str, _Given], exc: ParameterError) -> CaseFileError:
-        """Rename ``geometry.tau1 = ...`` to ``geometry.forebody_angle_deg = 95.0: ...``."""
-        name, _, detail = str(exc).partition(" = ")
+        """Rename ``geometry.tau1 = ...`` to ``geometry.forebody_angle_deg = 95.0: ...`` (from the
+        error's ``argument``, the dataclass field, and its ``reason``)."""
+        name, detail = exc.argument or "", exc.reason
         field = name.removeprefix(f"{table}.") if table != "nominal" else name
         spec = next((s for s in _SCHEMA[table] if s.field == field), None)
         if field in given:
             as_written = self._range_as_written(given[field].key, spec, exc)
-            return self.error(f"{table}.{given[field].key} = {given[field].raw!r}: {detail}{as_written}")
+            return self.error(f"{table}.{given[field].key} = {given[field].raw!r}: {detail}{as_written}",
+                              argument=f"{table}.{given[field].key}")
         if spec is not None:
-            return self.error(f"{table}.{spec.stem} (not set, default) = {detail}")
-        return self.error(f"[{table}]: {exc}")
+            return self.error(f"{table}.{spec.stem} (not set, default) = {detail}", argument=f"{table}.{spec.stem}")
+        return self.error(f"[{table}]: {exc}", argument=table)
 
     @staticmethod
     def _range_as_written(key: str, spec: _Key | None, exc: ParameterError) -> str:
@@ -391,7 +395,7 @@ class _CaseReader:
                 raise self.error(
                     f"geometry.{l1.key} + geometry.{l2.key} = {total:g} {ft} does not close with "
                     f"geometry.{given['length'].key} = {given['length'].raw!r} "
-                    f"(L1 + L2 must equal L within {CLOSURE_TOLERANCE:.1%})")
+                    f"(L1 + L2 must equal L within {CLOSURE_TOLERANCE:.1%})", argument=f"geometry.{l1.key}")
         for field in ("height", "L1", "L2"):
             if field not in given:
                 continue
@@ -401,7 +405,7 @@ class _CaseReader:
                 raise self.error(
                     f"geometry.{printed.key} = {printed.raw!r} differs by {relative:.3%} from "
                     f"{derived:.7g} {ft}, derived from length, forebody_angle and afterbody_angle "
-                    f"(allowed {CLOSURE_TOLERANCE:.1%})")
+                    f"(allowed {CLOSURE_TOLERANCE:.1%})", argument=f"geometry.{printed.key}")
 
 
     def _check_freestream(self, fs: Freestream, gas: Gas, given: dict[str, _Given], gas_in: dict[str, _Given]
@@ -417,7 +421,8 @@ class _CaseReader:
                 f"{key('freestream', given, 'velocity')} contradicts {key('freestream', given, 'mach')} and "
                 f"{key('freestream', given, 'temperature')}: M sqrt(gamma R T) = {speed:.6g} ft/s with "
                 f"{key('gas', gas_in, 'gamma')} and {key('gas', gas_in, 'R')}, a difference of {relative:.1%} "
-                f"(allowed {FREESTREAM_TOLERANCE:.0%})")
+                f"(allowed {FREESTREAM_TOLERANCE:.0%})",
+                argument=f"freestream.{given['velocity'].key}" if "velocity" in given else "freestream.velocity")
 
 
 def _suggest(word: str, choices: list[str], template: str) -> str:

@@ -12,24 +12,14 @@ import math
 import numbers
 from dataclasses import dataclass, field
 
-
-class ParameterError(ValueError):
-    """A parameter outside its physical range; the message names it and the range.
-
-    ``field``, ``value``, ``low``, ``high`` and ``unit`` (internal) let a caller restate the
-    range in the units the user wrote (the case-file loader does).
-    """
-
-    def __init__(self, message: str, field: str = "", value: float | None = None, low: float | None = None,
-                 high: float | None = None, unit: str = "") -> None:
-        super().__init__(message)
-        self.field, self.value, self.low, self.high, self.unit = field, value, low, high, unit
+from hsv_casadi.errors import ParameterError
 
 
 def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
            low_open: bool = True, high_open: bool = True, unit: str = "") -> None:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ParameterError(f"{name} = {value!r}: must be a finite number")
+        reason = f"{value!r}: must be a finite number"
+        raise ParameterError(f"{name} = {reason}", argument=name, reason=reason)
     value = float(value)
     bad_low = low is not None and (value <= low if low_open else value < low)
     bad_high = high is not None and (value >= high if high_open else value > high)
@@ -38,7 +28,8 @@ def _check(name: str, value: float, *, low: float | None = None, high: float | N
         hi = ")" if high_open else "]"
         rng = f"{lo}{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}{hi}"
         u = f" {unit}" if unit else ""
-        raise ParameterError(f"{name} = {value:g}{u} is outside the allowed range {rng}{u}", field=name,
+        reason = f"{value:g}{u} is outside the allowed range {rng}{u}"
+        raise ParameterError(f"{name} = {reason}", argument=name, reason=reason,
                              value=value, low=low, high=high, unit=unit)
 
 
@@ -261,8 +252,8 @@ class Limits:
             lo, hi = getattr(self, lower), getattr(self, upper)
             if not lo < hi:
                 u = "" if lower == "A_D_min" else " rad"
-                raise ParameterError(f"limits.{upper} = {hi:g}{u} must be greater than limits.{lower} = {lo:g}{u}",
-                                     field=f"limits.{upper}", value=hi)
+                reason = f"{hi:g}{u} must be greater than limits.{lower} = {lo:g}{u}"
+                raise ParameterError(f"limits.{upper} = {reason}", argument=f"limits.{upper}", reason=reason, value=hi)
         _check("limits.T0_max", self.T0_max, low=0.0, unit="R")
         _check("limits.eta_max", self.eta_max, low=0.0)
         _check("limits.theta_L_min", self.theta_L_min, low=0.0, low_open=False, high=math.pi / 2, unit="rad")

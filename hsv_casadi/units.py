@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 import re
 
+from hsv_casadi.errors import UnitError
+
 FT_PER_M = 1.0 / 0.3048
 SLUG_PER_KG = 1.0 / 14.59390293720636
 LBF_PER_N = 1.0 / 4.4482216152605
@@ -94,10 +96,6 @@ ALIASES: dict[str, str] = {
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)?\s*$")
 
 
-class UnitError(ValueError):
-    """A value whose unit is missing, unknown or of the wrong dimension."""
-
-
 def _a(word: str) -> str:
     return ("an " if word[:1] in "aeiou" else "a ") + word
 
@@ -107,26 +105,31 @@ def units_of(dimension: str) -> list[str]:
     return [u for u, (d, _) in UNITS.items() if d == dimension]
 
 
-def factor(unit: str, dimension: str, *, what: str = "value") -> float:
-    """Factor that converts ``unit`` to the internal unit of ``dimension``."""
+def factor(unit: str, dimension: str, *, what: str = "value", argument: str | None = None) -> float:
+    """Factor that converts ``unit`` to the internal unit of ``dimension``.
+
+    A UnitError's message starts with ``what``; its ``argument`` is ``argument`` (default: ``what``).
+    """
+    argument = what if argument is None else argument
     unit = ALIASES.get(unit, unit)
     if unit not in UNITS:
         raise UnitError(
             f"{what}: unknown unit {unit!r}; {_a(dimension.replace('_', ' '))} takes "
-            + ", ".join(units_of(dimension))
+            + ", ".join(units_of(dimension)), argument=argument
         )
     dim, fac = UNITS[unit]
     if dim != dimension:
         raise UnitError(
             f"{what}: unit {unit!r} is {_a(dim.replace('_', ' '))}, not "
-            f"{_a(dimension.replace('_', ' '))} ({', '.join(units_of(dimension))})"
+            f"{_a(dimension.replace('_', ' '))} ({', '.join(units_of(dimension))})", argument=argument
         )
     return fac
 
 
-def to_internal(value: float, unit: str, dimension: str, *, what: str = "value") -> float:
+def to_internal(value: float, unit: str, dimension: str, *, what: str = "value",
+                argument: str | None = None) -> float:
     """``value`` in ``unit`` expressed in the internal unit of ``dimension``."""
-    return float(value) * factor(unit, dimension, what=what)
+    return float(value) * factor(unit, dimension, what=what, argument=argument)
 
 
 def from_internal(value: float, unit: str, dimension: str) -> float:
@@ -143,10 +146,10 @@ def parse_quantity(text: str, dimension: str, default_unit: str, *, what: str = 
     if not match:
         raise UnitError(
             f"{what}: cannot read {text!r} as a number with an optional unit "
-            f"(e.g. 12{default_unit})"
+            f"(e.g. 12{default_unit})", argument=what
         )
     number, unit = match.groups()
-    value = to_internal(float(number), unit or default_unit, dimension, what=f"{what} {text!r}")
+    value = to_internal(float(number), unit or default_unit, dimension, what=f"{what} {text!r}", argument=what)
     if not math.isfinite(value):
-        raise UnitError(f"{what}: {text!r} is not a finite number")
+        raise UnitError(f"{what}: {text!r} is not a finite number", argument=what)
     return value

@@ -23,9 +23,8 @@ from hypothesis import strategies as st
 
 import hsv_casadi as hsv
 import hsv_casadi.cli.analysis as cli_analysis
-from hsv_casadi.atmosphere import AtmosphereError
-from hsv_casadi.case_file import CaseFileError, load_case
-from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.case_file import load_case
+from hsv_casadi.errors import AtmosphereError, CaseFileError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import sorted_eigenvalues
 from hsv_casadi.output import report as report_module

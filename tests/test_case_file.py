@@ -24,7 +24,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hsv_casadi import case_file, units
-from hsv_casadi.case_file import DEFAULT_CASE, CaseFileError, list_cases, load_case
+from hsv_casadi.case_file import DEFAULT_CASE, list_cases, load_case
+from hsv_casadi.errors import CaseFileError
 from hsv_casadi.parameters import Limits, Vehicle
 
 REPO = Path(__file__).resolve().parents[1]

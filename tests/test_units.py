@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hsv_casadi import units
-from hsv_casadi.units import UnitError, from_internal, parse_quantity, to_internal
+from hsv_casadi.errors import UnitError
+from hsv_casadi.units import from_internal, parse_quantity, to_internal
 
 M = 1.0 / 0.3048  # ft per m, the definition of the international foot
 DEG = math.pi / 180.0

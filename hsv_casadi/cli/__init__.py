@@ -18,8 +18,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from hsv_casadi.atmosphere import AtmosphereError
-from hsv_casadi.case_file import CaseFileError
 from hsv_casadi.cli.analysis import add_analysis_commands
 from hsv_casadi.cli.export import add_export_command
 from hsv_casadi.cli.sweep import add_sweep_commands
@@ -27,8 +25,6 @@ from hsv_casadi.cli.trim import add_trim_commands
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.output.atomic import check_target
 from hsv_casadi.output.report import SUFFIXES
-from hsv_casadi.parameters import ParameterError
-from hsv_casadi.units import UnitError
 from hsv_casadi.version import __version__
 
 PROG = "hsv-casadi"
@@ -99,8 +95,9 @@ def _join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
     return out
 
 
-#: Exceptions that mean bad input (exit code 2); anything else is a bug and is not disguised.
-INPUT_ERRORS = (InputError, UnitError, ParameterError, CaseFileError, AtmosphereError)
+#: Exceptions that mean bad input (exit code 2): every error of hsv_casadi.errors' InputError tree;
+#: anything else is a bug and is not disguised.
+INPUT_ERRORS = (InputError,)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
