@@ -76,7 +76,7 @@ class FlightCondition:
     @classmethod
     def from_velocity_altitude(cls, velocity: float, altitude: float) -> FlightCondition:
         if not (math.isfinite(velocity) and velocity > 0.0):
-            raise InputError(f"velocity V = {velocity!r} ft/s: must be a positive finite speed")
+            raise InputError(f"velocity V = {velocity!r} ft/s: must be a positive finite speed", argument="velocity")
         check_altitude(altitude)
         T, P, rho, a = us1976(altitude)
         _check_mach(velocity / a)
@@ -88,7 +88,8 @@ class FlightCondition:
         _check_mach(mach)
         q = dynamic_pressure
         if not (math.isfinite(q) and q > 0.0):
-            raise InputError(f"dynamic pressure q = {q!r} psf: must be a positive finite pressure")
+            raise InputError(f"dynamic pressure q = {q!r} psf: must be a positive finite pressure",
+                             argument="dynamic_pressure")
 
         def excess(h: float) -> float:
             return 0.5 * GAMMA_AIR * us1976(h)[1] * mach**2 / q - 1.0
@@ -99,7 +100,7 @@ class FlightCondition:
             q_hi = 0.5 * GAMMA_AIR * us1976(H_MIN_FT)[1] * mach**2
             raise InputError(
                 f"dynamic pressure q = {q:g} psf at M = {mach:g} is not reached between 0 and 86 km "
-                f"(the atmosphere gives {q_lo:.4g} to {q_hi:.4g} psf at this Mach)")
+                f"(the atmosphere gives {q_lo:.4g} to {q_hi:.4g} psf at this Mach)", argument="dynamic_pressure")
         from scipy.optimize import brentq
 
         h = brentq(excess, H_MIN_FT, H_MAX_FT, xtol=1e-9, rtol=4 * np.finfo(float).eps)
@@ -115,7 +116,8 @@ class FlightCondition:
         for name, value, unit, lo, hi in (("pressure", pressure, "psf", 1e-4, 1e4),
                                           ("temperature", temperature, "R", 50.0, 2000.0)):
             if not (math.isfinite(value) and lo <= value <= hi):
-                raise InputError(f"free-stream {name} = {value!r} {unit}: outside [{lo:g}, {hi:g}] {unit}")
+                raise InputError(f"free-stream {name} = {value!r} {unit}: outside [{lo:g}, {hi:g}] {unit}",
+                                 argument=name)
         if velocity is None:
             velocity = mach * math.sqrt(GAMMA_AIR * R_AIR * temperature)
         check_mach(velocity / math.sqrt(GAMMA_AIR * R_AIR * temperature), what="Mach number from velocity")
@@ -141,7 +143,7 @@ MACH_MAX = 40.0
 def check_mach(mach: float, what: str = "Mach number M") -> None:
     """Bad input (exit 2) unless 0 < M <= MACH_MAX; no answer (exit 1) for subsonic M < 1."""
     if not (math.isfinite(mach) and 0.0 < mach <= MACH_MAX):
-        raise InputError(f"{what} = {mach!r}: the Mach number must be positive and at most {MACH_MAX:g}")
+        raise InputError(f"{what} = {mach!r}: the Mach number must be positive and at most {MACH_MAX:g}", argument=what)
     if mach < 1.0:
         raise PhysicsError(f"{what} = {mach:g}: the Mach number is subsonic, and the SCRAMjet and Newtonian "
                            "models need hypersonic flow", limit="mach")

@@ -80,7 +80,7 @@ class Mode:
 
 def _display(model: LinearModel) -> tuple[np.ndarray, tuple[str, ...]]:
     factors, units = [], []
-    for name, unit in zip(model.states, model.state_units):
+    for name, unit in zip(model.states, model.state_units, strict=True):
         if name in DISPLAY_UNITS:
             u, fac = DISPLAY_UNITS[name]
         elif name in ("eta", "eta_dot"):
@@ -99,7 +99,7 @@ def modal_analysis(model: LinearModel) -> list[Mode]:
     values, vectors = np.linalg.eig(model.A)
     factors, units = _display(model)
     modes = []
-    for s, v in zip(values, vectors.T):
+    for s, v in zip(values, vectors.T, strict=True):
         if s.imag < 0.0:
             continue
         s = complex(s.real, s.imag) if abs(s.imag) > 1e-12 * max(abs(s), 1.0) else complex(s.real, 0.0)
@@ -284,7 +284,7 @@ def paper_coordinates(model: LinearModel, dtau1: float) -> LinearModel:
     s = np.array([dtau1 if n in ("eta", "eta_dot") else 1.0 for n in model.states])
     names = tuple(f"dtau1_{n}" if n in ("eta", "eta_dot") else n for n in model.states)
     units = tuple("rad" if n == "eta" else "rad/s" if n == "eta_dot" else u
-                  for n, u in zip(model.states, model.state_units))
+                  for n, u in zip(model.states, model.state_units, strict=True))
     return LinearModel((s[:, None] * model.A) / s[None, :], s[:, None] * model.B, x0=s * model.x0, u0=model.u0,
                        p=model.p, xdot0=s * model.xdot0, states=names, state_units=units,
                        controls=model.controls, control_units=model.control_units,

@@ -105,7 +105,7 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]
     vec_body = []
-    for j, (name, unit) in enumerate(zip(lin.states, units)):
+    for j, (name, unit) in enumerate(zip(lin.states, units)):  # no modes: no rows (not strict)
         row = [f"{name} [{unit}]"]
         for m in modes:
             v = m.eigenvector[j]
@@ -138,7 +138,7 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
                 "stability": m.stability,
                 "eigenvector": {
                     name: {"re": float(v.real), "im": float(v.imag), "unit": unit}
-                    for name, unit, v in zip(lin.states, m.display_units, m.eigenvector)
+                    for name, unit, v in zip(lin.states, m.display_units, m.eigenvector, strict=True)
                 },
             }
             for m in modes
@@ -338,10 +338,12 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
 
 
 def linear_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel) -> Report:
-    su = [f"{n} [{u}]" for n, u in zip(lin.states, lin.state_units)]
-    cu = [f"{n} [{u}]" for n, u in zip(lin.controls, lin.control_units)]
-    A = format_table(["A: d(row)/dt per", *su], [[s, *row] for s, row in zip(su, lin.A)], floatfmt="{:.5g}")
-    B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B)], floatfmt="{:.5g}")
+    su = [f"{n} [{u}]" for n, u in zip(lin.states, lin.state_units, strict=True)]
+    cu = [f"{n} [{u}]" for n, u in zip(lin.controls, lin.control_units, strict=True)]
+    A = format_table(["A: d(row)/dt per", *su], [[s, *row] for s, row in zip(su, lin.A, strict=True)],
+                     floatfmt="{:.5g}")
+    B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B, strict=True)],
+                     floatfmt="{:.5g}")
     c = tp.condition
     text = "\n".join([
         f"Linear model at the {tp.spec.mode} trim of {vehicle.name}, {c.describe()}: "

@@ -92,36 +92,40 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     targets_in = dict(targets or {})
     free = tuple(free)
     if objective is not None and objective not in OBJECTIVES:
-        raise InputError(f"objective={objective!r}: use one of {', '.join(OBJECTIVES)}")
+        raise InputError(f"objective={objective!r}: use one of {', '.join(OBJECTIVES)}", argument="objective")
     if not (math.isfinite(flight_path) and abs(flight_path) < math.pi / 2):
         raise InputError(f"flight_path={flight_path!r} rad ({math.degrees(flight_path):g} deg): "
-                         "must be within (-90, 90) deg")
+                         "must be within (-90, 90) deg", argument="flight_path")
     for name in fix:
         if name in ("h", "u"):
             raise InputError(f"fix={{{name!r}: ...}}: {name} is set by the flight condition "
-                             f"({'altitude' if name == 'h' else 'speed'}); give it there")
+                             f"({'altitude' if name == 'h' else 'speed'}); give it there", argument="fix", key=name)
         if name not in FIXABLE:
-            raise InputError(f"fix={{{name!r}: ...}}: unknown name; fixable: {', '.join(FIXABLE)}")
+            raise InputError(f"fix={{{name!r}: ...}}: unknown name; fixable: {', '.join(FIXABLE)}",
+                             argument="fix", key=name)
     free_vars = tuple(n for n in free if n in VARIABLES)
     free = tuple(n for n in free if n not in VARIABLES)
     for name in free_vars:
         if name != "q":
             raise InputError(f"free=({name!r},): only q, which steady flight fixes, can be freed"
                              + ("; h and u are the flight condition" if name in ("h", "u") else
-                                f"; {name} is already free unless fix fixes it"))
+                                f"; {name} is already free unless fix fixes it"), argument="free", key=name)
         if load_factor is not None:
-            raise InputError("free=('q',) contradicts load_factor, which sets q")
+            raise InputError("free=('q',) contradicts load_factor, which sets q", argument="free", key="q")
         if "q" in fix:
-            raise InputError("free=('q',) and fix={'q': ...} contradict each other")
+            raise InputError("free=('q',) and fix={'q': ...} contradict each other", argument="free", key="q")
     for name in (*free, *targets_in):
         if name not in CONDITIONS:
             raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)} "
-                             "(and free=('q',) releases the pitch rate)")
+                             "(and free=('q',) releases the pitch rate)",
+                             argument="targets" if name in targets_in else "free", key=name)
     if "speed" in free or "speed" in targets_in:
         raise InputError("the speed is set by the flight condition (its Mach number, velocity or dynamic pressure); "
-                         "it can be neither released nor targeted")
+                         "it can be neither released nor targeted",
+                         argument="targets" if "speed" in targets_in else "free", key="speed")
     if "h_dot" in targets_in and flight_path != 0.0:
-        raise InputError("targets['h_dot'] and flight_path both set the climb rate; give one")
+        raise InputError("targets['h_dot'] and flight_path both set the climb rate; give one",
+                         argument="targets", key="h_dot")
     for name, value in targets_in.items():
         _check_target(name, value, condition.velocity)
 
@@ -130,11 +134,11 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     mode = "level" if flight_path == 0.0 else ("climb" if flight_path > 0 else "descent")
     if load_factor is not None:
         if not (math.isfinite(load_factor) and 0.0 < load_factor <= 10.0):
-            raise InputError(f"load_factor={load_factor!r}: the load factor must be in (0, 10]")
+            raise InputError(f"load_factor={load_factor!r}: the load factor must be in (0, 10]", argument="load_factor")
         q = g * (load_factor - math.cos(flight_path)) / V
         if "q" in fix and not math.isclose(fix["q"], q, rel_tol=1e-12, abs_tol=1e-15):
             raise InputError(f"fix={{'q': ...}} contradicts load_factor={load_factor:g}: the pull-up needs "
-                             f"q = {math.degrees(q):.6g} deg/s")
+                             f"q = {math.degrees(q):.6g} deg/s", argument="fix", key="q")
         fixed["q"] = q
         if q != 0.0:
             mode = "pull-up" if q > 0.0 else "push-over"
@@ -145,13 +149,16 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
         mode = "custom"
     if "q" in fixed and not abs(fixed["q"]) <= Q_MAX:
         raise InputError(f"pitch rate q = {math.degrees(fixed['q']):.6g} deg/s is outside +-{math.degrees(Q_MAX):g} "
-                         "deg/s" + (f" (from load_factor={load_factor:g})" if load_factor is not None else ""))
+                         "deg/s" + (f" (from load_factor={load_factor:g})" if load_factor is not None else ""),
+                         argument="load_factor" if load_factor is not None else "fix",
+                         key=None if load_factor is not None else "q")
 
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}
     for name in free:
         if name not in tg:
-            raise InputError(f"free=({name!r},): this trim does not hold {name}, so there is nothing to release")
+            raise InputError(f"free=({name!r},): this trim does not hold {name}, so there is nothing to release",
+                             argument="free", key=name)
         tg.pop(name)
     tg.update(targets_in)
     if "theta_dot" in tg and "q" in fixed:
@@ -180,7 +187,7 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     if objective is not None and objective != "none" and n_free == len(ordered):
         raise InputError(f"objective={objective!r}: the specification is square (as many conditions as "
                          "unknowns), so there is nothing left to optimize; fix one variable fewer or drop "
-                         "the objective")
+                         "the objective", argument="objective")
     if objective is None:
         objective = "min-control" if n_free > len(ordered) else "none"
     spec = TrimSpec(fixed=fixed, targets=ordered, objective=objective, mode=mode, flight_path=flight_path,
@@ -224,7 +231,8 @@ def _check_target(name: str, value: float, V: float) -> None:
               "eta_dot": ETA_DOT_MAX, "eta_ddot": 1e4}
     unit = CONDITION_UNITS[CONDITIONS.index(name)]
     if not (math.isfinite(value) and abs(value) <= limits[name]):
-        raise InputError(f"targets[{name!r}] = {value:g} {unit}: outside +-{limits[name]:g} {unit}")
+        raise InputError(f"targets[{name!r}] = {value:g} {unit}: outside +-{limits[name]:g} {unit}",
+                         argument="targets", key=name)
 
 
 def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> TrimSpec:
@@ -248,9 +256,9 @@ def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> Tr
         lo, hi, unit = ranges[name]
         if not (math.isfinite(value) and lo <= value <= hi):
             raise InputError(f"fix[{name!r}] = {display_value(value, unit)} is outside the trim limits "
-                             f"[{display_value(lo, unit)}, {display_value(hi, unit)}]")
+                             f"[{display_value(lo, unit)}, {display_value(hi, unit)}]", argument="fix", key=name)
     if spec.objective not in OBJECTIVES:
-        raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}")
+        raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}", argument="objective")
     return count(spec)
 
 
