@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+import hsv_casadi.codegen as codegen
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array, same_arrays
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
@@ -152,8 +153,6 @@ def _batch_evaluator(model: VehicleModel, threads: int, block: int = _BATCH_BLOC
     the model per code-generation switch, thread count and block size.
     ``block=1`` is the single-point path of :func:`jacobian_model`: a few microseconds a call
     instead of the ~50 us of a plain Python call of a casadi Function with numpy arguments."""
-    from hsv_casadi import codegen
-
     return model.derived(("f_jac evaluator", codegen.enabled(), threads, block),
                          lambda: codegen.BlockEvaluator(jacobian_function(model), block=block, threads=threads))
 

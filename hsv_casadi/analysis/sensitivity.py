@@ -30,15 +30,21 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from hsv_casadi.analysis.modes import ModeClassification, _sorted_eig, classify_modes, paper_coordinates
+from hsv_casadi.analysis.modes import (
+    ModeClassification,
+    classify_modes,
+    eigen_decomposition,
+    pair_frequency,
+    paper_coordinates,
+)
 from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, system_pencil, transmission_zeros
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.linearize import LinearModel, jacobian_function
+from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
 from hsv_casadi.model.vehicle import SCALES, VehicleModel
 from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
-from hsv_casadi.statespace import paper_state_space
-from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
+from hsv_casadi.trim import TrimPoint, require_converged, trim
 
 #: Command-line names of the scale factors, in p's order.
 SCALE_NAMES = ("aero", "thrust", "exhaust")
@@ -129,8 +135,6 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
         return np.concatenate([p[:-3], k])
 
     def held(k: np.ndarray) -> LinearModel:
-        from hsv_casadi.linearize import jacobian_model
-
         return paper_coordinates(jacobian_model(model, x, u, p_at(k), description=description), dtau1)
 
     def linear(k: np.ndarray) -> LinearModel:
@@ -152,8 +156,6 @@ def paper_point_family(model: VehicleModel, point: OperatingPoint, *, kind: str 
     """The family at a case operating point (no trim): ``kind`` "paper" (A_ss) or "nonlinear" (graph)."""
     if kind == "paper":
         return paper_family(model.vehicle, stability_derivatives(model, point))
-    from hsv_casadi.statespace import nonlinear_state_space
-
     model.evaluate(point)
     lin = nonlinear_state_space(model, point)
     dtau1 = model.vehicle.elastic.dtau1
@@ -205,7 +207,7 @@ class Sensitivity:
 
 def eigenvalue_derivatives(A: np.ndarray, dA: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(eigenvalues in the documented order, ds_j/dk_i = y_j^H dA_i x_j / (y_j^H x_j), shape (3, n))."""
-    w, vl, vr = _sorted_eig(A)
+    w, vl, vr = eigen_decomposition(A)
     den = np.einsum("ij,ij->j", vl.conj(), vr)
     num = np.einsum("ij,kil,lj->kj", vl.conj(), dA, vr)
     return w, num / den[None, :]
@@ -234,10 +236,9 @@ def _pct(new: float, old: float) -> float:
 
 
 def _pair(s1: complex, s2: complex) -> tuple[float, float]:
-    prod = (s1 * s2).real
-    wn = math.sqrt(abs(prod)) if math.isfinite(prod) else float("nan")
-    zeta = -(s1 + s2).real / (2.0 * wn) if prod > 0.0 else float("nan")
-    return wn, zeta
+    """:func:`~hsv_casadi.analysis.modes.pair_frequency` with NaN for a damping ratio it has not."""
+    wn, zeta = pair_frequency(s1, s2)
+    return wn, math.nan if zeta is None else zeta
 
 
 def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float], *,
@@ -256,7 +257,7 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
     w0, dw = eigenvalue_derivatives(lin0.A, dA)
     cls = classify_modes(lin0)
     w0 = cls.eigenvalues
-    w1 = match(w0, _sorted_eig(lin1.A)[0])
+    w1 = match(w0, eigen_decomposition(lin1.A)[0])
     rows: list[SensitivityRow] = []
     label_of = {i: m.label for m in cls.modes for i in m.indices}
     count: dict[str, int] = {}
@@ -337,9 +338,6 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     """The family at a converged trim: ``kind`` "nonlinear" (exact Jacobian) or "paper" (A_ss from
     the derivatives at the trim's operating point); with ``retrim`` the re-evaluation re-trims
     at the scaled forces (same condition and specification), else the point is held."""
-    from hsv_casadi.linearize import linearize
-    from hsv_casadi.trim import require_converged, trim
-
     require_converged(tp)
     dtau1 = model.vehicle.elastic.dtau1
 

@@ -37,16 +37,16 @@ import casadi as ca
 import numpy as np
 from scipy.io import savemat
 
-from hsv_casadi import __version__
 from hsv_casadi.errors import InputError
 from hsv_casadi.linearize import jacobian_function, linearize
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
 from hsv_casadi.mpc.discretize import check_sample_time, discretize, discretize_linear
 from hsv_casadi.mpc.forms import acados_model
 from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_names
-from hsv_casadi.output.report import _jsonable
+from hsv_casadi.output.report import jsonable
 from hsv_casadi.parameters import case_hash
 from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.version import __version__
 
 Format = Literal["casadi", "c", "acados", "mat"]
 FORMATS = ("casadi", "c", "acados", "mat")
@@ -186,7 +186,7 @@ def _write_mat(tmp: Path, data: dict[str, Any]) -> list[str]:
 
 def _finite(obj: object) -> object:
     """``obj`` as JSON takes it: arrays as lists, non-finite numbers as null."""
-    return _jsonable(obj)
+    return jsonable(obj)
 
 
 def check_directory(directory: str | os.PathLike[str]) -> Path:

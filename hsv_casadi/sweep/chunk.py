@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from hsv_casadi import codegen
+import hsv_casadi.codegen as codegen
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle

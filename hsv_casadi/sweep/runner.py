@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from hsv_casadi import codegen
+import hsv_casadi.codegen as codegen
 from hsv_casadi.errors import InputError
 from hsv_casadi.sweep.chunk import solve_chunk
 from hsv_casadi.sweep.grid import SweepSpec
