@@ -123,10 +123,11 @@ def _index(names: tuple[str, ...], name: str, what: str) -> int:
 
 def sorted_eigenvalues(A: np.ndarray) -> np.ndarray:
     """Eigenvalues of A in the one order used everywhere: by decreasing real part, then by
-    decreasing imaginary part (a pair lists +j first); documented in docs/conventions.md."""
+    decreasing imaginary part (a pair lists +j first); documented in docs/conventions.md.
+    A may be a stack of matrices (..., n, n): each one's eigenvalues are sorted, (..., n)."""
     ev = np.linalg.eigvals(np.asarray(A, dtype=float))
-    order = np.lexsort((-np.round(ev.imag, 12), -np.round(ev.real, 12)))
-    return ev[order]
+    order = np.lexsort((-np.round(ev.imag, 12), -np.round(ev.real, 12)), axis=-1)
+    return np.take_along_axis(ev, order, axis=-1)
 
 
 _JACOBIANS: weakref.WeakKeyDictionary[VehicleModel, ca.Function] = weakref.WeakKeyDictionary()

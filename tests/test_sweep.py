@@ -513,3 +513,34 @@ def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path):
     out = tmp_path / "e.nc"
     assert main(["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out)]) == 2
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+# -- mode frequencies: the classification of hsv_casadi.analysis.modes ------------------------------
+
+def test_the_sweeps_mode_frequencies_are_those_of_the_mode_classification(paper_vehicle, atm_model):
+    """At 20 sampled converged points, each mode variable is the frequency and damping of its
+    class's pair in classify_modes(linearize(trim)) (the `modes` command's), the short period
+    included where its pair is real (there sqrt(|s1 s2|), damping NaN for opposite signs)."""
+    from hsv_casadi.analysis import classify_modes
+
+    ds = hsv.sweep(paper_vehicle, mach=np.arange(6.0, 12.01, 0.5), altitude=np.arange(70e3, 100e3 + 1, 5e3),
+                   fix={"T0": 2000.0}, workers=1, diagnosis="quick")
+    converged = np.argwhere(ds.status.values == "converged")
+    assert len(converged) >= 20
+    sample = converged[np.random.default_rng(7).choice(len(converged), 20, replace=False)]
+    real_pitch_pairs = 0
+    for i, j in sample:
+        point = ds.isel(mach=i, altitude=j)
+        condition = hsv.FlightCondition.from_mach_altitude(float(point.mach), float(point.altitude))
+        classification = classify_modes(hsv.linearize(atm_model, hsv.trim(atm_model, condition, fix={"T0": 2000.0})))
+        for name, kind in (("short_period", "pitch"), ("elastic", "elastic"), ("phugoid", "height")):
+            pair = next(m for m in classification.modes if m.kind == kind and len(m.eigenvalues) == 2)
+            assert float(point[f"{name}_frequency"]) == pytest.approx(pair.frequency, rel=1e-8), (name, i, j)
+            zeta = float(point[f"{name}_damping"])
+            if pair.damping_ratio is None:
+                assert math.isnan(zeta), (name, i, j)
+            else:
+                assert zeta == pytest.approx(pair.damping_ratio, rel=1e-7, abs=1e-10), (name, i, j)
+        real_pitch_pairs += classification.mode("pitch").is_real_pair
+        assert math.isfinite(float(point.short_period_frequency))
+    assert real_pitch_pairs > 0  # the case the magnitude-sorted grouping reported as NaN

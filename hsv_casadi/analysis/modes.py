@@ -197,10 +197,18 @@ def _sorted_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(eigenvalues in the documented order, |p_ki| normalised so each column sums to 1)."""
-    w, vl, vr = _sorted_eig(A)
-    P = np.abs(vl.conj() * vr)
-    return w, P / P.sum(axis=0, keepdims=True)
+    """(eigenvalues in the documented order, |p_ki| normalised so each column sums to 1).
+
+    A is one matrix (n, n) or a stack (N, n, n) (one batched LAPACK call); the left
+    eigenvectors are the rows of R^-1 (R the right ones), so p_ki = |(R^-1)_ik R_ki|.
+    """
+    A = np.asarray(A, dtype=float)
+    w, vr = np.linalg.eig(A)
+    order = np.lexsort((-np.round(w.imag, 12), -np.round(w.real, 12)), axis=-1)
+    w = np.take_along_axis(w, order, axis=-1)
+    vr = np.take_along_axis(vr, order[..., None, :], axis=-1)
+    P = np.abs(np.swapaxes(np.linalg.inv(vr), -1, -2) * vr)
+    return w, P / P.sum(axis=-2, keepdims=True)
 
 
 def _group_of(state: str) -> str:
@@ -218,22 +226,30 @@ def pair_frequency(s1: complex, s2: complex) -> tuple[float, float | None]:
     return wn, zeta
 
 
-def classify_modes(model: LinearModel) -> ModeClassification:
-    """Classify every eigenvalue of ``model.A`` by participation and group them into modes."""
-    A = np.asarray(model.A, dtype=float)
+def _classes(A: np.ndarray, state_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(eigenvalues, participation, class of each eigenvalue) of A (n, n) or a stack (N, n, n):
+    the documented order, a root with |Im s| <= 1e-12 max(|s|, 1) made real; the class with the
+    largest participation share, "zero" where |s| <= ZERO_RELATIVE max(1, ||balanced A||_inf)."""
+    A = np.asarray(A, dtype=float)
     w, P = participation_factors(A)
-    w = np.array([complex(s.real, 0.0) if abs(s.imag) <= 1e-12 * max(abs(s), 1.0) else s for s in w])
+    w = np.where(np.abs(w.imag) <= 1e-12 * np.maximum(np.abs(w), 1.0), w.real + 0j, w + 0j)
     # the norm of the balanced A, so the threshold does not depend on the units of the states
-    tol = ZERO_RELATIVE * max(1.0, float(np.linalg.norm(scipy.linalg.matrix_balance(A, permute=False)[0], np.inf)))
-    groups = [_group_of(n) for n in model.states]
-    kinds = []
-    for i, s in enumerate(w):
-        if abs(s) <= tol:
-            kinds.append("zero")
-            continue
-        share = {k: float(sum(P[j, i] for j, g in enumerate(groups) if g == k)) for k in GROUPS}
-        kinds.append(max(share, key=lambda k: share[k]))
-    # pair each complex root (+j member) with its conjugate
+    # (LAPACK's gebal, the balancing of scipy.linalg.matrix_balance(permute=False), called directly
+    # for each matrix of a stack)
+    flat = A.reshape(-1, *A.shape[-2:])
+    norms = np.array([np.abs(scipy.linalg.lapack.dgebal(a, scale=1, permute=0)[0]).sum(axis=1).max() for a in flat])
+    tol = ZERO_RELATIVE * np.maximum(1.0, norms).reshape(A.shape[:-2])
+    member = np.array([[_group_of(n) == kind for kind in GROUPS] for n in state_names], dtype=float)
+    share = np.einsum("...ki,kg->...ig", P, member)
+    kinds = np.array(list(GROUPS))[np.argmax(share, axis=-1)]
+    kinds = np.where(np.abs(w) <= tol[..., None], "zero", kinds)
+    return w, P, kinds
+
+
+def _mode_sets(values: np.ndarray, kinds: tuple[str, ...]) -> list[tuple[str, tuple[int, ...]]]:
+    """The modes of one classified spectrum as (class, eigenvalue indices), by first index: each
+    complex pair; two real poles of a class without a complex pair; any other real pole alone."""
+    w = [complex(s) for s in values]
     used: set[int] = set()
     sets: list[tuple[str, tuple[int, ...]]] = []
     for i, s in enumerate(w):
@@ -252,6 +268,15 @@ def classify_modes(model: LinearModel) -> ModeClassification:
             sets.extend((kind, (i,)) for i in reals)
         used.update(reals)
     sets.sort(key=lambda t: t[1][0])
+    return sets
+
+
+def classify_modes(model: LinearModel) -> ModeClassification:
+    """Classify every eigenvalue of ``model.A`` by participation and group them into modes."""
+    w, P, kind_array = _classes(model.A, tuple(model.states))
+    kinds = tuple(kind_array.tolist())
+    groups = [_group_of(n) for n in model.states]
+    sets = _mode_sets(w, kinds)
     all_modes = {complex(m.eigenvalue): m for m in modal_analysis(model)}
     out = []
     for kind, idx in sets:
@@ -268,7 +293,32 @@ def classify_modes(model: LinearModel) -> ModeClassification:
         modes = tuple(_nearest_mode(all_modes, s) for s in eigs if s.imag >= 0.0)
         out.append(ClassifiedMode(kind, KIND_LABELS[kind], idx, eigs, freq, definition, zeta,
                                   frozen_mapping(share), modes))
-    return ModeClassification(w, frozen_array(P), tuple(kinds), tuple(model.states), tuple(out))
+    return ModeClassification(w, frozen_array(P), kinds, tuple(model.states), tuple(out))
+
+
+def pair_frequencies(A: np.ndarray, state_names: tuple[str, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """For a stack of state matrices A (N, n, n) with states ``state_names``: the frequency and
+    damping ratio of each class's first pair (complex or real; :func:`classify_modes`'s modes,
+    computed in one batch), {class: (frequency (N,) [rad/s], damping ratio (N,))}; NaN where
+    A is not finite or the class has no pair, the damping NaN where :func:`pair_frequency`
+    gives none (a real pair of opposite signs)."""
+    A = np.asarray(A, dtype=float)
+    n = len(A)
+    out = {kind: (np.full(n, np.nan), np.full(n, np.nan)) for kind in GROUPS}
+    ok = np.flatnonzero(np.all(np.isfinite(A.reshape(n, -1)), axis=1))
+    if ok.size == 0:
+        return out
+    w, _P, kinds = _classes(A[ok], state_names)
+    for row, i in enumerate(ok):
+        found: set[str] = set()
+        for kind, idx in _mode_sets(w[row], tuple(kinds[row].tolist())):
+            if kind not in out or len(idx) != 2 or kind in found:
+                continue
+            found.add(kind)
+            freq, damping = pair_frequency(complex(w[row, idx[0]]), complex(w[row, idx[1]]))
+            out[kind][0][i] = freq
+            out[kind][1][i] = np.nan if damping is None else damping
+    return out
 
 
 def _nearest_mode(modes: dict[complex, Mode], s: complex) -> Mode:
@@ -302,6 +352,7 @@ __all__ = [
     "ModeClassification",
     "classify_modes",
     "modal_analysis",
+    "pair_frequencies",
     "pair_frequency",
     "paper_coordinates",
     "participation_factors",

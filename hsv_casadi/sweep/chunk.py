@@ -29,21 +29,21 @@ from hsv_casadi.sweep.batched import (
     inequality_names,
 )
 from hsv_casadi.sweep.evaluate import (
+    MODE_CLASSES,
     PointEvaluator,
-    bound_margins,
+    eigenvalues,
     judge,
-    mode_groups,
+    mode_frequencies,
     scaled_residual,
-    sorted_eigenvalues_batch,
     time_to_double,
 )
 from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, converged, unknowns
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
 from hsv_casadi.trim.nlp import trim_rows
-from hsv_casadi.trim.result import BOUNDED, margin_names
+from hsv_casadi.trim.result import BOUNDED, bound_margins, margin_names
 
 #: Mode names of the frequency/damping variables.
-MODES = ("short_period", "elastic", "phugoid")
+MODES = tuple(MODE_CLASSES)
 #: The fixed unknowns (None: an objective) whose failed points the batched feasibility phase
 #: classifies: on the tests' 32-point grid its point is IPOPT's at every failure of these.
 #: With eta fixed it stops at a worse local least-squares optimum than IPOPT's at 5 of 32
@@ -134,15 +134,14 @@ def _report(tools: VehicleTools, X: np.ndarray, U: np.ndarray, k: np.ndarray, V_
     model = tools.model
     ev = tools.evaluator(X, U, k)
     residual = scaled_residual(model, ev["xdot"], ev["V"], V_target, gamma)
-    W = np.column_stack([X[:, 2], X[:, 5], U])  # BOUNDED: alpha, eta, delta, A_D, T0
-    bounds = bound_margins(model, W)
-    eig = sorted_eigenvalues_batch(ev["A"])
+    bounds = bound_margins(model.bounds, np.hstack([X, U]))
+    eig = eigenvalues(ev["A"])
     out: dict[str, Any] = {
         "alpha": X[:, 2], "theta": X[:, 3], "eta": X[:, 5], "delta": U[:, 0], "A_D": U[:, 1], "T0": U[:, 2],
         "residual": np.max(np.abs(residual), axis=1), "A": ev["A"], "B": ev["B"], "eigenvalues": eig,
         "derivatives": ev["derivatives"], "time_to_double": time_to_double(eig), "mach_solution": ev["mach"],
     }
-    for name, (omega, zeta) in mode_groups(eig).items():
+    for name, (omega, zeta) in mode_frequencies(ev["A"]).items():
         out[f"{name}_frequency"] = omega
         out[f"{name}_damping"] = zeta
     for i, name in enumerate(model.constraint_names):

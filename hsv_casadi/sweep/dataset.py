@@ -36,11 +36,11 @@ SCALARS: dict[str, tuple[str, str]] = {
     "eta": ("1", "elastic generalized coordinate"),
     "residual": ("1", "max-norm of the scaled trim residual from f (docs/conventions.md section 4)"),
     "time_to_double": ("s", "ln 2 / largest positive real part of an eigenvalue (inf: none grows)"),
-    "short_period_frequency": ("rad/s", "short-period natural frequency (NaN for a real pair of opposite signs)"),
-    "short_period_damping": ("1", "short-period damping ratio"),
-    "elastic_frequency": ("rad/s", "elastic-mode natural frequency"),
+    "short_period_frequency": ("rad/s", "short-period (pitch class) pair frequency sqrt(|s1 s2|), as hsv-casadi modes"),
+    "short_period_damping": ("1", "short-period damping ratio (NaN for a real pair of opposite signs)"),
+    "elastic_frequency": ("rad/s", "elastic-mode pair frequency sqrt(|s1 s2|), as hsv-casadi modes"),
     "elastic_damping": ("1", "elastic-mode damping ratio"),
-    "phugoid_frequency": ("rad/s", "phugoid natural frequency"),
+    "phugoid_frequency": ("rad/s", "phugoid (height class) pair frequency sqrt(|s1 s2|), as hsv-casadi modes"),
     "phugoid_damping": ("1", "phugoid damping ratio"),
 }
 _CF = {"-": "1", "ft*lb/ft": "ft*lbf/ft", "lb/ft": "lbf/ft"}

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.analysis.modes import pair_frequencies
 from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.derivatives import row_name, row_order, row_unit
+from hsv_casadi.linearize import sorted_eigenvalues
 from hsv_casadi.model.vehicle import CONTROLS, PARTS, STATES, VehicleModel
 from hsv_casadi.trim.diagnosis import RESIDUAL_TOLERANCE
 from hsv_casadi.trim.nlp import trim_rows
-from hsv_casadi.trim.result import BOUNDED
 
 #: Names and (internal) units of the 32 split derivatives, Table 5's order.
 DERIVATIVE_NAMES = tuple(row_name(r, c) for r, c in row_order())
@@ -59,7 +60,7 @@ def point_function(model: VehicleModel) -> ca.Function:
     x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
     xdot = f(x, u, p)
     g = model.constraints(x, u, p)
-    out = dict(zip(model.outputs.name_out(), model.outputs(x, u, p)))
+    out = dict(zip(model.outputs.name_out(), model.outputs(x, u, p), strict=True))
     mach, fs = out["mach"], out["fs"]
     z = ca.vertcat(mach, x[2], x[4], x[5], x[6])
     jac = model.forces_jacobian(z, u, fs)
@@ -120,20 +121,6 @@ def scaled_residual(model: VehicleModel, xdot: np.ndarray, V: np.ndarray, V_targ
     ])
 
 
-def bound_margins(model: VehicleModel, W: np.ndarray) -> dict[str, np.ndarray]:
-    """Distance of alpha, eta, delta, A_D, T0 to their bounds, internal units (>= 0 inside).
-
-    W columns: alpha, eta, delta, A_D, T0 (the order of :data:`hsv_casadi.trim.result.BOUNDED`).
-    """
-    b = model.bounds
-    out = {}
-    for i, name in enumerate(BOUNDED):
-        lo, hi = b[name]
-        out[f"{name}_min"] = W[:, i] - lo
-        out[f"{name}_max"] = hi - W[:, i]
-    return out
-
-
 def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict[str, np.ndarray],
           fixed: tuple[str, ...] = ()) -> np.ndarray:
     """Converged: residual max-norm <= 1e-9, the trim's validity margins >= -1e-9 (scaled),
@@ -152,40 +139,20 @@ def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict
     return finite & (rnorm <= RESIDUAL_TOLERANCE) & valid & inside
 
 
-def inactive(model: VehicleModel, g: np.ndarray, bounds: dict[str, np.ndarray], fixed: tuple[str, ...]) -> np.ndarray:
-    """No validity constraint or free bound within 1e-6 (scaled) of being active: the
-    equality-constrained optimum is then the optimum of the full problem."""
-    rows, scales = trim_rows(model)
-    ok = np.all(g[:, rows] / scales >= 1e-6, axis=1)
-    for k, v in bounds.items():
-        var = k.rsplit("_", 1)[0]
-        if var not in fixed:
-            ok &= v / model.scales[var] >= 1e-6
-    return ok
+#: The mode variables of a sweep and the class of :func:`hsv_casadi.analysis.modes.classify_modes`
+#: each is read from: ``short_period_frequency`` is the pitch class's pair, and so on.
+MODE_CLASSES = {"short_period": "pitch", "elastic": "elastic", "phugoid": "height"}
 
 
-def mode_groups(eigenvalues: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Frequency [rad/s] and damping [-] of the phugoid, short-period and elastic modes.
-
-    The seven eigenvalues sorted by magnitude: the smallest is the structural height zero
-    (docs/model/04-dynamics.md §5), the next two the phugoid (the slow height/speed pair), the
-    largest two the elastic mode, the remaining two the short period. Each pair (lambda1,
-    lambda2) is read as s^2 + 2 zeta omega s + omega^2: omega^2 = lambda1 lambda2 and
-    2 zeta omega = -(lambda1 + lambda2); where lambda1 lambda2 <= 0 (a real pair of opposite
-    signs, as the paper's unstable short period) omega and zeta are NaN.
-    """
-    ev = np.asarray(eigenvalues)
-    order = np.argsort(np.abs(ev), axis=1, kind="stable")
-    s = np.take_along_axis(ev, order, axis=1)
-    out = {}
-    for name, (i, j) in (("phugoid", (1, 2)), ("short_period", (3, 4)), ("elastic", (5, 6))):
-        prod = (s[:, i] * s[:, j]).real
-        total = (s[:, i] + s[:, j]).real
-        with np.errstate(invalid="ignore", divide="ignore"):
-            omega = np.where(prod > 0, np.sqrt(np.where(prod > 0, prod, 1.0)), np.nan)
-            zeta = -total / (2 * omega)
-        out[name] = (omega, zeta)
-    return out
+def mode_frequencies(A: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Frequency [rad/s] and damping ratio [-] of each mode of :data:`MODE_CLASSES` at N points
+    (A (N, 7, 7)): the class's pair in the one classification, by participation factors, that
+    ``hsv-casadi modes`` prints (:func:`hsv_casadi.analysis.modes.pair_frequencies`, the modes of
+    :func:`~hsv_casadi.analysis.modes.classify_modes` in one batch): sqrt(|s1 s2|) and
+    -(s1 + s2) / (2 sqrt(s1 s2)). NaN where A is not finite or the class has no pair; the
+    damping NaN for a real pair of opposite signs (the paper's unstable short period)."""
+    pairs = pair_frequencies(A, STATES)
+    return {name: pairs[kind] for name, kind in MODE_CLASSES.items()}
 
 
 def time_to_double(eigenvalues: np.ndarray) -> np.ndarray:
@@ -195,17 +162,16 @@ def time_to_double(eigenvalues: np.ndarray) -> np.ndarray:
         return np.where(re > 1e-9, math.log(2.0) / np.where(re > 1e-9, re, 1.0), np.inf)
 
 
-def sorted_eigenvalues_batch(A: np.ndarray) -> np.ndarray:
-    """Eigenvalues of each A (N, 7, 7) in the documented order: decreasing real, then imaginary part."""
+def eigenvalues(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of each A (N, 7, 7) in the documented order
+    (:func:`hsv_casadi.linearize.sorted_eigenvalues`); NaN where A is not finite."""
     n = len(A)
     out = np.full((n, NX), np.nan + 0j)
     ok = np.all(np.isfinite(A.reshape(n, -1)), axis=1)
     if np.any(ok):
-        ev = np.linalg.eigvals(A[ok])
-        keys = np.lexsort((-np.round(ev.imag, 12), -np.round(ev.real, 12)), axis=-1) if ev.size else ev
-        out[ok] = np.take_along_axis(ev, keys, axis=1)
+        out[ok] = sorted_eigenvalues(A[ok])
     return out
 
 
-__all__ = ["DERIVATIVE_NAMES", "DERIVATIVE_UNITS", "PARTS", "PointEvaluator", "bound_margins", "judge",
-           "mode_groups", "point_function", "scaled_residual", "sorted_eigenvalues_batch", "time_to_double"]
+__all__ = ["DERIVATIVE_NAMES", "DERIVATIVE_UNITS", "MODE_CLASSES", "PARTS", "PointEvaluator", "eigenvalues", "judge",
+           "mode_frequencies", "point_function", "scaled_residual", "time_to_double"]

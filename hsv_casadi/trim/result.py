@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -138,14 +139,18 @@ class TrimPoint:
         return all(same_arrays(a, b, rtol, atol) for a, b in pairs)
 
 
-def bound_margins(spec_ranges: dict[str, tuple[float, float, str]], w: np.ndarray) -> dict[str, float]:
-    """Distance of each BOUNDED variable to its bounds, internal units (>= 0 inside)."""
-    out = {}
+def bound_margins(spec_ranges: Mapping[str, tuple[float, float] | tuple[float, float, str]],
+                  w: np.ndarray) -> dict[str, Any]:
+    """Distance of each BOUNDED variable to its bounds, internal units (>= 0 inside): floats for
+    one decision vector w (layout ``W``), arrays (N,) for the rows of an (N, 10) array (a sweep).
+    ``spec_ranges``: (lower, upper, ...) per variable (``variable_ranges`` or ``model.bounds``)."""
+    w = np.asarray(w, dtype=float)
+    out: dict[str, Any] = {}
     for name in BOUNDED:
-        lo, hi, _ = spec_ranges[name]
-        out[f"{name}_min"] = float(w[W[name]] - lo)
-        out[f"{name}_max"] = float(hi - w[W[name]])
-    return out
+        lo, hi = spec_ranges[name][0], spec_ranges[name][1]
+        out[f"{name}_min"] = w[..., W[name]] - lo
+        out[f"{name}_max"] = hi - w[..., W[name]]
+    return out if w.ndim > 1 else {k: float(v) for k, v in out.items()}
 
 
 def classify(model: VehicleModel, condition: FlightCondition, spec: TrimSpec, w: np.ndarray, scales: np.ndarray,
