@@ -196,8 +196,11 @@ def phase_times() -> dict[str, Any]:
     from importlib import import_module
 
     chunk = import_module("hsv_casadi.sweep.chunk")
+    diagnosis = import_module("hsv_casadi.sweep.diagnosis")
     spent: dict[str, float] = {}
-    originals = {name: getattr(chunk, name) for name in ("_batched_feasibility", "_no_valid", "_single_point")}
+    modules = {"_batched_feasibility": (diagnosis, "batched_feasibility"), "_no_valid": (diagnosis, "no_valid"),
+               "_single_point": (chunk, "_single_point")}
+    originals = {name: getattr(module, attr) for name, (module, attr) in modules.items()}
 
     def timed(name: str) -> Any:
         fn = originals[name]
@@ -210,15 +213,16 @@ def phase_times() -> dict[str, Any]:
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
         return call
 
-    for name in originals:
-        setattr(chunk, name, timed(name))
+    for name, (module, attr) in modules.items():
+        setattr(module, attr, timed(name))
     try:
         t0 = time.perf_counter()
         ds = hsv.sweep(**GRID, fix={"T0": T0}, workers=1, diagnosis="full")
         total = time.perf_counter() - t0
     finally:
         for name, fn in originals.items():
-            setattr(chunk, name, fn)
+            module, attr = modules[name]
+            setattr(module, attr, fn)
     paths = _paths(ds.method.values.ravel())
     feas, check = spent.get("_batched_feasibility", 0.0), spent.get("_no_valid", 0.0)
     single = spent.get("_single_point", 0.0)

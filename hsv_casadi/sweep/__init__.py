@@ -3,7 +3,11 @@
 :func:`sweep` is the public entry point (also ``hsv.sweep``); the pieces are
 :mod:`~hsv_casadi.sweep.grid` (ranges and the specification),
 :mod:`~hsv_casadi.sweep.batched` (the batched trim path), :mod:`~hsv_casadi.sweep.evaluate`
-(everything reported at a point), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points),
+(the point Function, acceptance and modes), :mod:`~hsv_casadi.sweep.report` (everything reported
+at a point), :mod:`~hsv_casadi.sweep.layout` (named columns), :mod:`~hsv_casadi.sweep.context`
+(the worker's tools), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points: batched solve,
+:mod:`~hsv_casadi.sweep.active` active-set rounds, :mod:`~hsv_casadi.sweep.diagnosis` of
+the failures, report),
 :mod:`~hsv_casadi.sweep.runner` (local pool or Dask), :mod:`~hsv_casadi.sweep.store`
 (checkpoints) and :mod:`~hsv_casadi.sweep.dataset` (the xarray Dataset and its files).
 """

@@ -2,7 +2,7 @@
 
 * **Local (default):** all cores (``workers=None``: ``os.cpu_count()``), a process pool in
   which each worker builds its model, generated code and solvers once
-  (:class:`~hsv_casadi.sweep.chunk.WorkerContext`); IPOPT with MUMPS is not thread-safe, so
+  (:class:`~hsv_casadi.sweep.context.WorkerContext`); IPOPT with MUMPS is not thread-safe, so
   processes, not threads. ``workers=1`` runs in this process.
 * **Dask:** ``scheduler="tcp://HOST:PORT"`` submits the same chunk function to a
   ``dask.distributed`` cluster (extra ``hsv-casadi[distributed]``); what travels is the
