@@ -16,17 +16,23 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hsv_casadi.case_file import load_case
+from hsv_casadi.errors import InputError
 from hsv_casadi.parameters import Vehicle
+from hsv_casadi.sweep import dataset, runner
+from hsv_casadi.sweep.grid import SweepSpec
+from hsv_casadi.sweep.store import CheckpointStore
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 
 def _values(v: float | Iterable[float], what: str = "value") -> tuple[float, ...]:
     """One or several numbers as a tuple of floats; bad input (exit 2) names ``what``."""
-    from hsv_casadi.errors import InputError
-
     if v is None:
         raise InputError(f"{what} = None: no value")
     try:
@@ -46,12 +52,8 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
               fix: Mapping[str, float | Iterable[float]] | None = None,
               objective: str | None = None, mode: str = "trim",
               point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500,
-              diagnosis: str = "full") -> Any:
+              diagnosis: str = "full") -> SweepSpec:
     """The :class:`~hsv_casadi.sweep.grid.SweepSpec` of :func:`sweep`'s arguments (internal units)."""
-    from hsv_casadi.case_file import load_case
-    from hsv_casadi.errors import InputError
-    from hsv_casadi.sweep.grid import SweepSpec
-
     if isinstance(case, Vehicle):
         vehicle, name = case, case.name
     else:
@@ -69,12 +71,10 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
                      {k: _values(v, f"point[{k!r}]") for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
-def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-             progress: Callable[[int], None] | None = None, use_c: bool = True) -> Any:
+def run_spec(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
+             output: str | None = None, progress: Callable[[int], None] | None = None,
+             use_c: bool = True) -> xr.Dataset:
     """Run a specification; with ``output`` checkpoint beside it, resume, and write it atomically."""
-    from hsv_casadi.sweep import dataset, runner
-    from hsv_casadi.sweep.store import CheckpointStore
-
     store = None
     dataset.require_extra(Path(output).suffix.lower() if output is not None else "")
     if output is not None:
@@ -94,7 +94,7 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
               fix: Mapping[str, float | Iterable[float]] | None = None,
           objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
           workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-          chunk: int = 500, diagnosis: str = "full", use_c: bool = True) -> Any:
+          chunk: int = 500, diagnosis: str = "full", use_c: bool = True) -> xr.Dataset:
     """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
     a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
 

@@ -27,6 +27,7 @@ the model's own f and constraints (:mod:`hsv_casadi.sweep.evaluate`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -261,13 +262,13 @@ class BatchedTrim:
 
     model: VehicleModel
     use_c: bool = True
-    _mapped: dict[str, Any] = field(default_factory=dict)
+    _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
 
     @classmethod
     def build(cls, model: VehicleModel, *, use_c: bool = True) -> BatchedTrim:
         return cls(model, use_c)
 
-    def _call(self, key: str, build: Any, n: int, *args: np.ndarray) -> list[np.ndarray]:
+    def _call(self, key: str, build: Callable[[], ca.Function], n: int, *args: np.ndarray) -> list[np.ndarray]:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
@@ -319,7 +320,12 @@ SEED_T0 = 1500.0
 MAX_PASSES = 12
 
 
-def continuation(solve: Any, seeds: np.ndarray, coords: np.ndarray,
+#: A continuation's solve: (points, their starts, whether the starts are converged neighbours)
+#: -> (the unknowns there, accepted).
+Solve = Callable[[np.ndarray, np.ndarray, bool], tuple[np.ndarray, np.ndarray]]
+
+
+def continuation(solve: Solve, seeds: np.ndarray, coords: np.ndarray,
                  start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Solve every point: from each seed in turn, then from the nearest converged neighbour
     (normalised grid coordinates), repeated while points are gained.

@@ -11,11 +11,15 @@ system library), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per poi
 
 from __future__ import annotations
 
+import csv
+import importlib.util
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import casadi
 import numpy as np
+from scipy.io import savemat
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, PARTS, STATE_UNITS, STATES
@@ -23,6 +27,9 @@ from hsv_casadi.output.atomic import check_target, write_atomic
 from hsv_casadi.sweep.evaluate import DERIVATIVE_NAMES, DERIVATIVE_UNITS
 from hsv_casadi.sweep.grid import COORD_UNITS, SweepSpec, case_hash
 from hsv_casadi.trim.result import margin_info
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 SUFFIXES = (".nc", ".npz", ".mat", ".csv")
 
@@ -52,20 +59,17 @@ def _cf(unit: str) -> str:
 
 def require_extra(suffix: str = ".nc") -> None:
     """Refuse (one line, exit 2) a sweep when the ``sweep`` extra is missing, before any work."""
-    import importlib.util
-
     needed = ["xarray"] + (["h5netcdf", "h5py"] if suffix == ".nc" else [])
     missing = [m for m in needed if importlib.util.find_spec(m) is None]
     if missing:
         raise InputError(f"sweeps need {', '.join(missing)}: pip install 'hsv-casadi[sweep]'")
 
 
-def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> Any:
+def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> xr.Dataset:
     """The Dataset of a merged sweep (:func:`hsv_casadi.sweep.runner.merge`)."""
-    import casadi
     import xarray as xr
 
-    from hsv_casadi import __version__
+    from hsv_casadi import __version__  # here: hsv_casadi imports the sweep before it sets its version
 
     dims = spec.dims()
     shape = spec.shape
@@ -110,7 +114,7 @@ def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True
                                 {"units": "rad/s", "long_name": "eigenvalues of A, decreasing real then imaginary "
                                  "part (docs/conventions.md section 6)"})
     deriv = grid(data["derivatives"])
-    for j, (name, unit) in enumerate(zip(DERIVATIVE_NAMES, DERIVATIVE_UNITS)):
+    for j, (name, unit) in enumerate(zip(DERIVATIVE_NAMES, DERIVATIVE_UNITS, strict=True)):
         variables[name] = ((*dims, "part"), deriv[..., j, :],
                            {"units": _cf(unit), "long_name": f"{name} by part (Table 5 layout, internal units)"})
     coords["state_in"] = ("state_in", np.array(STATES))
@@ -127,8 +131,8 @@ def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True
         "points": int(spec.size),
         "converged": int(np.sum(status == ("converged" if spec.mode == "trim" else "valid"))),
         "complete": "yes" if complete else "no",
-        "state_units": ", ".join(f"{s} [{u}]" for s, u in zip(STATES, STATE_UNITS)),
-        "control_units": ", ".join(f"{s} [{u}]" for s, u in zip(CONTROLS, CONTROL_UNITS)),
+        "state_units": ", ".join(f"{s} [{u}]" for s, u in zip(STATES, STATE_UNITS, strict=True)),
+        "control_units": ", ".join(f"{s} [{u}]" for s, u in zip(CONTROLS, CONTROL_UNITS, strict=True)),
     }
     return xr.Dataset(variables, coords=coords, attrs=attrs)
 
@@ -141,7 +145,7 @@ def check_output(path: str) -> Path:
     return p
 
 
-def flat_columns(ds: Any) -> dict[str, np.ndarray]:
+def flat_columns(ds: xr.Dataset) -> dict[str, np.ndarray]:
     """One column per scalar, per matrix entry (``A_alpha_q``), per eigenvalue (real, imag) and
     per derivative part (``X_alpha_aero``): the long format, one row per point. The grid's
     coordinates come first, the single-valued ones (a fixed T0, flight path) as constant columns."""
@@ -157,7 +161,7 @@ def flat_columns(ds: Any) -> dict[str, np.ndarray]:
     for name, var in stacked.data_vars.items():
         values = var.transpose("point", ...).values
         if values.ndim == 1:
-            cols[name] = values
+            cols[str(name)] = values
         elif name in ("A", "B"):
             rows, cols_names = var.dims[0], var.dims[1]
             for i, a in enumerate(ds[rows].values):
@@ -173,7 +177,7 @@ def flat_columns(ds: Any) -> dict[str, np.ndarray]:
     return cols
 
 
-def column_units(ds: Any, names: list[str]) -> list[str]:
+def column_units(ds: xr.Dataset, names: list[str]) -> list[str]:
     """The unit of each long-format column (the units row of a sweep's CSV); '' for text."""
     out = []
     for name in names:
@@ -190,12 +194,10 @@ def column_units(ds: Any, names: list[str]) -> list[str]:
     return out
 
 
-def _entry_unit(ds: Any, base: str, name: str) -> str:
+def _entry_unit(ds: xr.Dataset, base: str, name: str) -> str:
     """The unit of one entry A_<row>_<col> or B_<row>_<col>: (unit of d row/dt) / (unit of col)."""
-    from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
-
     rest = name[len(base) + 1:]
-    units = dict(zip((*STATES, *CONTROLS), (*STATE_UNITS, *CONTROL_UNITS)))
+    units = dict(zip((*STATES, *CONTROLS), (*STATE_UNITS, *CONTROL_UNITS), strict=True))
     for row in sorted(STATES, key=len, reverse=True):
         if rest.startswith(row + "_") and rest[len(row) + 1:] in units:
             col = rest[len(row) + 1:]
@@ -205,7 +207,7 @@ def _entry_unit(ds: Any, base: str, name: str) -> str:
     return str(ds[base].attrs.get("units", ""))
 
 
-def write(ds: Any, path: str | Path) -> Path:
+def write(ds: xr.Dataset, path: str | Path) -> Path:
     """Write the Dataset atomically; the format follows the suffix."""
     p = check_output(str(path))
     suffix = p.suffix.lower()
@@ -214,16 +216,14 @@ def write(ds: Any, path: str | Path) -> Path:
         if suffix == ".nc":
             ds.to_netcdf(tmp, engine="h5netcdf")
         elif suffix == ".csv":
-            import csv
-
             cols = flat_columns(ds)
             with open(tmp, "w", newline="") as fh:
                 w = csv.writer(fh, lineterminator="\n")
                 w.writerow(list(cols))
                 w.writerow(column_units(ds, list(cols)))  # the second header row: every column's unit
-                w.writerows(zip(*(c.tolist() for c in cols.values())))
+                w.writerows(zip(*(c.tolist() for c in cols.values()), strict=True))
         else:
-            arrays: dict[str, Any] = {name: np.asarray(v.values) for name, v in ds.variables.items()}
+            arrays: dict[str, Any] = {str(name): np.asarray(v.values) for name, v in ds.variables.items()}
             arrays["units"] = np.array([f"{k}: {v.attrs.get('units', '')}" for k, v in ds.variables.items()])
             for k, v in ds.attrs.items():
                 arrays[f"attr_{k}"] = np.asarray(v)
@@ -231,8 +231,6 @@ def write(ds: Any, path: str | Path) -> Path:
                 with open(tmp, "wb") as fh:
                     np.savez(fh, **arrays)
             else:
-                from scipy.io import savemat
-
                 savemat(tmp, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
                               for k, v in arrays.items()})
 
@@ -242,12 +240,12 @@ def write(ds: Any, path: str | Path) -> Path:
 __all__ = ["SCALARS", "SUFFIXES", "build", "check_output", "flat_columns", "same_result", "write"]
 
 
-def same_result(a: Any, b: Any, rtol: float = 1e-9, atol: float = 1e-12) -> list[str]:
+def same_result(a: xr.Dataset, b: xr.Dataset, rtol: float = 1e-9, atol: float = 1e-12) -> list[str]:
     """The variables in which two sweeps differ (docs/conventions.md §5); empty when they are the
     same result. Strings must be equal, numbers within ``rtol`` relative or ``atol`` absolute
     (NaN equal to NaN); ``method`` (how a point was settled) is excluded, as timings are."""
     diff = []
-    names = (set(a.data_vars) | set(b.data_vars)) - {"method"}
+    names = {str(n) for n in (*a.data_vars, *b.data_vars)} - {"method"}
     for name in sorted(names):
         if name not in a or name not in b:
             diff.append(name)
@@ -260,7 +258,7 @@ def same_result(a: Any, b: Any, rtol: float = 1e-9, atol: float = 1e-12) -> list
                 diff.append(name)
         elif not np.allclose(x, y, rtol=rtol, atol=atol, equal_nan=True):
             diff.append(name)
-    for name in sorted({*a.coords, *b.coords} - {"state", "state_in", "control", "part", "eigen"}):
+    for name in sorted({str(n) for n in (*a.coords, *b.coords)} - {"state", "state_in", "control", "part", "eigen"}):
         # the grid's coordinates: mach, altitude, any swept or fixed axis
         if name not in a.coords or name not in b.coords or \
                 not np.array_equal(np.asarray(a[name].values), np.asarray(b[name].values)):

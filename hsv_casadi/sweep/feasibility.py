@@ -219,7 +219,7 @@ class BatchedFeasibility:
         fn = self._get("report", lambda: rep.flat)
         flat = evaluate_blocks(fn, len(w_hat), (w_hat, P))[0]
         out, k = {}, 0
-        for name, (r, cc) in zip(rep.names, rep.shapes):
+        for name, (r, cc) in zip(rep.names, rep.shapes, strict=True):
             out[name] = flat[:, k:k + r * cc]
             k += r * cc
         return out
@@ -237,8 +237,8 @@ def classify_points(tools_model: VehicleModel, fns: TrimFunctions, batched: Batc
     out = batched.report(W / fns.scales, P)
     finite = np.all(np.isfinite(np.hstack([out[k] for k in ("xdot", "stations", "total")])), axis=1)
     res = []
-    for i, (cond, spec) in enumerate(zip(conditions, specs)):
-        checks = dict(zip(CHECKS, out["checks"][i]))
+    for i, (cond, spec) in enumerate(zip(conditions, specs, strict=True)):
+        checks = dict(zip(CHECKS, out["checks"][i], strict=True))
         _r, rnorm, margins, _active, _conv, status, message = classify(
             tools_model, cond, spec, W[i], fns.scales, out["conditions"][i], out["inequalities"][i],
             out["constraints"][i], checks, bool(finite[i]), SOLVER_STATUS)

@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from hsv_casadi.atmosphere import check_altitude
 from hsv_casadi.errors import InputError
+from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.parameters import Vehicle, case_hash
 from hsv_casadi.units import parse_quantity
 
@@ -154,8 +156,6 @@ class SweepSpec:
         for m in self.mach:
             if not 1.0 <= m <= 30.0:
                 raise InputError(f"--mach {m:g}: a sweep covers hypersonic Mach numbers in [1, 30]")
-        from hsv_casadi.atmosphere import check_altitude
-
         for h in self.altitude:
             check_altitude(h)
         for g in self.flight_path:
@@ -181,8 +181,6 @@ class SweepSpec:
                     raise InputError(f"point[{name!r}] = {shown}: outside its range "
                                      + {"alpha": "(-90, 90) deg", "delta": "(-90, 90) deg", "A_D": "(0, 1)",
                                         "T0": "[0, inf) R", "eta": "(finite)"}[name])
-        from hsv_casadi.model.limits import variable_bounds
-
         bounds = variable_bounds(self.vehicle.limits, atmosphere=True)
         for name, values in self.fix.items():
             lo, hi = bounds[name]
@@ -263,7 +261,7 @@ class SweepSpec:
     def grid_coordinates(self, index: np.ndarray) -> np.ndarray:
         """Normalised grid coordinates (each dimension's index over its length), for neighbours."""
         subs = np.unravel_index(np.asarray(index, dtype=np.int64), self.shape)
-        return np.column_stack([s / max(n - 1, 1) for s, n in zip(subs, self.shape)]) if len(index) else \
+        return np.column_stack([s / max(n - 1, 1) for s, n in zip(subs, self.shape, strict=True)]) if len(index) else \
             np.zeros((0, len(self.shape)))
 
     def chunks(self) -> list[tuple[int, int]]:

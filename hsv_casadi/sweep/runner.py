@@ -17,13 +17,14 @@ exception. :func:`merge` puts the chunks back in grid order.
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.context
 import os
 import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Any
+from typing import TextIO
 
 import numpy as np
 
@@ -40,7 +41,7 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _pool_context() -> Any:
+def _pool_context() -> multiprocessing.context.BaseContext:
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
@@ -87,7 +88,7 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]], scheduler: str,
     try:
         futures = [client.submit(solve_chunk, spec, a, b, use_c, pure=False, key=f"hsv-sweep-{spec.key()}-{a}")
                    for a, b in chunks]
-        start_of = {f.key: a for f, (a, _b) in zip(futures, chunks)}
+        start_of = {f.key: a for f, (a, _b) in zip(futures, chunks, strict=True)}
         for fut in as_completed(futures):
             yield start_of[fut.key], fut.result()
     finally:
@@ -143,7 +144,7 @@ def merge(spec: SweepSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[st
 class LogProgress:
     """A tqdm bar on a terminal, else one line on stderr every ``every`` seconds."""
 
-    def __init__(self, total: int, *, every: float = 5.0, stream: Any = None) -> None:
+    def __init__(self, total: int, *, every: float = 5.0, stream: TextIO | None = None) -> None:
         self.total, self.done, self.every = total, 0, every
         self.stream = stream or sys.stderr
         self.t0 = self.last = time.perf_counter()
