@@ -23,15 +23,13 @@ from hsv_casadi.sweep.active import ActiveSet, KKTIterates, active_rounds
 from hsv_casadi.sweep.batched import SEED_T0, SEEDS, UNKNOWNS, continuation, free_unknowns, inequality_names
 from hsv_casadi.sweep.context import ChunkPoints, VehicleTools, WorkerContext, context
 from hsv_casadi.sweep.diagnosis import Failure
-from hsv_casadi.sweep.evaluate import MODE_CLASSES, judge
+from hsv_casadi.sweep.evaluate import judge
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec
 from hsv_casadi.sweep.layout import UNKNOWN, UNKNOWN_CONTROLS
 from hsv_casadi.sweep.report import blank, point_report, states_at
 from hsv_casadi.trim import TrimPoint
 from hsv_casadi.trim.nlp import trim_rows
 
-#: Mode names of the frequency/damping variables.
-MODES = tuple(MODE_CLASSES)
 #: Accepted: the scaled residual of the square Newton's conditions; of the KKT Newton's
 #: conditions and of its stationarity (in the scaled unknowns).
 SQUARE_TOLERANCE = 1e-11
@@ -289,5 +287,5 @@ def assemble(points: ChunkPoints, solved: ActiveSet, found: Diagnosis) -> dict[s
     return out
 
 
-__all__ = ["MODES", "BatchedSolve", "Diagnosis", "Trimmed", "WorkerContext", "assemble", "batched_solve",
+__all__ = ["BatchedSolve", "Diagnosis", "Trimmed", "WorkerContext", "assemble", "batched_solve",
            "context", "diagnose", "full_unknowns", "solve_chunk", "strict_minimum", "within_limits"]
