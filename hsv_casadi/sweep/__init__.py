@@ -3,7 +3,11 @@
 :func:`sweep` is the public entry point (also ``hsv.sweep``); the pieces are
 :mod:`~hsv_casadi.sweep.grid` (ranges and the specification),
 :mod:`~hsv_casadi.sweep.batched` (the batched trim path), :mod:`~hsv_casadi.sweep.evaluate`
-(everything reported at a point), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points),
+(the point Function, acceptance and modes), :mod:`~hsv_casadi.sweep.report` (everything reported
+at a point), :mod:`~hsv_casadi.sweep.layout` (named columns), :mod:`~hsv_casadi.sweep.context`
+(the worker's tools), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points: batched solve,
+:mod:`~hsv_casadi.sweep.active` active-set rounds, :mod:`~hsv_casadi.sweep.diagnosis` of
+the failures, report),
 :mod:`~hsv_casadi.sweep.runner` (local pool or Dask), :mod:`~hsv_casadi.sweep.store`
 (checkpoints) and :mod:`~hsv_casadi.sweep.dataset` (the xarray Dataset and its files).
 """
@@ -12,17 +16,23 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hsv_casadi.case_file import load_case
+from hsv_casadi.errors import InputError
 from hsv_casadi.parameters import Vehicle
+from hsv_casadi.sweep import dataset, runner
+from hsv_casadi.sweep.grid import SweepSpec
+from hsv_casadi.sweep.store import CheckpointStore
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 
 def _values(v: float | Iterable[float], what: str = "value") -> tuple[float, ...]:
     """One or several numbers as a tuple of floats; bad input (exit 2) names ``what``."""
-    from hsv_casadi.errors import InputError
-
     if v is None:
         raise InputError(f"{what} = None: no value")
     try:
@@ -42,12 +52,8 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
               fix: Mapping[str, float | Iterable[float]] | None = None,
               objective: str | None = None, mode: str = "trim",
               point: Mapping[str, float | Iterable[float]] | None = None, chunk: int = 500,
-              diagnosis: str = "full") -> Any:
+              diagnosis: str = "full") -> SweepSpec:
     """The :class:`~hsv_casadi.sweep.grid.SweepSpec` of :func:`sweep`'s arguments (internal units)."""
-    from hsv_casadi.case_file import load_case
-    from hsv_casadi.errors import InputError
-    from hsv_casadi.sweep.grid import SweepSpec
-
     if isinstance(case, Vehicle):
         vehicle, name = case, case.name
     else:
@@ -65,12 +71,9 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
                      {k: _values(v, f"point[{k!r}]") for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
-def run_spec(spec: Any, *, workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-             progress: Callable[[int], None] | None = None) -> Any:
+def run_spec(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
+             output: str | None = None, progress: Callable[[int], None] | None = None) -> xr.Dataset:
     """Run a specification; with ``output`` checkpoint beside it, resume, and write it atomically."""
-    from hsv_casadi.sweep import dataset, runner
-    from hsv_casadi.sweep.store import CheckpointStore
-
     store = None
     dataset.require_extra(Path(output).suffix.lower() if output is not None else "")
     if output is not None:
@@ -90,7 +93,7 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
               fix: Mapping[str, float | Iterable[float]] | None = None,
           objective: str | None = None, mode: str = "trim", point: Mapping[str, float | Iterable[float]] | None = None,
           workers: int | None = None, scheduler: str | None = None, output: str | None = None,
-          chunk: int = 500, diagnosis: str = "full") -> Any:
+          chunk: int = 500, diagnosis: str = "full") -> xr.Dataset:
     """Trims and Jacobians (``mode="trim"``) or Jacobians at a given point (``mode="fixed"``) over
     a grid of Mach x altitude x flight path x parameters; returns an ``xarray.Dataset``.
 

@@ -2,7 +2,7 @@
 
 * **Local (default):** all cores (``workers=None``: ``os.cpu_count()``), a process pool in
   which each worker builds its model, generated code and solvers once
-  (:class:`~hsv_casadi.sweep.chunk.WorkerContext`); IPOPT with MUMPS is not thread-safe, so
+  (:class:`~hsv_casadi.sweep.context.WorkerContext`); IPOPT with MUMPS is not thread-safe, so
   processes, not threads. ``workers=1`` runs in this process.
 * **Dask:** ``scheduler="tcp://HOST:PORT"`` submits the same chunk function to a
   ``dask.distributed`` cluster (extra ``hsv-casadi[distributed]``); what travels is the
@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import multiprocessing
+import multiprocessing.context
 import os
 import signal
 import sys
@@ -30,7 +31,8 @@ import time
 import warnings
 from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Any
+from types import FrameType
+from typing import TextIO
 
 import numpy as np
 
@@ -81,7 +83,7 @@ def one_interrupt() -> Iterator[None]:
         yield
         return
 
-    def first(signum: int, frame: Any) -> None:
+    def first(signum: int, frame: FrameType | None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         raise KeyboardInterrupt
 
@@ -108,7 +110,7 @@ def _stop(pool: ProcessPoolExecutor) -> None:
                 proc.join(timeout=2.0)
 
 
-def _pool_context() -> Any:
+def _pool_context() -> multiprocessing.context.BaseContext:
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
@@ -164,7 +166,7 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
         futures = [client.submit(_solve_chunk, codegen.enabled(), spec, a, b, pure=False,
                                  key=f"hsv-sweep-{spec.key()}-{a}")
                    for a, b in chunks]
-        start_of = {f.key: a for f, (a, _b) in zip(futures, chunks)}
+        start_of = {f.key: a for f, (a, _b) in zip(futures, chunks, strict=True)}
         for fut in as_completed(futures):
             yield start_of[fut.key], fut.result()
     finally:
@@ -242,7 +244,7 @@ def merge(spec: SweepSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[st
 class LogProgress:
     """A tqdm bar on a terminal, else one line on stderr every ``every`` seconds."""
 
-    def __init__(self, total: int, *, every: float = 5.0, stream: Any = None) -> None:
+    def __init__(self, total: int, *, every: float = 5.0, stream: TextIO | None = None) -> None:
         self.total, self.done, self.every = total, 0, every
         self.stream = stream or sys.stderr
         self.t0 = self.last = time.perf_counter()

@@ -1,0 +1,116 @@
+"""What the phases of a chunk share: the worker's tools per vehicle, and the chunk's points.
+
+A worker builds, per vehicle, the model, its batched trim Functions, the point evaluator
+(generated C, :func:`hsv_casadi.codegen.compiled`) and its single-point :class:`Trimmer`
+once (:class:`WorkerContext`); a chunk's points (:class:`ChunkPoints`) are what every phase of
+its trims reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import hsv_casadi.codegen as codegen
+from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.parameters import Vehicle
+from hsv_casadi.sweep.batched import BatchedTrim
+from hsv_casadi.sweep.evaluate import PointEvaluator
+from hsv_casadi.sweep.feasibility import BatchedFeasibility
+from hsv_casadi.sweep.grid import SweepSpec, case_hash
+from hsv_casadi.sweep.layout import INPUT
+from hsv_casadi.trim import Trimmer, trimmer_for
+
+
+@dataclass
+class VehicleTools:
+    """What one vehicle needs, built once per worker (the single trim and the batched
+    feasibility phase on first use)."""
+
+    model: VehicleModel
+    batched: BatchedTrim
+    evaluator: PointEvaluator
+    _trimmer: Trimmer | None = None
+    _feasibility: BatchedFeasibility | None = None
+
+    @property
+    def trimmer(self) -> Trimmer:
+        if self._trimmer is None:
+            self._trimmer = trimmer_for(self.model)
+        return self._trimmer
+
+    @property
+    def feasibility(self) -> BatchedFeasibility:
+        if self._feasibility is None:
+            self._feasibility = BatchedFeasibility(self.model, self.trimmer.fns)
+        return self._feasibility
+
+
+@dataclass
+class WorkerContext:
+    """Per-process cache of models, keyed by the case's hash; each model keeps its
+    :class:`VehicleTools` (``model.derived``), one set per code-generation switch
+    (:func:`hsv_casadi.codegen.enabled`).
+
+    Keyed by content, not by model: a worker is sent the specification (the case's numbers),
+    not a model, and finds here the model it built for that case.
+    """
+
+    models: dict[str, VehicleModel] = field(default_factory=dict)
+
+    def for_vehicle(self, vehicle: Vehicle) -> VehicleTools:
+        key = case_hash(vehicle)
+        model = self.models.get(key)
+        if model is None:
+            model = build_model(vehicle, freestream="atmosphere")
+            self.models[key] = model
+        return model.derived(("sweep tools", codegen.enabled()),
+                             lambda: VehicleTools(model, BatchedTrim.build(model), PointEvaluator(model)))
+
+
+_CONTEXT: WorkerContext | None = None
+
+
+def context() -> WorkerContext:
+    """This process's WorkerContext (built on first use)."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        _CONTEXT = WorkerContext()
+    return _CONTEXT
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkPoints:
+    """The points of a chunk as every phase of its trims reads them: the specification, the
+    worker's tools, the grid's columns at the points (``mach``, ``altitude``, ``flight_path``,
+    any swept value), the force scales k (N, 3), the batched Functions' per-point inputs c
+    (:data:`hsv_casadi.sweep.layout.INPUT`) and the normalised grid coordinates (N, d) that
+    neighbours are found in."""
+
+    spec: SweepSpec
+    tools: VehicleTools
+    cols: dict[str, np.ndarray]
+    k: np.ndarray
+    c: np.ndarray
+    coords: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.coords)
+
+    @property
+    def model(self) -> VehicleModel:
+        return self.tools.model
+
+    @property
+    def fixed_value(self) -> np.ndarray:
+        """The fixed unknown's value at each point (internal units; zero with an objective)."""
+        return self.c[:, INPUT["fixed"]]
+
+    def columns_at(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """The grid's columns at the points ``idx`` of the chunk."""
+        return {name: values[idx] for name, values in self.cols.items()}
+
+
+__all__ = ["ChunkPoints", "VehicleTools", "WorkerContext", "context"]
