@@ -135,7 +135,7 @@ def rigid_body_point(model, tp) -> tuple[np.ndarray, np.ndarray, OperatingPoint]
     """The trim with eta = 0 (q = eta_dot = 0 already): x, u and the OperatingPoint of the closed forms."""
     x = np.array(tp.x, dtype=float)
     x[5] = 0.0
-    u = np.array(tp.controls, dtype=float)
+    u = np.array(tp.u, dtype=float)
     _mach, _V, _q, fs = (np.asarray(v, dtype=float).ravel() for v in model.outputs(x, u, tp.p)[:4])
     P, T, a = fs
     V = x[1] / math.cos(x[2])
@@ -168,7 +168,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     model = hsv.build_model(vehicle, freestream="atmosphere")
     cond = hsv.FlightCondition.from_mach_altitude(MACH, ALTITUDE_FT)
     tp = trim(model, cond)
-    x, u, p = np.asarray(tp.x, dtype=float), np.asarray(tp.controls, dtype=float), np.asarray(tp.p, dtype=float)
+    x, u, p = np.asarray(tp.x, dtype=float), np.asarray(tp.u, dtype=float), np.asarray(tp.p, dtype=float)
     system = control_system(model, p)
     f_jac = jacobian_function(model)
 

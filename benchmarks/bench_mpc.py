@@ -44,7 +44,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _evaluations(model: hsv.VehicleModel, tp: hsv.TrimPoint, repeat: int) -> tuple[list[list[Any]], dict]:
-    x, u, p = tp.x, tp.controls, tp.p
+    x, u, p = tp.x, tp.u, tp.p
     X = np.tile(np.asarray(x)[:, None], (1, HORIZON))
     U = np.tile(np.asarray(u)[:, None], (1, HORIZON))
     F_jac = mpc.discretize(model, DT).F_jac

@@ -170,7 +170,7 @@ def agreement(model: Any, ds: Any, n: int) -> dict[str, Any]:
         mach, h = float(ds.mach.values[i]), float(ds.altitude.values[j])
         tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(mach, h), fix={"T0": T0})
         s_ok = str(status[i, j]) == tp.status
-        r_ok = str(ds.reason.values[i, j]) == tp.message
+        r_ok = str(ds.reason.values[i, j]) == tp.reason
         same_status += s_ok
         same_reason += r_ok
         path = "hsv.trim fallback" if str(ds.method.values[i, j]).startswith("single") else str(ds.method.values[i, j])
@@ -310,7 +310,7 @@ def bench_forms(model: Any, every: int = 50) -> dict[str, Any]:
         worst = 0.0
         for i, tp in zip(pick, trims):
             same += str(status[i]) == tp.status
-            same_reason += str(ds.reason.values.ravel()[i]) == tp.message
+            same_reason += str(ds.reason.values.ravel()[i]) == tp.reason
             if tp.converged and status[i] == "converged":
                 for v in ("alpha", "delta", "A_D", "T0", "eta"):
                     got = float(ds[v].values.ravel()[i]) if ds[v].ndim else float(ds[v])

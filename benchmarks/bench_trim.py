@@ -174,7 +174,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
 
     spec_mc = steady_spec(vehicle, cond)
     tp_mc = trimmer.trim(cond, spec_mc)
-    T = float(tp_mc.controls[2])
+    T = float(tp_mc.u[2])
     spec_sq = steady_spec(vehicle, cond, fix={"T0": T})
     tp_sq = trimmer.trim(cond, spec_sq)
     spec2_mc = steady_spec(vehicle, cond2)
@@ -185,7 +185,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
 
     prob, prob2 = Problem(model, vehicle, cond, T), Problem(model, vehicle, cond2, T)
     sys1, sys2 = nlsys_for(prob), nlsys_for(prob2)
-    z_sq, z2_sq = unknowns(tp_sq.x, tp_sq.controls), unknowns(ref2_sq.x, ref2_sq.controls)
+    z_sq, z2_sq = unknowns(tp_sq.x, tp_sq.u), unknowns(ref2_sq.x, ref2_sq.u)
     tight = {"options": {"xtol": 1e-14}}
 
     rows: list[dict[str, Any]] = []
@@ -195,16 +195,16 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         tim = measure(label, lambda: trimmer.trim(condition, spec, warm_start=warm), repeat=n(51 if warm else 21))
         tp = trimmer.trim(condition, spec, warm_start=warm)
         counts = counter.count(condition, spec, warm)
-        res = problem.residual(tp.x, tp.controls)
+        res = problem.residual(tp.x, tp.u)
         rnorm = max(abs(v) for v in res.values())
         timings[key] = tim
         rows.append({"key": key, "name": label, "timing": tim, "f_evals": counts["f_evals"],
                      "ad_evals": counts["ad_evals"], "iterations": tp.iterations, "method": tp.method,
                      "solver_ok": bool(tp.converged), "residual_norm": rnorm, "residual_norm_trimmer": tp.residual_norm,
                      "converged": bool(rnorm <= RESIDUAL_TOLERANCE),
-                     "distance": None if ref is None else distance(unknowns(tp.x, tp.controls),
-                                                                   unknowns(ref.x, ref.controls)),
-                     "T0_R": float(tp.controls[2])})
+                     "distance": None if ref is None else distance(unknowns(tp.x, tp.u),
+                                                                   unknowns(ref.x, ref.u)),
+                     "T0_R": float(tp.u[2])})
 
     def baseline_A(key, label, problem, sys_, z0, z_ref, root_kwargs=None):
         tim = measure(label, lambda: solve_A(problem, sys_, z0, root_kwargs), repeat=n(21))

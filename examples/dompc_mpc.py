@@ -105,7 +105,7 @@ class DoMPCController:
         self.z = 0.0
         c.reset_history()
         c.x0 = np.append(tp.x, 0.0)
-        c.u0 = np.asarray(tp.controls, dtype=float)
+        c.u0 = np.asarray(tp.u, dtype=float)
         c.set_initial_guess()
 
     def step(self, x: Any, reference: Mapping[str, float] | None = None) -> Step:

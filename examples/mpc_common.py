@@ -55,7 +55,7 @@ def perturbed(s: Setup) -> np.ndarray:
 
 
 def run_open_loop(s: Setup) -> Trajectory:
-    return open_loop(s.model, perturbed(s), s.trim.controls, DURATION, DT, p=s.trim.p)
+    return open_loop(s.model, perturbed(s), s.trim.u, DURATION, DT, p=s.trim.p)
 
 
 def run_scenarios(s: Setup, controller: Any) -> dict[str, Trajectory]:

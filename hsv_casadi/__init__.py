@@ -26,7 +26,16 @@ from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, ParameterError, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimPoint, TrimSpec, require_converged, steady_spec, trim
+from hsv_casadi.trim import (
+    RESIDUAL_TOLERANCE,
+    Trimmer,
+    TrimPoint,
+    TrimSpec,
+    TrimStatus,
+    require_converged,
+    steady_spec,
+    trim,
+)
 from hsv_casadi.units import UnitError
 
 __version__ = "0.1.0"
@@ -54,6 +63,7 @@ __all__ = [
     "Sensitivity",
     "TrimPoint",
     "TrimSpec",
+    "TrimStatus",
     "Trimmer",
     "UnitError",
     "Vehicle",

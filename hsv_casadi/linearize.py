@@ -4,7 +4,7 @@
 trim (one Function built once per model, no finite differences) and returns a
 :class:`LinearModel` that carries its operating point, the names and units of its states,
 inputs and outputs, and the coordinates it is in, so that a user can read
-``lin.A[lin.state("q"), lin.state("alpha")]`` and know what it means.
+``lin.A[lin.state_index("q"), lin.state_index("alpha")]`` and know what it means.
 
 ``jacobian_model(model, x, u, p)`` does the same at any point (no trim needed), and
 :func:`linearize_batch` evaluates many points in one mapped call.
@@ -50,10 +50,10 @@ class LinearModel:
     u0: np.ndarray = field(default_factory=lambda: frozen_array(np.full(len(CONTROLS), np.nan)))
     p: np.ndarray = field(default_factory=lambda: frozen_array([]))
     xdot0: np.ndarray = field(default_factory=lambda: frozen_array(np.full(len(STATES), np.nan)))
-    states: tuple[str, ...] = STATES
+    state_names: tuple[str, ...] = STATES
     state_units: tuple[str, ...] = STATE_UNITS
-    controls: tuple[str, ...] = CONTROLS
-    control_units: tuple[str, ...] = CONTROL_UNITS
+    input_names: tuple[str, ...] = CONTROLS
+    input_units: tuple[str, ...] = CONTROL_UNITS
     coordinates: str = EXACT_JACOBIAN
     p_names: tuple[str, ...] = ()
     description: str = ""
@@ -61,15 +61,15 @@ class LinearModel:
     def __post_init__(self) -> None:
         for name in ("A", "B", "x0", "u0", "p", "xdot0"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
-        n, m = len(self.states), len(self.controls)
+        n, m = len(self.state_names), len(self.input_names)
         if self.A.shape != (n, n) or self.B.shape != (n, m):
             raise InputError(f"LinearModel: A must be {n}x{n} and B {n}x{m} for the named signals, "
                              f"got {self.A.shape} and {self.B.shape}")
 
     @property
-    def outputs(self) -> tuple[str, ...]:
+    def output_names(self) -> tuple[str, ...]:
         """Output names: the states (C = I)."""
-        return self.states
+        return self.state_names
 
     @property
     def output_units(self) -> tuple[str, ...]:
@@ -77,11 +77,11 @@ class LinearModel:
 
     @property
     def C(self) -> np.ndarray:
-        return frozen_array(np.eye(len(self.states)))
+        return frozen_array(np.eye(len(self.state_names)))
 
     @property
     def D(self) -> np.ndarray:
-        return frozen_array(np.zeros((len(self.states), len(self.controls))))
+        return frozen_array(np.zeros((len(self.state_names), len(self.input_names))))
 
     def eigenvalues(self) -> np.ndarray:
         """Eigenvalues of A in the documented order (:func:`sorted_eigenvalues`)."""
@@ -91,7 +91,7 @@ class LinearModel:
         """Same signals and coordinates, and every array equal within ``rtol`` (docs/conventions.md)."""
         if not isinstance(other, LinearModel):
             return False
-        labels = ("states", "state_units", "controls", "control_units", "coordinates", "p_names")
+        labels = ("state_names", "state_units", "input_names", "input_units", "coordinates", "p_names")
         if any(getattr(self, k) != getattr(other, k) for k in labels):
             return False
         return all(same_arrays(getattr(self, k), getattr(other, k), rtol, atol)
@@ -103,16 +103,16 @@ class LinearModel:
             import control
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError("python-control is needed: pip install 'hsv-casadi[control]'") from exc
-        return control.ss(self.A, self.B, self.C, self.D, states=list(self.states), inputs=list(self.controls),
-                          outputs=list(self.outputs), name=name)
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
+                          inputs=list(self.input_names), outputs=list(self.output_names), name=name)
 
-    def state(self, name: str) -> int:
-        """The index of a state by name."""
-        return _index(self.states, name, "state")
+    def state_index(self, name: str) -> int:
+        """The index of a state by name (a row and column of A)."""
+        return _index(self.state_names, name, "state")
 
-    def control(self, name: str) -> int:
-        """The index of a control (input) by name."""
-        return _index(self.controls, name, "control")
+    def input_index(self, name: str) -> int:
+        """The index of an input (delta, A_D, T0) by name (a column of B)."""
+        return _index(self.input_names, name, "input")
 
 
 def _index(names: tuple[str, ...], name: str, what: str) -> int:
@@ -194,12 +194,12 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
         raise InputError(f"linearize(model, trim_point): the trim point is from a {tp.freestream_mode}-freestream "
                          f"model, this model is {model.freestream_mode}; linearise with the model that trimmed it")
     if not tp.converged and not allow_unconverged:
-        raise PhysicsError(f"linearize(model, trim_point): the trim did not converge (status {tp.status!r}: "
-                           f"{tp.message}); pass allow_unconverged=True to linearise there anyway",
+        raise PhysicsError(f"linearize(model, trim_point): the trim did not converge (status {str(tp.status)!r}: "
+                           f"{tp.reason}); pass allow_unconverged=True to linearise there anyway",
                            limit=tp.status)
     text = (f"df/dx, df/du at the {tp.spec.mode} trim, M = {tp.mach:.4g}, h = {tp.condition.altitude:,.0f} ft "
             f"({model.freestream_mode} freestream)")
-    return jacobian_model(model, tp.x, tp.controls, tp.p, description=text)
+    return jacobian_model(model, tp.x, tp.u, tp.p, description=text)
 
 
 def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool = True,

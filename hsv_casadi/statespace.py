@@ -84,7 +84,7 @@ def paper_state_space(vehicle: Vehicle, derivatives: Derivatives) -> LinearModel
     B = T2 @ derivatives.control_matrix()
     dtau1 = el.dtau1
     x0 = [0.0, u0 * math.cos(point.alpha), point.alpha, point.alpha, point.q, dtau1 * point.eta, dtau1 * point.eta_dot]
-    return LinearModel(A, B, x0=np.array(x0), u0=np.array(point.controls.as_list()), states=PAPER_STATES,
+    return LinearModel(A, B, x0=np.array(x0), u0=np.array(point.controls.as_list()), state_names=PAPER_STATES,
                        state_units=PAPER_STATE_UNITS, coordinates=PAPER_STATE_SPACE,
                        description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
 
@@ -108,7 +108,7 @@ def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitud
     A = (s[:, None] * lin.A) / s[None, :]
     B = s[:, None] * lin.B
     x0 = s * lin.x0
-    return LinearModel(A, B, x0=x0, u0=lin.u0, p=lin.p, xdot0=s * lin.xdot0, states=PAPER_STATES,
+    return LinearModel(A, B, x0=x0, u0=lin.u0, p=lin.p, xdot0=s * lin.xdot0, state_names=PAPER_STATES,
                        state_units=PAPER_STATE_UNITS, p_names=lin.p_names,
                        coordinates="exact Jacobian of the nonlinear graph, eta scaled by dtau1 as in the paper",
                        description="df/dx, df/du of the nonlinear graph (fixed freestream)")

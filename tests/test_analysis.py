@@ -86,7 +86,8 @@ def test_classification_does_not_depend_on_state_units(paper_lin, logs):
     """Participation factors are invariant under a change of state units (diagonal scaling)."""
     s = 10.0 ** np.array(logs)
     A = (s[:, None] * paper_lin.A) / s[None, :]
-    scaled = LinearModel(A, s[:, None] * paper_lin.B, states=paper_lin.states, state_units=paper_lin.state_units)
+    scaled = LinearModel(A, s[:, None] * paper_lin.B, state_names=paper_lin.state_names,
+                         state_units=paper_lin.state_units)
     assert classify_modes(scaled).kinds == classify_modes(paper_lin).kinds
 
 
@@ -104,8 +105,8 @@ def test_known_siso_zero():
     # output y = x1 - x0 (numerator s - 1), made a state by z = T x so that C selects it
     T = np.array([[1.0, 0.0], [-1.0, 1.0]])  # z = T x: z1 = x1 - x0 is the output
     A2 = T @ np.array(A) @ np.linalg.inv(T)
-    lin = LinearModel(A2, T @ np.array(B), states=("z0", "y"), state_units=("-", "-"), controls=("u",),
-                      control_units=("-",))
+    lin = LinearModel(A2, T @ np.array(B), state_names=("z0", "y"), state_units=("-", "-"), input_names=("u",),
+                      input_units=("-",))
     z = transmission_zeros(lin, ["u"], ["y"])
     assert len(z.zeros) == 1 and z.zeros[0].value == pytest.approx(1.0, abs=1e-12)
     assert z.zeros[0].right_half_plane and z.non_minimum_phase and not z.zeros[0].cancels_pole
@@ -128,7 +129,7 @@ def test_zeros_agree_with_python_control(paper_lin, paper_vehicle, channel):
     control = pytest.importorskip("control")
     i, o = channel
     z = transmission_zeros(paper_lin, [i], [o], x_cg_ft=paper_vehicle.geometry.x_cg, g=paper_vehicle.mass.g)
-    sys = control.ss(paper_lin.A, paper_lin.B[:, [paper_lin.control(i)]], z.C, z.D)
+    sys = control.ss(paper_lin.A, paper_lin.B[:, [paper_lin.input_index(i)]], z.C, z.D)
     theirs = np.asarray(control.zeros(sys), dtype=complex)
     ours = z.values
     assert len(ours) == len(theirs)
@@ -147,7 +148,7 @@ def test_delta_to_h_is_non_minimum_phase_and_delta_to_theta_is_not(paper_lin):
 def test_mimo_zeros_of_the_vehicle_agree_with_a_determinant(paper_lin):
     """delta, T0 -> theta, u: det G(z) = 0 at each finite zero that is not a pole."""
     z = transmission_zeros(paper_lin, ["delta", "T0"], ["theta", "u"])
-    B = paper_lin.B[:, [paper_lin.control("delta"), paper_lin.control("T0")]]
+    B = paper_lin.B[:, [paper_lin.input_index("delta"), paper_lin.input_index("T0")]]
     poles = paper_lin.eigenvalues()
     checked = 0
     for x in z.zeros:
@@ -168,8 +169,8 @@ def test_load_factor_rows(paper_lin, paper_vehicle, paper_derivatives):
     z_delta = paper_derivatives.total[1, 5]
     assert D[0, 0] == pytest.approx(-z_delta / (m * g), rel=1e-12)
     C2, D2 = output_matrices(paper_lin, ["nz"], g=g, lever_ft=30.0)
-    np.testing.assert_allclose(C2 - C, 30.0 / g * paper_lin.A[[paper_lin.state("q")]], rtol=1e-12)
-    np.testing.assert_allclose(D2 - D, 30.0 / g * paper_lin.B[[paper_lin.state("q")]], rtol=1e-12)
+    np.testing.assert_allclose(C2 - C, 30.0 / g * paper_lin.A[[paper_lin.state_index("q")]], rtol=1e-12)
+    np.testing.assert_allclose(D2 - D, 30.0 / g * paper_lin.B[[paper_lin.state_index("q")]], rtol=1e-12)
 
 
 @pytest.mark.parametrize("inputs,outputs", [(["delta"], ["theta", "h"]), (["delta"], ["wind"]),
@@ -222,13 +223,13 @@ def test_first_order_at_the_trim_matches_finite_differences(atm, level):
 def test_scale_jacobian_is_the_derivative_of_A(atm, level):
     """dA/dk by AD against central differences of the exact Jacobian."""
     fn = scale_jacobian_function(atm)
-    dA = np.asarray(fn(level.x, level.controls, level.p)[0]).reshape(7, 7, 3, order="F")
+    dA = np.asarray(fn(level.x, level.u, level.p)[0]).reshape(7, 7, 3, order="F")
     for i in range(3):
         kp, km = np.ones(3), np.ones(3)
         kp[i] += 1e-6
         km[i] -= 1e-6
-        fd = (hsv.jacobian_model(atm, level.x, level.controls, kp).A
-              - hsv.jacobian_model(atm, level.x, level.controls, km).A) / 2e-6
+        fd = (hsv.jacobian_model(atm, level.x, level.u, kp).A
+              - hsv.jacobian_model(atm, level.x, level.u, km).A) / 2e-6
         np.testing.assert_allclose(dA[:, :, i], fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 

@@ -58,7 +58,7 @@ def test_constraints_function_names_and_signs(atm_model, paper_vehicle, level):
     """>= 0 at a valid trim; each margin from the stations by the closed forms (analytic.py)."""
     assert atm_model.constraint_names == CONSTRAINTS
     assert hsv.build_model(paper_vehicle).constraint_names == FIXED_FREESTREAM_CONSTRAINTS
-    g = np.asarray(atm_model.constraints(level.x, level.controls, level.p)).ravel()
+    g = np.asarray(atm_model.constraints(level.x, level.u, level.p)).ravel()
     assert g.shape == (len(CONSTRAINTS),) and np.all(g >= 0.0)
     margins = dict(zip(CONSTRAINTS, g))
     lim, gam, st = paper_vehicle.limits, paper_vehicle.gas.gamma, level.stations
@@ -78,11 +78,11 @@ def test_constraints_go_negative_where_the_physics_stops(atm_model, level):
     """A heat addition beyond the choking limit makes combustor_unchoked < 0; alpha + delta < 0.5 deg
     makes the control-surface margin < 0 (the model itself never raises)."""
     i = {n: k for k, n in enumerate(atm_model.constraint_names)}
-    u = np.array(level.controls)
+    u = np.array(level.u)
     u[2] = 1.2 * level.checks["T0_choke"]
     g = np.asarray(atm_model.constraints(level.x, u, level.p)).ravel()
     assert g[i["combustor_unchoked"]] < 0.0
-    u = np.array(level.controls)
+    u = np.array(level.u)
     u[0] = -level.alpha  # alpha + delta = 0
     g = np.asarray(atm_model.constraints(level.x, u, level.p)).ravel()
     assert g[i["control_surface_compression"]] == pytest.approx(-math.radians(0.5), rel=1e-12)
@@ -106,21 +106,25 @@ def test_trim_point_is_immutable_and_picklable(level):
     back = pickle.loads(pickle.dumps(level))
     assert back.same_as(level) and back is not level
     assert (back == level) is False and (level == level) is True  # identity, never raises
-    assert level.u == pytest.approx(level.x[1])  # u is the body-axis speed, the controls are `controls`
+    # x and u are the state and input vectors; the body-axis speed is body_speed
+    assert level.body_speed == level.value("u") == level.x[hsv.STATES.index("u")]
+    assert level.u.shape == (3,) and list(level.u) == [level.delta, level.A_D, level.T0]
+    assert level.status is hsv.TrimStatus.CONVERGED and level.reason == "trimmed"
+    assert not hasattr(level, "controls") and not hasattr(level, "message")
 
 
 def test_linear_model_carries_its_operating_point(atm_model, level):
     lin = hsv.linearize(atm_model, level)
-    assert np.array_equal(lin.x0, level.x) and np.array_equal(lin.u0, level.controls)
+    assert np.array_equal(lin.x0, level.x) and np.array_equal(lin.u0, level.u)
     assert np.array_equal(lin.p, level.p) and lin.p_names == atm_model.p_names
     assert np.max(np.abs(lin.xdot0)) < 1e-6  # f at the trim
     assert lin.coordinates.startswith("exact Jacobian")
-    assert lin.states == hsv.STATES and lin.outputs == hsv.STATES
+    assert lin.state_names == hsv.STATES and lin.output_names == hsv.STATES
     with pytest.raises(ValueError):
         lin.A[0, 0] = 1.0
     back = pickle.loads(pickle.dumps(lin))
     assert back.same_as(lin)
-    other = hsv.jacobian_model(atm_model, level.x, level.controls * np.array([1.0, 1.0, 1.001]), level.p)
+    other = hsv.jacobian_model(atm_model, level.x, level.u * np.array([1.0, 1.0, 1.001]), level.p)
     assert not other.same_as(lin)
 
 
@@ -136,7 +140,7 @@ def test_linearize_refuses_an_unconverged_trim(atm_model):
 def test_linearize_batch_equals_looped(atm_model, level):
     rng = np.random.default_rng(7)
     X = level.x + rng.normal(scale=[10.0, 1.0, 1e-3, 1e-3, 1e-3, 1e-2, 1e-2], size=(5, 7))
-    U = level.controls + rng.normal(scale=[1e-3, 1e-3, 1.0], size=(5, 3))
+    U = level.u + rng.normal(scale=[1e-3, 1e-3, 1.0], size=(5, 3))
     A, B = hsv.linearize_batch(atm_model, X, U, level.p)
     assert A.shape == (5, 7, 7) and B.shape == (5, 7, 3)
     for k in range(5):

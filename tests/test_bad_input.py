@@ -167,12 +167,12 @@ def test_no_answer_writes_no_file_but_prints_the_report(tmp_path, command, fmt):
     one_line(run, 1, "no answer", "inlet")
     assert list(tmp_path.iterdir()) == []
     if fmt == "json":
-        assert json.loads(run.out)["status"] == "inlet-unstarted"
+        assert json.loads(run.out)["status"] == "diffuser-unstart"
     elif fmt == "csv":
         rows = list(csv.DictReader(io.StringIO(run.out)))
-        assert rows[0]["status"] == "inlet-unstarted"
+        assert rows[0]["status"] == "diffuser-unstart"
     else:
-        assert "status: inlet-unstarted" in run.out and "NOT a trim" in run.out
+        assert "status: diffuser-unstart" in run.out and "NOT a trim" in run.out
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -202,28 +202,28 @@ def atm_model():
 @pytest.mark.parametrize("mach, altitude_ft", [(1.2, 30e3), (2.0, 60e3), (3.0, 60e3), (3.0, 80e3)])
 def test_low_mach_inlet_cannot_start(atm_model, mach, altitude_ft):
     tp = api_trim(atm_model, FlightCondition.from_mach_altitude(mach, altitude_ft))
-    assert tp.status in ("inlet-subsonic", "inlet-unstarted"), tp.message
-    assert tp.message.startswith("the inlet cannot start") and "chokes before thrust" not in tp.message
+    assert tp.status in ("inlet-subsonic", "diffuser-unstart"), tp.reason
+    assert tp.reason.startswith("the inlet cannot start") and "chokes before thrust" not in tp.reason
 
 
 def test_mach_1_inlet_subsonic(atm_model):
     tp = api_trim(atm_model, FlightCondition.from_mach_altitude(1.0, 60e3))
-    assert tp.status == "inlet-subsonic", tp.message
-    assert "not supersonic" in tp.message
+    assert tp.status == "inlet-subsonic", tp.reason
+    assert "not supersonic" in tp.reason
 
 
 def test_cli_mach_2_inlet():
     run = invoke("trim", "--mach", "2", "--altitude", "60000ft")
     line = one_line(run, 1, "no answer", "the inlet cannot start at M = 2")
     assert "the combustor chokes before" not in line
-    assert "status: inlet-unstarted" in run.out
+    assert "status: diffuser-unstart" in run.out
 
 
 @pytest.mark.parametrize("altitude_ft", [85000 / 0.3048, 150e3])
 def test_lift_limit(atm_model, altitude_ft):
     tp = api_trim(atm_model, FlightCondition.from_mach_altitude(8.0, altitude_ft))
-    assert tp.status == "lift-limit", tp.message
-    assert tp.message.startswith("lift cannot balance the weight") and "dynamic pressure" in tp.message
+    assert tp.status == "lift-limit", tp.reason
+    assert tp.reason.startswith("lift cannot balance the weight") and "dynamic pressure" in tp.reason
 
 
 def test_cli_lift_limit_85km():
@@ -239,10 +239,10 @@ def test_closest_valid_point_is_valid(atm_model):
     for mach, h in ((2.0, 60e3), (3.0, 60e3), (8.0, 40e3), (8.0, 150e3), (1.2, 30e3)):
         tp = api_trim(atm_model, FlightCondition.from_mach_altitude(mach, h))
         valid = min(tp.margins[k] for k in TRIM_CONSTRAINTS) >= -1e-9
-        if "closest valid point" in tp.message:
-            assert valid, (mach, h, tp.message)
+        if "closest valid point" in tp.reason:
+            assert valid, (mach, h, tp.reason)
         if not valid:
-            assert "best point found (it violates" in tp.message, (mach, h, tp.message)
+            assert "best point found (it violates" in tp.reason, (mach, h, tp.reason)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -70,7 +70,7 @@ def api_level(paper_atm_model):
     from hsv_casadi.trim import trim
 
     tp = trim(paper_atm_model, FlightCondition.from_mach_altitude(8.0, 85000.0))
-    assert tp.converged, tp.message
+    assert tp.converged, tp.reason
     return tp
 
 

@@ -37,7 +37,7 @@ def test_compiled_jacobian_equals_the_vm(cache, atm):
     rng = np.random.default_rng(3)
     for _ in range(5):
         x = tp.x * (1 + 1e-3 * rng.standard_normal(7))
-        for a, b in zip(fn(x, tp.controls, tp.p), c_fn(x, tp.controls, tp.p)):
+        for a, b in zip(fn(x, tp.u, tp.p), c_fn(x, tp.u, tp.p)):
             a, b = np.asarray(a), np.asarray(b)
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
 
@@ -57,7 +57,7 @@ def test_mapped_c_equals_mapped_vm(cache, atm):
     model, tp = atm
     n = 50
     X = np.tile(tp.x[:, None], (1, n)) * (1 + 1e-4 * np.arange(n))
-    U = np.tile(tp.controls[:, None], (1, n))
+    U = np.tile(tp.u[:, None], (1, n))
     P = np.tile(tp.p[:, None], (1, n))
     vm = np.asarray(model.f.map(n)(X, U, P))
     c = np.asarray(codegen.compiled(model.f).map(n, "thread", 2)(X, U, P))
@@ -90,12 +90,12 @@ def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
     from hsv_casadi.codegen import BlockEvaluator
 
     model, tp = atm
-    A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.controls, tp.p))
+    A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.u, tp.p))
     for use_c in (True, False):
         fe = BlockEvaluator(jacobian_function(model), block=1, use_c=use_c)
         assert fe.uses_c is use_c
         A2, B2, xdot2 = (v.reshape(shape, order="F") for v, shape in
-                         zip(fe.split(fe(np.concatenate([tp.x, tp.controls, tp.p])[None, :])),
+                         zip(fe.split(fe(np.concatenate([tp.x, tp.u, tp.p])[None, :])),
                              ((7, 7), (7, 3), (7, 1))))
         np.testing.assert_allclose(A2, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
         np.testing.assert_allclose(B2, B, rtol=1e-12, atol=1e-12 * np.max(np.abs(B)))

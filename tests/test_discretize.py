@@ -21,7 +21,7 @@ def setup(paper_vehicle):
 def test_a_trim_is_a_fixed_point(setup):
     model, tp = setup
     F = discretize(model, 0.02).F
-    x_next = np.asarray(F(tp.x, tp.controls, tp.p)).ravel()
+    x_next = np.asarray(F(tp.x, tp.u, tp.p)).ravel()
     assert np.all(np.abs(x_next - tp.x) <= 1e-9 * np.maximum(1.0, np.abs(tp.x)))
 
 
@@ -32,10 +32,10 @@ def test_rk4_step_matches_solve_ivp(setup):
     x0[4] += 0.01
     dt = 0.02
     F = discretize(model, dt, substeps=2).F
-    x_rk4 = np.asarray(F(x0, tp.controls, tp.p)).ravel()
+    x_rk4 = np.asarray(F(x0, tp.u, tp.p)).ravel()
 
     def rhs(_t, x):
-        return np.asarray(model.f(x, tp.controls, tp.p)).ravel()
+        return np.asarray(model.f(x, tp.u, tp.p)).ravel()
 
     ref = solve_ivp(rhs, (0.0, dt), x0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
     # the error of two RK4 substeps is below 1e-4 of each state's change over the step
@@ -51,7 +51,7 @@ def test_rk4_jacobian_converges_to_the_exact_zero_order_hold(setup):
     zoh = discretize_linear(lin, 0.02)
     errors = []
     for k in (1, 2, 4):
-        A_d, B_d, _ = (np.asarray(v) for v in discretize(model, 0.02, substeps=k).F_jac(tp.x, tp.controls, tp.p))
+        A_d, B_d, _ = (np.asarray(v) for v in discretize(model, 0.02, substeps=k).F_jac(tp.x, tp.u, tp.p))
         errors.append(max(np.max(np.abs(A_d - zoh.A_d)) / np.max(np.abs(zoh.A_d)),
                           np.max(np.abs(B_d - zoh.B_d)) / np.max(np.abs(zoh.B_d))))
     assert errors[0] < 5e-4

@@ -31,7 +31,7 @@ def _points(tp, n=5):
     rng = np.random.default_rng(11)
     x = np.array(tp.x)[:, None] + np.array([100.0, 20.0, 0.02, 0.02, 0.05, 0.5, 0.5])[:, None] * rng.uniform(
         -1, 1, (7, n))
-    u = np.array(tp.controls)[:, None] * (1.0 + 0.1 * rng.uniform(-1, 1, (3, n)))
+    u = np.array(tp.u)[:, None] * (1.0 + 0.1 * rng.uniform(-1, 1, (3, n)))
     return x, u
 
 
@@ -121,7 +121,7 @@ def test_mat_and_json_linear_model(setup, tmp_path):
     assert mat_strings(m["control_units"]) == ["rad", "-", "R"]
     j = json.loads((tmp_path / "linear_model.json").read_text())
     assert np.array_equal(np.array(j["A_d"]), zoh.A_d) and j["dt_s"] == 0.05
-    assert j["x0"] == list(tp.x) and j["u0"] == list(tp.controls) and j["altitude_ft"] == 85000.0
+    assert j["x0"] == list(tp.x) and j["u0"] == list(tp.u) and j["altitude_ft"] == 85000.0
 
 
 def test_cli_export(cli, tmp_path):

@@ -68,7 +68,7 @@ def test_modal_characteristics(paper_ss):
 def test_eigenvectors_satisfy_the_eigenproblem_in_display_units(paper_ss):
     from hsv_casadi.analysis import DISPLAY_UNITS
 
-    scale = np.array([DISPLAY_UNITS[n][1] for n in paper_ss.states])
+    scale = np.array([DISPLAY_UNITS[n][1] for n in paper_ss.state_names])
     A_display = scale[:, None] * paper_ss.A / scale[None, :]
     for m in modal_analysis(paper_ss):
         v = m.eigenvector

@@ -37,10 +37,10 @@ def test_acados_fields_are_the_model(setup):
     x = _perturbed(tp)
     fe = ca.Function("fe", [a.x, a.u, a.p], [a.f_expl_expr, a.con_h_expr])
     fi = ca.Function("fi", [a.xdot, a.x, a.u, a.p], [a.f_impl_expr])
-    xdot, h = (np.asarray(v).ravel() for v in fe(x, tp.controls, tp.p))
-    assert np.array_equal(xdot, np.asarray(model.f(x, tp.controls, tp.p)).ravel())
-    assert np.array_equal(h, np.asarray(model.constraints(x, tp.controls, tp.p)).ravel())
-    assert np.all(np.asarray(fi(xdot, x, tp.controls, tp.p)) == 0.0)
+    xdot, h = (np.asarray(v).ravel() for v in fe(x, tp.u, tp.p))
+    assert np.array_equal(xdot, np.asarray(model.f(x, tp.u, tp.p)).ravel())
+    assert np.array_equal(h, np.asarray(model.constraints(x, tp.u, tp.p)).ravel())
+    assert np.all(np.asarray(fi(xdot, x, tp.u, tp.p)) == 0.0)
     assert a.x_names == hsv.STATES and a.h_names == model.constraint_names
     assert [a.x[i].name() for i in range(7)] == list(hsv.STATES)
 
@@ -53,8 +53,8 @@ def test_dompc_model_has_our_rhs(setup):
         m = mpc.dompc_model(model, tp.p)
     x = _perturbed(tp)
     rhs = ca.Function("rhs", [m.x, m.u], [m._rhs])  # do-mpc keeps the stacked rhs here
-    got = np.asarray(rhs(x, tp.controls)).ravel()
-    assert np.allclose(got, np.asarray(model.f(x, tp.controls, tp.p)).ravel(), rtol=1e-14, atol=0)
+    got = np.asarray(rhs(x, tp.u)).ravel()
+    assert np.allclose(got, np.asarray(model.f(x, tp.u, tp.p)).ravel(), rtol=1e-14, atol=0)
     assert list(m.x.keys())[:7] == list(hsv.STATES)
 
 
@@ -63,7 +63,7 @@ def test_rhs_function_is_f_for_opti(setup):
     opti = ca.Opti()
     X = opti.variable(7, 2)
     f = mpc.rhs_function(model)
-    opti.subject_to(X[:, 1] == X[:, 0] + 0.01 * f(X[:, 0], tp.controls, tp.p))
+    opti.subject_to(X[:, 1] == X[:, 0] + 0.01 * f(X[:, 0], tp.u, tp.p))
     assert f is model.f
 
 
@@ -72,7 +72,7 @@ def test_outputs(setup):
     fns = mpc.output_functions(model)
     assert set(fns) == set(mpc.OUTPUT_UNITS)
     x = _perturbed(tp)
-    u, p = tp.controls, tp.p
+    u, p = tp.u, tp.p
     assert float(fns["alpha"](x, u, p)) == x[2] and float(fns["q"](x, u, p)) == x[4]
     out = model.outputs(x=x, u=u, p=p)
     assert float(fns["mach"](x, u, p)) == float(out["mach"])
@@ -93,19 +93,19 @@ def test_outputs(setup):
 
 def test_scaling(setup):
     model, tp = setup
-    sc = mpc.scaling(model, tp.x, tp.controls)
+    sc = mpc.scaling(model, tp.x, tp.u)
     x = _perturbed(tp)
-    xh, uh = sc.scale_x(x), sc.scale_u(tp.controls * 1.01)
-    assert np.allclose(sc.unscale_x(xh), x, rtol=1e-15) and np.allclose(sc.unscale_u(uh), tp.controls * 1.01)
+    xh, uh = sc.scale_x(x), sc.scale_u(tp.u * 1.01)
+    assert np.allclose(sc.unscale_x(xh), x, rtol=1e-15) and np.allclose(sc.unscale_u(uh), tp.u * 1.01)
     got = np.asarray(sc.f_hat(xh, uh, tp.p)).ravel() * sc.s_x
-    ref = np.asarray(model.f(x, tp.controls * 1.01, tp.p)).ravel()
+    ref = np.asarray(model.f(x, tp.u * 1.01, tp.p)).ravel()
     assert np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
     lin = hsv.linearize(model, tp)
     A_hat, _ = sc.scale_linear(lin.A, lin.B)
     # the unscaled A mixes ft, ft/s, rad and R: its condition number drops by more than 1e5
     assert np.linalg.cond(A_hat) < 1e-5 * np.linalg.cond(lin.A)
     with pytest.raises(hsv.InputError):
-        mpc.scaling(model, tp.x[:3], tp.controls)
+        mpc.scaling(model, tp.x[:3], tp.u)
 
 
 def test_dense_qp_matches_qpoases():
@@ -153,7 +153,7 @@ def test_controllers_hold_the_trim(setup):
         c = mpc.ocp(model, tp, horizon=20, dt=0.02, method=method)
         for _ in range(3):
             u = c.step(tp.x).u
-        assert np.allclose(u, tp.controls, rtol=1e-9, atol=1e-9), method
+        assert np.allclose(u, tp.u, rtol=1e-9, atol=1e-9), method
 
 
 def test_rti_agrees_with_linear_mpc_for_small_perturbations(setup):
@@ -161,7 +161,7 @@ def test_rti_agrees_with_linear_mpc_for_small_perturbations(setup):
     x = _perturbed(tp, 1e-5, 0.0)
     u_lin = mpc.ocp(model, tp, horizon=50, dt=0.02, method="linear").step(x).u
     u_rti = mpc.ocp(model, tp, horizon=50, dt=0.02, method="rti").step(x).u
-    du_lin, du_rti = u_lin - tp.controls, u_rti - tp.controls
+    du_lin, du_rti = u_lin - tp.u, u_rti - tp.u
     # RK4 against the exact zero-order hold, and the nonlinearity: 1e-3 of the correction
     assert np.allclose(du_rti, du_lin, rtol=0, atol=1e-3 * np.max(np.abs(du_lin / c_scale(model))) * c_scale(model))
 
@@ -181,7 +181,7 @@ def test_ipopt_fallback_stabilises(setup):
 
 def test_open_loop_diverges(setup):
     model, tp = setup
-    tr = mpc.open_loop(model, _perturbed(tp, math.radians(1.0), 0.0), tp.controls, 2.0, 0.02, p=tp.p)
+    tr = mpc.open_loop(model, _perturbed(tp, math.radians(1.0), 0.0), tp.u, 2.0, 0.02, p=tp.p)
     assert np.abs(tr.state("alpha")[-1] - tp.alpha) > 10 * math.radians(1.0)
 
 

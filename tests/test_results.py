@@ -13,7 +13,7 @@ import pytest
 @pytest.fixture(scope="module")
 def converged(envelope):
     tp = envelope[(8.0, 90e3)]
-    assert tp.converged, tp.message
+    assert tp.converged, tp.reason
     return tp
 
 
@@ -35,7 +35,7 @@ def _arrays(obj, names):
     return {n: getattr(obj, n) for n in names}
 
 
-TRIM_ARRAYS = ("x", "controls", "p", "xdot")
+TRIM_ARRAYS = ("x", "u", "p", "xdot")
 LINEAR_ARRAYS = ("A", "B", "x0", "u0", "p", "xdot0")
 
 
@@ -45,7 +45,7 @@ def test_trim_point_pickles(request, which):
     back = pickle.loads(pickle.dumps(tp))
     assert back is not tp
     assert back.same_as(tp) and tp.same_as(back)
-    assert back.status == tp.status and back.message == tp.message
+    assert back.status == tp.status and back.reason == tp.reason
     for name, arr in _arrays(tp, TRIM_ARRAYS).items():
         np.testing.assert_array_equal(getattr(back, name), arr, err_msg=name)
     assert dict(back.margins) == dict(tp.margins)
@@ -56,7 +56,7 @@ def test_linear_model_pickles(linear):
     assert back is not linear and back.same_as(linear) and linear.same_as(back)
     for name, arr in _arrays(linear, LINEAR_ARRAYS).items():
         np.testing.assert_array_equal(getattr(back, name), arr, err_msg=name)
-    assert back.states == linear.states and back.coordinates == linear.coordinates
+    assert back.state_names == linear.state_names and back.coordinates == linear.coordinates
 
 
 def test_same_as_sees_a_different_point(converged, envelope, linear, paper_atm_model):

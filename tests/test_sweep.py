@@ -88,7 +88,7 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
             tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), **kw)
             point = ds.isel(mach=i, altitude=j)
             assert str(point.status.values) == tp.status, (mach, h)
-            assert str(point.reason.values) == tp.message, (mach, h)
+            assert str(point.reason.values) == tp.reason, (mach, h)
             if tp.converged:
                 batched += str(point.method.values).startswith("batched")
                 for name in ("alpha", "delta", "A_D", "T0", "eta"):

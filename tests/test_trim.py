@@ -36,14 +36,14 @@ def trimmer(atm_model):
 @pytest.fixture(scope="module")
 def level(trimmer):
     tp = trimmer.trim(FlightCondition.from_mach_altitude(8.0, 85000.0))
-    assert tp.converged, tp.message
+    assert tp.converged, tp.reason
     return tp
 
 
 def conventions_residual(model, tp) -> np.ndarray:
     """docs/conventions.md §4 scaled residual, recomputed from f itself (independent of the NLP rows)."""
     v = model.vehicle
-    xdot = np.asarray(model.f(tp.x, tp.controls, tp.p)).ravel()
+    xdot = np.asarray(model.f(tp.x, tp.u, tp.p)).ravel()
     V = tp.condition.velocity
     g, m, Iyy, L, w1 = v.mass.g, v.mass.mass, v.mass.Iyy, v.geometry.length, v.elastic.omega
     return np.array([xdot[1] / g, V * xdot[2] / g, xdot[4] * Iyy / (m * g * L), xdot[6] / w1**2,
@@ -84,7 +84,7 @@ def test_paper_freestream_trim(paper_vehicle):
     model = build_model(paper_vehicle, freestream="fixed")
     condition = FlightCondition.from_freestream(paper_vehicle.nominal.freestream, altitude=85000.0)
     tp = Trimmer(model).trim(condition)
-    assert tp.converged, tp.message
+    assert tp.converged, tp.reason
     assert np.max(np.abs(conventions_residual(model, tp))) <= RESIDUAL_TOLERANCE
     assert tp.condition.pressure == 44.95 and tp.mach == pytest.approx(8.0, rel=1e-13)
 
@@ -100,7 +100,7 @@ def test_envelope_point_converges_or_says_why(envelope, atm_model, mach, altitud
     and, for the diffuser and combustor, by the closed forms of analytic.py from the stations.
     Failed: the named limit is the one the closest point sits on (margin <= 1e-6)."""
     tp = envelope[(mach, altitude)]
-    g_model = np.asarray(atm_model.constraints(tp.x, tp.controls, tp.p)).ravel()
+    g_model = np.asarray(atm_model.constraints(tp.x, tp.u, tp.p)).ravel()
     for name, value in zip(atm_model.constraint_names, g_model):
         assert tp.margins[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
     if tp.converged:
@@ -113,10 +113,10 @@ def test_envelope_point_converges_or_says_why(envelope, atm_model, mach, altitud
         assert tp.margins["combustor_unchoked"] == pytest.approx(
             1.0 - analytic.rayleigh_G(st["M3"], gam) / analytic.rayleigh_G(1.05, gam), rel=1e-9, abs=1e-12)
     else:
-        assert tp.status in FAILURE_KINDS, tp.message
+        assert tp.status in FAILURE_KINDS, tp.reason
         assert np.max(np.abs(conventions_residual(atm_model, tp))) > RESIDUAL_TOLERANCE or \
             min(tp.margins[k] for k in TRIM_CONSTRAINTS) < -1e-9
-        assert f"M = {mach:g}" in tp.message
+        assert f"M = {mach:g}" in tp.reason
         if tp.status in STATUS_MARGIN:
             assert tp.margins[STATUS_MARGIN[tp.status]] <= 1e-6, (tp.status, dict(tp.margins))
 
@@ -127,11 +127,11 @@ def test_envelope_regions(envelope):
     statuses = envelope
     for (m, h), tp in statuses.items():
         if h == 110e3 and m <= 7.0:
-            assert tp.status == "combustor-choked", (m, h, tp.message)
+            assert tp.status == "combustor-choked", (m, h, tp.reason)
         if h == 60e3 and m >= 7.0:
-            assert tp.status == "exhaust-over-expanded", (m, h, tp.message)
+            assert tp.status == "exhaust-over-expanded", (m, h, tp.reason)
         if not tp.converged:
-            assert "active constraints:" in tp.message, tp.message
+            assert "active constraints:" in tp.reason, tp.reason
     assert sum(tp.converged for tp in statuses.values()) >= 15
     assert all(statuses[(m, h)].converged for m in (8.0, 9.0, 10.0) for h in (75e3, 90e3, 110e3))
 
@@ -140,9 +140,9 @@ def test_failure_with_a_fixed_control_is_named_physically(trimmer, paper_vehicle
     """Too little heat at constant dynamic pressure: the forces cannot balance (not a solver failure)."""
     c = FlightCondition.from_mach_dynamic_pressure(10.0, 2000.0)
     tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"T0": 300.0}))
-    assert tp.status == "no-balance", tp.message
-    assert "the forces cannot be balanced; with the fixed T0 = 300 R" in tp.message
-    assert "thrust falls short of drag" in tp.message
+    assert tp.status == "no-balance", tp.reason
+    assert "the forces cannot be balanced; with the fixed T0 = 300 R" in tp.reason
+    assert "thrust falls short of drag" in tp.reason
 
 
 def test_rates_are_reported(trimmer, paper_vehicle):
@@ -165,17 +165,17 @@ def test_failure_message_names_the_fixed_values(trimmer, paper_vehicle):
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     tp = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"theta": 0.0}))
     assert not tp.converged
-    assert "with the fixed theta = 0 deg" in tp.message
+    assert "with the fixed theta = 0 deg" in tp.reason
 
 
 def test_envelope_has_both_physical_failure_regions(envelope):
     choked = envelope[(5.0, 110e3)]
     assert choked.status == "combustor-choked"
-    assert "combustor chokes before thrust balances drag" in choked.message
-    assert "thrust falls short of drag" in choked.message and "lift falls short of weight" in choked.message
+    assert "combustor chokes before thrust balances drag" in choked.reason
+    assert "thrust falls short of drag" in choked.reason and "lift falls short of weight" in choked.reason
     over = envelope[(10.0, 60e3)]
     assert over.status == "exhaust-over-expanded"
-    assert "over-expanded" in over.message and "Pe > P_inf" in over.message
+    assert "over-expanded" in over.reason and "Pe > P_inf" in over.reason
     assert "plume_underexpanded" in over.active_constraints
 
 
@@ -184,7 +184,7 @@ def test_solve_ivp_stays_at_the_trim(level, atm_model):
     f = atm_model.f
 
     def rhs(_t, x):
-        return np.asarray(f(x, level.controls, level.p)).ravel()
+        return np.asarray(f(x, level.u, level.p)).ravel()
 
     sol = solve_ivp(rhs, (0.0, 0.5), level.x, method="DOP853", rtol=1e-12, atol=1e-12)
     assert sol.success
@@ -253,7 +253,7 @@ def test_objectives(trimmer, paper_vehicle, level):
         side = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"A_D": fuel.A_D + dA}))
         assert side.converged and side.T0 > fuel.T0, (dA, side.T0, fuel.T0)
     starved = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"T0": fuel.T0 * (1 - 1e-3)}))
-    assert not starved.converged and starved.status == "no-balance", starved.message
+    assert not starved.converged and starved.status == "no-balance", starved.reason
     fixed = trimmer.trim(c, steady_spec(paper_vehicle, c, fix={"A_D": 0.3}))
     assert fixed.converged and fixed.A_D == 0.3 and fixed.spec.degrees_of_freedom == 0
 
@@ -288,12 +288,12 @@ def test_custom_accelerating_point(trimmer, paper_vehicle, atm_model):
     assert "u_dot" not in spec.targets
     tp = trimmer.trim(c, spec)
     assert tp.converged
-    xdot = np.asarray(atm_model.f(tp.x, tp.controls, tp.p)).ravel()
+    xdot = np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()
     assert xdot[1] > 0.1  # more heat than the level trim needs: the vehicle accelerates
     target = steady_spec(paper_vehicle, c, fix={"T0": 1500.0}, free=["u_dot"], targets={"u_dot": 0.5})
     tp = trimmer.trim(c, target)
     assert tp.converged
-    assert np.asarray(atm_model.f(tp.x, tp.controls, tp.p)).ravel()[1] == pytest.approx(0.5, rel=1e-9)
+    assert np.asarray(atm_model.f(tp.x, tp.u, tp.p)).ravel()[1] == pytest.approx(0.5, rel=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -368,13 +368,13 @@ def test_flight_conditions():
 def test_linearize_at_the_trim(level, atm_model):
     lin = linearize(atm_model, level)
     assert lin.A.shape == (7, 7) and lin.B.shape == (7, 3)
-    assert lin.states == ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
-    assert lin.controls == ("delta", "A_D", "T0") and lin.control_units == ("rad", "-", "R")
+    assert lin.state_names == ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
+    assert lin.input_names == ("delta", "A_D", "T0") and lin.input_units == ("rad", "-", "R")
     # A and B against central finite differences of f (steps about 1e-5 of each variable),
     # column by column to 1e-6 of the column's largest entry
     f = atm_model.f
     steps = np.array([1.0, 1.0, 1e-5, 1e-5, 1e-5, 1e-4, 1e-4, 1e-5, 1e-6, 1e-2])
-    w0 = np.concatenate([level.x, level.controls])
+    w0 = np.concatenate([level.x, level.u])
     for j, dw in enumerate(steps):
         e = np.zeros(10)
         e[j] = dw
@@ -393,7 +393,7 @@ def test_linearize_at_the_trim(level, atm_model):
 def test_python_control_export_keeps_names(level, atm_model):
     lin = linearize(atm_model, level)
     sys = lin.to_control()
-    assert list(sys.state_labels) == list(lin.states)
+    assert list(sys.state_labels) == list(lin.state_names)
     assert list(sys.input_labels) == ["delta", "A_D", "T0"]
     np.testing.assert_array_equal(sys.A, lin.A)
     np.testing.assert_allclose(np.sort_complex(sys.poles()), np.sort_complex(lin.eigenvalues()), rtol=1e-9)
@@ -412,8 +412,8 @@ def test_force_scales_change_the_trim(atm_model):
     # an equilibrium of f with k_thrust = 0.9 (residual recomputed from f) ...
     assert np.max(np.abs(conventions_residual(atm_model, weak))) <= RESIDUAL_TOLERANCE
     # ... and not with the full thrust: the same state accelerates by exactly 0.1 X_T / m (Eq. 64)
-    full = np.asarray(atm_model.f(weak.x, weak.controls, [1.0, 1.0, 1.0])).ravel()
-    X_T = float(np.asarray(atm_model.outputs(weak.x, weak.controls, [1.0, 1.0, 1.0])[5]).ravel()[0])
+    full = np.asarray(atm_model.f(weak.x, weak.u, [1.0, 1.0, 1.0])).ravel()
+    X_T = float(np.asarray(atm_model.outputs(weak.x, weak.u, [1.0, 1.0, 1.0])[5]).ravel()[0])
     assert X_T > 1e3
     m = atm_model.vehicle.mass.mass
     assert full[1] - weak.xdot[1] == pytest.approx(0.1 * X_T / m, rel=1e-9)

@@ -41,11 +41,11 @@ def test_no_valid_point_at_mach_5_110kft_with_T0_2000R(atm_model, check):
     assert answer.t < 0
     tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(5.0, 110e3), fix=T0)
     assert not tp.converged and tp.status == "combustor-choked" and tp.method == "validity check"
-    assert tp.message == ("no valid operating point at M = 5, h = 110,000 ft: with the fixed T0 = 2000 R the "
+    assert tp.reason == ("no valid operating point at M = 5, h = 110,000 ft: with the fixed T0 = 2000 R the "
                           "combustor chokes wherever the inlet is started, for every alpha, delta and A_D within "
                           "their limits")
     # no number in it but the condition's and the fixed T0: nothing of where a solver stopped
-    assert re.findall(r"\d+(?:,\d{3})*(?:\.\d+)?", tp.message) == ["5", "110,000", "0", "2000"]
+    assert re.findall(r"\d+(?:,\d{3})*(?:\.\d+)?", tp.reason) == ["5", "110,000", "0", "2000"]
     # the reported point is the check's: the point closest to validity, the combustor choked there
     assert tp.margins["combustor_unchoked"] < 0
     assert min(tp.margins[k] / atm_model.constraint_scales[atm_model.constraint_names.index(k)]
@@ -57,8 +57,8 @@ def test_no_diagnosis_where_a_valid_point_exists(atm_model, check):
     assert not none_valid(runs(check, atm_model, 6.0, 110e3, len(STAGES) - 1))
     tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(6.0, 110e3), fix=T0)
     assert tp.status == "combustor-choked" and tp.method == "ipopt (feasibility)"
-    assert tp.message.startswith("the combustor chokes before thrust balances drag at M = 6")
+    assert tp.reason.startswith("the combustor chokes before thrust balances drag at M = 6")
     # min-control: the check is not run (T0 free: the inlet diagnosis explains low Mach)
     tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(2.0, 60e3))
-    assert tp.status == "inlet-unstarted" and tp.method != "validity check"
+    assert tp.status == "diffuser-unstart" and tp.method != "validity check"
     assert trimmer_for(atm_model)._checks.keys() <= {True}

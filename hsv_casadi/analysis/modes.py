@@ -80,7 +80,7 @@ class Mode:
 
 def _display(model: LinearModel) -> tuple[np.ndarray, tuple[str, ...]]:
     factors, units = [], []
-    for name, unit in zip(model.states, model.state_units):
+    for name, unit in zip(model.state_names, model.state_units):
         if name in DISPLAY_UNITS:
             u, fac = DISPLAY_UNITS[name]
         elif name in ("eta", "eta_dot"):
@@ -225,7 +225,7 @@ def classify_modes(model: LinearModel) -> ModeClassification:
     w = np.array([complex(s.real, 0.0) if abs(s.imag) <= 1e-12 * max(abs(s), 1.0) else s for s in w])
     # the norm of the balanced A, so the threshold does not depend on the units of the states
     tol = ZERO_RELATIVE * max(1.0, float(np.linalg.norm(scipy.linalg.matrix_balance(A, permute=False)[0], np.inf)))
-    groups = [_group_of(n) for n in model.states]
+    groups = [_group_of(n) for n in model.state_names]
     kinds = []
     for i, s in enumerate(w):
         if abs(s) <= tol:
@@ -268,7 +268,7 @@ def classify_modes(model: LinearModel) -> ModeClassification:
         modes = tuple(_nearest_mode(all_modes, s) for s in eigs if s.imag >= 0.0)
         out.append(ClassifiedMode(kind, KIND_LABELS[kind], idx, eigs, freq, definition, zeta,
                                   frozen_mapping(share), modes))
-    return ModeClassification(w, frozen_array(P), tuple(kinds), tuple(model.states), tuple(out))
+    return ModeClassification(w, frozen_array(P), tuple(kinds), tuple(model.state_names), tuple(out))
 
 
 def _nearest_mode(modes: dict[complex, Mode], s: complex) -> Mode:
@@ -279,15 +279,15 @@ def paper_coordinates(model: LinearModel, dtau1: float) -> LinearModel:
     """The same linear model with eta, eta_dot replaced by dtau1 eta, dtau1 eta_dot (the
     paper's elastic states, docs/model/04-dynamics.md §3), so Fig. 6's display units apply.
     A model already in those coordinates is returned unchanged."""
-    if "eta" not in model.states:
+    if "eta" not in model.state_names:
         return model
-    s = np.array([dtau1 if n in ("eta", "eta_dot") else 1.0 for n in model.states])
-    names = tuple(f"dtau1_{n}" if n in ("eta", "eta_dot") else n for n in model.states)
+    s = np.array([dtau1 if n in ("eta", "eta_dot") else 1.0 for n in model.state_names])
+    names = tuple(f"dtau1_{n}" if n in ("eta", "eta_dot") else n for n in model.state_names)
     units = tuple("rad" if n == "eta" else "rad/s" if n == "eta_dot" else u
-                  for n, u in zip(model.states, model.state_units))
+                  for n, u in zip(model.state_names, model.state_units))
     return LinearModel((s[:, None] * model.A) / s[None, :], s[:, None] * model.B, x0=s * model.x0, u0=model.u0,
-                       p=model.p, xdot0=s * model.xdot0, states=names, state_units=units,
-                       controls=model.controls, control_units=model.control_units,
+                       p=model.p, xdot0=s * model.xdot0, state_names=names, state_units=units,
+                       input_names=model.input_names, input_units=model.input_units,
                        coordinates=f"{model.coordinates}, eta scaled by dtau1 as in the paper", p_names=model.p_names,
                        description=model.description)
 

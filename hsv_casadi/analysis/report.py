@@ -92,8 +92,8 @@ def _literal_values(lin: LinearModel) -> dict[str, float]:
     block (alpha, q) and the elastic 2 x 2 block (dtau1 eta, dtau1 eta_dot) as subsystems.
     """
     A = lin.A
-    ia, iq = lin.states.index("alpha"), lin.states.index("q")
-    ie = [i for i, n in enumerate(lin.states) if "eta" in n]
+    ia, iq = lin.state_names.index("alpha"), lin.state_names.index("q")
+    ie = [i for i, n in enumerate(lin.state_names) if "eta" in n]
     sp = A[np.ix_([ia, iq], [ia, iq])]
     el = A[np.ix_(ie, ie)]
     s = np.linalg.eigvals(sp)

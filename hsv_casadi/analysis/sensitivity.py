@@ -292,7 +292,7 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
         ins, outs = ((c,) if isinstance(c, str) else tuple(c) for c in channel)
         zeros = transmission_zeros(lin0, ins, outs, x_cg_ft=x_cg_ft, g=g, station_ft=station_ft)
         zeros1 = transmission_zeros(lin1, ins, outs, x_cg_ft=x_cg_ft, g=g, station_ft=station_ft)
-        cols = [lin0.control(u) for u in ins]
+        cols = [lin0.input_index(u) for u in ins]
         lever = x_cg_ft - (x_cg_ft if station_ft is None else station_ft)
         C0, D0 = output_matrices(lin0, outs, g=g, lever_ft=lever, A=np.zeros_like(lin0.A), B=np.zeros_like(lin0.B))
         M, N = system_pencil(lin0.A, lin0.B[:, cols], zeros.C, zeros.D)
@@ -349,7 +349,7 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     def retrimmed(k: np.ndarray) -> TrimPoint:
         new = trim(model, tp.condition, tp.spec, force_scales=(float(k[0]), float(k[1]), float(k[2])))
         if not new.converged:
-            raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.message}",
+            raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.reason}",
                                limit=new.status)
         return new
 
@@ -362,6 +362,6 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
         return replace(fam, description=f"{fam.description}, {where}, {held_or_re}")
     if kind != "nonlinear":
         raise InputError(f"model {kind!r}: use 'paper' or 'nonlinear'")
-    return graph_family(model, tp.x, tp.controls, tp.p,
+    return graph_family(model, tp.x, tp.u, tp.p,
                         description=f"exact Jacobian of the nonlinear graph {where}, {held_or_re}",
                         retrim=(lambda k: paper_coordinates(linearize(model, retrimmed(k)), dtau1)) if retrim else None)

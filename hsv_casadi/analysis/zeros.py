@@ -94,17 +94,17 @@ class Zeros:
 
 def _state_index(model: LinearModel, name: str) -> int:
     for alias in _ALIASES.get(name, (name,)):
-        if alias in model.states:
-            return model.states.index(alias)
-    if name.startswith("dtau1_") and name[6:] in model.states:
-        return model.states.index(name[6:])
-    raise InputError(f"unknown output {name!r}; outputs are the states {', '.join(model.states)} and "
+        if alias in model.state_names:
+            return model.state_names.index(alias)
+    if name.startswith("dtau1_") and name[6:] in model.state_names:
+        return model.state_names.index(name[6:])
+    raise InputError(f"unknown output {name!r}; outputs are the states {', '.join(model.state_names)} and "
                      f"{LOAD_FACTOR} (normal load factor)")
 
 
 def _speed(model: LinearModel) -> float:
     """V0 [ft/s] at the model's operating point: u / cos(alpha)."""
-    u, alpha = model.x0[model.states.index("u")], model.x0[model.states.index("alpha")]
+    u, alpha = model.x0[model.state_names.index("u")], model.x0[model.state_names.index("alpha")]
     V = float(u / math.cos(alpha))
     if not (math.isfinite(V) and V > 0.0):
         raise InputError("the normal load factor needs the operating point's speed; this linear model has none")
@@ -123,7 +123,7 @@ def output_matrices(model: LinearModel, outputs: Sequence[str], *, g: float, lev
     C, D = np.zeros((len(outputs), n)), np.zeros((len(outputs), m))
     for r, name in enumerate(outputs):
         if name == LOAD_FACTOR:
-            ia, iq = model.states.index("alpha"), model.states.index("q")
+            ia, iq = model.state_names.index("alpha"), model.state_names.index("q")
             V = _speed(model)
             e_q = np.zeros(n)
             e_q[iq] = 1.0
@@ -194,7 +194,7 @@ def transmission_zeros(model: LinearModel, inputs: Sequence[str], outputs: Seque
         raise InputError(f"transmission zeros are computed for square channels: {len(inputs)} input(s) "
                          f"({', '.join(inputs)}) but {len(outputs)} output(s) ({', '.join(outputs)}); "
                          "give as many outputs as inputs")
-    cols = [model.control(u) for u in inputs]
+    cols = [model.input_index(u) for u in inputs]
     station = x_cg if station_ft is None else float(station_ft)
     C, D = output_matrices(model, outputs, g=g_value, lever_ft=x_cg - station)
     M, N = system_pencil(model.A, model.B[:, cols], C, D[:, cols])

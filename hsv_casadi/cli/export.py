@@ -47,7 +47,7 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     vehicle, model, tp = _solve(args)
     if not tp.converged:
         report = trim_report(vehicle, tp, None)
-        report.error = f"no trim to export about: {tp.message}"
+        report.error = f"no trim to export about: {tp.reason}"
         return report, 1
     _check_sample_time(model, tp, dt)
     out = export(model, tp, args.output, args.format, dt=dt)

@@ -77,15 +77,15 @@ def _fmt_time(t: float | None) -> str:
 
 def signal_arrays(lin: LinearModel) -> dict[str, np.ndarray]:
     """A, B with their signal names, units and coordinates, for .npz/.mat files."""
-    return {"A": lin.A, "B": lin.B, "states": np.array(lin.states), "state_units": np.array(lin.state_units),
-            "controls": np.array(lin.controls), "control_units": np.array(lin.control_units),
+    return {"A": lin.A, "B": lin.B, "states": np.array(lin.state_names), "state_units": np.array(lin.state_units),
+            "controls": np.array(lin.input_names), "control_units": np.array(lin.input_units),
             "coordinates": np.array(lin.coordinates), "eigenvalues": sorted_eigenvalues(lin.A)}
 
 
 def signal_json(lin: LinearModel) -> dict[str, object]:
     """The same for JSON."""
-    return {"states": list(lin.states), "state_units": list(lin.state_units), "controls": list(lin.controls),
-            "control_units": list(lin.control_units), "coordinates": lin.coordinates, "A": lin.A, "B": lin.B}
+    return {"states": list(lin.state_names), "state_units": list(lin.state_units), "controls": list(lin.input_names),
+            "control_units": list(lin.input_units), "coordinates": lin.coordinates, "A": lin.A, "B": lin.B}
 
 
 def mode_table(modes: list[Mode]) -> str:
@@ -105,7 +105,7 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]
     vec_body = []
-    for j, (name, unit) in enumerate(zip(lin.states, units)):
+    for j, (name, unit) in enumerate(zip(lin.state_names, units)):
         row = [f"{name} [{unit}]"]
         for m in modes:
             v = m.eigenvector[j]
@@ -138,7 +138,7 @@ def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, mode
                 "stability": m.stability,
                 "eigenvector": {
                     name: {"re": float(v.real), "im": float(v.imag), "unit": unit}
-                    for name, unit, v in zip(lin.states, m.display_units, m.eigenvector)
+                    for name, unit, v in zip(lin.state_names, m.display_units, m.eigenvector)
                 },
             }
             for m in modes
@@ -182,7 +182,7 @@ def trim_values(tp: TrimPoint) -> list[tuple[str, str, float, str]]:
         ("T0_R", "T0", tp.T0, "R"),
         ("eta", "eta", tp.eta, "- (ramp slopes change by eta deg)"),
         ("eta_dot_per_s", "eta_dot", tp.eta_dot, "1/s"),
-        ("u_ft_per_s", "u (body axis)", tp.u, "ft/s"),
+        ("u_ft_per_s", "u (body axis)", tp.body_speed, "ft/s"),
         ("V_ft_per_s", "V", V, "ft/s"),
         ("h_ft", "h", tp.h, "ft"),
         ("thrust_lbf_per_ft", "thrust", tp.thrust, "lbf/ft"),
@@ -267,7 +267,7 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
         f"{tp.spec.mode.capitalize()} trim of {vehicle.name} at {c.describe()} ({src})",
         f"freestream: P = {c.pressure:.5g} psf, T = {c.temperature:.5g} R, a = {c.speed_of_sound:.6g} ft/s, "
         f"V = {c.velocity:.6g} ft/s, q = rho V^2/2 = {c.dynamic_pressure:.5g} psf",
-        f"status: {tp.status}" + ("" if tp.converged else f": {tp.message}"),
+        f"status: {tp.status}" + ("" if tp.converged else f": {tp.reason}"),
         f"scaled model residual {tp.residual_norm:.2e} (converged means <= 1e-9); solver {tp.method}: "
         f"{tp.solver_status}, {tp.iterations} iterations, {tp.wall_time * 1e3:.1f} ms",
         f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}; "
@@ -313,8 +313,8 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
     }
     report_error = ""
     if not tp.converged:
-        payload["reason"] = tp.message
-        report_error = tp.message
+        payload["reason"] = tp.reason
+        report_error = tp.reason
     if lin is not None:
         from hsv_casadi.analysis import modal_analysis
 
@@ -329,7 +329,7 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
     scalars = {"status": tp.status, "mach": c.mach, "altitude_ft": c.altitude,
                **{key: val for key, _, val, _ in trim_values(tp)}, "residual_norm": tp.residual_norm,
                **{f"margin_{r['key']}": r["margin"] for r in mrows}}
-    arrays = {"x_trim": tp.x, "controls_trim": tp.controls, "states": np.array(STATES),
+    arrays = {"x_trim": tp.x, "controls_trim": tp.u, "states": np.array(STATES),
               "state_units": np.array(STATE_UNITS), "controls": np.array(CONTROLS),
               "control_units": np.array(CONTROL_UNITS),
               **{k: np.array(v) for k, v in scalars.items() if k != "status"}, "status": np.array(tp.status)}
@@ -339,8 +339,8 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
 
 
 def linear_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel) -> Report:
-    su = [f"{n} [{u}]" for n, u in zip(lin.states, lin.state_units)]
-    cu = [f"{n} [{u}]" for n, u in zip(lin.controls, lin.control_units)]
+    su = [f"{n} [{u}]" for n, u in zip(lin.state_names, lin.state_units)]
+    cu = [f"{n} [{u}]" for n, u in zip(lin.input_names, lin.input_units)]
     A = format_table(["A: d(row)/dt per", *su], [[s, *row] for s, row in zip(su, lin.A)], floatfmt="{:.5g}")
     B = format_table(["B: d(row)/dt per", *cu], [[s, *row] for s, row in zip(su, lin.B)], floatfmt="{:.5g}")
     c = tp.condition
@@ -356,7 +356,7 @@ def linear_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel) -> Report:
         "flight_condition": condition_json(c),
         "trim": {key: val for key, _, val, _ in trim_values(tp)},
         **signal_json(lin),
-        "outputs": list(lin.outputs),
+        "outputs": list(lin.output_names),
         "C": lin.C, "D": lin.D,
         "operating_point": {"x0": lin.x0, "u0": lin.u0, "p": lin.p, "p_names": list(lin.p_names),
                             "xdot0": lin.xdot0},
@@ -364,7 +364,8 @@ def linear_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel) -> Report:
         "eigenvalues": [[float(s.real), float(s.imag)] for s in lin.eigenvalues()],
     }
     header, row = ["mach", "altitude_ft"], [c.mach, c.altitude]
-    for name, M, rows, cols in (("A", lin.A, lin.states, lin.states), ("B", lin.B, lin.states, lin.controls)):
+    for name, M, rows, cols in (("A", lin.A, lin.state_names, lin.state_names),
+                                ("B", lin.B, lin.state_names, lin.input_names)):
         for i, r in enumerate(rows):
             for j, col in enumerate(cols):
                 header.append(f"{name}_{r}_{col}")

@@ -18,6 +18,7 @@ from hsv_casadi.cli.trim import cli_wording
 from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.trim.status import TrimStatus
 
 _POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
 
@@ -110,7 +111,7 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     store.remove()
     status = ds.status.values.ravel()
     kinds, counts = np.unique(status, return_counts=True)
-    good = "converged" if spec.mode == "trim" else "valid"
+    good = TrimStatus.CONVERGED if spec.mode == "trim" else TrimStatus.VALID
     n_good = int(np.sum(status == good))
     rows = [[str(k), int(c)] for k, c in zip(kinds, counts)]
     grid = " x ".join(f"{d} {n}" for d, n in zip(spec.dims(), spec.shape))

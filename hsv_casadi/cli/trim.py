@@ -213,7 +213,7 @@ def _cmd_linearize(args: argparse.Namespace) -> tuple[Report, int]:
     if not tp.converged:
         # no linear model: the failure report in the chosen format, exit 1, no file
         report = trim_report(vehicle, tp, None)
-        report.error = f"no trim to linearize about: {tp.message}"
+        report.error = f"no trim to linearize about: {tp.reason}"
         return report, 1
     return linear_report(vehicle, tp, linearize(model, tp)), 0
 

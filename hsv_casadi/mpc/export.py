@@ -92,7 +92,7 @@ def _manifest(model: VehicleModel, point: TrimPoint, dt: float, fmt: str, fns: d
         "constraints": list(model.constraint_names), "constraint_units": list(model.constraint_units),
         "y_rows": list(output_names(model, Y_OUTPUTS)),
         "y_units": [u for _, u in _y_units(model)],
-        "operating_point": {"x": point.x.tolist(), "u": point.controls.tolist(), "p": point.p.tolist(),
+        "operating_point": {"x": point.x.tolist(), "u": point.u.tolist(), "p": point.p.tolist(),
                             "mach": point.mach, "altitude_ft": float(point.x[0])},
         "bounds": {k: list(v) for k, v in model.bounds.items()},
         "functions": {name: _signature(fn) for name, fn in fns.items()},

@@ -139,10 +139,10 @@ class _Controller:
         if terminal not in ("lqr", "none"):
             raise InputError(f"terminal = {terminal!r}: use 'lqr' or 'none'")
         if not trim_point.converged:
-            raise PhysicsError(f"no converged trim to build an MPC about: {trim_point.message}", limit="trim")
+            raise PhysicsError(f"no converged trim to build an MPC about: {trim_point.reason}", limit="trim")
         self.model, self.trim_point, self.N, self.dt = model, trim_point, horizon, float(dt)
         self.p = np.asarray(trim_point.p, dtype=float)
-        self.scaling: Scaling = scaling(model, trim_point.x, trim_point.controls)
+        self.scaling: Scaling = scaling(model, trim_point.x, trim_point.u)
         sc = self.scaling
         self.q = _weights(Q, DEFAULT_Q, (*STATES, "alpha_integral"), "Q")
         self.r = _weights(R, DEFAULT_R, CONTROLS, "R")
@@ -309,7 +309,7 @@ class LinearMPC(_Controller):
         u = ca.SX.sym("u", len(CONTROLS))
         g = self.model.constraints(x, u, ca.DM(self.p))[self.margin_rows]
         jac = ca.Function("margin_jac", [x, u], [g, ca.jacobian(g, x), ca.jacobian(g, u)])
-        c0, Cx, Cu = (np.asarray(v, dtype=float) for v in jac(tp.x, tp.controls))
+        c0, Cx, Cu = (np.asarray(v, dtype=float) for v in jac(tp.x, tp.u))
         s = self.margin_scales[:, None]
         return c0.ravel() / s.ravel(), Cx * sc.s_x[None, :] / s, Cu * sc.s_u[None, :] / s
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from hsv_casadi.errors import InputError
+from hsv_casadi.trim.status import TrimStatus
 
 #: --what -> (variable, label, display factor)
 WHATS: dict[str, tuple[str, str, float]] = {
@@ -87,18 +88,20 @@ def plot_envelope(source: Any, what: str, output: str | Path) -> Path:
     alt_kft = sel.altitude.values / 1e3
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5.5))
-    good = "converged" if "converged" in ds.attrs.get("title", "") or np.any(status == "converged") else "valid"
+    good = (TrimStatus.CONVERGED if "converged" in ds.attrs.get("title", "") or np.any(status == TrimStatus.CONVERGED)
+            else TrimStatus.VALID)
     if var == "status":
-        ok = (status == good) | (status == "valid")
+        ok = (status == good) | (status == TrimStatus.VALID)
         ax.contourf(mach, alt_kft, ok.astype(float), levels=[0.5, 1.5], colors=["#9fd89f"])
-        title = "trimmable region (green)" if good == "converged" else "region inside every validity limit (green)"
+        title = ("trimmable region (green)" if good == TrimStatus.CONVERGED
+                 else "region inside every validity limit (green)")
     else:
         values = sel[var].transpose("altitude", "mach", ...).values * factor
         values = np.where(np.isfinite(values), values, np.nan)
         mesh = ax.pcolormesh(mach, alt_kft, values, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label)
         title = label
-    kinds = [k for k in np.unique(status) if k not in (good, "valid", "converged")]
+    kinds = [k for k in np.unique(status) if k not in (good, TrimStatus.VALID, TrimStatus.CONVERGED)]
     from matplotlib.patches import Patch
 
     handles = []

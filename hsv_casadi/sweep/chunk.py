@@ -41,6 +41,7 @@ from hsv_casadi.sweep.feasibility import BatchedFeasibility, classify_points, co
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec, case_hash
 from hsv_casadi.trim.nlp import trim_rows
 from hsv_casadi.trim.result import BOUNDED, margin_names
+from hsv_casadi.trim.status import TrimStatus
 
 #: Mode names of the frequency/damping variables.
 MODES = ("short_period", "elastic", "phugoid")
@@ -183,7 +184,7 @@ def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> d
     violated = g < 0
     reasons = np.array([", ".join(n for n, v in zip(names, row) if v) for row in violated], dtype=object)
     valid = ~violated.any(axis=1)
-    rep["status"] = np.where(valid, "valid", "invalid").astype(object)
+    rep["status"] = np.where(valid, TrimStatus.VALID, TrimStatus.INVALID).astype(object)
     rep["reason"] = np.where(valid, "inside every validity limit",
                              np.array(["outside the validity limits: " + r for r in reasons], dtype=object))
     rep["method"] = np.full(len(X), "evaluated", dtype=object)
@@ -247,7 +248,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])[:, free]
     W, done = continuation(solve, seeds, coords)
     W5 = five(W, slice(None))
-    status = np.full(n, "converged", dtype=object)
+    status = np.full(n, TrimStatus.CONVERGED, dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
     method = np.full(n, "batched newton" if square else f"batched kkt ({spec.objective})", dtype=object)
     if not square:
@@ -269,7 +270,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
     failed_margins: dict[int, dict[str, float]] = {}
     if spec.diagnosis == "quick":
         left = np.flatnonzero(~done)
-        status[left] = "untrimmed"
+        status[left] = TrimStatus.UNTRIMMED
         reason[left] = ("the batched Newton path found no valid trim from its starts and converged neighbours "
                         "(quick classification, no IPOPT; diagnosis 'full' gives the physical reason)")
         method[left] = "batched (quick)"
@@ -287,7 +288,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
             W5[i] = [tp.alpha, tp.delta, tp.A_D, tp.T0, tp.eta]
             done[i] = True
         else:
-            status[i], reason[i] = tp.status, tp.message
+            status[i], reason[i] = tp.status, tp.reason
             failed_residual[i] = tp.residual_norm
             failed_margins[i] = dict(tp.margins)
     out = _blank(n, model)
@@ -301,7 +302,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         for key, v in rep.items():
             out[key][ok] = v
         bad = ok[~verified]
-        status[bad] = "not-converged"
+        status[bad] = TrimStatus.NOT_CONVERGED
         reason[bad] = "the solution failed its verification from f (residual or validity margins)"
     for j, r in failed_residual.items():
         out["residual"][j] = r
@@ -425,7 +426,7 @@ def _batched_feasibility(spec: SweepSpec, tools: VehicleTools, cols: dict[str, n
         conds, specs, P = _point_problems(spec, tools, cols, c, pts)
         for j, (rnorm, margins, valid, st, msg) in enumerate(
                 classify_points(model, tools.trimmer.fns, feas, conds, specs, W10, P)):
-            if valid and rnorm > 1e-6 and st not in ("converged", "not-converged"):
+            if valid and rnorm > 1e-6 and st not in (TrimStatus.CONVERGED, TrimStatus.NOT_CONVERGED):
                 settled[int(pts[j])] = (rnorm, margins, st, msg, "batched feasibility")
     rest = np.array([i for i in left.tolist() if i not in settled], dtype=int)
     settled.update(_no_valid(spec, tools, cols, c, rest))

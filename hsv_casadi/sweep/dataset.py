@@ -23,6 +23,7 @@ from hsv_casadi.output.atomic import check_target, write_atomic
 from hsv_casadi.sweep.evaluate import DERIVATIVE_NAMES, DERIVATIVE_UNITS
 from hsv_casadi.sweep.grid import COORD_UNITS, SweepSpec, case_hash
 from hsv_casadi.trim.result import margin_info
+from hsv_casadi.trim.status import TrimStatus
 
 SUFFIXES = (".nc", ".npz", ".mat", ".csv")
 
@@ -125,7 +126,7 @@ def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True
         "hsv_casadi_version": __version__,
         "casadi_version": casadi.CasadiMeta.version(),
         "points": int(spec.size),
-        "converged": int(np.sum(status == ("converged" if spec.mode == "trim" else "valid"))),
+        "converged": int(np.sum(status == (TrimStatus.CONVERGED if spec.mode == "trim" else TrimStatus.VALID))),
         "complete": "yes" if complete else "no",
         "state_units": ", ".join(f"{s} [{u}]" for s, u in zip(STATES, STATE_UNITS)),
         "control_units": ", ".join(f"{s} [{u}]" for s, u in zip(CONTROLS, CONTROL_UNITS)),

@@ -53,6 +53,7 @@ from hsv_casadi.sweep.batched import (
 from hsv_casadi.trim.nlp import TrimFunctions, trim_rows
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
+from hsv_casadi.trim.status import TrimStatus
 from hsv_casadi.trim.validity import check_function, interior_point_start, interior_point_steps, starts
 
 #: Interior-point iterations (from a seed; from a converged neighbour), and how many are
@@ -227,7 +228,7 @@ class BatchedFeasibility:
 
 def classify_points(tools_model: VehicleModel, fns: TrimFunctions, batched: BatchedFeasibility,
                     conditions: list[FlightCondition], specs: list[TrimSpec], W: np.ndarray, P: np.ndarray,
-                    ) -> list[tuple[float, dict[str, float], bool, str, str]]:
+                    ) -> list[tuple[float, dict[str, float], bool, TrimStatus, str]]:
     """Status and reason of each point (unscaled trim decision vectors W (N, 10), NLP parameters
     P) with the single trim's own :func:`hsv_casadi.trim.result.classify` (and so
     :func:`hsv_casadi.trim.diagnosis.diagnose`), from one mapped call of its report Function.

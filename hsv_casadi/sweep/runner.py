@@ -31,6 +31,7 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.sweep.chunk import solve_chunk
 from hsv_casadi.sweep.grid import SweepSpec
 from hsv_casadi.sweep.store import CheckpointStore
+from hsv_casadi.trim.status import TrimStatus
 
 Progress = Callable[[int], None]
 
@@ -128,14 +129,14 @@ def merge(spec: SweepSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[st
             continue
         shape = (n, *np.shape(v)[1:])
         if np.asarray(v).dtype.kind in "OUS":
-            out[key] = np.full(shape, "not-computed" if key == "status" else "", dtype=object)
+            out[key] = np.full(shape, TrimStatus.NOT_COMPUTED if key == "status" else "", dtype=object)
         else:
             out[key] = np.full(shape, np.nan, dtype=np.asarray(v).dtype)
     for r in results.values():
         idx = r["index"]
         for key in out:
             out[key][idx] = r[key]
-    out["reason"] = np.where(out["status"] == "not-computed", "the sweep was interrupted before this point",
+    out["reason"] = np.where(out["status"] == TrimStatus.NOT_COMPUTED, "the sweep was interrupted before this point",
                              out["reason"]).astype(object)
     return out
 

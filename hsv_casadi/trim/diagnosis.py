@@ -8,24 +8,14 @@ balances drag, an unstarted or subsonic inlet, lift that cannot carry the weight
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import TrimSpec, describe_fixed
-
-if TYPE_CHECKING:
-    from hsv_casadi.trim.result import TrimPoint
+from hsv_casadi.trim.status import TrimStatus
 
 #: Max-norm of the scaled model residual below which a trim is converged (docs/conventions.md).
 RESIDUAL_TOLERANCE = 1e-9
-
-
-def badness(tp: TrimPoint) -> float:
-    """How far a failed trim is from an answer: residual plus the worst constraint violation."""
-    viol = -min(0.0, *(tp.margins[k] for k in TRIM_CONSTRAINTS))
-    return tp.residual_norm + viol
 
 
 PHYSICAL = {
@@ -72,8 +62,8 @@ def imbalances(residual: dict[str, float]) -> list[str]:
 
 def diagnose(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, residual: dict[str, float],
              margins: dict[str, float], checks: dict[str, float], active: tuple[str, ...],
-             solver_status: str) -> tuple[str, str]:
-    """A failure kind and a message in physical terms from the best point found (the
+             solver_status: str) -> tuple[TrimStatus, str]:
+    """A failure kind and a reason in physical terms from the best point found (the
     feasibility phase's: the valid point closest to trim, if one exists).
 
     The dominant physics comes first: an inlet that is subsonic or cannot start the diffuser
@@ -94,50 +84,50 @@ def diagnose(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, resid
     imbalance = imbalances(residual)
     blocking = set(limiting) | set(violated)
     if "inlet_supersonic" in blocking:
-        kind = "inlet-subsonic"
+        kind = TrimStatus.INLET_SUBSONIC
         reason = (f"the engine-inlet flow is not supersonic at {where} (inlet M1 = {checks['inlet_mach']:.3f}): "
                   "the SCRAMjet model needs a supersonic inlet")
     elif "diffuser_started" in violated:
-        kind = "inlet-unstarted"
+        kind = TrimStatus.DIFFUSER_UNSTART
         reason = (f"the inlet cannot start at {where}: the diffuser unstarts even at the largest area ratio "
                   f"A_D = {vehicle.limits.A_D_max:g} (it needs A_D > {checks['A_D_unstart']:.4f})")
     elif {"diffuser_started", "combustor_unchoked", "T0_min"} <= blocking:
         # the diffuser delivers the flow at its start limit and the combustor is already at its
         # choke limit with no heat added: any heat addition unstarts the inlet (low Mach)
-        kind = "inlet-unstarted"
+        kind = TrimStatus.DIFFUSER_UNSTART
         reason = (f"the inlet cannot start at {where}: the diffuser exit is at its start limit "
                   f"(M2 = {1 + vehicle.limits.diffuser_margin:g}) and the combustor "
                   "chokes with no heat added (T0 = 0), so the SCRAMjet cannot run started "
                   f"(inlet M1 = {checks['inlet_mach']:.3f})")
     elif lift_dominant:
-        kind = "lift-limit"
+        kind = TrimStatus.LIFT_LIMIT
         at_alpha = "even at the largest angle of attack " if "alpha_max" in active else ""
         reason = (f"lift cannot balance the weight at {where}: {at_alpha}the dynamic pressure "
                   f"({condition.dynamic_pressure:.4g} psf) is too low")
     elif "combustor_unchoked" in limiting and drag_short:
-        kind = "combustor-choked"
+        kind = TrimStatus.COMBUSTOR_CHOKED
         reason = f"the combustor chokes before thrust balances drag at {where}"
     elif "plume_underexpanded" in blocking:
-        kind = "exhaust-over-expanded"
+        kind = TrimStatus.EXHAUST_OVER_EXPANDED
         reason = (f"the exhaust is over-expanded at {where} (Pe/P_inf = {checks['pressure_ratio']:.3f}; "
                   "the plume model needs Pe > P_inf)")
     elif "combustor_unchoked" in blocking:
-        kind = "combustor-choked"
+        kind = TrimStatus.COMBUSTOR_CHOKED
         reason = f"the combustor chokes at {where} before the forces balance"
     elif "diffuser_started" in blocking:
-        kind = "diffuser-unstart"
+        kind = TrimStatus.DIFFUSER_UNSTART
         reason = f"the diffuser would unstart at {where} before the forces balance"
     elif any(k.startswith("delta") for k in limiting):
-        kind = "control-limit"
+        kind = TrimStatus.CONTROL_LIMIT
         reason = f"no {spec.mode} trim within the delta limits at {where}"
     elif limiting:
-        kind = "limit"
+        kind = TrimStatus.LIMIT
         reason = f"no {spec.mode} trim at {where}: " + "; ".join(PHYSICAL.get(k, k) for k in limiting)
     elif imbalance:
-        kind = "no-balance"
+        kind = TrimStatus.NO_BALANCE
         reason = f"no {spec.mode} trim at {where}: the forces cannot be balanced"
     else:
-        kind = "not-converged"
+        kind = TrimStatus.NOT_CONVERGED
         reason = f"the solver found no {spec.mode} trim at {where} (IPOPT: {solver_status})"
     given = f"; with the fixed {describe_fixed(vehicle, condition, spec, spec.user_fixed)}" if spec.user_fixed else ""
     point = "the closest valid point" if not violated else "the best point found (it violates " + \

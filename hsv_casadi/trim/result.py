@@ -23,6 +23,7 @@ from hsv_casadi.trim.layout import STATE_SLICE, W, split_w
 from hsv_casadi.trim.newton import WarmData
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, variable_ranges
+from hsv_casadi.trim.status import TrimStatus
 
 #: The variables whose bounds get a margin (``alpha_min``, ``alpha_max``, ...), fixed or not.
 BOUNDED = ("alpha", "eta", "delta", "A_D", "T0")
@@ -58,8 +59,9 @@ def margin_definitions(model: VehicleModel) -> dict[str, str]:
 
 @dataclass(frozen=True, eq=False)
 class TrimPoint:
-    """A trim result, internal units. ``x`` = [h, u, alpha, theta, q, eta, eta_dot] and
-    ``controls`` = [delta, A_D, T0]; ``u`` is the body-axis speed, as everywhere.
+    """A trim result, internal units. ``x`` = [h, u, alpha, theta, q, eta, eta_dot] is the state
+    vector and ``u`` = [delta, A_D, T0] the input vector, as everywhere; the body-axis speed (the
+    state named "u") is :attr:`body_speed`.
 
     Immutable and picklable; ``==`` is identity, and :meth:`same_as` compares results
     (docs/conventions.md, "same result"). Goes straight into :func:`hsv_casadi.linearize`.
@@ -68,7 +70,7 @@ class TrimPoint:
     condition: FlightCondition
     spec: TrimSpec
     x: np.ndarray  #: the states [h, u, alpha, theta, q, eta, eta_dot]
-    controls: np.ndarray  #: the controls [delta, A_D, T0]
+    u: np.ndarray  #: the inputs [delta, A_D, T0]
     p: np.ndarray  #: model parameters used (freestream in fixed mode, then k_aero, k_thrust, k_exhaust)
     freestream_mode: FreestreamMode
     mach: float  #: M_inf at the solution
@@ -87,8 +89,8 @@ class TrimPoint:
     residual: FrozenDict[float]  #: scaled residual of each targeted condition, from f itself
     residual_norm: float  #: max-norm of ``residual``
     converged: bool
-    status: str  #: "converged" or the failure kind
-    message: str
+    status: TrimStatus  #: CONVERGED or the failure kind
+    reason: str  #: why, in physical terms ("trimmed" when converged)
     active_constraints: tuple[str, ...]
     solver_status: str
     iterations: int
@@ -105,7 +107,7 @@ class TrimPoint:
 
     # named access to every state and control
     h = property(lambda self: self.value("h"), doc="altitude [ft]")
-    u = property(lambda self: self.value("u"), doc="body-axis speed [ft/s]")
+    body_speed = property(lambda self: self.value("u"), doc="body-axis speed u [ft/s]")
     alpha = property(lambda self: self.value("alpha"), doc="angle of attack [rad]")
     theta = property(lambda self: self.value("theta"), doc="pitch attitude [rad]")
     q = property(lambda self: self.value("q"), doc="pitch rate [rad/s]")
@@ -117,8 +119,8 @@ class TrimPoint:
 
     @property
     def w(self) -> np.ndarray:
-        """States then controls, one vector."""
-        return frozen_array(np.concatenate([self.x, self.controls]))
+        """States then inputs, one vector."""
+        return frozen_array(np.concatenate([self.x, self.u]))
 
     def same_as(self, other: TrimPoint, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
         """The same result within ``rtol`` (docs/conventions.md): status and every number;
@@ -132,7 +134,7 @@ class TrimPoint:
             return False
         scalars = ("mach", "dynamic_pressure_vehicle_gamma", "thrust", "objective_value")
         pairs: list[tuple[Any, Any]] = [(getattr(self, k), getattr(other, k)) for k in scalars]
-        pairs += [(self.x, other.x), (self.controls, other.controls), (self.p, other.p), (self.xdot, other.xdot)]
+        pairs += [(self.x, other.x), (self.u, other.u), (self.p, other.p), (self.xdot, other.xdot)]
         pairs += [(self.margins[k], other.margins[k]) for k in self.margins]
         pairs += [(self.loads[k], other.loads[k]) for k in self.loads]
         return all(same_arrays(a, b, rtol, atol) for a, b in pairs)
@@ -150,25 +152,26 @@ def bound_margins(spec_ranges: dict[str, tuple[float, float, str]], w: np.ndarra
 
 def classify(model: VehicleModel, condition: FlightCondition, spec: TrimSpec, w: np.ndarray, scales: np.ndarray,
              cond: np.ndarray, ineq: np.ndarray, constraints: np.ndarray, checks: dict[str, float], finite: bool,
-             solver_status: str) -> tuple[dict[str, float], float, dict[str, float], tuple[str, ...], bool, str, str]:
-    """(residual, its max-norm, margins, active constraints, converged, status, message) of the
+             solver_status: str
+             ) -> tuple[dict[str, float], float, dict[str, float], tuple[str, ...], bool, TrimStatus, str]:
+    """(residual, its max-norm, margins, active constraints, converged, status, reason) of the
     unscaled point w from the report's conditions, scaled inequalities, constraints and checks:
     what :func:`assemble` (and the sweep's batched feasibility phase) says about a point."""
     residual = {c: float(cond[i]) for i, c in enumerate(CONDITIONS) if c in spec.targets}
     rnorm = float(np.max(np.abs(list(residual.values())))) if residual else 0.0  # NaN propagates
     ranges = variable_ranges(model.vehicle, condition)
-    margins = dict(zip(model.constraint_names, (float(v) for v in constraints)))
+    margins = dict(zip(model.constraint_names, (float(v) for v in constraints), strict=True))
     bounds = bound_margins(ranges, w)
     margins.update(bounds)
     free_bounds = {k: v / scales[W[k.rsplit("_", 1)[0]]] for k, v in bounds.items()
                    if k.rsplit("_", 1)[0] not in spec.fixed}
-    active = tuple([k for k, v in zip(TRIM_CONSTRAINTS, ineq) if v <= 1e-6]
+    active = tuple([k for k, v in zip(TRIM_CONSTRAINTS, ineq, strict=True) if v <= 1e-6]
                    + [k for k, v in free_bounds.items() if v <= 1e-6])
     valid = bool(np.all(ineq >= -1e-9)) and finite
     converged = bool(math.isfinite(rnorm) and rnorm <= RESIDUAL_TOLERANCE and valid)
-    status, message = ("converged", "trimmed") if converged else diagnose(
+    status, reason = (TrimStatus.CONVERGED, "trimmed") if converged else diagnose(
         model.vehicle, condition, spec, residual, margins, checks, active, solver_status)
-    return residual, rnorm, margins, active, converged, status, message
+    return residual, rnorm, margins, active, converged, status, reason
 
 
 def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition, spec: TrimSpec, w: np.ndarray,
@@ -178,26 +181,32 @@ def assemble(model: VehicleModel, fns: TrimFunctions, condition: FlightCondition
     x, u = split_w(w)
     out = fns.report.named(w / fns.scales, P)
     cond, ineq, J = (np.asarray(out[k]).ravel() for k in ("conditions", "inequalities", "objective"))
-    checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel()))
+    checks = dict(zip(CHECKS, np.asarray(out["checks"]).ravel(), strict=True))
     finite = all(np.all(np.isfinite(np.asarray(out[k]))) for k in ("xdot", "stations", "total"))
-    residual, rnorm, margins, active, converged, status, message = classify(
+    residual, rnorm, margins, active, converged, status, reason = classify(
         model, condition, spec, w, fns.scales, cond, ineq, np.asarray(out["constraints"]).ravel(), checks, finite,
         solver_status)
-    stations = dict(zip(STATIONS, (float(s) for s in np.asarray(out["stations"]).ravel())))
+    stations = dict(zip(STATIONS, (float(s) for s in np.asarray(out["stations"]).ravel()), strict=True))
     loads = {k: np.asarray(out[k], dtype=float).ravel() for k in ("aero", "thrust", "exhaust", "total")}
     return TrimPoint(
-        condition=condition, spec=spec, x=frozen_array(x), controls=frozen_array(u),
+        condition=condition, spec=spec, x=frozen_array(x), u=frozen_array(u),
         p=frozen_array(P[fns.layout.model]), freestream_mode=model.freestream_mode, mach=float(out["mach"][0, 0]),
         dynamic_pressure_vehicle_gamma=float(out["q_inf"][0, 0]), stations=frozen_mapping(stations),
         checks=frozen_mapping({k: float(v) for k, v in checks.items()}),
         xdot=frozen_array(np.asarray(out["xdot"]).ravel()), thrust=float(out["thrust_lbf_per_ft"][0, 0]),
         loads=frozen_mapping(loads, arrays=True), margins=frozen_mapping(margins),
         residual=frozen_mapping(residual), residual_norm=rnorm, converged=converged, status=status,
-        message=message, active_constraints=active, solver_status=str(solver_status), iterations=int(iterations),
+        reason=reason, active_constraints=active, solver_status=str(solver_status), iterations=int(iterations),
         wall_time=time.perf_counter() - t_start, method=method,
         objective_value=float(J[0]) if spec.degrees_of_freedom > 0 else float("nan"), notes=spec.notes,
         warm_data=warm)
 
 
-__all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "bound_margins", "classify",
+def badness(tp: TrimPoint) -> float:
+    """How far a failed trim is from an answer: residual plus the worst constraint violation."""
+    viol = -min(0.0, *(tp.margins[k] for k in TRIM_CONSTRAINTS))
+    return tp.residual_norm + viol
+
+
+__all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "badness", "bound_margins", "classify",
            "margin_definitions", "margin_names", "margin_units"]

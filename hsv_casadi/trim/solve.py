@@ -25,11 +25,10 @@ from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.trim.diagnosis import badness
 from hsv_casadi.trim.layout import N_W, W
 from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
-from hsv_casadi.trim.result import TrimPoint, assemble
+from hsv_casadi.trim.result import TrimPoint, assemble, badness
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
 from hsv_casadi.trim.validity import (
     CHECK_STEPS,
@@ -256,7 +255,7 @@ class Trimmer:
         w[W["T0"]] = spec.fixed["T0"] if square else val["T0"]
         tp = self._result(condition, spec, w, P, self.NO_VALID_STATUS, CHECK_STEPS, t_start, self.NO_VALID_METHOD)
         kind, reason = no_valid_reason(self.vehicle, condition, spec, square, answer)
-        return dataclasses.replace(tp, status=kind, message=reason, wall_time=time.perf_counter() - t_start)
+        return dataclasses.replace(tp, status=kind, reason=reason, wall_time=time.perf_counter() - t_start)
 
     def _solve(self, w0_hat: np.ndarray, P: np.ndarray, spec: TrimSpec, condition: FlightCondition, lo: np.ndarray,
                hi: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, t_start: float, method: str) -> TrimPoint:
@@ -298,7 +297,7 @@ def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None 
 def require_converged(tp: TrimPoint) -> TrimPoint:
     """Raise PhysicsError with the reason unless the trim converged."""
     if not tp.converged:
-        raise PhysicsError(tp.message, limit=tp.status)
+        raise PhysicsError(tp.reason, limit=tp.status)
     return tp
 
 

@@ -48,6 +48,7 @@ from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, trim_rows
 from hsv_casadi.trim.spec import TrimSpec, describe_fixed
+from hsv_casadi.trim.status import TrimStatus
 
 #: Unrolled interior-point iterations of the check.
 CHECK_STEPS = 25
@@ -80,14 +81,16 @@ MU_FLOOR = 1e-15
 PRIORITY = ("inlet_supersonic", "diffuser_started", "combustor_unchoked", "plume_underexpanded",
             "forebody_compression", "forebody_below_normal", "control_surface_compression")
 #: Failure kind and physical words of each limit that cannot be held.
-NO_VALID_WORDS = {
-    "inlet_supersonic": ("inlet-subsonic", "the engine-inlet flow is subsonic"),
-    "diffuser_started": ("inlet-unstarted", "the diffuser unstarts"),
-    "combustor_unchoked": ("combustor-choked", "the combustor chokes"),
-    "plume_underexpanded": ("exhaust-over-expanded", "the exhaust is over-expanded"),
-    "forebody_compression": ("limit", "the fore-body flow deflection is below its Newtonian compression limit"),
-    "forebody_below_normal": ("limit", "the fore-body flow deflection exceeds 90 deg"),
-    "control_surface_compression": ("limit", "the control surface sees no compression (alpha + delta <= 0)"),
+NO_VALID_WORDS: dict[str, tuple[TrimStatus, str]] = {
+    "inlet_supersonic": (TrimStatus.INLET_SUBSONIC, "the engine-inlet flow is subsonic"),
+    "diffuser_started": (TrimStatus.DIFFUSER_UNSTART, "the diffuser unstarts"),
+    "combustor_unchoked": (TrimStatus.COMBUSTOR_CHOKED, "the combustor chokes"),
+    "plume_underexpanded": (TrimStatus.EXHAUST_OVER_EXPANDED, "the exhaust is over-expanded"),
+    "forebody_compression": (TrimStatus.LIMIT,
+                             "the fore-body flow deflection is below its Newtonian compression limit"),
+    "forebody_below_normal": (TrimStatus.LIMIT, "the fore-body flow deflection exceeds 90 deg"),
+    "control_surface_compression": (TrimStatus.LIMIT,
+                                    "the control surface sees no compression (alpha + delta <= 0)"),
 }
 
 
@@ -299,7 +302,7 @@ HELD = ("", "", " wherever the inlet is started", " wherever the inlet is starte
 
 
 def no_valid_reason(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, square: bool,
-                    answer: NoValid) -> tuple[str, str]:
+                    answer: NoValid) -> tuple[TrimStatus, str]:
     """(status, reason) of a point where no valid point exists: the limit that cannot be held,
     in physical words, without a number that depends on where a solver stopped."""
     kind = NO_VALID_WORDS[answer.binding[0]][0]
