@@ -10,7 +10,7 @@ outside the timings):
   wrapping f (outputs = states), at its defaults: one-sided differences with the absolute
   step ``eps = 1e-6`` on every state and input (and the C, D of its output map);
 * baseline B: central differences in numpy, 20 calls of f, step h_j = 1e-6 max(|w_j|, s_j)
-  (relative, s_j the model's typical magnitude ``model.scales``).
+  (relative, s_j the model's typical magnitude ``model.variable_scales``).
 
 Accuracy, each method's largest relative error entry by entry, |J - J_ref| / |J_ref|, over the
 entries of the reference at least 1e-12 of their row's largest (of the [A B] scaled by the
@@ -81,7 +81,7 @@ def control_jacobian(system, x, u) -> np.ndarray:
 def central_jacobian(model, x, u, p) -> np.ndarray:
     """[A B] by central differences of f, 2 calls per column."""
     w = np.concatenate([x, u])
-    scales = np.array([model.scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
+    scales = np.array([model.variable_scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
     steps = CENTRAL_STEP * np.maximum(np.abs(w), scales)
     nx = len(x)
     J = np.empty((nx, len(w)))
@@ -101,8 +101,8 @@ def ad_jacobian(lin) -> np.ndarray:
 
 def scaled(model, J: np.ndarray) -> np.ndarray:
     """diag(1/s_x) [A B] diag(s_x, s_u): every entry in typical magnitudes (dimensionless)."""
-    sx = np.array([model.scales[n] for n in hsv.STATES])
-    sw = np.array([model.scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
+    sx = np.array([model.variable_scales[n] for n in hsv.STATES])
+    sw = np.array([model.variable_scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
     return J * sw[None, :] / sx[:, None]
 
 

@@ -4,7 +4,7 @@ The model goes to do-mpc as a discrete-time model whose right-hand side is our R
 Function F(x, u, p) (``hsv_casadi.mpc.discretize``) with the states and inputs named as
 ours; the validity margins of ``model.constraints`` become do-mpc nonlinear constraints
 (``set_nl_cons``), the bounds come from ``model.bounds`` and the scaling from
-``model.scales``. An alpha-error integral state gives offset-free tracking, and the terminal
+``model.variable_scales``. An alpha-error integral state gives offset-free tracking, and the terminal
 cost is the LQR cost-to-go of the trim's linear model, both as in ``hsv_casadi.mpc.ocp``.
 do-mpc solves the NLP with IPOPT at each sample (its own warm start), so the horizon here is
 10 samples (0.2 s; the LQR terminal cost carries the rest) to keep the run short. The plant is
@@ -79,9 +79,9 @@ class DoMPCController:
         for n in CONTROLS:
             lo, hi = model.bounds[n]
             c.bounds["lower", "_u", n], c.bounds["upper", "_u", n] = lo, hi
-            c.scaling["_u", n] = model.scales[n]
+            c.scaling["_u", n] = model.variable_scales[n]
         for n in STATES:
-            c.scaling["_x", n] = model.scales[n]
+            c.scaling["_x", n] = model.variable_scales[n]
         for n in ("alpha", "q", "eta", "eta_dot"):
             lo, hi = model.bounds[n]
             c.bounds["lower", "_x", n], c.bounds["upper", "_x", n] = lo, hi

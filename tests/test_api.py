@@ -93,7 +93,7 @@ def test_model_carries_bounds_and_scales(atm_model, paper_vehicle):
     assert atm_model.bounds["delta"] == (lim.delta_min, lim.delta_max)
     assert atm_model.bounds["T0"] == (0.0, lim.T0_max)
     assert atm_model.bounds["h"] == pytest.approx((0.0, 86e3 / 0.3048), rel=1e-15)
-    assert set(atm_model.scales) == set(hsv.STATES) | set(hsv.CONTROLS)
+    assert set(atm_model.variable_scales) == set(hsv.STATES) | set(hsv.CONTROLS)
 
 
 def test_trim_point_is_immutable_and_picklable(level):

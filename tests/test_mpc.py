@@ -167,7 +167,7 @@ def test_rti_agrees_with_linear_mpc_for_small_perturbations(setup):
 
 
 def c_scale(model):
-    return np.array([model.scales[n] for n in hsv.CONTROLS])
+    return np.array([model.variable_scales[n] for n in hsv.CONTROLS])
 
 
 def test_ipopt_fallback_stabilises(setup):

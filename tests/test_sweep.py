@@ -109,7 +109,8 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-6)
                     for k in tp.margins:
                         # to 1e-7 of the variable's scale (T0: 1e3 R) for a bound's margin
-                        scale = atm_model.scales.get(k.rsplit("_", 1)[0], 1.0) if k.endswith(("_min", "_max")) else 1.0
+                        scale = (atm_model.variable_scales.get(k.rsplit("_", 1)[0], 1.0)
+                                 if k.endswith(("_min", "_max")) else 1.0)
                         assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5,
                                                                             abs=1e-7 * scale), k
                 elif str(point.method.values) == "batched validity check":

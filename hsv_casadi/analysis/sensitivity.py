@@ -36,7 +36,7 @@ from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, syst
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function
-from hsv_casadi.model.vehicle import SCALES, VehicleModel
+from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
 from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
 from hsv_casadi.statespace import paper_state_space
 from hsv_casadi.trim.result import TrimPoint
@@ -122,8 +122,8 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
     ``retrim(k)`` (optional) gives the re-trimmed linear model for the re-evaluation.
     """
     x, u, p = (np.asarray(v, dtype=float).ravel() for v in (x, u, p))
-    if len(p) < 3 or model.p_names[-3:] != SCALES:
-        raise InputError(f"graph_family: p must end with {', '.join(SCALES)}")
+    if len(p) < 3 or model.p_names[-3:] != FORCE_SCALES:
+        raise InputError(f"graph_family: p must end with {', '.join(FORCE_SCALES)}")
     dtau1 = model.vehicle.elastic.dtau1
     n, m = len(x), len(u)
     s = np.array([dtau1 if i >= 5 else 1.0 for i in range(n)])

@@ -27,8 +27,10 @@ holds exactly when M2 >= 1 + eps_d, ``combustor_unchoked`` >= 0 when M3 >= 1 + e
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
+
+import numpy as np
 
 from hsv_casadi.atmosphere import H_MAX_FT, H_MIN_FT
 from hsv_casadi.model.gasdynamics import area_ratio, rayleigh_choke_value
@@ -58,11 +60,18 @@ FIXED_FREESTREAM_CONSTRAINTS = CONSTRAINTS[:-2]
 Q_MAX = 1.0
 ETA_DOT_MAX = 50.0
 
-#: Typical magnitude of each state and control: the scaled variables of an NLP (w = s * w_hat).
+#: Typical magnitude of each state and control, internal units: the variable scales of every
+#: NLP and Newton path (w = s * w_hat), of the min-control objective and of MPC scaling. The one
+#: definition; a model carries it as ``variable_scales``.
 VARIABLE_SCALES: dict[str, float] = {
     "h": 1e4, "u": 1e3, "alpha": 0.1, "theta": 0.1, "q": 0.01, "eta": 1.0, "eta_dot": 1.0,
     "delta": 0.1, "A_D": 0.1, "T0": 1e3,
 }
+
+
+def variable_scales(names: Iterable[str]) -> np.ndarray:
+    """The :data:`VARIABLE_SCALES` of the named states and controls, in order."""
+    return np.array([VARIABLE_SCALES[n] for n in names], dtype=float)
 
 
 def variable_bounds(limits: Limits, *, atmosphere: bool) -> dict[str, tuple[float, float]]:

@@ -18,13 +18,13 @@
 it still returns numbers (an unstarted diffuser, a choked combustor, an over-expanded plume
 are not modelled), so a trim, a sweep or an MPC must keep ``constraints`` >= 0 as
 constraints (docs/conventions.md, "Validity"). The model also carries the case's variable
-bounds (``bounds``) and scales (``scales``) as data.
+bounds (``bounds``) and variable scales (``variable_scales``) as data.
 
 Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md §2):
 ``FIXED`` takes P_inf, T_inf, a_inf in p (the paper's way; altitude does not enter f),
 ``ATMOSPHERE`` takes them from the US 1976 standard atmosphere at the altitude state h
-inside the graph. In both, p ends with the force uncertainty scale factors (k_aero,
-k_thrust, k_exhaust), default 1.
+inside the graph. In both, p ends with the force scales :data:`FORCE_SCALES` (k_aero,
+k_thrust, k_exhaust: uncertainty factors on the loads), default 1.
 """
 
 from __future__ import annotations
@@ -65,7 +65,9 @@ LOADS = ("X", "Z", "M", "Q")
 LOAD_UNITS = ("lb/ft", "lb/ft", "ft*lb/ft", "ft*lb/ft")
 PARTS = ("aero", "thrust", "exhaust")
 FREESTREAM = ("P_inf", "T_inf", "a_inf")
-SCALES = ("k_aero", "k_thrust", "k_exhaust")
+#: The force scales: uncertainty factors on the aerodynamic, engine-thrust and exhaust-gas loads
+#: (default 1), the last three entries of every model's p.
+FORCE_SCALES = ("k_aero", "k_thrust", "k_exhaust")
 STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
 CHECKS = (
     "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression
@@ -117,7 +119,7 @@ class VehicleModel:
     """The named Functions of one vehicle (see the module docstring). Build with build_model.
 
     ``f`` is valid only where ``constraints`` >= 0. ``bounds`` maps every state and control
-    to its (lower, upper) limits and ``scales`` to its typical magnitude, internal units.
+    to its (lower, upper) limits and ``variable_scales`` to its typical magnitude, internal units.
     """
 
     vehicle: Vehicle
@@ -130,7 +132,7 @@ class VehicleModel:
     p_names: tuple[str, ...]
     constraint_names: tuple[str, ...]
     bounds: dict[str, tuple[float, float]]
-    scales: dict[str, float]
+    variable_scales: dict[str, float]
 
     @property
     def constraint_units(self) -> tuple[str, ...]:
@@ -147,8 +149,10 @@ class VehicleModel:
         return {n: CONSTRAINT_TABLE[n][0] for n in self.constraint_names}
 
     def default_p(self, P_inf: float | None = None, T_inf: float | None = None,
-                  a_inf: float | None = None, scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
-        """The parameter vector p: freestream (fixed mode) then (k_aero, k_thrust, k_exhaust)."""
+                  a_inf: float | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)
+                  ) -> np.ndarray:
+        """The parameter vector p: freestream (fixed mode) then the force scales (k_aero, k_thrust,
+        k_exhaust)."""
         if self.freestream_mode is FreestreamMode.FIXED:
             fs = self.vehicle.nominal.freestream
             head = [fs.pressure if P_inf is None else P_inf,
@@ -159,7 +163,7 @@ class VehicleModel:
                 raise FreestreamModeError("default_p: an atmosphere model takes P_inf, T_inf, a_inf from the "
                                           "altitude state; build_model(vehicle, freestream='fixed') takes them as p")
             head = []
-        return np.array([*head, *scales], dtype=float)
+        return np.array([*head, *force_scales], dtype=float)
 
     def evaluate(self, point: OperatingPoint) -> Loads:
         """Loads, stations and checks at an operating point; raises PhysicsError where invalid."""
@@ -269,13 +273,13 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     if not atmosphere:
         p = ca.SX.sym("p", 6)
         P_inf, T_inf, a_inf = p[0], p[1], p[2]
-        p_names: tuple[str, ...] = (*FREESTREAM, *SCALES)
+        p_names: tuple[str, ...] = (*FREESTREAM, *FORCE_SCALES)
     else:
         from hsv_casadi.atmosphere import us1976
 
         p = ca.SX.sym("p", 3)
         T_inf, P_inf, _rho, a_inf = us1976(h)
-        p_names = SCALES
+        p_names = FORCE_SCALES
     k = p[p.numel() - 3:]
     V = speed_from_state(u_b, alpha)
     mach = V / a_inf

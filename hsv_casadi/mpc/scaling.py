@@ -2,7 +2,7 @@
 
 The unscaled linear model at Mach 8, 85,000 ft mixes ft, ft/s, rad and R: its
 controllability matrix has a condition number of about 1e11. Dividing every state and
-control by its typical magnitude (``model.scales``, :data:`hsv_casadi.model.limits.VARIABLE_SCALES`)
+control by its typical magnitude (``model.variable_scales``, :data:`hsv_casadi.model.limits.VARIABLE_SCALES`)
 and measuring it from an operating point (usually a trim) gives variables of order one.
 ``Scaling.f_hat`` is the model in those variables:
 ``x_hat_dot = f(x0 + s_x x_hat, u0 + s_u u_hat, p) / s_x``.
@@ -65,8 +65,8 @@ def _col(v: np.ndarray, like: np.ndarray) -> np.ndarray:
 
 def scaling(model: VehicleModel, x0: Any = None, u0: Any = None) -> Scaling:
     """The case's scales about (x0, u0) (default: zero offsets, pure scaling)."""
-    s_x = np.array([model.scales[n] for n in STATES], dtype=float)
-    s_u = np.array([model.scales[n] for n in CONTROLS], dtype=float)
+    s_x = np.array([model.variable_scales[n] for n in STATES], dtype=float)
+    s_u = np.array([model.variable_scales[n] for n in CONTROLS], dtype=float)
     x0 = np.zeros(len(STATES)) if x0 is None else np.asarray(x0, dtype=float).ravel()
     u0 = np.zeros(len(CONTROLS)) if u0 is None else np.asarray(u0, dtype=float).ravel()
     if x0.shape != s_x.shape or u0.shape != s_u.shape:

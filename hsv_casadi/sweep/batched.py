@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
+from hsv_casadi.model.limits import VARIABLE_SCALES
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, trim_rows
 
@@ -46,7 +47,7 @@ KKT_STEPS = 10
 NEIGHBOUR_STEPS = 5
 #: The unknowns of the level (or climbing) trim, and their scales [rad, rad, -, R, -].
 UNKNOWNS = ("alpha", "delta", "A_D", "T0", "eta")
-UNKNOWN_SCALES = {"alpha": 0.1, "delta": 0.1, "A_D": 0.1, "T0": 1e3, "eta": 1.0}
+UNKNOWN_SCALES = {n: VARIABLE_SCALES[n] for n in UNKNOWNS}
 #: The objectives a batched trim solves (those of the trim NLP, hsv_casadi.trim.nlp).
 OBJECTIVES = ("min-control", "min-fuel")
 #: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], the fixed unknown's
@@ -224,7 +225,7 @@ def active_function(model: VehicleModel, objective_name: str = "min-control", st
     g_scales = ca.DM(scales_g)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
     hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
-    s_model = np.array([model.scales[nm] for nm in UNKNOWNS])
+    s_model = np.array([model.variable_scales[nm] for nm in UNKNOWNS])
     m = len(inequality_names(model))
     z0 = ca.SX.sym("z0", 5)
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)

@@ -223,7 +223,7 @@ def _trim(spec: SweepSpec, tools: VehicleTools, cols: dict[str, np.ndarray], k: 
         for j, name in enumerate(UNKNOWNS):
             if name == fixed:
                 continue
-            s = model.scales[name] if strict else 1.0
+            s = model.variable_scales[name] if strict else 1.0
             ok &= (W5[:, j] - lo[name]) / s >= tol
             ok &= (hi[name] - W5[:, j]) / s >= tol
         return ok
@@ -340,7 +340,7 @@ def _active_set(spec: SweepSpec, tools: VehicleTools, c: np.ndarray, coords: np.
     rows, g_scale = trim_rows(model)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
     hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
-    s = np.array([model.scales[nm] for nm in UNKNOWNS])
+    s = np.array([model.variable_scales[nm] for nm in UNKNOWNS])
 
     def scaled(w: np.ndarray, g: np.ndarray) -> np.ndarray:
         dist = np.stack([(w - lo) / s, (hi - w) / s], axis=2).reshape(len(w), -1)

@@ -147,7 +147,7 @@ def judge(model: VehicleModel, residual: np.ndarray, g: np.ndarray, bounds: dict
     for k, v in bounds.items():
         var = k.rsplit("_", 1)[0]
         if var not in fixed:
-            inside &= v / model.scales[var] >= -1e-9
+            inside &= v / model.variable_scales[var] >= -1e-9
     finite = np.isfinite(rnorm) & np.all(np.isfinite(g), axis=1)
     return finite & (rnorm <= RESIDUAL_TOLERANCE) & valid & inside
 
@@ -160,7 +160,7 @@ def inactive(model: VehicleModel, g: np.ndarray, bounds: dict[str, np.ndarray], 
     for k, v in bounds.items():
         var = k.rsplit("_", 1)[0]
         if var not in fixed:
-            ok &= v / model.scales[var] >= 1e-6
+            ok &= v / model.variable_scales[var] >= 1e-6
     return ok
 
 

@@ -106,7 +106,7 @@ def feasibility_functions(model: VehicleModel, fixed: str | None,
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
-    bscale = np.array([model.scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
+    bscale = np.array([model.variable_scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
 
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
     mach, h, gamma = c[0], c[1], c[2]

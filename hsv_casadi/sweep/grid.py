@@ -22,11 +22,12 @@ from typing import Any
 import numpy as np
 
 from hsv_casadi.errors import InputError
+from hsv_casadi.model.vehicle import FORCE_SCALES
 from hsv_casadi.parameters import Vehicle, case_hash
 from hsv_casadi.units import parse_quantity
 
 #: Parameters that enter the model's p (no rebuild of the graph).
-P_PARAMETERS = ("k_aero", "k_thrust", "k_exhaust")
+P_PARAMETERS = FORCE_SCALES
 #: Vehicle parameters a sweep may vary: name -> (dataclass field path, dimension, default unit).
 VEHICLE_PARAMETERS: dict[str, tuple[str, str | None, str]] = {
     "mass": ("mass.mass", None, "slug/ft"),

@@ -19,8 +19,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.model.limits import FIXED_FREESTREAM_CONSTRAINTS
-from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.model.limits import FIXED_FREESTREAM_CONSTRAINTS, variable_scales
+from hsv_casadi.model.vehicle import CHECKS, CONTROLS, VehicleModel
 from hsv_casadi.trim.layout import N_W, ParameterLayout, split_w
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES
 
@@ -35,8 +35,8 @@ def trim_rows(model: VehicleModel) -> tuple[list[int], np.ndarray]:
     return rows, np.array([model.constraint_scales[i] for i in rows])
 
 
-#: Scales of the min-control objective (delta [rad], A_D, T0 [R]).
-CONTROL_SCALES = np.array([0.1, 0.1, 1e3])
+#: Scales of the min-control objective (delta [rad], A_D, T0 [R]): the controls' variable scales.
+CONTROL_SCALES = variable_scales(CONTROLS)
 IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12,
     "ipopt.constr_viol_tol": 1e-12, "ipopt.acceptable_tol": 1e-9, "ipopt.acceptable_iter": 5,
@@ -70,7 +70,7 @@ class FlatFunction:
 
     def named(self, *args: Any) -> dict[str, np.ndarray]:
         """The outputs by name."""
-        return dict(zip(self.names, self(*args)))
+        return dict(zip(self.names, self(*args), strict=True))
 
 
 class TrimFunctions:
@@ -92,10 +92,10 @@ class TrimFunctions:
         xdot = model.f(x, u, p)
         out = model.outputs(x, u, p)
         names = model.outputs.name_out()
-        o = dict(zip(names, out))
+        o = dict(zip(names, out, strict=True))
         g_all = model.constraints(x, u, p)
         g_acc, L = mp.g, v.geometry.length
-        target = dict(zip(CONDITIONS, ca.vertsplit(tgt)))
+        target = dict(zip(CONDITIONS, ca.vertsplit(tgt), strict=True))
         rates = {
             "speed": (o["V"] - target["speed"]) / V_c,
             "h_dot": (xdot[0] - target["h_dot"]) / V_c,
@@ -143,11 +143,9 @@ class TrimFunctions:
 
     def checks(self, model: VehicleModel, w: np.ndarray, P: np.ndarray) -> dict[str, float]:
         """The model's validity checks at an unscaled w (for starting points)."""
-        from hsv_casadi.model.vehicle import CHECKS
-
         x, u = split_w(w)
         out = model.outputs(x, u, P[self.layout.model])
-        return dict(zip(CHECKS, np.asarray(out[model.outputs.name_out().index("checks")]).ravel()))
+        return dict(zip(CHECKS, np.asarray(out[model.outputs.name_out().index("checks")]).ravel(), strict=True))
 
 
 __all__ = ["CONTROL_SCALES", "IPOPT_OPTIONS", "TRIM_CONSTRAINTS", "VARIABLES", "FlatFunction", "TrimFunctions",

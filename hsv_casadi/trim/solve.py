@@ -71,7 +71,7 @@ class Trimmer:
         before IPOPT (square problems, and optimality conditions where no constraint is active)."""
         self.model = model
         self.vehicle: Vehicle = model.vehicle
-        self.scales = np.array([model.scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
+        self.scales = np.array([model.variable_scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
         self.use_newton = newton
         self.fns = TrimFunctions(model, self.scales)
         self._checks: dict[bool, Any] = {}
@@ -87,7 +87,7 @@ class Trimmer:
             p_model = self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound,
                                            force_scales)
         else:
-            p_model = self.model.default_p(scales=force_scales)
+            p_model = self.model.default_p(force_scales=force_scales)
         nominal = self.vehicle.nominal.controls.as_list()
         return self.fns.layout.pack(condition.velocity, targets, nominal, weights, p_model)
 

@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 from hsv_casadi.flight import FlightCondition
-from hsv_casadi.model.limits import variable_bounds
+from hsv_casadi.model.limits import variable_bounds, variable_scales
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, trim_rows
@@ -55,9 +55,6 @@ CHECK_STEPS = 25
 #: Fixed starts: (alpha [rad], delta [rad], A_D, eta), and T0 [R] when it is free.
 CHECK_STARTS = ((-0.12, 0.41, 0.45, 0.9), (-0.035, 0.52, 0.2, 0.5), (0.0, 0.3, 0.7, 0.5))
 CHECK_T0 = 1500.0
-#: Scales of the unknowns (alpha, delta, A_D, eta) and (alpha, delta, A_D, T0, eta).
-SQUARE = np.array([0.1, 0.1, 0.1, 1.0])
-FREE = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
 #: Per-point inputs: V [ft/s], h [ft], gamma [rad], T0 [R] (used when fixed), then one flag per
 #: validity row (1: in the problem), then the model's p.
 CHECK_INPUTS = ("V", "h", "gamma", "T0")
@@ -182,7 +179,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     v = model.vehicle
     n_p = model.f.size1_in(2)
     names = names_of(square)
-    scales = SQUARE if square else FREE
+    scales = variable_scales(names)
     n = len(names)
     rows, scales_g = trim_rows(model)
     n_v = len(rows)
@@ -190,7 +187,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
-    bscale = np.array([model.scales[nm] for nm in names]) / scales
+    bscale = np.array([model.variable_scales[nm] for nm in names]) / scales
 
     c = ca.SX.sym("c", len(CHECK_INPUTS) + n_v + n_p)
     V, h, gamma, T0 = c[0], c[1], c[2], c[3]
