@@ -46,7 +46,7 @@ import hsv_casadi as hsv
 from hsv_casadi import linearize, trim
 from hsv_casadi.analytic import COLUMNS, closed_form_derivatives
 from hsv_casadi.linearize import jacobian_function
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint
+from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream
 
 CASE = "chavez_schmidt_1994"
 MACH, ALTITUDE_FT = 8.0, 85000.0
@@ -131,19 +131,19 @@ def worst(errors: dict[str, np.ndarray], row_names, column_names) -> dict[str, A
             "worst_entry_row_relative": f"d{row_names[k]}/d{column_names[m]}"}
 
 
-def rigid_body_point(model, tp) -> tuple[np.ndarray, np.ndarray, OperatingPoint]:
-    """The trim with eta = 0 (q = eta_dot = 0 already): x, u and the OperatingPoint of the closed forms."""
+def rigid_body_point(model, tp) -> tuple[np.ndarray, np.ndarray, EvaluationPoint]:
+    """The trim with eta = 0 (q = eta_dot = 0 already): x, u and the EvaluationPoint of the closed forms."""
     x = np.array(tp.x, dtype=float)
     x[5] = 0.0
     u = np.array(tp.u, dtype=float)
     _mach, _V, _q, fs = (np.asarray(v, dtype=float).ravel() for v in model.outputs(x, u, tp.p)[:4])
     P, T, a = fs
     V = x[1] / math.cos(x[2])
-    point = OperatingPoint(Freestream(V / a, P, T, V), float(x[2]), Controls(*u), q=x[4], eta=x[5], eta_dot=x[6])
+    point = EvaluationPoint(Freestream(V / a, P, T, V), float(x[2]), Controls(*u), q=x[4], eta=x[5], eta_dot=x[6])
     return x, u, point
 
 
-def closed_form_entries(vehicle, point: OperatingPoint) -> np.ndarray:
+def closed_form_entries(vehicle, point: EvaluationPoint) -> np.ndarray:
     """The q_dot and eta_ddot rows of [A B] in CF_COLUMNS from Tables 1-4 (2 x 8)."""
     cf = closed_form_derivatives(vehicle, point)
     F = cf["aero"] + cf["thrust"] + cf["exhaust"]  # rows X, Z, M, Q; columns COLUMNS

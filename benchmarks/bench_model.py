@@ -128,10 +128,11 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         timings.append(t)
         return t
 
-    t_build_fixed = add(measure("build_model (fixed freestream)", lambda: build_model(vehicle), repeat=n(7)))
+    t_build_fixed = add(measure("build_model (fixed freestream)", lambda: build_model(vehicle, freestream="fixed"),
+                                repeat=n(7)))
     t_build_atm = add(measure("build_model (atmosphere)", lambda: build_model(vehicle, freestream="atmosphere"),
                               repeat=n(7)))
-    model = build_model(vehicle)
+    model = build_model(vehicle, freestream="fixed")
     model_atm = build_model(vehicle, freestream="atmosphere")
     forces, jac = model.forces, model.forces_jacobian
 

@@ -23,7 +23,7 @@ from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, ParameterError, Vehicle
+from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, ParameterError, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import (
@@ -49,6 +49,7 @@ __all__ = [
     "ClassifiedMode",
     "Controls",
     "Derivatives",
+    "EvaluationPoint",
     "FlightCondition",
     "Freestream",
     "FreestreamMode",
@@ -57,7 +58,6 @@ __all__ = [
     "LinearModel",
     "Mode",
     "ModeClassification",
-    "OperatingPoint",
     "ParameterError",
     "PhysicsError",
     "Sensitivity",

@@ -30,7 +30,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 
 PARTS = ("aero", "thrust", "exhaust")
 ROWS = ("X", "Z", "M", "Q")
@@ -186,7 +186,7 @@ def thrust(vehicle: Vehicle, stations: EngineStations, A_D: float, P_inf: float)
             - (gamma * P1 * M1**2 + (P1 - P_inf)) * A_e / (A_D * A_N))
 
 
-def inlet_flow_angle(vehicle: Vehicle, point: OperatingPoint) -> float:
+def inlet_flow_angle(vehicle: Vehicle, point: EvaluationPoint) -> float:
     """theta_L = tau1 + dtau1 eta + atan2(w, u) at the inlet [rad] (docs/model/02-engine.md §4.1).
 
     u = V cos(alpha) + q (h - zbar), w = V sin(alpha) + q (L1 - xbar), V = M_inf a_inf.
@@ -198,7 +198,7 @@ def inlet_flow_angle(vehicle: Vehicle, point: OperatingPoint) -> float:
     return g.tau1 + vehicle.elastic.dtau1 * point.eta + math.atan2(w, u)
 
 
-def dtheta_L_dq(vehicle: Vehicle, point: OperatingPoint) -> float:
+def dtheta_L_dq(vehicle: Vehicle, point: EvaluationPoint) -> float:
     """d theta_L / d q at the inlet = -[(h - zbar) sin alpha - (L1 - xbar) cos alpha] / V_inf [s].
 
     Tables 3, 4 (docs/model/02-engine.md §4.1, docs/model/03-external-nozzle.md §5); evaluated at the point's
@@ -493,7 +493,7 @@ def _K(vehicle: Vehicle, alpha: float) -> float:
     return (g.height - g.z_cg) * math.sin(alpha) - (g.L1 - g.x_cg) * math.cos(alpha)
 
 
-def _require_nominal_rates(point: OperatingPoint) -> None:
+def _require_nominal_rates(point: EvaluationPoint) -> None:
     if point.q != 0.0 or point.eta != 0.0 or point.eta_dot != 0.0:
         raise ValueError(
             "the closed-form derivatives hold only at q = eta = eta_dot = 0; "
@@ -505,7 +505,7 @@ def _col(name: str) -> int:
     return COLUMNS.index(name)
 
 
-def aero_derivatives(vehicle: Vehicle, point: OperatingPoint) -> np.ndarray:
+def aero_derivatives(vehicle: Vehicle, point: EvaluationPoint) -> np.ndarray:
     """Region-I (fore-body and control surface) derivatives, Table 1 (Eqs. (14)-(16)); 4x8.
 
     Shorthand (docs/model/01-geometry-aero.md §8): theta = tau1 + alpha, sigma = alpha + delta,
@@ -573,13 +573,13 @@ def aero_derivatives(vehicle: Vehicle, point: OperatingPoint) -> np.ndarray:
     return A
 
 
-def _engine_at(vehicle: Vehicle, point: OperatingPoint) -> EngineSensitivities:
+def _engine_at(vehicle: Vehicle, point: EvaluationPoint) -> EngineSensitivities:
     fs, c = point.freestream, point.controls
     return engine_sensitivities(vehicle, fs.mach, inlet_flow_angle(vehicle, point), c.A_D, c.T0,
                                 fs.pressure, fs.temperature)
 
 
-def thrust_derivatives(vehicle: Vehicle, point: OperatingPoint,
+def thrust_derivatives(vehicle: Vehicle, point: EvaluationPoint,
                        engine: EngineSensitivities | None = None) -> np.ndarray:
     """Engine-thrust derivatives, Table 3 (Eqs. (50)-(52)); 4x8.
 
@@ -602,7 +602,7 @@ def thrust_derivatives(vehicle: Vehicle, point: OperatingPoint,
     return T
 
 
-def exhaust_derivatives(vehicle: Vehicle, point: OperatingPoint,
+def exhaust_derivatives(vehicle: Vehicle, point: EvaluationPoint,
                         engine: EngineSensitivities | None = None) -> np.ndarray:
     """Exhaust-plume (region II) derivatives, Table 4 (Eqs. (58)-(62)); 4x8.
 
@@ -643,7 +643,7 @@ def exhaust_derivatives(vehicle: Vehicle, point: OperatingPoint,
     return Ex
 
 
-def closed_form_derivatives(vehicle: Vehicle, point: OperatingPoint) -> dict[str, np.ndarray]:
+def closed_form_derivatives(vehicle: Vehicle, point: EvaluationPoint) -> dict[str, np.ndarray]:
     """{"aero", "thrust", "exhaust"} -> 4x8 derivative arrays (rows ROWS, columns COLUMNS).
 
     Tables 1, 3 and 4 of Chavez & Schmidt (1994) evaluated at the point's own M_inf, alpha,

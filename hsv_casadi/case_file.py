@@ -32,12 +32,12 @@ from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
     Engine,
+    EvaluationPoint,
     Freestream,
     Gas,
     Geometry,
     Limits,
     MassProperties,
-    OperatingPoint,
     ParameterError,
     Vehicle,
 )
@@ -264,7 +264,7 @@ class _CaseReader:
 
         nominal_in = self._table("nominal")
         controls = self._build("nominal", nominal_in, Controls, exclude=("alpha",))
-        nominal = self._build("nominal", nominal_in, OperatingPoint, exclude=("delta", "A_D", "T0"),
+        nominal = self._build("nominal", nominal_in, EvaluationPoint, exclude=("delta", "A_D", "T0"),
                               freestream=freestream, controls=controls)
         limits = self._build("limits", self._table("limits"), Limits)
 

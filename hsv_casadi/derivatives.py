@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hsv_casadi.model.vehicle import LOAD_UNITS, LOADS, PARTS, VehicleModel, point_args
-from hsv_casadi.parameters import OperatingPoint
+from hsv_casadi.parameters import EvaluationPoint
 
 #: Columns of the 4x8 derivative arrays: the five stability variables z, then the controls u.
 COLUMNS = ("M", "alpha", "q", "eta", "eta_dot", "delta", "A_D", "T0")
@@ -51,7 +51,7 @@ class Derivatives:
     unit A_D, per R. ``table5()`` converts to the paper's display units.
     """
 
-    point: OperatingPoint
+    point: EvaluationPoint
     aero: np.ndarray
     thrust: np.ndarray
     exhaust: np.ndarray
@@ -83,7 +83,7 @@ class Derivatives:
         return rows
 
 
-def stability_derivatives(model: VehicleModel, point: OperatingPoint, *, check: bool = True) -> Derivatives:
+def stability_derivatives(model: VehicleModel, point: EvaluationPoint, *, check: bool = True) -> Derivatives:
     """Algorithmic Jacobians of the aero, thrust and exhaust loads at ``point``.
 
     With ``check`` the point is first evaluated and a PhysicsError raised where the model is

@@ -213,8 +213,10 @@ class Controls:
 
 
 @dataclass(frozen=True)
-class OperatingPoint:
-    """A point (M_inf, alpha, q, eta, eta_dot) and controls at a freestream (Table 5's inputs)."""
+class EvaluationPoint:
+    """Where the loads and their derivatives are evaluated: (M_inf, alpha, q, eta, eta_dot) and
+    the controls at a freestream (Table 5's inputs). Not an equilibrium: the paper's point lifts
+    2.4 times the weight (docs/model/00-summary.md §9); a trim is a :class:`~hsv_casadi.trim.TrimPoint`."""
 
     freestream: Freestream
     alpha: float  #: angle of attack [rad]
@@ -236,7 +238,7 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class Limits:
-    """Actuator limits and constraint margins used by trim (issue: physical constraints)."""
+    """Actuator limits and constraint margins used by trim (its physical constraints)."""
 
     delta_min: float = math.radians(-30.0)  #: [rad]
     delta_max: float = math.radians(45.0)  #: [rad]
@@ -275,7 +277,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Everything the model graph needs about one vehicle, plus its reference operating point."""
+    """Everything the model graph needs about one vehicle, plus its nominal evaluation point."""
 
     name: str
     geometry: Geometry
@@ -283,7 +285,7 @@ class Vehicle:
     elastic: ElasticMode
     gas: Gas
     engine: Engine
-    nominal: OperatingPoint  #: the case's nominal (linearization) point and freestream
+    nominal: EvaluationPoint  #: the case's nominal (linearization) point and freestream
     limits: Limits = field(default_factory=Limits)
     altitude: float | None = None  #: the case's stated altitude [ft], informational
     source: tuple[tuple[str, str], ...] = ()  #: [source] table of the case file

@@ -41,13 +41,13 @@ from hsv_casadi.errors import FreestreamModeError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.linearize import PAPER_STATE_SPACE, LinearModel, jacobian_model
 from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 
 PAPER_STATES = ("h", "u", "alpha", "theta", "q", "dtau1_eta", "dtau1_eta_dot")
 PAPER_STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "rad", "rad/s")
 
 
-def altitude_factor(vehicle: Vehicle, point: OperatingPoint) -> float:
+def altitude_factor(vehicle: Vehicle, point: EvaluationPoint) -> float:
     """c1 = (M_inf / 2 P_inf) dP_inf/dh = -M_inf g / (2 R T_inf) [1/ft] (Eqs. 77-78)."""
     fs = point.freestream
     return -fs.mach * vehicle.mass.g / (2.0 * vehicle.gas.R * fs.temperature)
@@ -89,7 +89,7 @@ def paper_state_space(vehicle: Vehicle, derivatives: Derivatives) -> LinearModel
                        description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
 
 
-def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitude: float = 0.0) -> LinearModel:
+def nonlinear_state_space(model: VehicleModel, point: EvaluationPoint, *, altitude: float = 0.0) -> LinearModel:
     """df/dx, df/du of the fixed-freestream graph at the paper's point, in the paper's coordinates.
 
     The point is taken as level (theta = alpha); x = [h, u = V cos(alpha), alpha, theta, q,

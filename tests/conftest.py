@@ -16,11 +16,11 @@ from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
     Engine,
+    EvaluationPoint,
     Freestream,
     Gas,
     Geometry,
     MassProperties,
-    OperatingPoint,
     Vehicle,
 )
 
@@ -36,7 +36,7 @@ def build_paper_vehicle_reference() -> Vehicle:
         elastic=ElasticMode(m_bar=40.0, omega=18.0, zeta=0.02, dtau1=DEG, dtau2=DEG),
         gas=Gas(gamma=1.43, C_pN=2.0, R=1716.0),
         engine=Engine(A_N=6.35, A_e=8.88),
-        nominal=OperatingPoint(
+        nominal=EvaluationPoint(
             freestream=Freestream(mach=8.0, pressure=44.95, temperature=396.36, velocity=7820.45),
             alpha=-2.0 * DEG,
             controls=Controls(delta=30.02 * DEG, A_D=0.1482, T0=2000.0),
@@ -63,7 +63,7 @@ def paper_model(paper_vehicle):
     """The fixed-freestream model graph of the paper's vehicle, built once per session."""
     from hsv_casadi.model import build_model
 
-    return build_model(paper_vehicle)
+    return build_model(paper_vehicle, freestream="fixed")
 
 
 @pytest.fixture(scope="session")

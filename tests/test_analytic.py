@@ -30,7 +30,7 @@ from hsv_casadi.analytic import (
     thrust,
     to_table5_units,
 )
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, Vehicle
+from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
 
 DEG = math.pi / 180.0
 
@@ -59,9 +59,9 @@ def table5(vehicle: Vehicle) -> dict[str, np.ndarray]:
     return {k: to_table5_units(v) for k, v in closed_form_derivatives(vehicle, vehicle.nominal).items()}
 
 
-def off_nominal_point() -> OperatingPoint:
+def off_nominal_point() -> EvaluationPoint:
     """A valid point away from the paper's, with another freestream (closed forms at current values)."""
-    return OperatingPoint(
+    return EvaluationPoint(
         freestream=Freestream(mach=7.5, pressure=50.0, temperature=405.0, velocity=7.5 * 990.0),
         alpha=1.0 * DEG,
         controls=Controls(delta=20.0 * DEG, A_D=0.16, T0=1800.0),
@@ -175,7 +175,7 @@ def test_closed_forms_equal_casadi_ad(vehicle: Vehicle, point_and_derivatives) -
 
     point, d = point_and_derivatives
     assert tuple(d) == PARTS
-    ad = stability_derivatives(build_model(vehicle), point)
+    ad = stability_derivatives(build_model(vehicle, freestream="fixed"), point)
     for part in PARTS:
         cf, jac = d[part], ad.part(part)
         assert cf.shape == jac.shape == (len(ROWS), len(COLUMNS))
@@ -377,7 +377,7 @@ def test_table2_matrices_match_finite_differences(vehicle: Vehicle, case: str) -
     np.testing.assert_allclose(eng.dz1_dtheta, J_in[:, 1], rtol=1e-7)
 
 
-def region1_loads(vehicle: Vehicle, point: OperatingPoint, nodes: int = 40) -> np.ndarray:
+def region1_loads(vehicle: Vehicle, point: EvaluationPoint, nodes: int = 40) -> np.ndarray:
     """(X_A, Z_A, M_A, Q_A), Eqs. (10a)-(13) with theta_L(s1) = atan2(v_n, v_t) of docs/model/01-geometry-aero.md §4.
 
     Written in the test, independently of Table 1: the fore-body integrals by Gauss-Legendre
@@ -411,7 +411,7 @@ def region1_loads(vehicle: Vehicle, point: OperatingPoint, nodes: int = 40) -> n
     ])
 
 
-def all_loads(vehicle: Vehicle, point: OperatingPoint) -> dict[str, np.ndarray]:
+def all_loads(vehicle: Vehicle, point: EvaluationPoint) -> dict[str, np.ndarray]:
     """Nonlinear (aero, thrust, exhaust) loads at any point (thrust along x at depth h, docs/model/02-engine.md §8)."""
     fs, c = point.freestream, point.controls
     st = engine_stations(vehicle, fs.mach, analytic.inlet_flow_angle(vehicle, point), c.A_D, c.T0,
@@ -425,7 +425,7 @@ def all_loads(vehicle: Vehicle, point: OperatingPoint) -> dict[str, np.ndarray]:
     }
 
 
-def _perturbed(point: OperatingPoint, column: str, dx: float) -> OperatingPoint:
+def _perturbed(point: EvaluationPoint, column: str, dx: float) -> EvaluationPoint:
     if column == "M":
         return dataclasses.replace(point, freestream=point.freestream.with_mach(point.freestream.mach + dx))
     if column in ("delta", "A_D", "T0"):

@@ -11,7 +11,12 @@ import pytest
 
 import hsv_casadi as hsv
 from hsv_casadi import analytic
-from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS
+from hsv_casadi.analysis import sensitivity
+from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS, VARIABLE_SCALES, variable_scales
+from hsv_casadi.model.vehicle import FORCE_SCALES
+from hsv_casadi.sweep import batched
+from hsv_casadi.sweep import grid as sweep_grid
+from hsv_casadi.trim.nlp import CONTROL_SCALES
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +43,54 @@ def test_linearize_lives_in_linearize_module():
     assert linearize is hsv.linearize
 
 
+def test_the_obvious_first_call_trims(atm_model, level):
+    """build_model's default freestream is the atmosphere, so the obvious first lines just work."""
+    model = hsv.build_model(hsv.load_case("chavez_schmidt_1994"))
+    assert model.freestream_mode is hsv.FreestreamMode.ATMOSPHERE
+    tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8, 85e3))
+    assert tp.converged and tp.status is hsv.TrimStatus.CONVERGED, tp.reason
+    assert tp.same_as(level)
+    assert hsv.linearize(model, tp).same_as(hsv.linearize(atm_model, level))
+
+
+def test_fixed_freestream_is_one_argument_away(paper_vehicle):
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
+    assert fixed.freestream_mode is hsv.FreestreamMode.FIXED
+    assert fixed.p_names == ("P_inf", "T_inf", "a_inf", *FORCE_SCALES)
+    assert hsv.build_model(paper_vehicle, freestream=hsv.FreestreamMode.FIXED).p_names == fixed.p_names
+
+
+def test_force_scales_are_named_once(atm_model, paper_vehicle):
+    """The force scales end every model's p under one set of names; the sweep and the
+    sensitivity analysis use the same tuple."""
+    assert FORCE_SCALES == ("k_aero", "k_thrust", "k_exhaust")
+    assert atm_model.p_names == FORCE_SCALES
+    assert sweep_grid.P_PARAMETERS is FORCE_SCALES and sensitivity.FORCE_SCALES is FORCE_SCALES
+    np.testing.assert_array_equal(atm_model.default_p(force_scales=(0.9, 1.1, 1.2)), [0.9, 1.1, 1.2])
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
+    fs = paper_vehicle.nominal.freestream
+    np.testing.assert_array_equal(fixed.default_p(force_scales=(0.9, 1.0, 1.0)),
+                                  [fs.pressure, fs.temperature, fs.speed_of_sound, 0.9, 1.0, 1.0])
+    with pytest.raises(TypeError):
+        atm_model.default_p(scales=(1.0, 1.0, 1.0))  # the old keyword is gone
+
+
+def test_variable_scales_have_one_definition(atm_model):
+    """The model's variable scales, the trim objective's, the validity check's and the batched
+    sweep's are the same numbers, from model.limits.VARIABLE_SCALES."""
+    assert atm_model.variable_scales == VARIABLE_SCALES and not hasattr(atm_model, "scales")
+    np.testing.assert_array_equal(CONTROL_SCALES, [atm_model.variable_scales[c] for c in hsv.CONTROLS])
+    assert {n: VARIABLE_SCALES[n] for n in batched.UNKNOWNS} == batched.UNKNOWN_SCALES
+    np.testing.assert_array_equal(batched.KKT_SCALES, variable_scales(batched.UNKNOWNS))
+
+
+def test_evaluation_point_is_the_name_of_table5s_point(paper_vehicle):
+    assert isinstance(paper_vehicle.nominal, hsv.EvaluationPoint)
+    assert not hasattr(hsv, "OperatingPoint")
+
+
 def test_freestream_mode_mismatch_says_what_to_build(paper_vehicle):
-    fixed = hsv.build_model(paper_vehicle)
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
     assert fixed.freestream_mode is hsv.FreestreamMode.FIXED
     with pytest.raises(hsv.FreestreamModeError, match=r"build_model\(vehicle, freestream='atmosphere'\)"):
         hsv.trim(fixed, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
@@ -57,7 +108,7 @@ def test_freestream_mode_mismatch_the_other_way(paper_vehicle, atm_model):
 def test_constraints_function_names_and_signs(atm_model, paper_vehicle, level):
     """>= 0 at a valid trim; each margin from the stations by the closed forms (analytic.py)."""
     assert atm_model.constraint_names == CONSTRAINTS
-    assert hsv.build_model(paper_vehicle).constraint_names == FIXED_FREESTREAM_CONSTRAINTS
+    assert hsv.build_model(paper_vehicle, freestream="fixed").constraint_names == FIXED_FREESTREAM_CONSTRAINTS
     g = np.asarray(atm_model.constraints(level.x, level.u, level.p)).ravel()
     assert g.shape == (len(CONSTRAINTS),) and np.all(g >= 0.0)
     margins = dict(zip(CONSTRAINTS, g))

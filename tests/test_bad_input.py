@@ -603,7 +603,7 @@ def test_zeros_station_needs_nz_and_lies_on_the_body():
 
 
 def test_transmission_zeros_station_needs_the_mass_centre(paper_vehicle):
-    model = hsv.build_model(paper_vehicle)
+    model = hsv.build_model(paper_vehicle, freestream="fixed")
     lin = hsv.paper_state_space(paper_vehicle, hsv.stability_derivatives(model, paper_vehicle.nominal))
     with pytest.raises(InputError, match="x_cg_ft"):
         hsv.transmission_zeros(lin, ["delta"], ["nz"], station_ft=30.0, g=paper_vehicle.mass.g)

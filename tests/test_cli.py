@@ -348,7 +348,7 @@ def test_overrides_also_apply_to_modes(cli, modes_json):
     from hsv_casadi.statespace import paper_state_space
 
     vehicle, point = load_case("chavez_schmidt_1994"), override_point(mach=10.0)
-    d = stability_derivatives(build_model(vehicle), point)
+    d = stability_derivatives(build_model(vehicle, freestream="fixed"), point)
     cf = analytic.closed_form_derivatives(vehicle, point)
     np.testing.assert_allclose(d.total, sum(cf.values()), rtol=1e-9, atol=1e-9)
     ss = paper_state_space(vehicle, d)
@@ -541,7 +541,7 @@ def test_modes_nonlinear_model_differs_in_the_slow_modes(cli, modes_json):
     from hsv_casadi.model import build_model
 
     vehicle = load_case("chavez_schmidt_1994")
-    model, nom = build_model(vehicle), vehicle.nominal
+    model, nom = build_model(vehicle, freestream="fixed"), vehicle.nominal
     V = nom.freestream.velocity
     x0 = np.array([0.0, V * math.cos(nom.alpha), nom.alpha, nom.alpha, 0.0, 0.0, 0.0])
     u0, p0 = nom.controls.as_list(), model.default_p()

@@ -214,7 +214,7 @@ def test_fixed_mode_equals_a_loop_of_jacobians_and_derivatives(paper_vehicle, at
                 np.testing.assert_allclose(pt.A.values, lin.A, rtol=1e-10, atol=1e-12)
                 np.testing.assert_allclose(pt.B.values, lin.B, rtol=1e-10, atol=1e-12)
                 fs = hsv.Freestream(float(M), _P, _T, float(V))
-                op = hsv.OperatingPoint(freestream=fs, alpha=a, q=0.0, eta=nom.eta, eta_dot=0.0,
+                op = hsv.EvaluationPoint(freestream=fs, alpha=a, q=0.0, eta=nom.eta, eta_dot=0.0,
                                         controls=nom.controls)
                 d = hsv.stability_derivatives(atm_model, op, check=False)
                 assert float(pt.M_alpha.sel(part="aero")) == pytest.approx(d.aero[2, 1], rel=1e-10)

@@ -58,7 +58,7 @@ def test_table5_total(paper_derivatives, name):
 def test_thrust_column_with_the_exit_area_table5_implies(paper_vehicle):
     """A_e/b = 8.878 ft (which prints as 8.88) removes the common thrust deviation: <= 3e-5."""
     vehicle = dataclasses.replace(paper_vehicle, engine=dataclasses.replace(paper_vehicle.engine, A_e=8.878))
-    d = stability_derivatives(build_model(vehicle), vehicle.nominal)
+    d = stability_derivatives(build_model(vehicle, freestream="fixed"), vehicle.nominal)
     worst = 0.0
     for name, ref in TABLE5.items():
         r, c = _index(name)

@@ -169,7 +169,7 @@ def reproduction(case: str | None = None) -> Reproduction:
     from hsv_casadi.case_file import DEFAULT_CASE
 
     vehicle = hsv.load_case(DEFAULT_CASE if case is None else case)
-    fixed = hsv.build_model(vehicle)
+    fixed = hsv.build_model(vehicle, freestream="fixed")
     point = vehicle.nominal
     d = hsv.stability_derivatives(fixed, point)
     table5 = []

@@ -37,7 +37,7 @@ from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function
 from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
-from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
+from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
 from hsv_casadi.statespace import paper_state_space
 from hsv_casadi.trim.result import TrimPoint
 
@@ -151,7 +151,7 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
                         retrim is not None)
 
 
-def paper_point_family(model: VehicleModel, point: OperatingPoint, *, kind: str = "paper") -> LinearFamily:
+def paper_point_family(model: VehicleModel, point: EvaluationPoint, *, kind: str = "paper") -> LinearFamily:
     """The family at a case operating point (no trim): ``kind`` "paper" (A_ss) or "nonlinear" (graph)."""
     if kind == "paper":
         return paper_family(model.vehicle, stability_derivatives(model, point))
@@ -329,9 +329,9 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
     return Sensitivity(k1, family.description, family.retrim, tuple(rows), w0, w1, dw, zeros, z1m, dz_all, cls)
 
 
-def trim_operating_point(tp: TrimPoint) -> OperatingPoint:
+def trim_operating_point(tp: TrimPoint) -> EvaluationPoint:
     """The paper's operating point (freestream, alpha, q, eta, eta_dot, controls) of a trim."""
-    return OperatingPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
+    return EvaluationPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
                           controls=Controls(tp.delta, tp.A_D, tp.T0), q=tp.q, eta=tp.eta, eta_dot=tp.eta_dot)
 
 

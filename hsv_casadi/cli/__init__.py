@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 from hsv_casadi import __version__
 from hsv_casadi.cli.options import parse_mach, parse_number
 from hsv_casadi.errors import InputError, PhysicsError
-from hsv_casadi.parameters import Controls, OperatingPoint, ParameterError, Vehicle
+from hsv_casadi.parameters import Controls, EvaluationPoint, ParameterError, Vehicle
 from hsv_casadi.units import UnitError, parse_quantity
 
 PROG = "hsv-casadi"
@@ -63,7 +63,7 @@ def add_point_options(p: argparse.ArgumentParser) -> None:
                    help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
 
 
-def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
+def operating_point(vehicle: Vehicle, args: argparse.Namespace) -> EvaluationPoint:
     """The case's nominal point with the command-line overrides applied (validated)."""
     nominal = vehicle.nominal
     fs = nominal.freestream

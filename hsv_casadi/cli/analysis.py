@@ -20,7 +20,7 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.linearize import LinearModel
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.trim.result import TrimPoint
 from hsv_casadi.units import parse_quantity
 
@@ -58,7 +58,7 @@ def wants_trim(args: argparse.Namespace) -> bool:
     return any(getattr(args, d) is not None for d in _CONDITION_DESTS) or bool(args.case_freestream)
 
 
-def case_point(vehicle: Vehicle, args: argparse.Namespace) -> OperatingPoint:
+def case_point(vehicle: Vehicle, args: argparse.Namespace) -> EvaluationPoint:
     """The case's nominal point with --mach, --alpha, ..., --eta-dot applied (validated)."""
     from hsv_casadi.cli import operating_point
 
@@ -75,7 +75,7 @@ class Where:
 
     vehicle: Vehicle
     model: VehicleModel  #: the fixed-freestream model at the case point; the trim's model otherwise
-    point: OperatingPoint
+    point: EvaluationPoint
     trim: TrimPoint | None
 
     def describe(self) -> str:
@@ -108,7 +108,7 @@ def resolve(args: argparse.Namespace) -> Where:
         if spec_given:
             raise InputError(f"{', '.join(spec_given)} specify a trim; give its flight condition too "
                              "(e.g. --mach 8 --altitude 85000ft)")
-        return Where(vehicle, build_model(vehicle), case_point(vehicle, args), None)
+        return Where(vehicle, build_model(vehicle, freestream="fixed"), case_point(vehicle, args), None)
     overrides = [flag for dest, flag in _POINT_FLAGS.items() if getattr(args, dest) is not None]
     if overrides:
         raise InputError(f"{', '.join(overrides)}: overrides of the case's point (no trim); at a trim fix a "

@@ -18,12 +18,12 @@ from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, sorted_eigenvalues
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
 from hsv_casadi.output.report import Report, format_table
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.trim.result import TrimPoint, margin_info
 from hsv_casadi.trim.spec import CONDITIONS, TrimSpec, describe_fixed
 
 
-def point_json(point: OperatingPoint) -> dict:
+def point_json(point: EvaluationPoint) -> dict:
     fs = point.freestream
     return {
         "mach": fs.mach,
@@ -41,7 +41,7 @@ def point_json(point: OperatingPoint) -> dict:
     }
 
 
-def point_header(vehicle: Vehicle, point: OperatingPoint) -> str:
+def point_header(vehicle: Vehicle, point: EvaluationPoint) -> str:
     fs, c = point.freestream, point.controls
     return (f"case {vehicle.name}: M = {fs.mach:g}, alpha = {math.degrees(point.alpha):.4g} deg, "
             f"delta = {math.degrees(c.delta):.4g} deg, A_D = {c.A_D:g}, T0 = {c.T0:g} R\n"
@@ -100,7 +100,7 @@ def mode_table(modes: list[Mode]) -> str:
     return format_table(header, body)
 
 
-def modes_report(vehicle: Vehicle, point: OperatingPoint, lin: LinearModel, modes: list[Mode]) -> Report:
+def modes_report(vehicle: Vehicle, point: EvaluationPoint, lin: LinearModel, modes: list[Mode]) -> Report:
     eig = sorted_eigenvalues(lin.A)
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]

@@ -1,6 +1,7 @@
 """Assemble the whole vehicle into named CasADi Functions, built once per vehicle.
 
-``build_model(vehicle)`` returns a :class:`VehicleModel` holding
+``build_model(vehicle)`` (atmosphere freestream; ``freestream="fixed"`` for the paper's)
+returns a :class:`VehicleModel` holding
 
 * ``forces(z, u, fs) -> aero, thrust, exhaust, total, stations, thrust_lbf_per_ft, checks``:
   the loads (X, Z, M, Q) split into aerodynamic, engine-thrust and exhaust-gas parts at
@@ -52,7 +53,7 @@ from hsv_casadi.model.limits import (
 )
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
 #: eta is the dimensionless generalized coordinate of the bending mode: the ramps' slopes change
@@ -165,8 +166,8 @@ class VehicleModel:
             head = []
         return np.array([*head, *force_scales], dtype=float)
 
-    def evaluate(self, point: OperatingPoint) -> Loads:
-        """Loads, stations and checks at an operating point; raises PhysicsError where invalid."""
+    def evaluate(self, point: EvaluationPoint) -> Loads:
+        """Loads, stations and checks at an evaluation point; raises PhysicsError where invalid."""
         z, u, fs = point_args(point)
         aero, thrust, exhaust, total, stations, th, checks = (
             np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
@@ -177,9 +178,9 @@ class VehicleModel:
 
 @dataclass(frozen=True)
 class Loads:
-    """Loads at an operating point, internal units: rows X [lb/ft], Z [lb/ft], M, Q [ft*lb/ft]."""
+    """Loads at an evaluation point, internal units: rows X [lb/ft], Z [lb/ft], M, Q [ft*lb/ft]."""
 
-    point: OperatingPoint
+    point: EvaluationPoint
     aero: np.ndarray
     thrust: np.ndarray
     exhaust: np.ndarray
@@ -189,13 +190,13 @@ class Loads:
     checks: dict[str, float]
 
 
-def point_args(point: OperatingPoint) -> tuple[list[float], list[float], list[float]]:
-    """(z, u, fs) of the ``forces`` Functions at an operating point."""
+def point_args(point: EvaluationPoint) -> tuple[list[float], list[float], list[float]]:
+    """(z, u, fs) of the ``forces`` Functions at an evaluation point."""
     fs = point.freestream
     return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
 
 
-def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = None) -> None:
+def check_validity(checks: dict[str, float], *, point: EvaluationPoint | None = None) -> None:
     """Raise PhysicsError naming the first physical limit that ``checks`` violate.
 
     The model's own validity (the case's trim margins are the trim's business): 0 < theta_L
@@ -242,12 +243,12 @@ def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = N
             "a Mach number is too close to 1", limit="area-Mach inversion")
 
 
-def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.FIXED) -> VehicleModel:
+def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.ATMOSPHERE) -> VehicleModel:
     """Build the vehicle's named Functions once.
 
-    ``freestream``: :class:`FreestreamMode` ``FIXED`` (``"fixed"``, the default: the paper's
-    freestream as parameters, for Table 5 and Fig. 6) or ``ATMOSPHERE`` (``"atmosphere"``: US
-    1976 at the altitude state, for trims at an altitude, linearisation, sweeps and MPC).
+    ``freestream``: :class:`FreestreamMode` ``ATMOSPHERE`` (``"atmosphere"``, the default: US
+    1976 at the altitude state, for trims at an altitude, linearisation, sweeps and MPC) or
+    ``FIXED`` (``"fixed"``: the paper's freestream as parameters, for Table 5 and Fig. 6).
     """
     try:
         mode = FreestreamMode(freestream)
