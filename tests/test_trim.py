@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ast
+import inspect
 import math
 
 import numpy as np
@@ -15,12 +17,45 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model import build_model
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, margin_names
+from hsv_casadi.sweep import chunk, dataset, runner
+from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, validity
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import steady_spec
 
 DEG = math.pi / 180
-FAILURE_KINDS = {"combustor-choked", "exhaust-over-expanded", "diffuser-unstart", "control-limit", "limit"}
+FAILURE_KINDS = {TrimStatus.COMBUSTOR_CHOKED, TrimStatus.EXHAUST_OVER_EXPANDED, TrimStatus.DIFFUSER_UNSTART,
+                 TrimStatus.CONTROL_LIMIT, TrimStatus.LIMIT}
+
+
+def test_trim_status_has_one_spelling_each():
+    values = [m.value for m in TrimStatus]
+    assert len(set(values)) == len(values) and all(v == v.lower() and " " not in v for v in values)
+    assert TrimStatus.CONVERGED == "converged" and TrimStatus("diffuser-unstart") is TrimStatus.DIFFUSER_UNSTART
+    with pytest.raises(ValueError):
+        TrimStatus("inlet-unstarted")  # the old second spelling of the diffuser/inlet unstarting
+
+
+@pytest.mark.parametrize("module", [diagnosis, result, validity, chunk, runner, dataset])
+def test_statuses_come_from_trim_status(module):
+    """No module that sets or compares a status spells one as a string literal: every status
+    comes from TrimStatus (a literal would slip past a renamed member). Dictionary keys are
+    names of counts (a sweep's summary ``{"converged": n}``), not statuses."""
+    statuses = {m.value for m in TrimStatus}
+    tree = ast.parse(inspect.getsource(module))
+    keys = {id(k) for node in ast.walk(tree) if isinstance(node, ast.Dict) for k in node.keys if k is not None}
+    literals = [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant) and id(node) not in keys
+                and isinstance(node.value, str) and node.value in statuses]
+    assert literals == [], literals
+
+
+def test_validity_check_kinds_are_trim_statuses():
+    assert set(validity.NO_VALID_WORDS) == set(validity.PRIORITY)
+    assert all(isinstance(kind, TrimStatus) for kind, _ in validity.NO_VALID_WORDS.values())
+
+
+def test_envelope_statuses_are_trim_statuses(envelope):
+    for tp in envelope.values():
+        assert isinstance(tp.status, TrimStatus) and (tp.status is TrimStatus.CONVERGED) == tp.converged
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +125,9 @@ def test_paper_freestream_trim(paper_vehicle):
 
 
 #: the physical limit each failure status names -> the margin that must be (nearly) active
-STATUS_MARGIN = {"combustor-choked": "combustor_unchoked", "exhaust-over-expanded": "plume_underexpanded",
-                 "diffuser-unstart": "diffuser_started"}
+STATUS_MARGIN = {TrimStatus.COMBUSTOR_CHOKED: "combustor_unchoked",
+                 TrimStatus.EXHAUST_OVER_EXPANDED: "plume_underexpanded",
+                 TrimStatus.DIFFUSER_UNSTART: "diffuser_started"}
 
 
 @pytest.mark.parametrize(("mach", "altitude"), ENVELOPE)
