@@ -23,7 +23,7 @@ COLUMN_LABELS = ("M", "alpha", "q", "eta", "etadot", "delta", "AD", "T0")
 #: Internal value x this factor = Table 5 value ("per deg", "per deg/s" for angle-like inputs).
 TABLE5_FACTOR = np.array([1.0, *(5 * [math.pi / 180.0]), 1.0, 1.0])
 _PER = ("", "/deg", "/(deg/s)", "/deg", "/(deg/s)", "/deg", "", "/R")
-_LOAD_UNIT = dict(zip(LOADS, LOAD_UNITS))
+_LOAD_UNIT = dict(zip(LOADS, LOAD_UNITS, strict=True))
 
 
 def row_order() -> list[tuple[int, int]]:

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
+from scipy.optimize import brentq
 
-from hsv_casadi.atmosphere import GAMMA_AIR, H_MAX_FT, H_MIN_FT, check_altitude, us1976
+from hsv_casadi.atmosphere import GAMMA_AIR, H_MAX_FT, H_MIN_FT, R_AIR, check_altitude, us1976
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.parameters import Freestream
 
@@ -100,8 +101,6 @@ class FlightCondition:
             raise InputError(
                 f"dynamic pressure q = {q:g} psf at M = {mach:g} is not reached between 0 and 86 km "
                 f"(the atmosphere gives {q_lo:.4g} to {q_hi:.4g} psf at this Mach)")
-        from scipy.optimize import brentq
-
         h = brentq(excess, H_MIN_FT, H_MAX_FT, xtol=1e-9, rtol=4 * np.finfo(float).eps)
         return cls.from_mach_altitude(mach, h)
 
@@ -109,8 +108,6 @@ class FlightCondition:
     def from_freestream_values(cls, mach: float, pressure: float, temperature: float, velocity: float | None = None,
                                altitude: float | None = None) -> FlightCondition:
         """A freestream set directly; without ``velocity`` V = M sqrt(gamma_air R_air T)."""
-        from hsv_casadi.atmosphere import R_AIR
-
         check_mach(mach)
         for name, value, unit, lo, hi in (("pressure", pressure, "psf", 1e-4, 1e4),
                                           ("temperature", temperature, "R", 50.0, 2000.0)):
@@ -126,8 +123,6 @@ class FlightCondition:
     def from_freestream(cls, freestream: Freestream, altitude: float = 0.0, R_air: float | None = None
                         ) -> FlightCondition:
         """The freestream set directly (the paper's way): a = V/M, as in docs/model/00-summary.md §8."""
-        from hsv_casadi.atmosphere import R_AIR
-
         R = R_AIR if R_air is None else R_air
         rho = freestream.pressure / (R * freestream.temperature)
         return cls(freestream.mach, altitude, freestream.velocity, freestream.pressure, freestream.temperature,

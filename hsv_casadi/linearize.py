@@ -15,17 +15,20 @@ from __future__ import annotations
 import os
 import weakref
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
+from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array, same_arrays
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
+from hsv_casadi.trim.result import TrimPoint
 
 if TYPE_CHECKING:
-    from hsv_casadi.trim import TrimPoint
+    import control
 
 #: The coordinates of the exact Jacobian of the nonlinear graph: the model's own states.
 EXACT_JACOBIAN = "exact Jacobian df/dx, df/du of the nonlinear graph"
@@ -97,7 +100,7 @@ class LinearModel:
         return all(same_arrays(getattr(self, k), getattr(other, k), rtol, atol)
                    for k in ("A", "B", "x0", "u0", "p", "xdot0"))
 
-    def to_control(self, name: str = "hsv") -> Any:
+    def to_control(self, name: str = "hsv") -> control.StateSpace:
         """A python-control ``StateSpace`` with the signal names kept (needs the ``control`` extra)."""
         try:
             import control
@@ -149,17 +152,15 @@ def jacobian_function(model: VehicleModel) -> ca.Function:
 _BATCH_BLOCK = 1024
 
 
-_EVALUATORS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int, int], Any]] = (
+_EVALUATORS: weakref.WeakKeyDictionary[VehicleModel, dict[tuple[bool, int, int], BlockEvaluator]] = (
     weakref.WeakKeyDictionary())
 
 
-def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int, block: int = _BATCH_BLOCK) -> Any:
+def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int, block: int = _BATCH_BLOCK) -> BlockEvaluator:
     """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator` (a
     FunctionBuffer over generated C, the VM without a compiler), built once per block size.
     ``block=1`` is the single-point path of :func:`jacobian_model`: a few microseconds a call
     instead of the ~50 us of a plain Python call of a casadi Function with numpy arguments."""
-    from hsv_casadi.codegen import BlockEvaluator
-
     cache = _EVALUATORS.setdefault(model, {})
     key = (use_c, threads, block)
     if key not in cache:
@@ -167,7 +168,7 @@ def _batch_evaluator(model: VehicleModel, use_c: bool, threads: int, block: int 
     return cache[key]
 
 
-def jacobian_model(model: VehicleModel, x: Any, u: Any, p: Any, description: str = "") -> LinearModel:
+def jacobian_model(model: VehicleModel, x: ArrayLike, u: ArrayLike, p: ArrayLike, description: str = "") -> LinearModel:
     """A = df/dx, B = df/du of the nonlinear model at (x, u, p), by algorithmic differentiation.
 
     Any point will do (no trim needed); ``xdot0`` records f there.
@@ -202,7 +203,7 @@ def linearize(model: VehicleModel, trim_point: TrimPoint, *, allow_unconverged: 
     return jacobian_model(model, tp.x, tp.u, tp.p, description=text)
 
 
-def linearize_batch(model: VehicleModel, X: Any, U: Any, P: Any, *, use_c: bool = True,
+def linearize_batch(model: VehicleModel, X: ArrayLike, U: ArrayLike, P: ArrayLike, *, use_c: bool = True,
                     threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A and B at N points in one mapped call: X (N, 7), U (N, 3), P (N, n_p) or (n_p,).
 

@@ -8,6 +8,8 @@ naming the field, the value and the allowed range.  Variants are made with
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -294,7 +296,5 @@ class Vehicle:
 def case_hash(vehicle: Vehicle) -> str:
     """A short hash of every number and name of a case (its dataclasses), independent of the
     file's layout: the one provenance key of sweeps, exports and reports."""
-    import dataclasses
-    import hashlib
 
     return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]

@@ -48,6 +48,20 @@ def test_statuses_come_from_trim_status(module):
     assert literals == [], literals
 
 
+def _imports(module) -> set[str]:
+    tree = ast.parse(inspect.getsource(module))
+    found = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    return found | {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+
+
+def test_the_diagnosis_does_not_import_the_result_it_feeds():
+    """result imports diagnosis (to classify a point), so diagnosis must not import result, even
+    for typing: the trim's modules import only the stages before them."""
+    assert "hsv_casadi.trim.diagnosis" in _imports(result)
+    assert not {"hsv_casadi.trim.result", "hsv_casadi.trim.solve", "hsv_casadi.trim"} & _imports(diagnosis)
+    assert "hsv_casadi" not in _imports(diagnosis) | _imports(result) | _imports(validity)
+
+
 def test_validity_check_kinds_are_trim_statuses():
     assert set(validity.NO_VALID_WORDS) == set(validity.PRIORITY)
     assert all(isinstance(kind, TrimStatus) for kind, _ in validity.NO_VALID_WORDS.values())

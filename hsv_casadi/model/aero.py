@@ -58,7 +58,7 @@ def region1_loads(mach: Any, V: Any, alpha: Any, q: Any, eta: Any, eta_dot: Any,
     nodes, weights = np.polynomial.legendre.leggauss(FOREBODY_QUADRATURE_NODES)
     I0 = 0.0
     I1 = 0.0
-    for xi, w in zip(nodes, weights):
+    for xi, w in zip(nodes, weights, strict=True):
         s1 = 0.5 * l1 * (xi + 1.0)
         v_n, v_t = forebody_flow(V, alpha, q, eta, eta_dot, s1, geo, el)
         sin2 = v_n**2 / (v_n**2 + v_t**2)

@@ -37,6 +37,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.atmosphere import us1976
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.aero import inlet_conditions, region1_loads
@@ -171,9 +172,10 @@ class VehicleModel:
         z, u, fs = point_args(point)
         aero, thrust, exhaust, total, stations, th, checks = (
             np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
-        checks_d = dict(zip(CHECKS, checks))
+        checks_d = dict(zip(CHECKS, checks, strict=True))
         check_validity(checks_d, point=point)
-        return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations)), float(th[0]), checks_d)
+        return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations, strict=True)), float(th[0]),
+                     checks_d)
 
 
 @dataclass(frozen=True)
@@ -276,8 +278,6 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
         P_inf, T_inf, a_inf = p[0], p[1], p[2]
         p_names: tuple[str, ...] = (*FREESTREAM, *FORCE_SCALES)
     else:
-        from hsv_casadi.atmosphere import us1976
-
         p = ca.SX.sym("p", 3)
         T_inf, P_inf, _rho, a_inf = us1976(h)
         p_names = FORCE_SCALES
@@ -300,7 +300,7 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
         ["x", "u", "p"],
         ["mach", "V", "q_inf", "fs", "aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft",
          "checks"])
-    checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x)))
+    checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x), strict=True))
     names = CONSTRAINTS if atmosphere else FIXED_FREESTREAM_CONSTRAINTS
     g = ca.vertcat(*constraint_margins(checks_d, h, vehicle.limits, vehicle.gas.gamma, atmosphere=atmosphere))
     constraints = ca.Function("constraints", [x, u, p], [ca.cse(g)], ["x", "u", "p"], ["g"])

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
@@ -74,7 +75,7 @@ class Trimmer:
         self.scales = np.array([model.variable_scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
         self.use_newton = newton
         self.fns = TrimFunctions(model, self.scales)
-        self._checks: dict[bool, Any] = {}
+        self._checks: dict[bool, ca.Function] = {}
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
@@ -244,7 +245,7 @@ class Trimmer:
         answer = decide([run(k) for k in range(len(STAGES) - 1)] + [full])
         if answer is None:
             return None
-        val = dict(zip(names_of(square), answer.w))
+        val = dict(zip(names_of(square), answer.w, strict=True))
         w = np.zeros(N_W)
         w[W["h"]] = condition.altitude
         w[W["u"]] = condition.velocity * math.cos(val["alpha"])

@@ -91,7 +91,7 @@ NO_VALID_WORDS: dict[str, tuple[TrimStatus, str]] = {
 }
 
 
-def modified_solve(M: Any, b: Any, n: int) -> Any:
+def modified_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
     """M^-1 b with M replaced by a positive definite matrix: LDL^T with every pivot d_j taken as
     max(|d_j|, 1e-10 (1 + |M_jj|)) (relative to its own row: the barrier terms of active
     constraints make some diagonal entries huge), unrolled for an n x n M."""
@@ -111,7 +111,7 @@ def modified_solve(M: Any, b: Any, n: int) -> Any:
     return ca.vertcat(*x)
 
 
-def max_step(v: Any, dv: Any) -> Any:
+def max_step(v: ca.SX, dv: ca.SX) -> ca.SX:
     """The largest step in (0, 1] keeping v + t dv >= (1 - TAU) v (v > 0)."""
     ratio = ca.if_else(dv < 0, -TAU * v / ca.fmin(dv, -1e-300), 1.0)
     return ca.fmin(1.0, ca.mmin(ratio))
@@ -196,7 +196,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     y = ca.SX.sym("y", n + 1)
     zs, t = y[:n], y[n]
     w = zs * ca.DM(scales)
-    val = dict(zip(names, ca.vertsplit(w)))
+    val = dict(zip(names, ca.vertsplit(w), strict=True))
     alpha = val["alpha"]
     x = ca.vertcat(h, V * ca.cos(alpha), alpha, alpha + gamma, 0.0, val["eta"], 0.0)
     u = ca.vertcat(val["delta"], val["A_D"], T0 if square else val["T0"])
