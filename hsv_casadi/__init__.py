@@ -5,7 +5,7 @@ The public API; everything a user needs is importable from here::
     import hsv_casadi as hsv
 
     vehicle = hsv.load_case("chavez_schmidt_1994")
-    model = hsv.build_model(vehicle, freestream="atmosphere")
+    model = hsv.build_model(vehicle)           # US 1976 atmosphere; freestream="fixed": the paper's
     point = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85_000.0))
     lin = hsv.linearize(model, point)          # exact A, B with the operating point
 
