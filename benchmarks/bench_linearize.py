@@ -10,7 +10,7 @@ outside the timings):
   wrapping f (outputs = states), at its defaults: one-sided differences with the absolute
   step ``eps = 1e-6`` on every state and input (and the C, D of its output map);
 * baseline B: central differences in numpy, 20 calls of f, step h_j = 1e-6 max(|w_j|, s_j)
-  (relative, s_j the model's typical magnitude ``model.scales``).
+  (relative, s_j the model's typical magnitude ``model.variable_scales``).
 
 Accuracy, each method's largest relative error entry by entry, |J - J_ref| / |J_ref|, over the
 entries of the reference at least 1e-12 of their row's largest (of the [A B] scaled by the
@@ -46,7 +46,7 @@ import hsv_casadi as hsv
 from hsv_casadi import linearize, trim
 from hsv_casadi.analytic import COLUMNS, closed_form_derivatives
 from hsv_casadi.linearize import jacobian_function
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint
+from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream
 
 CASE = "chavez_schmidt_1994"
 MACH, ALTITUDE_FT = 8.0, 85000.0
@@ -81,7 +81,7 @@ def control_jacobian(system, x, u) -> np.ndarray:
 def central_jacobian(model, x, u, p) -> np.ndarray:
     """[A B] by central differences of f, 2 calls per column."""
     w = np.concatenate([x, u])
-    scales = np.array([model.scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
+    scales = np.array([model.variable_scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
     steps = CENTRAL_STEP * np.maximum(np.abs(w), scales)
     nx = len(x)
     J = np.empty((nx, len(w)))
@@ -101,8 +101,8 @@ def ad_jacobian(lin) -> np.ndarray:
 
 def scaled(model, J: np.ndarray) -> np.ndarray:
     """diag(1/s_x) [A B] diag(s_x, s_u): every entry in typical magnitudes (dimensionless)."""
-    sx = np.array([model.scales[n] for n in hsv.STATES])
-    sw = np.array([model.scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
+    sx = np.array([model.variable_scales[n] for n in hsv.STATES])
+    sw = np.array([model.variable_scales[n] for n in (*hsv.STATES, *hsv.CONTROLS)])
     return J * sw[None, :] / sx[:, None]
 
 
@@ -131,19 +131,19 @@ def worst(errors: dict[str, np.ndarray], row_names, column_names) -> dict[str, A
             "worst_entry_row_relative": f"d{row_names[k]}/d{column_names[m]}"}
 
 
-def rigid_body_point(model, tp) -> tuple[np.ndarray, np.ndarray, OperatingPoint]:
-    """The trim with eta = 0 (q = eta_dot = 0 already): x, u and the OperatingPoint of the closed forms."""
+def rigid_body_point(model, tp) -> tuple[np.ndarray, np.ndarray, EvaluationPoint]:
+    """The trim with eta = 0 (q = eta_dot = 0 already): x, u and the EvaluationPoint of the closed forms."""
     x = np.array(tp.x, dtype=float)
     x[5] = 0.0
-    u = np.array(tp.controls, dtype=float)
+    u = np.array(tp.u, dtype=float)
     _mach, _V, _q, fs = (np.asarray(v, dtype=float).ravel() for v in model.outputs(x, u, tp.p)[:4])
     P, T, a = fs
     V = x[1] / math.cos(x[2])
-    point = OperatingPoint(Freestream(V / a, P, T, V), float(x[2]), Controls(*u), q=x[4], eta=x[5], eta_dot=x[6])
+    point = EvaluationPoint(Freestream(V / a, P, T, V), float(x[2]), Controls(*u), q=x[4], eta=x[5], eta_dot=x[6])
     return x, u, point
 
 
-def closed_form_entries(vehicle, point: OperatingPoint) -> np.ndarray:
+def closed_form_entries(vehicle, point: EvaluationPoint) -> np.ndarray:
     """The q_dot and eta_ddot rows of [A B] in CF_COLUMNS from Tables 1-4 (2 x 8)."""
     cf = closed_form_derivatives(vehicle, point)
     F = cf["aero"] + cf["thrust"] + cf["exhaust"]  # rows X, Z, M, Q; columns COLUMNS
@@ -168,7 +168,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     model = hsv.build_model(vehicle, freestream="atmosphere")
     cond = hsv.FlightCondition.from_mach_altitude(MACH, ALTITUDE_FT)
     tp = trim(model, cond)
-    x, u, p = np.asarray(tp.x, dtype=float), np.asarray(tp.controls, dtype=float), np.asarray(tp.p, dtype=float)
+    x, u, p = np.asarray(tp.x, dtype=float), np.asarray(tp.u, dtype=float), np.asarray(tp.p, dtype=float)
     system = control_system(model, p)
     f_jac = jacobian_function(model)
 

@@ -5,7 +5,7 @@ The public API; everything a user needs is importable from here::
     import hsv_casadi as hsv
 
     vehicle = hsv.load_case("chavez_schmidt_1994")
-    model = hsv.build_model(vehicle, freestream="atmosphere")
+    model = hsv.build_model(vehicle)           # US 1976 atmosphere; freestream="fixed": the paper's
     point = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85_000.0))
     lin = hsv.linearize(model, point)          # exact A, B with the operating point
 
@@ -31,10 +31,19 @@ from hsv_casadi.errors import (
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
-from hsv_casadi.parameters import Controls, Freestream, OperatingPoint, Vehicle
+from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimPoint, TrimSpec, require_converged, steady_spec, trim
+from hsv_casadi.trim import (
+    RESIDUAL_TOLERANCE,
+    Trimmer,
+    TrimPoint,
+    TrimSpec,
+    TrimStatus,
+    require_converged,
+    steady_spec,
+    trim,
+)
 from hsv_casadi.version import __version__
 
 __all__ = [
@@ -46,6 +55,7 @@ __all__ = [
     "ClassifiedMode",
     "Controls",
     "Derivatives",
+    "EvaluationPoint",
     "FlightCondition",
     "Freestream",
     "FreestreamMode",
@@ -54,12 +64,12 @@ __all__ = [
     "LinearModel",
     "Mode",
     "ModeClassification",
-    "OperatingPoint",
     "ParameterError",
     "PhysicsError",
     "Sensitivity",
     "TrimPoint",
     "TrimSpec",
+    "TrimStatus",
     "Trimmer",
     "UnitError",
     "Vehicle",

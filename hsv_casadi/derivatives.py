@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hsv_casadi.model.vehicle import LOAD_UNITS, LOADS, PARTS, VehicleModel, point_args
-from hsv_casadi.parameters import OperatingPoint
+from hsv_casadi.parameters import EvaluationPoint
 from hsv_casadi.threads import serialized
 
 #: Columns of the 4x8 derivative arrays: the five stability variables z, then the controls u.
@@ -24,7 +24,7 @@ COLUMN_LABELS = ("M", "alpha", "q", "eta", "etadot", "delta", "AD", "T0")
 #: Internal value x this factor = Table 5 value ("per deg", "per deg/s" for angle-like inputs).
 TABLE5_FACTOR = np.array([1.0, *(5 * [math.pi / 180.0]), 1.0, 1.0])
 _PER = ("", "/deg", "/(deg/s)", "/deg", "/(deg/s)", "/deg", "", "/R")
-_LOAD_UNIT = dict(zip(LOADS, LOAD_UNITS))
+_LOAD_UNIT = dict(zip(LOADS, LOAD_UNITS, strict=True))
 
 
 def row_order() -> list[tuple[int, int]]:
@@ -52,7 +52,7 @@ class Derivatives:
     unit A_D, per R. ``table5()`` converts to the paper's display units.
     """
 
-    point: OperatingPoint
+    point: EvaluationPoint
     aero: np.ndarray
     thrust: np.ndarray
     exhaust: np.ndarray
@@ -85,7 +85,7 @@ class Derivatives:
 
 
 @serialized
-def stability_derivatives(model: VehicleModel, point: OperatingPoint, *, check: bool = True) -> Derivatives:
+def stability_derivatives(model: VehicleModel, point: EvaluationPoint, *, check: bool = True) -> Derivatives:
     """Algorithmic Jacobians of the aero, thrust and exhaust loads at ``point``.
 
     With ``check`` the point is first evaluated and a PhysicsError raised where the model is

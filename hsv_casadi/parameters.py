@@ -8,6 +8,8 @@ naming the field, the value and the allowed range.  Variants are made with
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -204,8 +206,10 @@ class Controls:
 
 
 @dataclass(frozen=True)
-class OperatingPoint:
-    """A point (M_inf, alpha, q, eta, eta_dot) and controls at a freestream (Table 5's inputs)."""
+class EvaluationPoint:
+    """Where the loads and their derivatives are evaluated: (M_inf, alpha, q, eta, eta_dot) and
+    the controls at a freestream (Table 5's inputs). Not an equilibrium: the paper's point lifts
+    2.4 times the weight (docs/model/00-summary.md §9); a trim is a :class:`~hsv_casadi.trim.TrimPoint`."""
 
     freestream: Freestream
     alpha: float  #: angle of attack [rad]
@@ -227,7 +231,7 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class Limits:
-    """Actuator limits and constraint margins used by trim (issue: physical constraints)."""
+    """Actuator limits and constraint margins used by trim (its physical constraints)."""
 
     delta_min: float = math.radians(-30.0)  #: [rad]
     delta_max: float = math.radians(45.0)  #: [rad]
@@ -266,7 +270,7 @@ class Limits:
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Everything the model graph needs about one vehicle, plus its reference operating point."""
+    """Everything the model graph needs about one vehicle, plus its nominal evaluation point."""
 
     name: str
     geometry: Geometry
@@ -274,7 +278,7 @@ class Vehicle:
     elastic: ElasticMode
     gas: Gas
     engine: Engine
-    nominal: OperatingPoint  #: the case's nominal (linearization) point and freestream
+    nominal: EvaluationPoint  #: the case's nominal (linearization) point and freestream
     limits: Limits = field(default_factory=Limits)
     altitude: float | None = None  #: the case's stated altitude [ft], informational
     source: tuple[tuple[str, str], ...] = ()  #: [source] table of the case file
@@ -283,7 +287,5 @@ class Vehicle:
 def case_hash(vehicle: Vehicle) -> str:
     """A short hash of every number and name of a case (its dataclasses), independent of the
     file's layout: the one provenance key of sweeps, exports and reports."""
-    import dataclasses
-    import hashlib
 
     return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]

@@ -41,13 +41,13 @@ from hsv_casadi.errors import FreestreamModeError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.linearize import PAPER_STATE_SPACE, LinearModel, jacobian_model
 from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 
 PAPER_STATES = ("h", "u", "alpha", "theta", "q", "dtau1_eta", "dtau1_eta_dot")
 PAPER_STATE_UNITS = ("ft", "ft/s", "rad", "rad", "rad/s", "rad", "rad/s")
 
 
-def altitude_factor(vehicle: Vehicle, point: OperatingPoint) -> float:
+def altitude_factor(vehicle: Vehicle, point: EvaluationPoint) -> float:
     """c1 = (M_inf / 2 P_inf) dP_inf/dh = -M_inf g / (2 R T_inf) [1/ft] (Eqs. 77-78)."""
     fs = point.freestream
     return -fs.mach * vehicle.mass.g / (2.0 * vehicle.gas.R * fs.temperature)
@@ -84,12 +84,12 @@ def paper_state_space(vehicle: Vehicle, derivatives: Derivatives) -> LinearModel
     B = T2 @ derivatives.control_matrix()
     dtau1 = el.dtau1
     x0 = [0.0, u0 * math.cos(point.alpha), point.alpha, point.alpha, point.q, dtau1 * point.eta, dtau1 * point.eta_dot]
-    return LinearModel(A, B, x0=np.array(x0), u0=np.array(point.controls.as_list()), states=PAPER_STATES,
+    return LinearModel(A, B, x0=np.array(x0), u0=np.array(point.controls.as_list()), state_names=PAPER_STATES,
                        state_units=PAPER_STATE_UNITS, coordinates=PAPER_STATE_SPACE,
                        description="Chavez & Schmidt (1994) Eqs. (73)-(81)")
 
 
-def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitude: float = 0.0) -> LinearModel:
+def nonlinear_state_space(model: VehicleModel, point: EvaluationPoint, *, altitude: float = 0.0) -> LinearModel:
     """df/dx, df/du of the fixed-freestream graph at the paper's point, in the paper's coordinates.
 
     The point is taken as level (theta = alpha); x = [h, u = V cos(alpha), alpha, theta, q,
@@ -108,7 +108,7 @@ def nonlinear_state_space(model: VehicleModel, point: OperatingPoint, *, altitud
     A = (s[:, None] * lin.A) / s[None, :]
     B = s[:, None] * lin.B
     x0 = s * lin.x0
-    return LinearModel(A, B, x0=x0, u0=lin.u0, p=lin.p, xdot0=s * lin.xdot0, states=PAPER_STATES,
+    return LinearModel(A, B, x0=x0, u0=lin.u0, p=lin.p, xdot0=s * lin.xdot0, state_names=PAPER_STATES,
                        state_units=PAPER_STATE_UNITS, p_names=lin.p_names,
                        coordinates="exact Jacobian of the nonlinear graph, eta scaled by dtau1 as in the paper",
                        description="df/dx, df/du of the nonlinear graph (fixed freestream)")

@@ -43,7 +43,7 @@ def test_compiled_jacobian_equals_the_vm(cache, atm):
     rng = np.random.default_rng(3)
     for _ in range(5):
         x = tp.x * (1 + 1e-3 * rng.standard_normal(7))
-        for a, b in zip(fn(x, tp.controls, tp.p), c_fn(x, tp.controls, tp.p)):
+        for a, b in zip(fn(x, tp.u, tp.p), c_fn(x, tp.u, tp.p)):
             a, b = np.asarray(a), np.asarray(b)
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
 
@@ -63,7 +63,7 @@ def test_mapped_c_equals_mapped_vm(cache, atm):
     model, tp = atm
     n = 50
     X = np.tile(tp.x[:, None], (1, n)) * (1 + 1e-4 * np.arange(n))
-    U = np.tile(tp.controls[:, None], (1, n))
+    U = np.tile(tp.u[:, None], (1, n))
     P = np.tile(tp.p[:, None], (1, n))
     vm = np.asarray(model.f.map(n)(X, U, P))
     c = np.asarray(codegen.compiled(model.f).map(n, "thread", 2)(X, U, P))
@@ -96,13 +96,13 @@ def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
     from hsv_casadi.codegen import BlockEvaluator
 
     model, tp = atm
-    A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.controls, tp.p))
+    A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.u, tp.p))
     for on in (True, False):
         with codegen.use_generated_c(on):
             fe = BlockEvaluator(jacobian_function(model), block=1)
         assert fe.uses_c is on
         A2, B2, xdot2 = (v.reshape(shape, order="F") for v, shape in
-                         zip(fe.split(fe(np.concatenate([tp.x, tp.controls, tp.p])[None, :])),
+                         zip(fe.split(fe(np.concatenate([tp.x, tp.u, tp.p])[None, :])),
                              ((7, 7), (7, 3), (7, 1))))
         np.testing.assert_allclose(A2, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
         np.testing.assert_allclose(B2, B, rtol=1e-12, atol=1e-12 * np.max(np.abs(B)))
@@ -145,7 +145,7 @@ def test_the_switch_turns_generated_c_off_and_on_for_linearize(cache, atm):
         point_vm = _batch_evaluator(model, 1, block=1)
         batch_vm = _batch_evaluator(model, 2)
         lin_vm = hsv.linearize(model, tp)
-        A_vm, _ = hsv.linearize_batch(model, tp.x[None, :], tp.controls[None, :], tp.p, threads=2)
+        A_vm, _ = hsv.linearize_batch(model, tp.x[None, :], tp.u[None, :], tp.p, threads=2)
     assert not point_vm.uses_c and not batch_vm.uses_c
     point_c = _batch_evaluator(model, 1, block=1)
     assert point_c.uses_c and _batch_evaluator(model, 2).uses_c
@@ -153,7 +153,7 @@ def test_the_switch_turns_generated_c_off_and_on_for_linearize(cache, atm):
     with codegen.use_generated_c(False):
         assert _batch_evaluator(model, 1, block=1) is point_vm
     lin_c = hsv.linearize(model, tp)
-    A_c, _ = hsv.linearize_batch(model, tp.x[None, :], tp.controls[None, :], tp.p, threads=2)
+    A_c, _ = hsv.linearize_batch(model, tp.x[None, :], tp.u[None, :], tp.p, threads=2)
     np.testing.assert_allclose(lin_c.A, lin_vm.A, rtol=1e-12, atol=1e-12 * np.max(np.abs(lin_vm.A)))
     np.testing.assert_allclose(A_c, A_vm, rtol=1e-12, atol=1e-12 * np.max(np.abs(A_vm)))
 

@@ -88,7 +88,7 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
             tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(float(mach), float(h)), **kw)
             point = ds.isel(mach=i, altitude=j)
             assert str(point.status.values) == tp.status, (mach, h)
-            assert str(point.reason.values) == tp.message, (mach, h)
+            assert str(point.reason.values) == tp.reason, (mach, h)
             if tp.converged:
                 batched += str(point.method.values).startswith("batched")
                 for name in ("alpha", "delta", "A_D", "T0", "eta"):
@@ -109,7 +109,8 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
                     assert float(point.residual) == pytest.approx(tp.residual_norm, rel=1e-6)
                     for k in tp.margins:
                         # to 1e-7 of the variable's scale (T0: 1e3 R) for a bound's margin
-                        scale = atm_model.scales.get(k.rsplit("_", 1)[0], 1.0) if k.endswith(("_min", "_max")) else 1.0
+                        scale = (atm_model.variable_scales.get(k.rsplit("_", 1)[0], 1.0)
+                                 if k.endswith(("_min", "_max")) else 1.0)
                         assert float(point[f"margin_{k}"]) == pytest.approx(tp.margins[k], rel=1e-5,
                                                                             abs=1e-7 * scale), k
                 elif str(point.method.values) == "batched validity check":
@@ -213,7 +214,7 @@ def test_fixed_mode_equals_a_loop_of_jacobians_and_derivatives(paper_vehicle, at
                 np.testing.assert_allclose(pt.A.values, lin.A, rtol=1e-10, atol=1e-12)
                 np.testing.assert_allclose(pt.B.values, lin.B, rtol=1e-10, atol=1e-12)
                 fs = hsv.Freestream(float(M), _P, _T, float(V))
-                op = hsv.OperatingPoint(freestream=fs, alpha=a, q=0.0, eta=nom.eta, eta_dot=0.0,
+                op = hsv.EvaluationPoint(freestream=fs, alpha=a, q=0.0, eta=nom.eta, eta_dot=0.0,
                                         controls=nom.controls)
                 d = hsv.stability_derivatives(atm_model, op, check=False)
                 assert float(pt.M_alpha.sel(part="aero")) == pytest.approx(d.aero[2, 1], rel=1e-10)

@@ -80,7 +80,7 @@ class Mode:
 
 def _display(model: LinearModel) -> tuple[np.ndarray, tuple[str, ...]]:
     factors, units = [], []
-    for name, unit in zip(model.states, model.state_units, strict=True):
+    for name, unit in zip(model.state_names, model.state_units, strict=True):
         if name in DISPLAY_UNITS:
             u, fac = DISPLAY_UNITS[name]
         elif name in ("eta", "eta_dot"):
@@ -273,9 +273,9 @@ def _mode_sets(values: np.ndarray, kinds: tuple[str, ...]) -> list[tuple[str, tu
 
 def classify_modes(model: LinearModel) -> ModeClassification:
     """Classify every eigenvalue of ``model.A`` by participation and group them into modes."""
-    w, P, kind_array = _classes(model.A, tuple(model.states))
+    w, P, kind_array = _classes(model.A, tuple(model.state_names))
     kinds = tuple(kind_array.tolist())
-    groups = [_group_of(n) for n in model.states]
+    groups = [_group_of(n) for n in model.state_names]
     sets = _mode_sets(w, kinds)
     all_modes = {complex(m.eigenvalue): m for m in modal_analysis(model)}
     out = []
@@ -293,7 +293,7 @@ def classify_modes(model: LinearModel) -> ModeClassification:
         modes = tuple(_nearest_mode(all_modes, s) for s in eigs if s.imag >= 0.0)
         out.append(ClassifiedMode(kind, KIND_LABELS[kind], idx, eigs, freq, definition, zeta,
                                   frozen_mapping(share), modes))
-    return ModeClassification(w, frozen_array(P), kinds, tuple(model.states), tuple(out))
+    return ModeClassification(w, frozen_array(P), kinds, tuple(model.state_names), tuple(out))
 
 
 def pair_frequencies(A: np.ndarray, state_names: tuple[str, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -329,15 +329,15 @@ def paper_coordinates(model: LinearModel, dtau1: float) -> LinearModel:
     """The same linear model with eta, eta_dot replaced by dtau1 eta, dtau1 eta_dot (the
     paper's elastic states, docs/model/04-dynamics.md §3), so Fig. 6's display units apply.
     A model already in those coordinates is returned unchanged."""
-    if "eta" not in model.states:
+    if "eta" not in model.state_names:
         return model
-    s = np.array([dtau1 if n in ("eta", "eta_dot") else 1.0 for n in model.states])
-    names = tuple(f"dtau1_{n}" if n in ("eta", "eta_dot") else n for n in model.states)
+    s = np.array([dtau1 if n in ("eta", "eta_dot") else 1.0 for n in model.state_names])
+    names = tuple(f"dtau1_{n}" if n in ("eta", "eta_dot") else n for n in model.state_names)
     units = tuple("rad" if n == "eta" else "rad/s" if n == "eta_dot" else u
-                  for n, u in zip(model.states, model.state_units, strict=True))
+                  for n, u in zip(model.state_names, model.state_units, strict=True))
     return LinearModel((s[:, None] * model.A) / s[None, :], s[:, None] * model.B, x0=s * model.x0, u0=model.u0,
-                       p=model.p, xdot0=s * model.xdot0, states=names, state_units=units,
-                       controls=model.controls, control_units=model.control_units,
+                       p=model.p, xdot0=s * model.xdot0, state_names=names, state_units=units,
+                       input_names=model.input_names, input_units=model.input_units,
                        coordinates=f"{model.coordinates}, eta scaled by dtau1 as in the paper", p_names=model.p_names,
                        description=model.description)
 

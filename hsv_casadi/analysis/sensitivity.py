@@ -41,8 +41,8 @@ from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, syst
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
-from hsv_casadi.model.vehicle import SCALES, VehicleModel
-from hsv_casadi.parameters import Controls, OperatingPoint, Vehicle
+from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
+from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.trim import TrimPoint, require_converged, trim
 
@@ -125,8 +125,8 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
     ``retrim(k)`` (optional) gives the re-trimmed linear model for the re-evaluation.
     """
     x, u, p = (np.asarray(v, dtype=float).ravel() for v in (x, u, p))
-    if len(p) < 3 or model.p_names[-3:] != SCALES:
-        raise InputError(f"graph_family: p must end with {', '.join(SCALES)}")
+    if len(p) < 3 or model.p_names[-3:] != FORCE_SCALES:
+        raise InputError(f"graph_family: p must end with {', '.join(FORCE_SCALES)}")
     dtau1 = model.vehicle.elastic.dtau1
     n, m = len(x), len(u)
     s = np.array([dtau1 if i >= 5 else 1.0 for i in range(n)])
@@ -152,7 +152,7 @@ def graph_family(model: VehicleModel, x: np.ndarray, u: np.ndarray, p: np.ndarra
                         retrim is not None)
 
 
-def paper_point_family(model: VehicleModel, point: OperatingPoint, *, kind: str = "paper") -> LinearFamily:
+def paper_point_family(model: VehicleModel, point: EvaluationPoint, *, kind: str = "paper") -> LinearFamily:
     """The family at a case operating point (no trim): ``kind`` "paper" (A_ss) or "nonlinear" (graph)."""
     if kind == "paper":
         return paper_family(model.vehicle, stability_derivatives(model, point))
@@ -290,7 +290,7 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
         ins, outs = ((c,) if isinstance(c, str) else tuple(c) for c in channel)
         zeros = transmission_zeros(lin0, ins, outs, x_cg_ft=x_cg_ft, g=g, station_ft=station_ft)
         zeros1 = transmission_zeros(lin1, ins, outs, x_cg_ft=x_cg_ft, g=g, station_ft=station_ft)
-        cols = [lin0.control(u) for u in ins]
+        cols = [lin0.input_index(u) for u in ins]
         lever = x_cg_ft - (x_cg_ft if station_ft is None else station_ft)
         C0, D0 = output_matrices(lin0, outs, g=g, lever_ft=lever, A=np.zeros_like(lin0.A), B=np.zeros_like(lin0.B))
         M, N = system_pencil(lin0.A, lin0.B[:, cols], zeros.C, zeros.D)
@@ -327,9 +327,9 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
     return Sensitivity(k1, family.description, family.retrim, tuple(rows), w0, w1, dw, zeros, z1m, dz_all, cls)
 
 
-def trim_operating_point(tp: TrimPoint) -> OperatingPoint:
+def trim_operating_point(tp: TrimPoint) -> EvaluationPoint:
     """The paper's operating point (freestream, alpha, q, eta, eta_dot, controls) of a trim."""
-    return OperatingPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
+    return EvaluationPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
                           controls=Controls(tp.delta, tp.A_D, tp.T0), q=tp.q, eta=tp.eta, eta_dot=tp.eta_dot)
 
 
@@ -344,7 +344,7 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     def retrimmed(k: np.ndarray) -> TrimPoint:
         new = trim(model, tp.condition, tp.spec, force_scales=(float(k[0]), float(k[1]), float(k[2])))
         if not new.converged:
-            raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.message}",
+            raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.reason}",
                                limit=new.status)
         return new
 
@@ -357,6 +357,6 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
         return replace(fam, description=f"{fam.description}, {where}, {held_or_re}")
     if kind != "nonlinear":
         raise InputError(f"model {kind!r}: use 'paper' or 'nonlinear'")
-    return graph_family(model, tp.x, tp.controls, tp.p,
+    return graph_family(model, tp.x, tp.u, tp.p,
                         description=f"exact Jacobian of the nonlinear graph {where}, {held_or_re}",
                         retrim=(lambda k: paper_coordinates(linearize(model, retrimmed(k)), dtau1)) if retrim else None)

@@ -31,7 +31,7 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     vehicle, model, tp = solve_trim(args)
     if not tp.converged:
         report = trim_report(vehicle, tp, None)
-        report.error = f"no trim to export about: {tp.message}"
+        report.error = f"no trim to export about: {tp.reason}"
         return report, 1
     out = export(model, tp, args.output, args.format, dt=dt)
     rows = [[name, str((out.directory / name).stat().st_size)] for name in out.files]

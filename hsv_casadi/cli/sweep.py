@@ -24,6 +24,7 @@ from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import dataset, make_spec, runner
 from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
 from hsv_casadi.sweep.store import CheckpointStore
+from hsv_casadi.trim import TrimStatus
 
 _POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
 
@@ -103,7 +104,7 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     store.remove()
     status = ds.status.values.ravel()
     kinds, counts = np.unique(status, return_counts=True)
-    good = "converged" if spec.mode == "trim" else "valid"
+    good = TrimStatus.CONVERGED if spec.mode == "trim" else TrimStatus.VALID
     n_good = int(np.sum(status == good))
     rows = [[str(k), int(c)] for k, c in zip(kinds, counts, strict=True)]
     grid = " x ".join(f"{d} {n}" for d, n in zip(spec.dims(), spec.shape, strict=True))

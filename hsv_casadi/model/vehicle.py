@@ -1,6 +1,7 @@
 """Assemble the whole vehicle into named CasADi Functions, built once per vehicle.
 
-``build_model(vehicle)`` returns a :class:`VehicleModel` holding
+``build_model(vehicle)`` (atmosphere freestream; ``freestream="fixed"`` for the paper's)
+returns a :class:`VehicleModel` holding
 
 * ``forces(z, u, fs) -> aero, thrust, exhaust, total, stations, thrust_lbf_per_ft, checks``:
   the loads (X, Z, M, Q) split into aerodynamic, engine-thrust and exhaust-gas parts at
@@ -18,13 +19,13 @@
 it still returns numbers (an unstarted diffuser, a choked combustor, an over-expanded plume
 are not modelled), so a trim, a sweep or an MPC must keep ``constraints`` >= 0 as
 constraints (docs/conventions.md, "Validity"). The model also carries the case's variable
-bounds (``bounds``) and scales (``scales``) as data.
+bounds (``bounds``) and variable scales (``variable_scales``) as data.
 
 Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md §2):
 ``FIXED`` takes P_inf, T_inf, a_inf in p (the paper's way; altitude does not enter f),
 ``ATMOSPHERE`` takes them from the US 1976 standard atmosphere at the altitude state h
-inside the graph. In both, p ends with the force uncertainty scale factors (k_aero,
-k_thrust, k_exhaust), default 1.
+inside the graph. In both, p ends with the force scales :data:`FORCE_SCALES` (k_aero,
+k_thrust, k_exhaust: uncertainty factors on the loads), default 1.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from typing import Any, TypeVar, cast
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.atmosphere import us1976
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.aero import inlet_conditions, region1_loads
@@ -53,7 +55,7 @@ from hsv_casadi.model.limits import (
 )
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
-from hsv_casadi.parameters import OperatingPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.threads import LOCK, serialized
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
@@ -67,7 +69,9 @@ LOADS = ("X", "Z", "M", "Q")
 LOAD_UNITS = ("lb/ft", "lb/ft", "ft*lb/ft", "ft*lb/ft")
 PARTS = ("aero", "thrust", "exhaust")
 FREESTREAM = ("P_inf", "T_inf", "a_inf")
-SCALES = ("k_aero", "k_thrust", "k_exhaust")
+#: The force scales: uncertainty factors on the aerodynamic, engine-thrust and exhaust-gas loads
+#: (default 1), the last three entries of every model's p.
+FORCE_SCALES = ("k_aero", "k_thrust", "k_exhaust")
 STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
 CHECKS = (
     "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression
@@ -120,7 +124,7 @@ class VehicleModel:
     """The named Functions of one vehicle (see the module docstring). Build with build_model.
 
     ``f`` is valid only where ``constraints`` >= 0. ``bounds`` maps every state and control
-    to its (lower, upper) limits and ``scales`` to its typical magnitude, internal units.
+    to its (lower, upper) limits and ``variable_scales`` to its typical magnitude, internal units.
     """
 
     vehicle: Vehicle
@@ -133,7 +137,7 @@ class VehicleModel:
     p_names: tuple[str, ...]
     constraint_names: tuple[str, ...]
     bounds: dict[str, tuple[float, float]]
-    scales: dict[str, float]
+    variable_scales: dict[str, float]
 
     @property
     def constraint_units(self) -> tuple[str, ...]:
@@ -150,8 +154,10 @@ class VehicleModel:
         return {n: CONSTRAINT_TABLE[n][0] for n in self.constraint_names}
 
     def default_p(self, P_inf: float | None = None, T_inf: float | None = None,
-                  a_inf: float | None = None, scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
-        """The parameter vector p: freestream (fixed mode) then (k_aero, k_thrust, k_exhaust)."""
+                  a_inf: float | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)
+                  ) -> np.ndarray:
+        """The parameter vector p: freestream (fixed mode) then the force scales (k_aero, k_thrust,
+        k_exhaust)."""
         if self.freestream_mode is FreestreamMode.FIXED:
             fs = self.vehicle.nominal.freestream
             head = [fs.pressure if P_inf is None else P_inf,
@@ -162,16 +168,17 @@ class VehicleModel:
                 raise FreestreamModeError("default_p: an atmosphere model takes P_inf, T_inf, a_inf from the "
                                           "altitude state; build_model(vehicle, freestream='fixed') takes them as p")
             head = []
-        return np.array([*head, *scales], dtype=float)
+        return np.array([*head, *force_scales], dtype=float)
 
-    def evaluate(self, point: OperatingPoint) -> Loads:
-        """Loads, stations and checks at an operating point; raises PhysicsError where invalid."""
+    def evaluate(self, point: EvaluationPoint) -> Loads:
+        """Loads, stations and checks at an evaluation point; raises PhysicsError where invalid."""
         z, u, fs = point_args(point)
         aero, thrust, exhaust, total, stations, th, checks = (
             np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
-        checks_d = dict(zip(CHECKS, checks))
+        checks_d = dict(zip(CHECKS, checks, strict=True))
         check_validity(checks_d, point=point)
-        return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations)), float(th[0]), checks_d)
+        return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations, strict=True)), float(th[0]),
+                     checks_d)
 
     #: What is derived from this model and built once (see :meth:`derived`); not part of its
     #: equality, repr or pickle.
@@ -206,9 +213,9 @@ class VehicleModel:
 
 @dataclass(frozen=True)
 class Loads:
-    """Loads at an operating point, internal units: rows X [lb/ft], Z [lb/ft], M, Q [ft*lb/ft]."""
+    """Loads at an evaluation point, internal units: rows X [lb/ft], Z [lb/ft], M, Q [ft*lb/ft]."""
 
-    point: OperatingPoint
+    point: EvaluationPoint
     aero: np.ndarray
     thrust: np.ndarray
     exhaust: np.ndarray
@@ -218,13 +225,13 @@ class Loads:
     checks: dict[str, float]
 
 
-def point_args(point: OperatingPoint) -> tuple[list[float], list[float], list[float]]:
-    """(z, u, fs) of the ``forces`` Functions at an operating point."""
+def point_args(point: EvaluationPoint) -> tuple[list[float], list[float], list[float]]:
+    """(z, u, fs) of the ``forces`` Functions at an evaluation point."""
     fs = point.freestream
     return (point.z, point.controls.as_list(), [fs.pressure, fs.temperature, fs.speed_of_sound])
 
 
-def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = None) -> None:
+def check_validity(checks: dict[str, float], *, point: EvaluationPoint | None = None) -> None:
     """Raise PhysicsError naming the first physical limit that ``checks`` violate.
 
     The model's own validity (the case's trim margins are the trim's business): 0 < theta_L
@@ -272,12 +279,12 @@ def check_validity(checks: dict[str, float], *, point: OperatingPoint | None = N
 
 
 @serialized
-def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.FIXED) -> VehicleModel:
+def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.ATMOSPHERE) -> VehicleModel:
     """Build the vehicle's named Functions once.
 
-    ``freestream``: :class:`FreestreamMode` ``FIXED`` (``"fixed"``, the default: the paper's
-    freestream as parameters, for Table 5 and Fig. 6) or ``ATMOSPHERE`` (``"atmosphere"``: US
-    1976 at the altitude state, for trims at an altitude, linearisation, sweeps and MPC).
+    ``freestream``: :class:`FreestreamMode` ``ATMOSPHERE`` (``"atmosphere"``, the default: US
+    1976 at the altitude state, for trims at an altitude, linearisation, sweeps and MPC) or
+    ``FIXED`` (``"fixed"``: the paper's freestream as parameters, for Table 5 and Fig. 6).
     """
     try:
         mode = FreestreamMode(freestream)
@@ -303,13 +310,11 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     if not atmosphere:
         p = ca.SX.sym("p", 6)
         P_inf, T_inf, a_inf = p[0], p[1], p[2]
-        p_names: tuple[str, ...] = (*FREESTREAM, *SCALES)
+        p_names: tuple[str, ...] = (*FREESTREAM, *FORCE_SCALES)
     else:
-        from hsv_casadi.atmosphere import us1976
-
         p = ca.SX.sym("p", 3)
         T_inf, P_inf, _rho, a_inf = us1976(h)
-        p_names = SCALES
+        p_names = FORCE_SCALES
     k = p[p.numel() - 3:]
     V = speed_from_state(u_b, alpha)
     mach = V / a_inf
@@ -329,7 +334,7 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
         ["x", "u", "p"],
         ["mach", "V", "q_inf", "fs", "aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft",
          "checks"])
-    checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x)))
+    checks_d = dict(zip(CHECKS, ca.vertsplit(checks_x), strict=True))
     names = CONSTRAINTS if atmosphere else FIXED_FREESTREAM_CONSTRAINTS
     g = ca.vertcat(*constraint_margins(checks_d, h, vehicle.limits, vehicle.gas.gamma, atmosphere=atmosphere))
     constraints = ca.Function("constraints", [x, u, p], [ca.cse(g)], ["x", "u", "p"], ["g"])

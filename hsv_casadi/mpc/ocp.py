@@ -150,10 +150,10 @@ class _Controller:
         if not isinstance(settings, MPCSettings):
             raise InputError(f"settings = {settings!r}: an MPCSettings", argument="settings")
         if not trim_point.converged:
-            raise PhysicsError(f"no converged trim to build an MPC about: {trim_point.message}", limit="trim")
+            raise PhysicsError(f"no converged trim to build an MPC about: {trim_point.reason}", limit="trim")
         self.model, self.trim_point, self.settings = model, trim_point, settings
         self.p = np.asarray(trim_point.p, dtype=float)  #: the model's parameter vector, the trim's
-        self.scaling: Scaling = scaling(model, trim_point.x, trim_point.controls)
+        self.scaling: Scaling = scaling(model, trim_point.x, trim_point.u)
         sc = self.scaling
         #: the weights as matrices: Q over the augmented state (the model's, then alpha_integral), R over the inputs
         self.Q = np.diag(settings.state_weights)

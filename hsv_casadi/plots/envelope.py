@@ -18,6 +18,7 @@ import numpy as np
 from hsv_casadi.analysis.modes import PAIR_FREQUENCY
 from hsv_casadi.errors import InputError
 from hsv_casadi.plots.figures import check_image, new_figure, save_image
+from hsv_casadi.trim.status import TrimStatus
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -115,9 +116,10 @@ def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
     fig = new_figure(8, 5.5)
     ax = fig.add_subplot(1, 1, 1)
     if var == "status":
-        ok = (status == good) | (status == "valid")
+        ok = (status == good) | (status == TrimStatus.VALID)
         ax.contourf(mach, alt_kft, ok.astype(float), levels=[0.5, 1.5], colors=["#9fd89f"])
-        title = "trimmable region (green)" if good == "converged" else "region inside every validity limit (green)"
+        title = ("trimmable region (green)" if good == TrimStatus.CONVERGED
+                 else "region inside every validity limit (green)")
     else:
         mesh = ax.pcolormesh(mach, alt_kft, values, shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label)

@@ -69,7 +69,7 @@ def scaled_inequalities(model: VehicleModel, w: np.ndarray, g: np.ndarray) -> np
     rows, g_scale = trim_rows(model)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
     hi = np.array([model.bounds[nm][1] for nm in UNKNOWNS])
-    s = np.array([model.scales[nm] for nm in UNKNOWNS])
+    s = np.array([model.variable_scales[nm] for nm in UNKNOWNS])
     dist = np.stack([(w - lo) / s, (hi - w) / s], axis=2).reshape(len(w), -1)
     G = np.column_stack([g[:, rows] / g_scale, dist])
     return np.where(np.isfinite(G), G, np.inf)

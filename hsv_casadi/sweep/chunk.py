@@ -121,7 +121,7 @@ def within_limits(model: VehicleModel, w: np.ndarray, g: np.ndarray, fixed: str 
         if name == fixed:
             continue
         lo, hi = model.bounds[name]
-        s = model.scales[name] if strict else 1.0
+        s = model.variable_scales[name] if strict else 1.0
         ok &= (w[:, UNKNOWN[name]] - lo) / s >= tol
         ok &= (hi - w[:, UNKNOWN[name]]) / s >= tol
     return ok
@@ -236,7 +236,7 @@ def diagnose(points: ChunkPoints, accepted: np.ndarray) -> Diagnosis:
         if tp.converged:
             trimmed[i] = Trimmed(np.array([getattr(tp, name) for name in UNKNOWNS]), method)
         else:
-            failures[i] = Failure(tp.status, tp.message, method, tp.residual_norm, dict(tp.margins))
+            failures[i] = Failure(tp.status, tp.reason, method, tp.residual_norm, dict(tp.margins))
     return Diagnosis(failures, trimmed)
 
 

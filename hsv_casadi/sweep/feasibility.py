@@ -53,6 +53,7 @@ from hsv_casadi.sweep.batched import (
 from hsv_casadi.trim.nlp import TrimFunctions, trim_rows
 from hsv_casadi.trim.result import classify
 from hsv_casadi.trim.spec import TrimSpec
+from hsv_casadi.trim.status import TrimStatus
 from hsv_casadi.trim.validity import check_function, interior_point_start, interior_point_steps, starts
 
 #: Interior-point iterations (from a seed; from a converged neighbour), and how many are
@@ -105,7 +106,7 @@ def feasibility_functions(model: VehicleModel, fixed: str | None,
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
-    bscale = np.array([model.scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
+    bscale = np.array([model.variable_scales[nm] for nm in names]) / scales  # the NLP's scaled bound distance
 
     c = ca.SX.sym("c", len(POINT_INPUTS) + n_p)
     mach, h, gamma = c[0], c[1], c[2]
@@ -226,7 +227,7 @@ class BatchedFeasibility:
 
 def classify_points(tools_model: VehicleModel, fns: TrimFunctions, batched: BatchedFeasibility,
                     conditions: list[FlightCondition], specs: list[TrimSpec], W: np.ndarray, P: np.ndarray,
-                    ) -> list[tuple[float, dict[str, float], bool, str, str]]:
+                    ) -> list[tuple[float, dict[str, float], bool, TrimStatus, str]]:
     """Status and reason of each point (unscaled trim decision vectors W (N, 10), NLP parameters
     P) with the single trim's own :func:`hsv_casadi.trim.result.classify` (and so
     :func:`hsv_casadi.trim.diagnosis.diagnose`), from one mapped call of its report Function.

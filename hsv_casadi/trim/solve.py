@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
@@ -25,11 +26,10 @@ from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.threads import serialized
-from hsv_casadi.trim.diagnosis import badness
 from hsv_casadi.trim.layout import N_W, W
 from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
-from hsv_casadi.trim.result import TrimPoint, assemble
+from hsv_casadi.trim.result import TrimPoint, assemble, badness
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
 from hsv_casadi.trim.validity import (
     CHECK_STEPS,
@@ -72,10 +72,10 @@ class Trimmer:
         before IPOPT (square problems, and optimality conditions where no constraint is active)."""
         self.model = model
         self.vehicle: Vehicle = model.vehicle
-        self.scales = np.array([model.scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
+        self.scales = np.array([model.variable_scales[v] for v in VARIABLES]) if scaled else np.ones(N_W)
         self.use_newton = newton
         self.fns = TrimFunctions(model, self.scales)
-        self._checks: dict[bool, Any] = {}
+        self._checks: dict[bool, ca.Function] = {}
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
@@ -88,7 +88,7 @@ class Trimmer:
             p_model = self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound,
                                            force_scales)
         else:
-            p_model = self.model.default_p(scales=force_scales)
+            p_model = self.model.default_p(force_scales=force_scales)
         nominal = self.vehicle.nominal.controls.as_list()
         return self.fns.layout.pack(condition.velocity, targets, nominal, weights, p_model)
 
@@ -246,7 +246,7 @@ class Trimmer:
         answer = decide([run(k) for k in range(len(STAGES) - 1)] + [full])
         if answer is None:
             return None
-        val = dict(zip(names_of(square), answer.w))
+        val = dict(zip(names_of(square), answer.w, strict=True))
         w = np.zeros(N_W)
         w[W["h"]] = condition.altitude
         w[W["u"]] = condition.velocity * math.cos(val["alpha"])
@@ -257,7 +257,7 @@ class Trimmer:
         w[W["T0"]] = spec.fixed["T0"] if square else val["T0"]
         tp = self._result(condition, spec, w, P, self.NO_VALID_STATUS, CHECK_STEPS, t_start, self.NO_VALID_METHOD)
         kind, reason = no_valid_reason(self.vehicle, condition, spec, square, answer)
-        return dataclasses.replace(tp, status=kind, message=reason, wall_time=time.perf_counter() - t_start)
+        return dataclasses.replace(tp, status=kind, reason=reason, wall_time=time.perf_counter() - t_start)
 
     def _solve(self, w0_hat: np.ndarray, P: np.ndarray, spec: TrimSpec, condition: FlightCondition, lo: np.ndarray,
                hi: np.ndarray, lbg: np.ndarray, ubg: np.ndarray, t_start: float, method: str) -> TrimPoint:
@@ -294,7 +294,7 @@ def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None 
 def require_converged(tp: TrimPoint) -> TrimPoint:
     """Raise PhysicsError with the reason unless the trim converged."""
     if not tp.converged:
-        raise PhysicsError(tp.message, limit=tp.status)
+        raise PhysicsError(tp.reason, limit=tp.status)
     return tp
 
 

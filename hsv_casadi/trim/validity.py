@@ -43,20 +43,18 @@ import casadi as ca
 import numpy as np
 
 from hsv_casadi.flight import FlightCondition
-from hsv_casadi.model.limits import variable_bounds
+from hsv_casadi.model.limits import variable_bounds, variable_scales
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, trim_rows
 from hsv_casadi.trim.spec import TrimSpec, describe_fixed
+from hsv_casadi.trim.status import TrimStatus
 
 #: Unrolled interior-point iterations of the check.
 CHECK_STEPS = 25
 #: Fixed starts: (alpha [rad], delta [rad], A_D, eta), and T0 [R] when it is free.
 CHECK_STARTS = ((-0.12, 0.41, 0.45, 0.9), (-0.035, 0.52, 0.2, 0.5), (0.0, 0.3, 0.7, 0.5))
 CHECK_T0 = 1500.0
-#: Scales of the unknowns (alpha, delta, A_D, eta) and (alpha, delta, A_D, T0, eta).
-SQUARE = np.array([0.1, 0.1, 0.1, 1.0])
-FREE = np.array([0.1, 0.1, 0.1, 1e3, 1.0])
 #: Per-point inputs: V [ft/s], h [ft], gamma [rad], T0 [R] (used when fixed), then one flag per
 #: validity row (1: in the problem), then the model's p.
 CHECK_INPUTS = ("V", "h", "gamma", "T0")
@@ -80,18 +78,20 @@ MU_FLOOR = 1e-15
 PRIORITY = ("inlet_supersonic", "diffuser_started", "combustor_unchoked", "plume_underexpanded",
             "forebody_compression", "forebody_below_normal", "control_surface_compression")
 #: Failure kind and physical words of each limit that cannot be held.
-NO_VALID_WORDS = {
-    "inlet_supersonic": ("inlet-subsonic", "the engine-inlet flow is subsonic"),
-    "diffuser_started": ("inlet-unstarted", "the diffuser unstarts"),
-    "combustor_unchoked": ("combustor-choked", "the combustor chokes"),
-    "plume_underexpanded": ("exhaust-over-expanded", "the exhaust is over-expanded"),
-    "forebody_compression": ("limit", "the fore-body flow deflection is below its Newtonian compression limit"),
-    "forebody_below_normal": ("limit", "the fore-body flow deflection exceeds 90 deg"),
-    "control_surface_compression": ("limit", "the control surface sees no compression (alpha + delta <= 0)"),
+NO_VALID_WORDS: dict[str, tuple[TrimStatus, str]] = {
+    "inlet_supersonic": (TrimStatus.INLET_SUBSONIC, "the engine-inlet flow is subsonic"),
+    "diffuser_started": (TrimStatus.DIFFUSER_UNSTART, "the diffuser unstarts"),
+    "combustor_unchoked": (TrimStatus.COMBUSTOR_CHOKED, "the combustor chokes"),
+    "plume_underexpanded": (TrimStatus.EXHAUST_OVER_EXPANDED, "the exhaust is over-expanded"),
+    "forebody_compression": (TrimStatus.LIMIT,
+                             "the fore-body flow deflection is below its Newtonian compression limit"),
+    "forebody_below_normal": (TrimStatus.LIMIT, "the fore-body flow deflection exceeds 90 deg"),
+    "control_surface_compression": (TrimStatus.LIMIT,
+                                    "the control surface sees no compression (alpha + delta <= 0)"),
 }
 
 
-def modified_solve(M: Any, b: Any, n: int) -> Any:
+def modified_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
     """M^-1 b with M replaced by a positive definite matrix: LDL^T with every pivot d_j taken as
     max(|d_j|, 1e-10 (1 + |M_jj|)) (relative to its own row: the barrier terms of active
     constraints make some diagonal entries huge), unrolled for an n x n M."""
@@ -111,7 +111,7 @@ def modified_solve(M: Any, b: Any, n: int) -> Any:
     return ca.vertcat(*x)
 
 
-def max_step(v: Any, dv: Any) -> Any:
+def max_step(v: ca.SX, dv: ca.SX) -> ca.SX:
     """The largest step in (0, 1] keeping v + t dv >= (1 - TAU) v (v > 0)."""
     ratio = ca.if_else(dv < 0, -TAU * v / ca.fmin(dv, -1e-300), 1.0)
     return ca.fmin(1.0, ca.mmin(ratio))
@@ -179,7 +179,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     v = model.vehicle
     n_p = model.f.size1_in(2)
     names = names_of(square)
-    scales = SQUARE if square else FREE
+    scales = variable_scales(names)
     n = len(names)
     rows, scales_g = trim_rows(model)
     n_v = len(rows)
@@ -187,7 +187,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     bounds = variable_bounds(v.limits, atmosphere=False)
     lo = np.array([bounds[nm][0] for nm in names]) / scales
     hi = np.array([bounds[nm][1] for nm in names]) / scales
-    bscale = np.array([model.scales[nm] for nm in names]) / scales
+    bscale = np.array([model.variable_scales[nm] for nm in names]) / scales
 
     c = ca.SX.sym("c", len(CHECK_INPUTS) + n_v + n_p)
     V, h, gamma, T0 = c[0], c[1], c[2], c[3]
@@ -196,7 +196,7 @@ def check_function(model: VehicleModel, square: bool, steps: int = CHECK_STEPS) 
     y = ca.SX.sym("y", n + 1)
     zs, t = y[:n], y[n]
     w = zs * ca.DM(scales)
-    val = dict(zip(names, ca.vertsplit(w)))
+    val = dict(zip(names, ca.vertsplit(w), strict=True))
     alpha = val["alpha"]
     x = ca.vertcat(h, V * ca.cos(alpha), alpha, alpha + gamma, 0.0, val["eta"], 0.0)
     u = ca.vertcat(val["delta"], val["A_D"], T0 if square else val["T0"])
@@ -299,7 +299,7 @@ HELD = ("", "", " wherever the inlet is started", " wherever the inlet is starte
 
 
 def no_valid_reason(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec, square: bool,
-                    answer: NoValid) -> tuple[str, str]:
+                    answer: NoValid) -> tuple[TrimStatus, str]:
     """(status, reason) of a point where no valid point exists: the limit that cannot be held,
     in physical words, without a number that depends on where a solver stopped."""
     kind = NO_VALID_WORDS[answer.binding[0]][0]
