@@ -18,6 +18,8 @@ from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model import build_model
 from hsv_casadi.sweep import chunk, dataset, runner
+from hsv_casadi.sweep import diagnosis as sweep_diagnosis
+from hsv_casadi.sweep import report as sweep_report
 from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, validity
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import steady_spec
@@ -35,7 +37,7 @@ def test_trim_status_has_one_spelling_each():
         TrimStatus("inlet-unstarted")  # the old second spelling of the diffuser/inlet unstarting
 
 
-@pytest.mark.parametrize("module", [diagnosis, result, validity, chunk, runner, dataset])
+@pytest.mark.parametrize("module", [diagnosis, result, validity, chunk, sweep_diagnosis, sweep_report, runner, dataset])
 def test_statuses_come_from_trim_status(module):
     """No module that sets or compares a status spells one as a string literal: every status
     comes from TrimStatus (a literal would slip past a renamed member). Dictionary keys are

@@ -21,6 +21,7 @@ from hsv_casadi.sweep.feasibility import classify_points, converged, unknowns
 from hsv_casadi.sweep.layout import INPUT, INPUT_P, STATE
 from hsv_casadi.sweep.report import states_at
 from hsv_casadi.trim.spec import TrimSpec, steady_spec
+from hsv_casadi.trim.status import TrimStatus
 from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags
 
 #: The fixed unknowns (None: an objective) whose failed points the batched feasibility phase
@@ -35,7 +36,7 @@ class Failure:
     """A point with no trim: its status, reason and the path that settled it, with the
     residual norm and margins of the point that path ended at (NaN and none where it has none)."""
 
-    status: str
+    status: TrimStatus
     reason: str
     method: str
     residual_norm: float = float("nan")
@@ -87,7 +88,7 @@ def batched_feasibility(points: ChunkPoints, left: np.ndarray) -> tuple[dict[int
         conds, specs, P = point_problems(points, pts)
         for j, (rnorm, margins, valid, st, msg) in enumerate(
                 classify_points(points.model, tools.trimmer.fns, tools.feasibility, conds, specs, W10, P)):
-            if valid and rnorm > 1e-6 and st not in ("converged", "not-converged"):
+            if valid and rnorm > 1e-6 and st not in (TrimStatus.CONVERGED, TrimStatus.NOT_CONVERGED):
                 settled[int(pts[j])] = Failure(st, msg, "batched feasibility", rnorm, margins)
     rest = np.array([i for i in left.tolist() if i not in settled], dtype=int)
     settled.update(no_valid(points, rest))
