@@ -158,6 +158,10 @@ _SCHEMA: dict[str, tuple[_Key, ...]] = {
 _OPTIONAL_TABLES = {"limits"}
 
 
+#: A case file larger than this is refused before it is parsed (the shipped one is 5 KiB).
+MAX_CASE_BYTES = 1024 * 1024
+
+
 class _Given(NamedTuple):
     """A quantity as written in the file (key, raw value) and in internal units."""
 
@@ -216,14 +220,26 @@ def load_case(name_or_path: str | os.PathLike[str] = DEFAULT_CASE) -> Vehicle:
     or a path: anything that is a ``PathLike``, contains a ``/``, ends in ``.toml`` or names an
     existing file.  Raises :class:`CaseFileError` for every problem with the file.
     """
-    file, name = _resolve(name_or_path)
+    try:
+        file, name = _resolve(name_or_path)
+    except OSError as exc:  # a name too long for the file system, say
+        raise CaseFileError(f"case file {_shown(os.fspath(name_or_path))}: cannot be read "
+                            f"({exc.strerror or exc})", argument="name_or_path") from None
     try:
         with file.open("rb") as stream:
-            document = tomllib.loads(stream.read().decode("utf-8-sig"))  # a UTF-8 BOM is accepted
+            data = stream.read(MAX_CASE_BYTES + 1)
+        if len(data) > MAX_CASE_BYTES:
+            raise CaseFileError(f"{file}: larger than {MAX_CASE_BYTES // 1024} KiB; a case file is a few KiB of "
+                                "TOML", argument="name_or_path")
+        document = tomllib.loads(data.decode("utf-8-sig"))  # a UTF-8 BOM is accepted
     except tomllib.TOMLDecodeError as exc:
-        raise CaseFileError(f"{file}: TOML syntax error: {exc}") from exc
+        raise CaseFileError(f"{file}: TOML syntax error: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise CaseFileError(f"{file}: cannot read: {exc}") from exc
+        raise CaseFileError(f"{file}: cannot read: {exc}") from None
+    except RecursionError:
+        raise CaseFileError(f"{file}: TOML nested too deeply (arrays, tables or dotted keys)") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise CaseFileError(f"{file}: cannot read: {exc}") from None
     return _CaseReader(str(file), document).vehicle(name)
 
 
@@ -267,9 +283,12 @@ class _CaseReader:
                               freestream=freestream, controls=controls)
         limits = self._build("limits", self._table("limits"), Limits)
 
-        return Vehicle(name=name, geometry=geometry, mass=mass, elastic=elastic, gas=gas,
-                       engine=engine, nominal=nominal, limits=limits, altitude=altitude,
-                       source=source)
+        try:
+            return Vehicle(name=name, geometry=geometry, mass=mass, elastic=elastic, gas=gas,
+                           engine=engine, nominal=nominal, limits=limits, altitude=altitude,
+                           source=source)
+        except ParameterError as exc:  # the stated altitude, the one check of Vehicle itself
+            raise self._parameter_error("freestream", freestream_in, exc) from None
 
     # -- structure -----------------------------------------------------------------------------
 
@@ -337,7 +356,12 @@ class _CaseReader:
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
             hint = " (the unit belongs in the key)" if isinstance(raw, str) else ""
             raise self.error(f"{table}.{key} = {raw!r}: expected a number{hint}", argument=f"{table}.{key}")
-        if not math.isfinite(raw):
+        try:
+            finite = math.isfinite(raw)
+        except OverflowError:  # an integer too large for a float
+            raise self.error(f"{table}.{key} = an integer of {len(str(raw))} digits: too large for a number of this "
+                             "model", argument=f"{table}.{key}") from None
+        if not finite:
             raise self.error(f"{table}.{key} = {raw!r}: expected a finite number", argument=f"{table}.{key}")
         if spec.dimension == _DIMENSIONLESS:
             return float(raw)
@@ -423,6 +447,11 @@ class _CaseReader:
                 f"{key('gas', gas_in, 'gamma')} and {key('gas', gas_in, 'R')}, a difference of {relative:.1%} "
                 f"(allowed {FREESTREAM_TOLERANCE:.0%})",
                 argument=f"freestream.{given['velocity'].key}" if "velocity" in given else "freestream.velocity")
+
+
+def _shown(text: str, limit: int = 80) -> str:
+    """``text`` for a one-line message: cut short (with its length) when longer than ``limit``."""
+    return text if len(text) <= limit else f"{text[:limit // 2]}... ({len(text)} characters)"
 
 
 def _suggest(word: str, choices: list[str], template: str) -> str:

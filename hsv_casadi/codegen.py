@@ -21,18 +21,25 @@ loaded (``_LOADED``, by library path, which carries the graph's hash), so two mo
 same graph share one library and one loading; and the messages already said once.
 
 Compilation writes to a temporary file beside the cache entry and renames it, so parallel
-workers and interrupted builds never load a half-written library.
+workers and interrupted builds never load a half-written library; each library has its SHA-256
+beside it, checked before it is first loaded, so a library damaged on disk (truncated, say,
+which would crash the process when loaded) is named, discarded and compiled again. The cache is
+bounded (:func:`cache_limit`, ``HSV_CASADI_CACHE_MAX_MB``): past the bound the least recently
+used libraries are removed; :func:`cache_info` and :func:`clear_cache` (``hsv-casadi cache``)
+show and empty it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -41,6 +48,8 @@ import casadi as ca
 
 #: Flags of every compilation (part of the cache key).
 CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+#: The default size bound of the cache [MB] (:func:`cache_limit`).
+DEFAULT_CACHE_MB = 256.0
 _WARNED: set[str] = set()
 #: The libraries loaded in this process, by file path (the path carries the graph's hash): keyed
 #: by content, so every model with the same graph shares one loading; not state of any model.
@@ -119,8 +128,99 @@ def _say_once(message: str) -> None:
         print(f"hsv_casadi: {message}", file=sys.stderr)
 
 
+def cache_limit() -> int:
+    """The cache's size bound [bytes]: ``HSV_CASADI_CACHE_MAX_MB`` (default 256 MB). Past it, the
+    least recently used libraries are removed after each compilation (:func:`prune`)."""
+    text = os.environ.get("HSV_CASADI_CACHE_MAX_MB", "")
+    try:
+        mb = float(text) if text.strip() else DEFAULT_CACHE_MB
+    except ValueError:
+        mb = DEFAULT_CACHE_MB
+    if not (math.isfinite(mb) and mb > 0.0):
+        mb = DEFAULT_CACHE_MB
+    return int(mb * 1024 * 1024)
+
+
+def _digest_file(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(lib: Path) -> bool:
+    """The cached library is the one that was compiled: its SHA-256 matches the one written
+    beside it. A truncated or overwritten library would crash the process (SIGBUS) when loaded."""
+    try:
+        return _digest_file(lib).read_text().strip() == _digest(lib)
+    except OSError:
+        return False
+
+
+def _libraries(directory: Path) -> list[Path]:
+    return sorted(directory.glob("*.so")) if directory.is_dir() else []
+
+
+def cache_info() -> dict[str, Any]:
+    """The cache directory, its number of libraries, their size [bytes] and the size bound."""
+    directory = cache_dir()
+    libs = _libraries(directory)
+    size = 0
+    for lib in libs:
+        with contextlib.suppress(OSError):
+            size += lib.stat().st_size
+    return {"directory": str(directory), "libraries": len(libs), "bytes": size, "limit_bytes": cache_limit()}
+
+
+def clear_cache() -> int:
+    """Remove every cached library (and its checksum and any leftover build directory); returns
+    how many libraries were removed. Libraries loaded in this process stay usable."""
+    directory = cache_dir()
+    removed = 0
+    for lib in _libraries(directory):
+        with contextlib.suppress(OSError):
+            lib.unlink()
+            removed += 1
+        with contextlib.suppress(OSError):
+            _digest_file(lib).unlink()
+    if directory.is_dir():
+        for left in directory.glob("*.sha256"):
+            with contextlib.suppress(OSError):
+                left.unlink()
+        for build in directory.glob(".build_*"):
+            shutil.rmtree(build, ignore_errors=True)
+    return removed
+
+
+def prune(limit: int | None = None) -> int:
+    """Keep the cache under ``limit`` bytes (default :func:`cache_limit`): the least recently used
+    libraries go first (by access time, set when a process first uses a library), never one
+    loaded in this process. Returns how many were removed."""
+    limit = cache_limit() if limit is None else limit
+    entries = []
+    for lib in _libraries(cache_dir()):
+        with contextlib.suppress(OSError):
+            st = lib.stat()
+            entries.append((st.st_atime, st.st_size, lib))
+    total = sum(size for _, size, _ in entries)
+    removed = 0
+    for _, size, lib in sorted(entries):
+        if total <= limit:
+            break
+        if str(lib) in _LOADED:
+            continue
+        with contextlib.suppress(OSError):
+            lib.unlink()
+            _digest_file(lib).unlink(missing_ok=True)
+            total -= size
+            removed += 1
+    return removed
+
+
 def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
-    """The compiled shared library of ``fn`` (built now unless cached), or None without a compiler."""
+    """The compiled shared library of ``fn`` (built now unless cached and intact), or None without
+    a compiler. A damaged cached library is named, discarded and compiled again."""
     cc = compiler or find_compiler()
     if cc is None:
         _say_once("no C compiler found (set CC or install gcc): using CasADi's virtual machine")
@@ -128,8 +228,18 @@ def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
     key = graph_key(fn, cc)
     directory = cache_dir()
     lib = directory / f"{fn.name()}_{key}.so"
-    if lib.exists():
+    if str(lib) in _LOADED:
         return lib
+    if lib.exists():
+        if _intact(lib):
+            with contextlib.suppress(OSError):  # recently used (its access time): the last to be pruned
+                os.utime(lib, ns=(time.time_ns(), lib.stat().st_mtime_ns))
+            return lib
+        _say_once(f"the cached library {lib} is damaged (its checksum does not match); discarded, compiling it "
+                  "again")
+        for stale in (lib, _digest_file(lib)):
+            with contextlib.suppress(OSError):
+                stale.unlink()
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory, prefix=".build_") as tmp:
         c_name = f"{fn.name()}_{key}.c"
@@ -143,7 +253,11 @@ def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
             _say_once(f"compiling {fn.name()} failed ({result.stderr.strip().splitlines()[-1:]}): "
                       "using CasADi's virtual machine")
             return None
+        digest = Path(tmp) / "digest.part"
+        digest.write_text(_digest(part) + "\n")
+        os.replace(digest, _digest_file(lib))  # before the library: a library without it is rebuilt
         os.replace(part, lib)
+    prune()
     return lib
 
 

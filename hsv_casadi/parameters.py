@@ -16,13 +16,58 @@ from dataclasses import dataclass, field
 
 from hsv_casadi.errors import ParameterError
 
+#: The plausible range of every dimensional parameter whose physical limit alone is open-ended
+#: (positive, say): (low, high) in internal units, both included. A value outside describes no
+#: vehicle this model is for, and in the graph it overflows or makes a matrix singular (a control
+#: surface 1e300 ft away, a mass of 5e-324 slug/ft), so a case is refused with the key named
+#: instead of giving numbers that mean nothing. Wide on purpose: the paper's vehicle sits well
+#: inside each (docs/conventions.md, "Case files").
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "geometry.length": (1.0, 2000.0),  # ft
+    "geometry.S_cs": (0.0, 2000.0),  # ft (area per unit width)
+    "geometry.z_cs": (-2000.0, 2000.0),  # ft
+    "mass.mass": (1.0, 1.0e6),  # slug/ft
+    "mass.Iyy": (1.0, 1.0e12),  # slug ft^2/ft
+    "mass.g": (1.0, 100.0),  # ft/s^2
+    "elastic.m_bar": (1.0e-3, 1.0e9),  # slug ft^2/ft
+    "elastic.omega": (0.1, 1000.0),  # rad/s
+    "elastic.zeta": (0.0, 1.0),
+    "gas.R": (100.0, 1.0e5),  # ft^2/(s^2 R)
+    "engine.A_N": (1.0, 100.0),
+    "engine.A_e": (0.0, 2000.0),  # ft (area per unit width)
+    "freestream.mach": (0.0, 50.0),
+    "freestream.pressure": (0.0, 3.0e4),  # psf
+    "freestream.temperature": (0.0, 6000.0),  # R
+    "freestream.velocity": (0.0, 6.0e4),  # ft/s
+    "T0": (0.0, 2.0e4),  # R
+    "limits.T0_max": (0.0, 2.0e4),  # R
+    "limits.eta_max": (0.0, 1000.0),
+    "q": (-10.0, 10.0),  # rad/s
+    "eta": (-1000.0, 1000.0),
+    "eta_dot": (-1.0e4, 1.0e4),  # 1/s
+    "altitude": (-2.0e4, 1.0e6),  # ft
+}
+
 
 def _check(name: str, value: float, *, low: float | None = None, high: float | None = None,
            low_open: bool = True, high_open: bool = True, unit: str = "") -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        reason = f"{value!r}: must be a finite number"
+    """``value`` is a finite number inside its physical range (``low``, ``high``, open or closed)
+    and inside :data:`PLAUSIBLE`'s range for ``name`` where it has one."""
+    try:
+        finite = not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        finite = False
+    if not finite:
+        shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}... ({len(repr(value))} digits)"
+        reason = f"{shown}: must be a finite number"
         raise ParameterError(f"{name} = {reason}", argument=name, reason=reason)
     value = float(value)
+    if name in PLAUSIBLE:  # the tighter of the physical and the plausible bounds
+        p_lo, p_hi = PLAUSIBLE[name]
+        if low is None or p_lo > low:
+            low, low_open = p_lo, p_lo == 0.0 and low_open
+        if high is None or p_hi < high:
+            high, high_open = p_hi, False
     bad_low = low is not None and (value <= low if low_open else value < low)
     bad_high = high is not None and (value >= high if high_open else value > high)
     if bad_low or bad_high:
@@ -63,6 +108,7 @@ class Geometry:
         _check("geometry.z_cg", self.z_cg, low=0.0, high=depth, unit="ft")
         _check("geometry.x_cs", self.x_cs, low=self.x_cg - self.length, high=self.x_cg,
                low_open=False, high_open=False, unit="ft")
+        _check("geometry.z_cs", self.z_cs, unit="ft")
 
     @property
     def height(self) -> float:
@@ -282,6 +328,10 @@ class Vehicle:
     limits: Limits = field(default_factory=Limits)
     altitude: float | None = None  #: the case's stated altitude [ft], informational
     source: tuple[tuple[str, str], ...] = ()  #: [source] table of the case file
+
+    def __post_init__(self) -> None:
+        if self.altitude is not None:
+            _check("altitude", self.altitude, unit="ft")
 
 
 def case_hash(vehicle: Vehicle) -> str:
