@@ -449,13 +449,30 @@ def test_python_control_export_keeps_names(level, atm_model):
     np.testing.assert_allclose(np.sort_complex(sys.poles()), np.sort_complex(lin.eigenvalues()), rtol=1e-9)
 
 
+@pytest.mark.parametrize(("params", "words"), [
+    ({"k_lift": 0.9}, ["params['k_lift']", "not a force scale", "k_aero, k_thrust, k_exhaust"]),
+    ({"k_aero": 0.0}, ["params['k_aero'] = 0.0", "positive finite"]),
+    ({"k_thrust": float("nan")}, ["params['k_thrust']", "positive finite"]),
+    ({"k_exhaust": "x"}, ["params['k_exhaust']", "positive finite"]),
+])
+def test_force_scales_are_passed_by_name(atm_model, params, words):
+    from hsv_casadi.errors import InputError
+    from hsv_casadi.trim import trim
+
+    with pytest.raises(InputError) as info:
+        trim(atm_model, FlightCondition.from_mach_altitude(8.0, 85000.0), params=params)
+    assert info.value.argument == "params" and info.value.key == next(iter(params))
+    for word in words:
+        assert word in str(info.value)
+
+
 def test_force_scales_change_the_trim(atm_model):
     """A 10 % thrust shortfall needs more heat to balance the same drag."""
     from hsv_casadi.trim import trim
 
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     nominal = trim(atm_model, c)
-    weak = trim(atm_model, c, force_scales=(1.0, 0.9, 1.0))
+    weak = trim(atm_model, c, params={"k_thrust": 0.9})
     assert nominal.converged and weak.converged
     np.testing.assert_array_equal(weak.p, [1.0, 0.9, 1.0])
     assert weak.T0 > nominal.T0

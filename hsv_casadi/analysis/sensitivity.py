@@ -342,7 +342,7 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     dtau1 = model.vehicle.elastic.dtau1
 
     def retrimmed(k: np.ndarray) -> TrimPoint:
-        new = trim(model, tp.condition, tp.spec, force_scales=(float(k[0]), float(k[1]), float(k[2])))
+        new = trim(model, tp.condition, tp.spec, params=dict(zip(FORCE_SCALES, map(float, k), strict=True)))
         if not new.converged:
             raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.reason}",
                                limit=new.status)

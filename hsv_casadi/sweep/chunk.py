@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
 from hsv_casadi.sweep import diagnosis
 from hsv_casadi.sweep.active import ActiveSet, KKTIterates, active_rounds
 from hsv_casadi.sweep.batched import SEED_T0, SEEDS, UNKNOWNS, continuation, free_unknowns, inequality_names
@@ -243,8 +243,8 @@ def diagnose(points: ChunkPoints, accepted: np.ndarray) -> Diagnosis:
 def _single_point(points: ChunkPoints, i: int) -> TrimPoint:
     """``hsv.trim`` at point i: IPOPT and the full diagnosis (the point the batched path left)."""
     cond, tspec = diagnosis.point_spec(points, i)
-    k_aero, k_thrust, k_exhaust = (float(v) for v in points.k[i])
-    return points.tools.trimmer.trim(cond, tspec, force_scales=(k_aero, k_thrust, k_exhaust))
+    params = {name: float(v) for name, v in zip(FORCE_SCALES, points.k[i], strict=True)}
+    return points.tools.trimmer.trim(cond, tspec, params=params)
 
 
 # -- step 4: the report --------------------------------------------------------------------------

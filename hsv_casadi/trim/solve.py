@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -23,7 +23,7 @@ import numpy as np
 
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
-from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.layout import N_W, W
@@ -142,17 +142,16 @@ class Trimmer:
     # -- solving ----------------------------------------------------------------------------
     @serialized
     def trim(self, condition: FlightCondition, spec: TrimSpec | None = None, *, warm_start: TrimPoint | None = None,
-             force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> TrimPoint:
+             params: Mapping[str, float] | None = None) -> TrimPoint:
         """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective.
 
-        ``force_scales`` are the uncertainty factors (k_aero, k_thrust, k_exhaust) of the model's p.
+        ``params``: force scales by name (``{"k_thrust": 0.9}``; the others 1), the uncertainty
+        factors of the model's p (:data:`~hsv_casadi.model.vehicle.FORCE_SCALES`).
         """
         spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
-        if len(force_scales) != 3 or not all(math.isfinite(k) and k > 0.0 for k in force_scales):
-            raise InputError(f"force_scales = {tuple(force_scales)!r}: three positive finite factors "
-                             "(k_aero, k_thrust, k_exhaust)")
+        force_scales = force_scale_values(params)
         t_start = time.perf_counter()
-        P = self.parameters(condition, spec, tuple(force_scales))  # type: ignore[arg-type]
+        P = self.parameters(condition, spec, force_scales)
         lo, hi = self.bounds(spec, condition)
         lbg, ubg = self.g_bounds(spec)
         s = self.scales
@@ -276,19 +275,39 @@ def trimmer_for(model: VehicleModel) -> Trimmer:
     return model.derived("trimmer", lambda: Trimmer(model))
 
 
+def force_scale_values(params: Mapping[str, float] | None) -> tuple[float, float, float]:
+    """(k_aero, k_thrust, k_exhaust) from force scales given by name (each positive and finite;
+    those not given are 1); an unknown name is bad input naming it."""
+    given = dict(params or {})
+    for name, value in given.items():
+        if name not in FORCE_SCALES:
+            raise InputError(f"params[{name!r}]: not a force scale; the trim takes {', '.join(FORCE_SCALES)}",
+                             argument="params", key=str(name))
+        try:
+            ok = math.isfinite(float(value)) and float(value) > 0.0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"params[{name!r}] = {value!r}: a force scale is a positive finite factor",
+                             argument="params", key=str(name))
+    k_aero, k_thrust, k_exhaust = (float(given.get(name, 1.0)) for name in FORCE_SCALES)
+    return k_aero, k_thrust, k_exhaust
+
+
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
-         warm_start: TrimPoint | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0),
+         warm_start: TrimPoint | None = None, params: Mapping[str, float] | None = None,
          **spec_options: Any) -> TrimPoint:
     """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`.
 
-    ``force_scales`` = (k_aero, k_thrust, k_exhaust) scale the load parts (uncertainty studies).
+    ``params`` scales the load parts by name (uncertainty studies): ``{"k_aero": 0.9}``; the
+    force scales not given are 1.
     """
     if spec is None:
         spec = steady_spec(model.vehicle, condition, **spec_options)
     elif spec_options:
         raise InputError(f"trim(): give either spec or the steady_spec options ({', '.join(spec_options)}), "
                          "not both")
-    return trimmer_for(model).trim(condition, spec, warm_start=warm_start, force_scales=force_scales)
+    return trimmer_for(model).trim(condition, spec, warm_start=warm_start, params=params)
 
 
 def require_converged(tp: TrimPoint) -> TrimPoint:
