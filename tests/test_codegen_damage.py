@@ -80,3 +80,16 @@ def test_cache_info_and_clear(cache):
 def test_a_bad_size_bound_falls_back_to_the_default(monkeypatch, text):
     monkeypatch.setenv("HSV_CASADI_CACHE_MAX_MB", text)
     assert codegen.cache_limit() == int(codegen.DEFAULT_CACHE_MB * 2**20)
+
+
+def test_the_cache_command_shows_and_clears(cache, cli):
+    import json
+
+    codegen.library_for(_function(8.0))
+    run = cli("cache", "--format", "json")
+    assert run.code == 0, run.err
+    info = json.loads(run.out)
+    assert info["directory"] == str(cache) and info["libraries"] == 1 and info["size_bytes"] > 0
+    run = cli("cache", "--clear")
+    assert run.code == 0 and "removed" in run.out and "1 libraries" in run.out
+    assert codegen.cache_info()["libraries"] == 0

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from hsv_casadi.cli.analysis import add_analysis_commands
+from hsv_casadi.cli.cache import add_cache_command
 from hsv_casadi.cli.export import add_export_command
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
@@ -64,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_trim_commands(sub)
     add_sweep_commands(sub)
     add_export_command(sub)
+    add_cache_command(sub)
     return parser
 
 
