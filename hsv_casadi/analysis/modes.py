@@ -177,7 +177,7 @@ class ModeClassification:
     eigenvalues: np.ndarray  #: complex, docs/conventions.md order [rad/s]
     participation: np.ndarray  #: (n_states, n_eigenvalues), columns sum to 1
     kinds: tuple[str, ...]  #: class of each eigenvalue
-    states: tuple[str, ...]
+    state_names: tuple[str, ...]
     modes: tuple[ClassifiedMode, ...]  #: ordered by their first eigenvalue
 
     def mode(self, kind: str, number: int = 0) -> ClassifiedMode:

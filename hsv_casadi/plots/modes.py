@@ -76,7 +76,7 @@ def modes_figure(cls: ModeClassification, display_units: tuple[str, ...], *, tit
     cols = 3
     rows = math.ceil(n / cols)
     fig = new_figure(5.0 * cols, 3.8 * rows)
-    labels = [f"{name} [{unit}]" for name, unit in zip(cls.states, display_units, strict=True)]
+    labels = [f"{name} [{unit}]" for name, unit in zip(cls.state_names, display_units, strict=True)]
     ax = fig.add_subplot(rows, cols, 1)
     _pole_map(ax, cls, zeros)
     for k, i in enumerate(shown, start=2):
