@@ -1,4 +1,4 @@
-"""Graph size benchmark (issue 7 item 1): the lean area-Mach inversion and common subexpressions.
+"""Graph size benchmark: the lean area-Mach inversion and common subexpressions.
 
 Against a baseline built in the same process, the 18-step Newton inversion the model had
 before (a copy is kept here, ``old_supersonic_mach``), put into the engine in place of the
@@ -42,7 +42,7 @@ N_BATCH = 1000
 
 
 def old_supersonic_mach(target, gamma, steps: int = 18):
-    """The baseline: the model's inversion before issue 7, 18 Newton steps from the asymptote."""
+    """The baseline: the model's earlier inversion, 18 Newton steps from the asymptote."""
     k = 0.5 * (gamma - 1.0)
     e = (gamma + 1.0) / (2.0 * (gamma - 1.0))
     C = ((gamma - 1.0) / (gamma + 1.0)) ** e

@@ -26,7 +26,7 @@ entries, which covers the structural zeros (d alpha_dot / d theta is 0 at theta 
   - 2 zeta omega eta_dot + Q / m_bar, in the columns u (F_M / (a cos alpha)), alpha
   (F_alpha + F_M M tan alpha), q, eta, eta_dot, delta, A_D and T0: 16 entries.
 
-Targets (issue item 10): ours >= 20 x faster and >= 1e4 x more accurate (closed-form error
+Targets (benchmarks/README.md): ours >= 20 x faster and >= 1e4 x more accurate (closed-form error
 ratio) than python-control. Run ``python benchmarks/bench_linearize.py [--output
 results.json] [--repeat N]``. Nothing is asserted; read the ratios (benchmarks/README.md).
 """
@@ -50,7 +50,7 @@ from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream
 
 CASE = "chavez_schmidt_1994"
 MACH, ALTITUDE_FT = 8.0, 85000.0
-#: The issue's targets against python-control: speed-up and accuracy gain.
+#: The targets against python-control (benchmarks/README.md): speed-up and accuracy gain.
 SPEED_TARGET, ACCURACY_TARGET = 20.0, 1e4
 #: Relative step of the central differences.
 CENTRAL_STEP = 1e-6

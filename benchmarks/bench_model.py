@@ -35,7 +35,7 @@ from hsv_casadi.model.vehicle import PARTS, build_model
 
 CASE = "chavez_schmidt_1994"
 N_BATCH = 1000
-#: Target of the issue for ``hsv-casadi derivatives`` on a fresh install [s].
+#: The target for ``hsv-casadi derivatives`` on a fresh install [s] (benchmarks/README.md, Targets).
 CLI_TARGET_S = 2.0
 #: Relative FD steps: central cbrt(eps) (truncation ~ rounding), forward sqrt(eps).
 EPS = np.finfo(float).eps

@@ -11,12 +11,12 @@ Two parts, one run (benchmarks/README.md):
   the nonlinear plant (RK4, 4 substeps per sample), median and worst, for the linear MPC
   (``method="linear"``), the real-time-iteration NMPC (``method="rti"``), the same
   multiple-shooting NLP solved by IPOPT at each sample (``method="ipopt"``, warm-started:
-  the general fallback and the baseline, the issue's 40 ms at best), and do-mpc (IPOPT,
+  the general fallback and the baseline), and do-mpc (IPOPT,
   horizon 10, the example's settings) when installed. Each is run on the 1 deg alpha
   perturbation and on the 1 deg command step (k_aero = 1); IPOPT and do-mpc over the first
   second only (they are slow).
 
-Targets (issue 8): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
+Targets (benchmarks/README.md): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
 Run ``python benchmarks/bench_mpc.py [--output results.json] [--repeat N]``. Nothing is
 asserted; read the ratios.
 """
@@ -124,7 +124,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         "NMPC median <= 5 ms": bool(max(v["median_ms"] for v in rti.values()) <= 5.0),
         "NMPC worst <= 20 ms": bool(max(v["worst_ms"] for v in rti.values()) <= 20.0),
     }
-    print_table("Targets (issue 8)", ["target", "met"], [[k, v] for k, v in targets.items()])
+    print_table("Targets", ["target", "met"], [[k, v] for k, v in targets.items()])
     return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps,
             "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
 

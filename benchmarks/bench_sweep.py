@@ -1,4 +1,4 @@
-"""Sweep benchmark (issue 7): --mode fixed Jacobians and --mode trim on a 10,000-point grid.
+"""Sweep benchmark: --mode fixed Jacobians and --mode trim on a 10,000-point grid.
 
 In one run, each figure as a ratio against a baseline of the same run:
 

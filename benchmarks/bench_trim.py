@@ -6,7 +6,7 @@ Ours (the Trimmer's NLP is built once, outside the timings):
   (min-control objective), and with ``fix={"T0": T}``, T the T0 of that default trim
   (a square problem: 4 force balances in alpha, delta, A_D, eta);
 * warm: ``.trim(condition2, spec2, warm_start=previous)`` at Mach 8.05, same altitude, from
-  the Mach-8 trim of the same kind, for both specs (the issue's target: warm <= 1.5 ms).
+  the Mach-8 trim of the same kind, for both specs (target: warm <= 1.5 ms, benchmarks/README.md).
 
 Baselines, same run, same square problem (T0 = T, h = 85,000 ft, q = 0, eta_dot = 0, the
 speed of the flight condition), the same model function ``f`` and the same start (alpha
@@ -49,7 +49,7 @@ from hsv_casadi.trim.spec import steady_spec
 
 CASE = "chavez_schmidt_1994"
 MACH, MACH2, ALTITUDE_FT = 8.0, 8.05, 85000.0
-#: The issue's target for a warm-started trim [s].
+#: The target for a warm-started trim [s] (benchmarks/README.md, Targets).
 WARM_TARGET_S = 1.5e-3
 #: The common start: alpha [rad], delta [rad], A_D [-], eta [-].
 START = np.array([math.radians(-2.0), math.radians(30.02), 0.1482, 0.0])

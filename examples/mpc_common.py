@@ -7,7 +7,7 @@ any controller's model), see :mod:`hsv_casadi.mpc.simulate`:
 * closed loop: the same perturbation, and a 1 deg alpha command step from the trim, each
   with the plant's aerodynamic forces at k_aero = 1, 0.9 and 1.1 (the controller keeps 1).
 
-The criteria (issue 8): open loop, the perturbation grows more than tenfold within 5 s;
+The criteria (docs/mpc.md, Examples): open loop, the perturbation grows more than tenfold within 5 s;
 closed loop, alpha is within 0.05 deg of its target over the last second of the 5 s run;
 every control bound, state bound and validity margin holds at every sample.
 """

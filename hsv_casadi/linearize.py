@@ -154,8 +154,9 @@ def _batch_evaluator(model: VehicleModel, threads: int, block: int = _BATCH_BLOC
     """The model's (A, B, xdot) behind a :class:`~hsv_casadi.codegen.BlockEvaluator` (a
     FunctionBuffer over generated C, the VM without a compiler or with generated C off), kept on
     the model per code-generation switch, thread count and block size.
-    ``block=1`` is the single-point path of :func:`jacobian_model`: a few microseconds a call
-    instead of the ~50 us of a plain Python call of a casadi Function with numpy arguments."""
+    ``block=1`` is the single-point path of :func:`jacobian_model`: a buffer call skips most of
+    the overhead of a plain Python call of a casadi Function with numpy arguments
+    (benchmarks/README.md, bench_linearize.py)."""
     return model.derived(("f_jac evaluator", codegen.enabled(), threads, block),
                          lambda: codegen.BlockEvaluator(jacobian_function(model), block=block, threads=threads))
 

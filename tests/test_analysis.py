@@ -1,4 +1,4 @@
-"""Classified modes, transmission zeros and force-uncertainty sensitivities (issue 9)."""
+"""Classified modes, transmission zeros and force-uncertainty sensitivities (docs/analysis.md)."""
 
 from __future__ import annotations
 

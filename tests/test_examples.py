@@ -1,4 +1,4 @@
-"""The MPC examples run as tests: the issue's criteria on the NONLINEAR plant (examples/mpc_common.py).
+"""The MPC examples run as tests: their criteria (docs/mpc.md, examples/mpc_common.py) on the NONLINEAR plant.
 
 Open loop, a 1 deg alpha perturbation grows tenfold within 5 s; closed loop, alpha is within
 0.05 deg of its target over the last second of 5 s after the perturbation and after a 1 deg

@@ -24,7 +24,7 @@ ROOTS = np.concatenate([np.linspace(1.01, 1.2, 20), np.geomspace(1.2, 25.0, 60)]
 DENSE_GAMMAS = np.linspace(1.2, 5.0 / 3.0, 25)
 DENSE_ROOTS = np.concatenate([np.linspace(1.01, 1.2, 200), np.geomspace(1.2, 25.0, 800)])
 #: Instructions of one inversion at a numeric gamma (96 now; the 18-step Newton had 336) and of
-#: its derivative: the graph stays lean (issue 7).
+#: its derivative: the graph stays lean (benchmarks/bench_graph.py measures it).
 MAX_INVERSION_INSTRUCTIONS = 110
 MAX_INVERSION_JACOBIAN_INSTRUCTIONS = 150
 

@@ -223,7 +223,7 @@ def test_ocp_refuses_unknown_constraints_method_and_reference(setup):
 
 
 def test_docs_mpc_example_runs():
-    """The Python block of docs/mpc.md runs as written and meets the issue's settling criterion."""
+    """The Python block of docs/mpc.md runs as written and settles within 0.05 deg of the command (docs/mpc.md)."""
     text = (Path(__file__).resolve().parents[1] / "docs" / "mpc.md").read_text()
     block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     assert len(block.strip().splitlines()) <= 10

@@ -1,4 +1,4 @@
-"""Sweeps (issue 7): ranges, batched trims against single-point trims, batched against looped,
+"""Sweeps (docs/sweep.md): ranges, batched trims against single-point trims, batched against looped,
 generated C against the VM, local against Dask, kill-and-resume, the Dataset and its files."""
 
 from __future__ import annotations

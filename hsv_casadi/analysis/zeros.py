@@ -210,7 +210,7 @@ def transmission_zeros(model: LinearModel, inputs: Sequence[str], outputs: Seque
     return Zeros(inputs, outputs, units, station if LOAD_FACTOR in outputs else None, tuple(found), C, D[:, cols])
 
 
-#: The channels of the paper's analysis (issue 9): SISO pairs, nz at the mass centre.
+#: The standard channels (docs/analysis.md §2): SISO pairs, nz at the mass centre.
 STANDARD_CHANNELS: tuple[tuple[str, str], ...] = (
     ("delta", "alpha"), ("delta", "theta"), ("delta", "h"), ("delta", "q"), ("delta", LOAD_FACTOR),
     ("T0", "u"), ("A_D", "u"),

@@ -295,7 +295,7 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     fs = ca.SX.sym("fs", 3)
     aero, thrust, exhaust, stations, th, checks = _loads(z, u, fs, vehicle)
     total = aero + thrust + exhaust
-    # ca.cse shares common subexpressions: f 1,198 -> 757 instructions (benchmarks/bench_graph.py)
+    # ca.cse shares common subexpressions (benchmarks/bench_graph.py counts what it saves)
     forces = ca.Function(
         "forces", [z, u, fs], ca.cse([aero, thrust, exhaust, total, stations, th, checks]),
         ["z", "u", "fs"], ["aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft", "checks"])

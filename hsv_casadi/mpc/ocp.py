@@ -178,7 +178,7 @@ class _Controller:
         self.Q_terminal = self._lqr_cost_to_go() if settings.terminal == "lqr" else self.Q.copy()
         self.z = 0.0  # the integral of the alpha error (scaled), the controller's own state
         self.last: MPCStep | None = None
-        single_threaded_blas()  # finds the BLAS libraries now (about 10 ms), not in the first step
+        single_threaded_blas()  # finds the BLAS libraries now, not in the first step
 
     @property
     def horizon(self) -> int:

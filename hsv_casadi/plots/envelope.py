@@ -129,7 +129,7 @@ def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
             title += f"\nfrequency = {PAIR_FREQUENCY}"
     kinds = [k for k in np.unique(status) if k not in (good, "valid", "converged")]
     from matplotlib.patches import Patch  # the plot extra, present once new_figure has succeeded
-    from scipy.ndimage import label as regions  # 0.2 s to import: kept off every CLI start (--help)
+    from scipy.ndimage import label as regions  # slow to import: kept off every CLI start (--help)
 
     handles = []
     big = max(4, status.size // 100)  # regions labelled in place; every kind is in the legend

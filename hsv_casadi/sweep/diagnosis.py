@@ -24,9 +24,9 @@ from hsv_casadi.trim.spec import TrimSpec, steady_spec
 from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags
 
 #: The fixed unknowns (None: an objective) whose failed points the batched feasibility phase
-#: classifies: on the tests' 32-point grid its point is IPOPT's at every failure of these.
-#: With eta fixed it stops at a worse local least-squares optimum than IPOPT's at 5 of 32
-#: points (M 7-11 at 90 kft), so those failures go to ``hsv.trim``.
+#: classifies, where its point is IPOPT's. With eta fixed it may stop at a worse local
+#: least-squares optimum than IPOPT's (docs/sweep.md, the diagnosis), so those failures go to
+#: ``hsv.trim``.
 FEASIBILITY_FORMS = (None, "T0", "A_D", "delta", "alpha")
 
 

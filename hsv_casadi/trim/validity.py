@@ -25,9 +25,8 @@ converged start with the largest t* is the answer (:func:`decide`). A start whos
 not converge proves nothing, and the check then says nothing (the old diagnosis stands).
 
 The problem is not convex, so t* is the best local optimum from those starts: a "proof" as far
-as that optimum is the global one (on the 10,000-point grid of benchmarks/bench_sweep.py, at the
-507 points where it fires, every start converges to the same t* in every stage, to 1e-15, and
-hsv.trim's IPOPT finds no valid point at any of them). It is the same
+as that optimum is the global one (benchmarks/README.md, bench_sweep.py, shows how far that
+held on its grid). It is the same
 deterministic computation in both paths, so they agree by construction either way. hsv.trim
 runs it only with T0 fixed and q = 0, where its own feasibility phase does not succeed
 (:meth:`hsv_casadi.trim.solve.Trimmer._no_valid`); the sweep where its batched one does not.
