@@ -130,7 +130,7 @@ def baseline_loop(model: Any) -> dict[str, Any]:
 
     vehicle = model.vehicle
     mm, hh = np.meshgrid(GRID["mach"], GRID["altitude"], indexing="ij")
-    pts = list(zip(mm.ravel()[::50], hh.ravel()[::50]))
+    pts = list(zip(mm.ravel()[::50], hh.ravel()[::50], strict=True))
     converged = 0
     t0 = time.perf_counter()
     for mach, h in pts:
@@ -255,7 +255,7 @@ def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) 
             paths = _paths(ds.method.values.ravel())
             res[key] = {"seconds": t, "converged": conv, "points": int(status.size),
                         "converged_per_s": conv / t, "points_per_s": status.size / t,
-                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))},
+                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True), strict=True)},
                         "settled_by": paths}
             rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}",
                          paths["batched newton"], paths["batched feasibility"], paths["batched validity check"],
@@ -312,7 +312,7 @@ def bench_forms(model: Any, every: int = 50) -> dict[str, Any]:
         t_loop = time.perf_counter() - t0
         same = same_reason = 0
         worst = 0.0
-        for i, tp in zip(pick, trims):
+        for i, tp in zip(pick, trims, strict=True):
             same += str(status[i]) == tp.status
             same_reason += str(ds.reason.values.ravel()[i]) == tp.reason
             if tp.converged and status[i] == "converged":

@@ -135,7 +135,7 @@ def _build_layers() -> tuple[Layer, ...]:
     tops = [*bases[1:], geopotential_altitude(H_MAX_FT)]
     layers: list[Layer] = []
     T_b, P_b = T0_R, P0_PSF
-    for i, ((_, lapse_K_per_km), H_b, H_t) in enumerate(zip(_LAYER_TABLE_SI, bases, tops)):
+    for i, ((_, lapse_K_per_km), H_b, H_t) in enumerate(zip(_LAYER_TABLE_SI, bases, tops, strict=True)):
         layer = Layer(
             H_base=H_b,
             H_top=H_t,
@@ -187,7 +187,7 @@ def _select_layer(H_ft: Any, values: list[Any]) -> Any:
     above 178 km', where its T_M would reach zero.
     """
     out = values[-1]
-    for layer_above, value in zip(reversed(LAYERS[1:]), reversed(values[:-1])):
+    for layer_above, value in zip(reversed(LAYERS[1:]), reversed(values[:-1]), strict=True):
         out = ca.if_else(H_ft < layer_above.H_base, value, out)
     return out
 

@@ -78,7 +78,7 @@ def test_station_values_match_the_notes(vehicle: Vehicle) -> None:
                                pt.controls.A_D, pt.controls.T0, pt.freestream.pressure,
                                pt.freestream.temperature)
     got = {"thrust": eng.Th}
-    for label, st in zip(("1", "2", "3", "e"), eng.stations):
+    for label, st in zip(("1", "2", "3", "e"), eng.stations, strict=True):
         got.update({f"M{label}": st.M, f"P{label}": st.P, f"T{label}": st.T})
     assert got.keys() == STATIONS.keys()
     for key, ref in STATIONS.items():
@@ -98,7 +98,7 @@ def test_exhaust_loads_at_nominal(vehicle: Vehicle) -> None:
     st = engine_stations(vehicle, pt.freestream.mach, analytic.inlet_flow_angle(vehicle, pt),
                          pt.controls.A_D, pt.controls.T0, pt.freestream.pressure, pt.freestream.temperature)
     loads = exhaust_loads(vehicle, st.se.P, pt.freestream.pressure)
-    for value, key in zip(loads, ROWS):
+    for value, key in zip(loads, ROWS, strict=True):
         assert _rel(value, EXHAUST_LOADS[key]) <= 2e-6, key
 
 

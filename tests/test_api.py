@@ -111,7 +111,7 @@ def test_constraints_function_names_and_signs(atm_model, paper_vehicle, level):
     assert hsv.build_model(paper_vehicle, freestream="fixed").constraint_names == FIXED_FREESTREAM_CONSTRAINTS
     g = np.asarray(atm_model.constraints(level.x, level.u, level.p)).ravel()
     assert g.shape == (len(CONSTRAINTS),) and np.all(g >= 0.0)
-    margins = dict(zip(CONSTRAINTS, g))
+    margins = dict(zip(CONSTRAINTS, g, strict=True))
     lim, gam, st = paper_vehicle.limits, paper_vehicle.gas.gamma, level.stations
     assert margins["inlet_supersonic"] == pytest.approx(st["M1"] - 1.0, rel=1e-13)
     assert margins["diffuser_started"] == pytest.approx(

@@ -128,7 +128,7 @@ def test_layer_table_matches_table4() -> None:
     assert len(LAYERS) == 7
     T_bases_K = (288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65)
     for layer, H_km, lapse, T_K, P_Pa in zip(LAYERS, (0.0, *BOUNDARIES_KM), LAPSES_K_PER_KM,
-                                             T_bases_K, TABLE4_P_PA):
+                                             T_bases_K, TABLE4_P_PA, strict=True):
         assert layer.H_base / FT_PER_M == pytest.approx(1000.0 * H_km, abs=1e-9)
         assert layer.lapse / RANKINE_PER_KELVIN * FT_PER_M * 1000.0 == pytest.approx(lapse, abs=1e-12)
         assert layer.T_base / RANKINE_PER_KELVIN == pytest.approx(T_K, rel=1e-13)

@@ -106,8 +106,8 @@ def test_force_scale_factors_scale_each_part(atm_model):
     X, U = _points(1)
     x, u = X[:, 0], U[:, 0]
     names = atm_model.outputs.name_out()
-    base = dict(zip(names, atm_model.outputs(x, u, [1, 1, 1])))
-    scaled = dict(zip(names, atm_model.outputs(x, u, [0.9, 1.1, 1.3])))
+    base = dict(zip(names, atm_model.outputs(x, u, [1, 1, 1]), strict=True))
+    scaled = dict(zip(names, atm_model.outputs(x, u, [0.9, 1.1, 1.3]), strict=True))
     for part, k in (("aero", 0.9), ("thrust", 1.1), ("exhaust", 1.3)):
         np.testing.assert_allclose(np.asarray(scaled[part]), k * np.asarray(base[part]), rtol=1e-14)
     np.testing.assert_allclose(np.asarray(scaled["total"]),

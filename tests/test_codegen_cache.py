@@ -43,7 +43,7 @@ def test_compiled_jacobian_equals_the_vm(cache, atm):
     rng = np.random.default_rng(3)
     for _ in range(5):
         x = tp.x * (1 + 1e-3 * rng.standard_normal(7))
-        for a, b in zip(fn(x, tp.u, tp.p), c_fn(x, tp.u, tp.p)):
+        for a, b in zip(fn(x, tp.u, tp.p), c_fn(x, tp.u, tp.p), strict=True):
             a, b = np.asarray(a), np.asarray(b)
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
 
@@ -103,7 +103,7 @@ def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
         assert fe.uses_c is on
         A2, B2, xdot2 = (v.reshape(shape, order="F") for v, shape in
                          zip(fe.split(fe(np.concatenate([tp.x, tp.u, tp.p])[None, :])),
-                             ((7, 7), (7, 3), (7, 1))))
+                             ((7, 7), (7, 3), (7, 1)), strict=True))
         np.testing.assert_allclose(A2, A, rtol=1e-12, atol=1e-12 * np.max(np.abs(A)))
         np.testing.assert_allclose(B2, B, rtol=1e-12, atol=1e-12 * np.max(np.abs(B)))
         np.testing.assert_allclose(xdot2.ravel(), xdot.ravel(), rtol=1e-12, atol=1e-9)

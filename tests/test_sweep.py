@@ -310,10 +310,10 @@ def test_files_round_trip(small_local, tmp_path):
     header = lines[0].split(",")
     assert len(lines) == 2 + small_local.status.size  # names, units, one row per point
     assert "A_q_alpha" in header and "eigenvalue_0_real" in header and "X_alpha_aero" in header
-    units = dict(zip(header, lines[1].split(",")))
+    units = dict(zip(header, lines[1].split(","), strict=True))
     assert units["alpha"] == "rad" and units["T0"] == "R" and units["A_q_alpha"] == "(rad/s^2)/(rad)"
     assert units["eigenvalue_0_real"] == "rad/s" and units["X_alpha_aero"] == "(lbf/ft)/rad"
-    row = dict(zip(header, lines[2].split(",")))
+    row = dict(zip(header, lines[2].split(","), strict=True))
     assert float(row["A_q_alpha"]) == pytest.approx(float(small_local.A.isel(mach=0, altitude=0)
                                                           .sel(state="q", state_in="alpha")))
     with pytest.raises(InputError):
@@ -385,7 +385,7 @@ def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
         header = lines[0].split(",")
         assert "flight_path" in header  # the single-valued coordinates are columns too
         T0[path] = [float(row.split(",")[header.index("T0")]) for row in lines[2:]]
-    assert all(f < c for f, c in zip(T0[fuel], T0[control]))  # min-fuel takes less heat
+    assert all(f < c for f, c in zip(T0[fuel], T0[control], strict=True))  # min-fuel takes less heat
 
 
 @pytest.mark.parametrize("argv, words", [

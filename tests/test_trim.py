@@ -151,7 +151,7 @@ def test_envelope_point_converges_or_says_why(envelope, atm_model, mach, altitud
     Failed: the named limit is the one the closest point sits on (margin <= 1e-6)."""
     tp = envelope[(mach, altitude)]
     g_model = np.asarray(atm_model.constraints(tp.x, tp.u, tp.p)).ravel()
-    for name, value in zip(atm_model.constraint_names, g_model):
+    for name, value in zip(atm_model.constraint_names, g_model, strict=True):
         assert tp.margins[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
     if tp.converged:
         assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
