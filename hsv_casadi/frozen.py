@@ -6,18 +6,19 @@ from collections.abc import Iterable, Mapping
 from typing import Any, NoReturn, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 _V = TypeVar("_V")
 
 
-def frozen_array(values: Any) -> np.ndarray:
+def frozen_array(values: npt.ArrayLike) -> np.ndarray:
     """A float copy of ``values`` that cannot be written to."""
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a
 
 
-def same_arrays(a: Any, b: Any, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
+def same_arrays(a: npt.ArrayLike, b: npt.ArrayLike, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
     """Equal within ``rtol`` relative and ``atol`` absolute near zero, NaN equal to NaN
     (docs/conventions.md, "same result")."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)

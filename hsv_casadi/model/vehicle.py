@@ -91,7 +91,7 @@ INVERSION_TOLERANCE = 1e-12
 _D = TypeVar("_D")
 
 
-def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, Any, ca.SX]:
+def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
     """Symbolic loads, stations and checks at z, u, fs.
 
     The physics of docs/model/01-geometry-aero.md to docs/model/03-external-nozzle.md.

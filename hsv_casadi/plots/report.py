@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from hsv_casadi.output.atomic import write_atomic
 from hsv_casadi.plots.envelope import envelope_figure, load_sweep, trimmed_mask
 from hsv_casadi.plots.figures import save_png
 from hsv_casadi.plots.modes import modes_figure, zeros_figure
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,7 @@ def _claims_table(readings: tuple[Reading, ...]) -> list[str]:
     return lines
 
 
-def _envelope(sweep: Path, directory: Path, ds: Any) -> tuple[list[str], Path]:
+def _envelope(sweep: Path, directory: Path, ds: xr.Dataset) -> tuple[list[str], Path]:
     ok = trimmed_mask(ds)
     mach = np.asarray(ds["mach"].values, dtype=float)
     alt = np.asarray(ds["altitude"].values, dtype=float)

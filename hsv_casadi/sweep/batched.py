@@ -91,7 +91,7 @@ def objective(model: VehicleModel, name: str, u: Any) -> Any:
     raise ValueError(f"objective {name!r}: the batched trims solve {', '.join(OBJECTIVES)}")
 
 
-def state_of(model: VehicleModel, mach: Any, h: Any, gamma: Any, alpha: Any, eta: Any) -> Any:
+def state_of(model: VehicleModel, mach: Any, h: Any, gamma: Any, alpha: Any, eta: Any) -> tuple[Any, Any]:
     """x = [h, V cos(alpha), alpha, alpha + gamma, 0, eta, 0] with V = M a(h) of US 1976."""
     _T, _P, _rho, a = us1976(h)
     V = mach * a

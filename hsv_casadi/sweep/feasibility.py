@@ -29,8 +29,9 @@ constraints held) is checked outside the graph (:func:`converged`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -176,7 +177,7 @@ class BatchedFeasibility:
     _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
     _functions: dict[str, FeasibilityFunctions] = field(default_factory=dict)
 
-    def _get(self, key: str, build: Any) -> BlockEvaluator:
+    def _get(self, key: str, build: Callable[..., ca.Function]) -> BlockEvaluator:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from hsv_casadi.model.vehicle import CONTROLS, STATES
 from hsv_casadi.trim.spec import CONDITIONS, VARIABLES
@@ -47,7 +48,8 @@ class ParameterLayout:
     def size(self) -> int:
         return self.weights.stop + self.n_model_p
 
-    def pack(self, speed: float, targets: Any, nominal: Any, weights: Any, model_p: Any) -> np.ndarray:
+    def pack(self, speed: float, targets: npt.ArrayLike, nominal: npt.ArrayLike, weights: npt.ArrayLike,
+             model_p: npt.ArrayLike) -> np.ndarray:
         """P from its blocks (internal units)."""
         P = np.concatenate([[speed], targets, nominal, weights, model_p]).astype(float)
         if P.size != self.size:

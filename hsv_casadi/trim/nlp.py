@@ -18,6 +18,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 from hsv_casadi.model.limits import FIXED_FREESTREAM_CONSTRAINTS, variable_scales
 from hsv_casadi.model.vehicle import CHECKS, CONTROLS, VehicleModel
@@ -60,7 +61,7 @@ class FlatFunction:
         self.fn = fn
         self.flat = ca.Function(fn.name() + "_flat", args, [ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs))])
 
-    def __call__(self, *args: Any) -> list[np.ndarray]:
+    def __call__(self, *args: npt.ArrayLike) -> list[np.ndarray]:
         v = np.asarray(self.flat(*args)).ravel()
         out, k = [], 0
         for r, c in self.shapes:
@@ -68,7 +69,7 @@ class FlatFunction:
             k += r * c
         return out
 
-    def named(self, *args: Any) -> dict[str, np.ndarray]:
+    def named(self, *args: npt.ArrayLike) -> dict[str, np.ndarray]:
         """The outputs by name."""
         return dict(zip(self.names, self(*args), strict=True))
 
