@@ -30,6 +30,7 @@ from hsv_casadi.sweep.report import blank, point_report, states_at
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim import TrimPoint
 from hsv_casadi.trim.nlp import trim_rows
+from hsv_casadi.trim.status import TrimStatus
 
 #: Accepted: the scaled residual of the square Newton's conditions; of the KKT Newton's
 #: conditions and of its stationarity (in the scaled unknowns).
@@ -77,7 +78,7 @@ def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> d
     reasons = np.array([", ".join(n for n, v in zip(names, row, strict=True) if v) for row in violated],
                        dtype=object)
     valid = ~violated.any(axis=1)
-    out["status"] = np.where(valid, "valid", "invalid").astype(object)
+    out["status"] = np.where(valid, TrimStatus.VALID, TrimStatus.INVALID).astype(object)
     out["reason"] = np.where(valid, "inside every validity limit",
                              np.array(["outside the validity limits: " + r for r in reasons], dtype=object))
     out["method"] = np.full(len(X), "evaluated", dtype=object)
@@ -225,7 +226,7 @@ def diagnose(points: ChunkPoints, accepted: np.ndarray) -> Diagnosis:
     (:func:`hsv_casadi.sweep.diagnosis.batched_feasibility`) and ``hsv.trim`` the rest."""
     left = np.flatnonzero(~accepted)
     if points.spec.diagnosis == "quick":
-        return Diagnosis({int(i): Failure("untrimmed", QUICK_REASON, "batched (quick)") for i in left}, {})
+        return Diagnosis({int(i): Failure(TrimStatus.UNTRIMMED, QUICK_REASON, "batched (quick)") for i in left}, {})
     failures: dict[int, Failure] = {}
     trimmed: dict[int, Trimmed] = {}
     if left.size:
@@ -259,7 +260,7 @@ def assemble(points: ChunkPoints, solved: ActiveSet, found: Diagnosis) -> dict[s
     spec, model, n = points.spec, points.model, points.n
     fixed = spec.fixed
     W5, done = solved.unknowns.copy(), solved.accepted.copy()
-    status = np.full(n, "converged", dtype=object)
+    status = np.full(n, TrimStatus.CONVERGED, dtype=object)
     reason = np.full(n, "trimmed", dtype=object)
     method = np.full(n, "batched newton" if fixed is not None else f"batched kkt ({spec.objective})", dtype=object)
     names = inequality_names(model)
@@ -279,7 +280,7 @@ def assemble(points: ChunkPoints, solved: ActiveSet, found: Diagnosis) -> dict[s
         for key, v in rep.variables.items():
             out[key][ok] = v
         bad = ok[~verified]
-        status[bad] = "not-converged"
+        status[bad] = TrimStatus.NOT_CONVERGED
         reason[bad] = UNVERIFIED_REASON
     for j, failure in found.failures.items():
         out["residual"][j] = failure.residual_norm
