@@ -21,6 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import casadi
+import numpy
+import scipy
+
 
 @dataclass(frozen=True)
 class Timing:
@@ -95,10 +99,6 @@ def _cell(value: object) -> str:
 
 def machine() -> dict[str, Any]:
     """Where and when the figures were taken (the machine is shared: load average included)."""
-    import casadi
-    import numpy
-    import scipy
-
     info: dict[str, Any] = {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),

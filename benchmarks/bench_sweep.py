@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from importlib import import_module
 from typing import Any
 
 import casadi as ca
@@ -193,8 +194,6 @@ def phase_times() -> dict[str, Any]:
     """One more full-diagnosis run with 1 worker (in this process), each phase timed on its own:
     the batched feasibility phase (interior point, continuation, classification), the batched
     validity check inside it, hsv.trim, and the rest (batched Newton, reports, Dataset)."""
-    from importlib import import_module
-
     chunk = import_module("hsv_casadi.sweep.chunk")
     diagnosis = import_module("hsv_casadi.sweep.diagnosis")
     spent: dict[str, float] = {}

@@ -38,8 +38,10 @@ import time
 import warnings
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from _common import Timing, bench_main, fmt_time, machine, measure, print_table, ratio
+from scipy.optimize import least_squares
 
 from hsv_casadi.case_file import load_case
 from hsv_casadi.flight import FlightCondition
@@ -155,8 +157,6 @@ def solve_A(problem: Problem, sys_, z0, root_kwargs: dict | None = None):
 
 
 def solve_B(problem: Problem, z0):
-    from scipy.optimize import least_squares
-
     return least_squares(problem.residual4, z0)
 
 
@@ -312,8 +312,6 @@ class _EvaluationCounter:
     """
 
     def __init__(self, model) -> None:
-        import casadi as ca
-
         self.f, self.outputs = _Counting(model.f), _Counting(model.outputs)
         self.trimmer = Trimmer(dataclasses.replace(model, f=self.f, outputs=self.outputs))
         self.helpers: list[_Counting] = []

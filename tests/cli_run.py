@@ -6,6 +6,8 @@ import contextlib
 import io
 from dataclasses import dataclass
 
+import numpy as np
+
 from hsv_casadi.cli import main
 
 
@@ -26,8 +28,6 @@ def invoke(*argv: str) -> Run:
 
 def mat_strings(array) -> list[str]:
     """A list of strings from a loaded .mat cellstr (object array of char arrays) or char matrix."""
-    import numpy as np
-
     out = []
     for item in np.asarray(array, dtype=object).ravel():
         if isinstance(item, np.ndarray):

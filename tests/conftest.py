@@ -11,7 +11,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from cli_run import Run
 
+from hsv_casadi.case_file import load_case
+from hsv_casadi.cli import main
+from hsv_casadi.derivatives import stability_derivatives
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.model import build_model
 from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
@@ -23,6 +29,7 @@ from hsv_casadi.parameters import (
     MassProperties,
     Vehicle,
 )
+from hsv_casadi.trim import Trimmer
 
 DEG = math.pi / 180.0
 
@@ -53,32 +60,23 @@ def paper_vehicle_reference() -> Vehicle:
 @pytest.fixture(scope="session")
 def paper_vehicle() -> Vehicle:
     """The shipped case file of the paper's vehicle."""
-    from hsv_casadi.case_file import load_case
-
     return load_case("chavez_schmidt_1994")
 
 
 @pytest.fixture(scope="session")
 def paper_model(paper_vehicle):
     """The fixed-freestream model graph of the paper's vehicle, built once per session."""
-    from hsv_casadi.model import build_model
-
     return build_model(paper_vehicle, freestream="fixed")
 
 
 @pytest.fixture(scope="session")
 def paper_derivatives(paper_model, paper_vehicle):
-    from hsv_casadi.derivatives import stability_derivatives
-
     return stability_derivatives(paper_model, paper_vehicle.nominal)
 
 
 @pytest.fixture
 def cli(capsys):
     """Run the CLI in-process; returns exit code, stdout and stderr as captured by capsys."""
-    from cli_run import Run
-
-    from hsv_casadi.cli import main
 
     def run(*argv: str):
         capsys.readouterr()
@@ -92,8 +90,6 @@ def cli(capsys):
 @pytest.fixture(scope="session")
 def paper_atm_model(paper_vehicle):
     """The atmosphere-mode model graph of the paper's vehicle, built once per session."""
-    from hsv_casadi.model import build_model
-
     return build_model(paper_vehicle, freestream="atmosphere")
 
 
@@ -104,8 +100,5 @@ ENVELOPE = tuple((M, h) for M in (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0) for h in 
 @pytest.fixture(scope="session")
 def envelope(paper_atm_model):
     """Default (min-control, level) trims at every ENVELOPE point, computed once per session."""
-    from hsv_casadi.flight import FlightCondition
-    from hsv_casadi.trim import Trimmer
-
     trimmer = Trimmer(paper_atm_model)
     return {(m, h): trimmer.trim(FlightCondition.from_mach_altitude(m, h)) for m, h in ENVELOPE}

@@ -10,6 +10,7 @@ import pytest
 
 from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.linearize import jacobian_model
+from hsv_casadi.model import build_model
 from hsv_casadi.model.vehicle import point_args
 from hsv_casadi.parameters import Controls
 
@@ -54,8 +55,6 @@ def test_load_jacobians_match_central_differences(paper_model, paper_vehicle, in
 
 @pytest.mark.parametrize("mode", ["fixed", "atmosphere"])
 def test_state_jacobian_matches_central_differences(paper_vehicle, mode):
-    from hsv_casadi.model import build_model
-
     model = build_model(paper_vehicle, freestream=mode)
     V = 7820.45
     x0 = np.array([85000.0, V * math.cos(-2 * DEG), -2 * DEG, -1 * DEG, 0.01, 0.2, -0.1])

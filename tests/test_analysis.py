@@ -11,15 +11,23 @@ from hypothesis import strategies as st
 from reference import FIG6, TABLE5
 
 import hsv_casadi as hsv
-from hsv_casadi.analysis import classify_modes, paper_coordinates, participation_factors
+from hsv_casadi.analysis import classify_modes, paper, paper_coordinates, participation_factors
 from hsv_casadi.analysis.sensitivity import (
+    eigenvalue_derivatives,
     family_at_trim,
     force_sensitivity,
+    match,
     paper_point_family,
     scale_jacobian_function,
     scale_vector,
 )
-from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, output_matrices, transmission_zeros
+from hsv_casadi.analysis.zeros import (
+    STANDARD_CHANNELS,
+    output_matrices,
+    pencil_zeros,
+    system_pencil,
+    transmission_zeros,
+)
 from hsv_casadi.errors import InputError
 from hsv_casadi.linearize import LinearModel
 
@@ -114,8 +122,6 @@ def test_known_siso_zero():
 
 def test_known_mimo_zero():
     """G(s) = [[s - 1, 4], [4.5, 2(s - 1)]] / (s + 2) (Skogestad & Postlethwaite): one zero at s = 4."""
-    from hsv_casadi.analysis.zeros import pencil_zeros, system_pencil
-
     A = np.array([[-2.0]])
     B = np.array([[1.0, -4.0 / 3.0]])
     C = np.array([[-3.0], [4.5]])
@@ -183,8 +189,6 @@ def test_zeros_bad_channels(paper_lin, inputs, outputs):
 # --- sensitivity ------------------------------------------------------------------------------
 
 def _fd_eigs(family, i, h=1e-6):
-    from hsv_casadi.analysis.sensitivity import match
-
     base = classify_modes(family.linear(np.ones(3))).eigenvalues
     kp, km = np.ones(3), np.ones(3)
     kp[i] += h
@@ -196,8 +200,6 @@ def _fd_eigs(family, i, h=1e-6):
 
 @pytest.mark.parametrize("kind", ["paper", "nonlinear"])
 def test_first_order_eigenvalue_derivatives_match_finite_differences(paper_model, paper_vehicle, kind):
-    from hsv_casadi.analysis.sensitivity import eigenvalue_derivatives
-
     fam = paper_point_family(paper_model, paper_vehicle.nominal, kind=kind)
     lin = fam.linear(np.ones(3))
     dA, _ = fam.derivative(np.ones(3))
@@ -211,8 +213,6 @@ def test_first_order_eigenvalue_derivatives_match_finite_differences(paper_model
 
 
 def test_first_order_at_the_trim_matches_finite_differences(atm, level):
-    from hsv_casadi.analysis.sensitivity import eigenvalue_derivatives
-
     fam = family_at_trim(atm, level, kind="nonlinear")
     _w, dw = eigenvalue_derivatives(fam.linear(np.ones(3)).A, fam.derivative(np.ones(3))[0])
     for i in range(3):
@@ -282,7 +282,5 @@ def test_scale_vector_validates(scales):
 
 
 def test_package_paper_figures_equal_the_test_reference():
-    from hsv_casadi.analysis import paper
-
     assert paper.TABLE5 == TABLE5
     assert paper.FIG6 == FIG6

@@ -8,8 +8,10 @@ and an independent Gauss-Legendre evaluation of the region-I loads, Eqs. (10a)-(
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +32,8 @@ from hsv_casadi.analytic import (
     thrust,
     to_table5_units,
 )
+from hsv_casadi.derivatives import stability_derivatives
+from hsv_casadi.model import build_model
 from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
 
 DEG = math.pi / 180.0
@@ -170,9 +174,6 @@ def point_and_derivatives(request: pytest.FixtureRequest, vehicle: Vehicle):
 def test_closed_forms_equal_casadi_ad(vehicle: Vehicle, point_and_derivatives) -> None:
     """A second path: CasADi's algorithmic Jacobian of the model graph (no closed form in it),
     1e-9 relative per entry, 1e-12 absolute where the closed form is 0."""
-    from hsv_casadi.derivatives import stability_derivatives
-    from hsv_casadi.model import build_model
-
     point, d = point_and_derivatives
     assert tuple(d) == PARTS
     ad = stability_derivatives(build_model(vehicle, freestream="fixed"), point)
@@ -489,9 +490,6 @@ def test_engine_limits_raise(vehicle: Vehicle) -> None:
 def test_module_is_independent_of_casadi_and_the_model() -> None:
     """analytic.py and every hsv_casadi module it imports, transitively, import neither casadi nor
     the model graph: the closed forms are an independent cross-check of AD."""
-    import ast
-    from pathlib import Path
-
     root = Path(analytic.__file__).resolve().parent
     seen, todo = set(), ["hsv_casadi.analytic"]
     while todo:

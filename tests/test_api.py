@@ -12,6 +12,7 @@ import pytest
 import hsv_casadi as hsv
 from hsv_casadi import analytic
 from hsv_casadi.analysis import sensitivity
+from hsv_casadi.linearize import linearize
 from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS, VARIABLE_SCALES, variable_scales
 from hsv_casadi.model.vehicle import FORCE_SCALES
 from hsv_casadi.sweep import batched
@@ -38,8 +39,6 @@ def test_every_public_name_resolves():
 
 
 def test_linearize_lives_in_linearize_module():
-    from hsv_casadi.linearize import linearize
-
     assert linearize is hsv.linearize
 
 

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tomllib
 import zipfile
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -183,8 +184,6 @@ def test_a_copy_is_named_after_its_file(tmp_path: Path, monkeypatch: pytest.Monk
 
 
 def test_packaged_cases_are_used_outside_a_checkout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from importlib import resources
-
     monkeypatch.setattr(case_file, "_REPO_ROOT", tmp_path)
     assert case_file._case_dir() == resources.files("hsv_casadi") / "trim_cases"
 

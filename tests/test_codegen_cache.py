@@ -14,6 +14,7 @@ import pytest
 
 import hsv_casadi as hsv
 from hsv_casadi import codegen
+from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.linearize import _batch_evaluator, jacobian_function
 from hsv_casadi.sweep import chunk, make_spec, runner
 
@@ -93,8 +94,6 @@ def test_a_failing_compiler_falls_back(cache, atm, tmp_path, capsys):
 
 def test_linearize_fast_path_equals_the_vm_jacobian(cache, atm):
     """linearize goes through a FunctionBuffer over the compiled C; the plain VM Function agrees."""
-    from hsv_casadi.codegen import BlockEvaluator
-
     model, tp = atm
     A, B, xdot = (np.asarray(v) for v in jacobian_function(model)(tp.x, tp.u, tp.p))
     for on in (True, False):

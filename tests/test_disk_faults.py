@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from cli_run import assert_one_line_failure
 
+from hsv_casadi.sweep import dataset, runner, store
+
 xr = pytest.importorskip("xarray")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,8 +40,6 @@ def _leftovers(directory: Path) -> list[str]:
 
 
 def _interrupt_after_first_chunk(monkeypatch) -> None:
-    from hsv_casadi.sweep import runner
-
     real = runner.iterate_chunks
 
     def interrupted(*args, **kwargs):
@@ -78,8 +78,6 @@ def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb)
 
 
 def test_a_checkpoint_that_cannot_be_saved_is_one_line(cli, tmp_path, monkeypatch):
-    from hsv_casadi.sweep import store
-
     def refuse(*args, **kwargs):
         raise OSError(30, "Read-only file system")
 
@@ -104,7 +102,6 @@ def test_a_damaged_checkpoint_is_named_discarded_and_recomputed(cli, tmp_path, m
     assert f"checkpoint {chunks[0]} is damaged" in run.err and "computing its points again" in run.err
     whole = tmp_path / "whole.nc"
     assert cli("sweep", *GRID, "--output", str(whole)).code == 0
-    from hsv_casadi.sweep import dataset
 
     a, b = (xr.open_dataset(p, engine="h5netcdf").load() for p in (out, whole))
     assert dataset.same_result(a, b) == []

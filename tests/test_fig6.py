@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from reference import FIG6
 
-from hsv_casadi.analysis import modal_analysis
+from hsv_casadi.analysis import DISPLAY_UNITS, modal_analysis
 from hsv_casadi.statespace import altitude_factor, paper_state_space
 
 
@@ -66,8 +66,6 @@ def test_modal_characteristics(paper_ss):
 
 
 def test_eigenvectors_satisfy_the_eigenproblem_in_display_units(paper_ss):
-    from hsv_casadi.analysis import DISPLAY_UNITS
-
     scale = np.array([DISPLAY_UNITS[n][1] for n in paper_ss.state_names])
     A_display = scale[:, None] * paper_ss.A / scale[None, :]
     for m in modal_analysis(paper_ss):

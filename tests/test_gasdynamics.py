@@ -9,6 +9,7 @@ import pytest
 from hsv_casadi.model.gasdynamics import (
     AREA_MACH_NEWTON_STEPS,
     AREA_MACH_WARMUP_STEPS,
+    _log_area_warmup,
     area_ratio,
     rayleigh_choke_value,
     rayleigh_G,
@@ -93,8 +94,6 @@ def test_area_mach_inversion_graph_is_small():
 
 def test_area_mach_warmup_iterates_stay_supersonic():
     """From the clamped target 1 + 1e-12 up to A(25): the warm-up never reaches M = 1 (A' = 0)."""
-    from hsv_casadi.model.gasdynamics import _log_area_warmup
-
     for gamma in (1.2, 1.43, 5.0 / 3.0):
         targets = np.concatenate([[1.0 + 1e-12, 1.0 + 1e-9], area_ratio(DENSE_ROOTS[::10], gamma)])
         for steps in range(AREA_MACH_WARMUP_STEPS + 1):

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from hsv_casadi.cli import main
+
 xr = pytest.importorskip("xarray")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,8 +78,6 @@ def test_a_killed_sweep_takes_its_workers_with_it(tmp_path, sig):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize(("count", "gap"), [(3, 0.03), (2, 1.5)])
 def test_any_number_of_interrupts_ends_with_a_partial_file_and_keeps_a_finished_one(tmp_path, count, gap):
-    from hsv_casadi.cli import main
-
     out = tmp_path / "envelope.nc"
     assert main(["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--workers", "1",
                  "--output", str(out)]) == 0  # a finished sweep of another grid

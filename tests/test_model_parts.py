@@ -11,6 +11,7 @@ import pytest
 from hsv_casadi import analytic
 from hsv_casadi.model import aero
 from hsv_casadi.model.nozzle import SERIES_SWITCH, plume_functions
+from hsv_casadi.statespace import nonlinear_state_space
 
 DEG = math.pi / 180
 
@@ -52,8 +53,6 @@ def test_forebody_quadrature_reaches_round_off_with_pitch_rate(paper_vehicle):
 def test_alpha_column_of_the_exact_jacobian(paper_model, paper_vehicle, paper_derivatives):
     """statespace.py: at constant body-axis u, alpha changes the Mach number by M tan(alpha0), so the
     q_dot row's alpha entry is (M_alpha + M tan(alpha0) M_M) / Iyy."""
-    from hsv_casadi.statespace import nonlinear_state_space
-
     exact = nonlinear_state_space(paper_model, paper_vehicle.nominal)
     S = paper_derivatives.stability_matrix()
     alpha0, mach = paper_vehicle.nominal.alpha, paper_vehicle.nominal.freestream.mach

@@ -9,6 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from hsv_casadi.linearize import linearize  # not hsv.linearize: see test_public_names_survive_a_submodule_import
+from hsv_casadi.trim import margin_names
+
 
 @pytest.fixture(scope="module")
 def converged(envelope):
@@ -26,8 +29,6 @@ def failed(envelope):
 
 @pytest.fixture(scope="module")
 def linear(paper_atm_model, converged):
-    from hsv_casadi.linearize import linearize  # not hsv.linearize: see test_public_names_survive_...
-
     return linearize(paper_atm_model, converged)
 
 
@@ -62,7 +63,6 @@ def test_linear_model_pickles(linear):
 def test_same_as_sees_a_different_point(converged, envelope, linear, paper_atm_model):
     other = envelope[(9.0, 90e3)]
     assert not converged.same_as(other)
-    from hsv_casadi.linearize import linearize
 
     assert not linear.same_as(linearize(paper_atm_model, other))
 
@@ -107,8 +107,6 @@ def test_equality_does_not_raise(converged, failed, linear):
 
 
 def test_margin_keys_are_the_same_for_a_converged_and_a_failed_trim(converged, failed, paper_atm_model):
-    from hsv_casadi.trim import margin_names
-
     assert tuple(converged.margins) == tuple(failed.margins) == margin_names(paper_atm_model)
     assert set(paper_atm_model.constraint_names) <= set(failed.margins)
     assert all(np.isfinite(v) for v in failed.margins.values())

@@ -3,6 +3,7 @@ generated C against the VM, local against Dask, kill-and-resume, the Dataset and
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -10,17 +11,24 @@ import signal
 import subprocess
 import sys
 import time
+from importlib import import_module
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
+from cli_run import assert_one_line_failure
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.io import loadmat
+from scipy.linalg import null_space
 
 import hsv_casadi as hsv
+from hsv_casadi.analysis import classify_modes
+from hsv_casadi.cli import main
 from hsv_casadi.errors import InputError
-from hsv_casadi.sweep import dataset, make_spec, run_spec
+from hsv_casadi.sweep import dataset, make_spec, run_spec, runner
+from hsv_casadi.sweep.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
 from hsv_casadi.sweep.grid import parse_range
 from hsv_casadi.units import UnitError
 
@@ -129,8 +137,6 @@ def test_batched_trims_equal_single_point_trims_on_the_28_point_grid(paper_vehic
 
 @pytest.mark.parametrize("form", list(FORMS))
 def test_the_sweep_calls_hsv_trim_for_almost_no_point_of_the_28_point_grid(paper_vehicle, form, monkeypatch):
-    from importlib import import_module
-
     kw, _, _, most = FORMS[form]
     chunk = import_module("hsv_casadi.sweep.chunk")
     calls = []
@@ -146,10 +152,6 @@ def test_an_active_inequality_trim_is_the_single_trim_and_its_multiplier_the_slo
     active-set Newton returns its point, and mu equals (dJ/ds)/(dg/ds) along the curve of trims
     (its tangent from central differences of the force conditions); from a start near the
     curve's other crossing of the limit, mu < 0: not a minimum, refused."""
-    from scipy.linalg import null_space
-
-    from hsv_casadi.sweep.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
-
     tp = hsv.trim(atm_model, hsv.FlightCondition.from_mach_altitude(5.0, 75e3), objective="min-fuel")
     assert tp.converged and tp.active_constraints == ("combustor_unchoked",)
     names = inequality_names(atm_model)
@@ -278,8 +280,6 @@ def test_same_result_sees_a_difference(small_local):
 # -- the Dataset and its files --------------------------------------------------------------------
 
 def test_every_variable_has_units_and_the_attributes_say_what_it_is(small_local):
-    import casadi
-
     for name, var in small_local.data_vars.items():
         if name not in ("status", "reason", "method"):
             assert var.attrs.get("units"), name
@@ -287,7 +287,7 @@ def test_every_variable_has_units_and_the_attributes_say_what_it_is(small_local)
         assert small_local[name].attrs["units"]
     attrs = small_local.attrs
     assert attrs["case"] == "chavez_schmidt_1994" and len(attrs["case_hash"]) == 16
-    assert attrs["hsv_casadi_version"] == hsv.__version__ and attrs["casadi_version"] == casadi.CasadiMeta.version()
+    assert attrs["hsv_casadi_version"] == hsv.__version__ and attrs["casadi_version"] == ca.CasadiMeta.version()
     assert json.loads(attrs["spec"])["fix"] == {"T0_R": [2000.0]}
     assert small_local.eigenvalues.dtype.kind == "c"
     assert {"short_period_frequency", "elastic_damping", "phugoid_frequency", "X_alpha", "margin_T0_max"} <= set(
@@ -296,7 +296,6 @@ def test_every_variable_has_units_and_the_attributes_say_what_it_is(small_local)
 
 def test_files_round_trip(small_local, tmp_path):
     import xarray as xr
-    from scipy.io import loadmat
 
     nc = dataset.write(small_local, tmp_path / "e.nc")
     back = xr.open_dataset(nc, engine="h5netcdf").load()
@@ -413,8 +412,6 @@ def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
     (["plot", "nothing.nc", "--output", "m.png"], ["no such file"]),
 ])
 def test_cli_bad_input_is_one_line_exit_2(cli, tmp_path, argv, words):
-    from cli_run import assert_one_line_failure
-
     argv = [a.replace("X/", str(tmp_path) + "/") if a.endswith(".nc") and a.startswith("X/") else
             (str(tmp_path / a) if a.endswith((".nc", ".txt", ".png")) and a != "nothing.nc" else a) for a in argv]
     assert_one_line_failure(cli(*argv), 2, *words)
@@ -422,8 +419,6 @@ def test_cli_bad_input_is_one_line_exit_2(cli, tmp_path, argv, words):
 
 def test_ctrl_c_writes_a_valid_partial_file(cli, tmp_path, monkeypatch):
     import xarray as xr
-
-    from hsv_casadi.sweep import runner
 
     real = runner.iterate_chunks
 
@@ -507,10 +502,6 @@ def test_run_spec_refuses_a_bad_output_before_work(paper_vehicle, tmp_path):
 
 def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path):
     """Without h5py (h5netcdf >= 1.8 no longer pulls it in) a .nc sweep is refused before any work."""
-    import importlib.util
-
-    from hsv_casadi.cli import main
-
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else real(name, *a))
     out = tmp_path / "e.nc"
@@ -524,8 +515,6 @@ def test_the_sweeps_mode_frequencies_are_those_of_the_mode_classification(paper_
     """At 20 sampled converged points, each mode variable is the frequency and damping of its
     class's pair in classify_modes(linearize(trim)) (the `modes` command's), the short period
     included where its pair is real (there sqrt(|s1 s2|), damping NaN for opposite signs)."""
-    from hsv_casadi.analysis import classify_modes
-
     ds = hsv.sweep(paper_vehicle, mach=np.arange(6.0, 12.01, 0.5), altitude=np.arange(70e3, 100e3 + 1, 5e3),
                    fix={"T0": 2000.0}, workers=1, diagnosis="quick")
     converged = np.argwhere(ds.status.values == "converged")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import inspect
 import math
 
@@ -13,12 +14,12 @@ from scipy.integrate import solve_ivp
 
 from hsv_casadi import analytic
 from hsv_casadi.atmosphere import AtmosphereError
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model import build_model
 from hsv_casadi.sweep import chunk, dataset, runner
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, validity
+from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, trim, validity
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import steady_spec
 
@@ -378,8 +379,6 @@ def test_bad_specifications_are_refused(paper_vehicle, kwargs, words):
 
 def test_hand_built_specifications_are_validated(trimmer, paper_vehicle):
     """A TrimSpec given to the API directly is checked like one from steady_spec."""
-    import dataclasses
-
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     good = steady_spec(paper_vehicle, c)
     with pytest.raises(InputError, match="fix h at the flight condition"):
@@ -409,7 +408,6 @@ def test_flight_conditions():
         FlightCondition.from_mach_altitude(1e200, 85000.0)
     with pytest.raises(InputError, match="at most 40"):
         FlightCondition.from_velocity_altitude(1e300, 85000.0)
-    from hsv_casadi.errors import PhysicsError
 
     with pytest.raises(PhysicsError, match="subsonic"):
         FlightCondition.from_velocity_altitude(100.0, 0.0)
@@ -451,8 +449,6 @@ def test_python_control_export_keeps_names(level, atm_model):
 
 def test_force_scales_change_the_trim(atm_model):
     """A 10 % thrust shortfall needs more heat to balance the same drag."""
-    from hsv_casadi.trim import trim
-
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     nominal = trim(atm_model, c)
     weak = trim(atm_model, c, force_scales=(1.0, 0.9, 1.0))

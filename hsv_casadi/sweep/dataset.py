@@ -29,6 +29,7 @@ from hsv_casadi.sweep.evaluate import DERIVATIVE_NAMES, DERIVATIVE_UNITS
 from hsv_casadi.sweep.grid import COORD_UNITS, SweepSpec, case_hash
 from hsv_casadi.trim.result import margin_info
 from hsv_casadi.trim.status import TrimStatus
+from hsv_casadi.version import __version__
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -70,8 +71,6 @@ def require_extra(suffix: str = ".nc") -> None:
 def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> xr.Dataset:
     """The Dataset of a merged sweep (:func:`hsv_casadi.sweep.runner.merge`)."""
     import xarray as xr
-
-    from hsv_casadi.version import __version__
 
     dims = spec.dims()
     shape = spec.shape
