@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hsv_casadi.cli import main
+from hsv_casadi.sweep import runner
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,20 @@ def invoke(*argv: str) -> Run:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(list(argv))
     return Run(code, out.getvalue(), err.getvalue())
+
+
+def interrupt_sweep_after(monkeypatch, chunks: int) -> None:
+    """Ctrl-C in the sweep once ``chunks`` chunks have come back: KeyboardInterrupt where the
+    runner asks for the next one."""
+    real = runner.iterate_chunks
+
+    def interrupted(*args, **kwargs):
+        for n, item in enumerate(real(*args, **kwargs)):
+            if n == chunks:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
 
 
 def mat_strings(array) -> list[str]:

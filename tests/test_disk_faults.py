@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_run import assert_one_line_failure
+from cli_run import assert_one_line_failure, interrupt_sweep_after
 
-from hsv_casadi.sweep import dataset, runner, store
+from hsv_casadi.sweep import dataset, store
 
 xr = pytest.importorskip("xarray")
 
@@ -37,18 +37,6 @@ def small_disk(path: Path, size_kb: int):
 
 def _leftovers(directory: Path) -> list[str]:
     return sorted(p.name for p in directory.iterdir() if ".part" in p.name or p.name.endswith(".probe"))
-
-
-def _interrupt_after_first_chunk(monkeypatch) -> None:
-    real = runner.iterate_chunks
-
-    def interrupted(*args, **kwargs):
-        for n, item in enumerate(real(*args, **kwargs)):
-            if n == 2:
-                raise KeyboardInterrupt
-            yield item
-
-    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
 
 
 @pytest.mark.parametrize("fill_kb", [0, 40])
@@ -90,7 +78,7 @@ def test_a_checkpoint_that_cannot_be_saved_is_one_line(cli, tmp_path, monkeypatc
 
 def test_a_damaged_checkpoint_is_named_discarded_and_recomputed(cli, tmp_path, monkeypatch):
     out = tmp_path / "envelope.nc"
-    _interrupt_after_first_chunk(monkeypatch)
+    interrupt_sweep_after(monkeypatch, chunks=2)
     assert cli("sweep", *GRID, "--output", str(out)).code == 130
     monkeypatch.undo()
     out.unlink()  # the partial file
@@ -108,7 +96,7 @@ def test_a_damaged_checkpoint_is_named_discarded_and_recomputed(cli, tmp_path, m
 
 
 def test_a_killed_nc_sweep_resumes_as_npz(cli, tmp_path, monkeypatch):
-    _interrupt_after_first_chunk(monkeypatch)
+    interrupt_sweep_after(monkeypatch, chunks=2)
     assert cli("sweep", *GRID, "--output", str(tmp_path / "envelope.nc")).code == 130
     monkeypatch.undo()
     run = cli("sweep", *GRID, "--output", str(tmp_path / "envelope.npz"))

@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from cli_run import assert_one_line_failure
+from cli_run import assert_one_line_failure, interrupt_sweep_after
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.io import loadmat
@@ -421,14 +421,7 @@ def test_ctrl_c_writes_a_valid_partial_file(cli, tmp_path, monkeypatch):
     import xarray as xr
 
     real = runner.iterate_chunks
-
-    def interrupted(*args, **kwargs):
-        for n, item in enumerate(real(*args, **kwargs)):
-            if n == 1:
-                raise KeyboardInterrupt
-            yield item
-
-    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
+    interrupt_sweep_after(monkeypatch, chunks=1)
     out = tmp_path / "env.nc"
     run = cli("sweep", "--mach", "7,8,9", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
               "--workers", "1", "--chunk", "1")
