@@ -21,6 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import casadi
+import numpy
+import scipy
+
 
 @dataclass(frozen=True)
 class Timing:
@@ -76,7 +80,7 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[objec
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
 
     def line(r: Sequence[str]) -> str:
-        return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+        return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
 
     print(f"\n{title}")
     print(line(cells[0]))
@@ -95,10 +99,6 @@ def _cell(value: object) -> str:
 
 def machine() -> dict[str, Any]:
     """Where and when the figures were taken (the machine is shared: load average included)."""
-    import casadi
-    import numpy
-    import scipy
-
     info: dict[str, Any] = {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),

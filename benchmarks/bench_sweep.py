@@ -1,4 +1,4 @@
-"""Sweep benchmark (issue 7): --mode fixed Jacobians and --mode trim on a 10,000-point grid.
+"""Sweep benchmark: --mode fixed Jacobians and --mode trim on a 10,000-point grid.
 
 In one run, each figure as a ratio against a baseline of the same run:
 
@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from importlib import import_module
 from typing import Any
 
 import casadi as ca
@@ -130,7 +131,7 @@ def baseline_loop(model: Any) -> dict[str, Any]:
 
     vehicle = model.vehicle
     mm, hh = np.meshgrid(GRID["mach"], GRID["altitude"], indexing="ij")
-    pts = list(zip(mm.ravel()[::50], hh.ravel()[::50]))
+    pts = list(zip(mm.ravel()[::50], hh.ravel()[::50], strict=True))
     converged = 0
     t0 = time.perf_counter()
     for mach, h in pts:
@@ -193,8 +194,6 @@ def phase_times() -> dict[str, Any]:
     """One more full-diagnosis run with 1 worker (in this process), each phase timed on its own:
     the batched feasibility phase (interior point, continuation, classification), the batched
     validity check inside it, hsv.trim, and the rest (batched Newton, reports, Dataset)."""
-    from importlib import import_module
-
     chunk = import_module("hsv_casadi.sweep.chunk")
     diagnosis = import_module("hsv_casadi.sweep.diagnosis")
     spent: dict[str, float] = {}
@@ -255,7 +254,7 @@ def bench_trim(model: Any, full: bool, map_path: str | None, sample: int = 200) 
             paths = _paths(ds.method.values.ravel())
             res[key] = {"seconds": t, "converged": conv, "points": int(status.size),
                         "converged_per_s": conv / t, "points_per_s": status.size / t,
-                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True))},
+                        "statuses": {k: int(c) for k, c in zip(*np.unique(status, return_counts=True), strict=True)},
                         "settled_by": paths}
             rows.append([key, f"{t:.2f}", conv, f"{conv / t:,.0f}", f"{status.size / t:,.0f}",
                          paths["batched newton"], paths["batched feasibility"], paths["batched validity check"],
@@ -312,7 +311,7 @@ def bench_forms(model: Any, every: int = 50) -> dict[str, Any]:
         t_loop = time.perf_counter() - t0
         same = same_reason = 0
         worst = 0.0
-        for i, tp in zip(pick, trims):
+        for i, tp in zip(pick, trims, strict=True):
             same += str(status[i]) == tp.status
             same_reason += str(ds.reason.values.ravel()[i]) == tp.reason
             if tp.converged and status[i] == "converged":

@@ -6,7 +6,7 @@ Ours (the Trimmer's NLP is built once, outside the timings):
   (min-control objective), and with ``fix={"T0": T}``, T the T0 of that default trim
   (a square problem: 4 force balances in alpha, delta, A_D, eta);
 * warm: ``.trim(condition2, spec2, warm_start=previous)`` at Mach 8.05, same altitude, from
-  the Mach-8 trim of the same kind, for both specs (the issue's target: warm <= 1.5 ms).
+  the Mach-8 trim of the same kind, for both specs (target: warm <= 1.5 ms, benchmarks/README.md).
 
 Baselines, same run, same square problem (T0 = T, h = 85,000 ft, q = 0, eta_dot = 0, the
 speed of the flight condition), the same model function ``f`` and the same start (alpha
@@ -38,8 +38,10 @@ import time
 import warnings
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from _common import Timing, bench_main, fmt_time, machine, measure, print_table, ratio
+from scipy.optimize import least_squares
 
 from hsv_casadi.case_file import load_case
 from hsv_casadi.flight import FlightCondition
@@ -49,7 +51,7 @@ from hsv_casadi.trim.spec import steady_spec
 
 CASE = "chavez_schmidt_1994"
 MACH, MACH2, ALTITUDE_FT = 8.0, 8.05, 85000.0
-#: The issue's target for a warm-started trim [s].
+#: The target for a warm-started trim [s] (benchmarks/README.md, Targets).
 WARM_TARGET_S = 1.5e-3
 #: The common start: alpha [rad], delta [rad], A_D [-], eta [-].
 START = np.array([math.radians(-2.0), math.radians(30.02), 0.1482, 0.0])
@@ -155,8 +157,6 @@ def solve_A(problem: Problem, sys_, z0, root_kwargs: dict | None = None):
 
 
 def solve_B(problem: Problem, z0):
-    from scipy.optimize import least_squares
-
     return least_squares(problem.residual4, z0)
 
 
@@ -312,8 +312,6 @@ class _EvaluationCounter:
     """
 
     def __init__(self, model) -> None:
-        import casadi as ca
-
         self.f, self.outputs = _Counting(model.f), _Counting(model.outputs)
         self.trimmer = Trimmer(dataclasses.replace(model, f=self.f, outputs=self.outputs))
         self.helpers: list[_Counting] = []

@@ -6,7 +6,10 @@ import contextlib
 import io
 from dataclasses import dataclass
 
+import numpy as np
+
 from hsv_casadi.cli import main
+from hsv_casadi.sweep import runner
 
 
 @dataclass(frozen=True)
@@ -24,10 +27,22 @@ def invoke(*argv: str) -> Run:
     return Run(code, out.getvalue(), err.getvalue())
 
 
+def interrupt_sweep_after(monkeypatch, chunks: int) -> None:
+    """Ctrl-C in the sweep once ``chunks`` chunks have come back: KeyboardInterrupt where the
+    runner asks for the next one."""
+    real = runner.iterate_chunks
+
+    def interrupted(*args, **kwargs):
+        for n, item in enumerate(real(*args, **kwargs)):
+            if n == chunks:
+                raise KeyboardInterrupt
+            yield item
+
+    monkeypatch.setattr(runner, "iterate_chunks", interrupted)
+
+
 def mat_strings(array) -> list[str]:
     """A list of strings from a loaded .mat cellstr (object array of char arrays) or char matrix."""
-    import numpy as np
-
     out = []
     for item in np.asarray(array, dtype=object).ravel():
         if isinstance(item, np.ndarray):

@@ -12,6 +12,7 @@ import pytest
 import hsv_casadi as hsv
 from hsv_casadi import analytic
 from hsv_casadi.analysis import sensitivity
+from hsv_casadi.linearize import linearize
 from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS, VARIABLE_SCALES, variable_scales
 from hsv_casadi.model.vehicle import FORCE_SCALES
 from hsv_casadi.sweep import batched
@@ -38,8 +39,6 @@ def test_every_public_name_resolves():
 
 
 def test_linearize_lives_in_linearize_module():
-    from hsv_casadi.linearize import linearize
-
     assert linearize is hsv.linearize
 
 
@@ -111,7 +110,7 @@ def test_constraints_function_names_and_signs(atm_model, paper_vehicle, level):
     assert hsv.build_model(paper_vehicle, freestream="fixed").constraint_names == FIXED_FREESTREAM_CONSTRAINTS
     g = np.asarray(atm_model.constraints(level.x, level.u, level.p)).ravel()
     assert g.shape == (len(CONSTRAINTS),) and np.all(g >= 0.0)
-    margins = dict(zip(CONSTRAINTS, g))
+    margins = dict(zip(CONSTRAINTS, g, strict=True))
     lim, gam, st = paper_vehicle.limits, paper_vehicle.gas.gamma, level.stations
     assert margins["inlet_supersonic"] == pytest.approx(st["M1"] - 1.0, rel=1e-13)
     assert margins["diffuser_started"] == pytest.approx(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 import inspect
 import math
 
@@ -13,14 +14,14 @@ from scipy.integrate import solve_ivp
 
 from hsv_casadi import analytic
 from hsv_casadi.atmosphere import AtmosphereError
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model import build_model
 from hsv_casadi.sweep import chunk, dataset, runner
 from hsv_casadi.sweep import diagnosis as sweep_diagnosis
 from hsv_casadi.sweep import report as sweep_report
-from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, validity
+from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer, TrimStatus, diagnosis, margin_names, result, trim, validity
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS
 from hsv_casadi.trim.spec import steady_spec
 
@@ -153,7 +154,7 @@ def test_envelope_point_converges_or_says_why(envelope, atm_model, mach, altitud
     Failed: the named limit is the one the closest point sits on (margin <= 1e-6)."""
     tp = envelope[(mach, altitude)]
     g_model = np.asarray(atm_model.constraints(tp.x, tp.u, tp.p)).ravel()
-    for name, value in zip(atm_model.constraint_names, g_model):
+    for name, value in zip(atm_model.constraint_names, g_model, strict=True):
         assert tp.margins[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
     if tp.converged:
         assert np.max(np.abs(conventions_residual(atm_model, tp))) <= RESIDUAL_TOLERANCE
@@ -380,8 +381,6 @@ def test_bad_specifications_are_refused(paper_vehicle, kwargs, words):
 
 def test_hand_built_specifications_are_validated(trimmer, paper_vehicle):
     """A TrimSpec given to the API directly is checked like one from steady_spec."""
-    import dataclasses
-
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     good = steady_spec(paper_vehicle, c)
     with pytest.raises(InputError, match="fix h at the flight condition"):
@@ -411,7 +410,6 @@ def test_flight_conditions():
         FlightCondition.from_mach_altitude(1e200, 85000.0)
     with pytest.raises(InputError, match="at most 40"):
         FlightCondition.from_velocity_altitude(1e300, 85000.0)
-    from hsv_casadi.errors import PhysicsError
 
     with pytest.raises(PhysicsError, match="subsonic"):
         FlightCondition.from_velocity_altitude(100.0, 0.0)
@@ -470,8 +468,6 @@ def test_force_scales_are_passed_by_name(atm_model, params, words):
 
 def test_force_scales_change_the_trim(atm_model):
     """A 10 % thrust shortfall needs more heat to balance the same drag."""
-    from hsv_casadi.trim import trim
-
     c = FlightCondition.from_mach_altitude(8.0, 85000.0)
     nominal = trim(atm_model, c)
     weak = trim(atm_model, c, params={"k_thrust": 0.9})
