@@ -63,3 +63,22 @@ def test_readme_sections_run(section):
                             capture_output=True, text=True, timeout=60, check=False)
     assert result.returncode == 0, result.stderr[-4000:]
     assert f"ran {len(blocks)} blocks" in result.stdout
+
+
+def test_the_readme_layout_lists_every_module():
+    """The README's Layout block names every package and module of hsv_casadi."""
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("## Layout", 1)[1].split("```", 2)[1]
+    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*/?", block))
+    package = ROOT / "hsv_casadi"
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package)
+        for part in rel.parts[:-1]:
+            if f"{part}/" not in words:
+                missing.append(f"{part}/")
+        if path.stem not in ("__init__", "__main__") and path.stem not in words:
+            missing.append(str(rel))
+    assert not missing, f"README.md's Layout does not list: {sorted(set(missing))}"
