@@ -3,8 +3,11 @@
 * :class:`InputError` (a ``ValueError``): bad input, exit code 2. ``argument`` names what the
   input concerns, as the caller wrote it: a Python parameter (``"mach"``, ``"fix"``), a
   case-file key (``"geometry.forebody_angle_deg"``) or a parameter field; ``key`` the entry
-  of a mapping argument (``fix={"T0": ...}``: argument ``"fix"``, key ``"T0"``). The CLI maps
-  ``argument`` to its flag with a table, not by reading the message.
+  of a mapping argument (``fix={"T0": ...}``: argument ``"fix"``, key ``"T0"``). A message
+  that names arguments is a template with one :class:`Arg` per placeholder: ``str(exc)``
+  spells them as Python does (``fix={'T0': ...}``, ``load_factor=2``), and
+  :meth:`InputError.render` lets the CLI spell them as its flags (``--fix T0``,
+  ``--load-factor 2``) from one table, without reading the message.
 
   * :class:`UnitError`: a value whose unit is missing, unknown or of the wrong dimension;
   * :class:`ParameterError`: a parameter outside its physical range (with the range);
@@ -18,18 +21,107 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+
+class _NoValue:
+    def __repr__(self) -> str:
+        return "NO_VALUE"
+
+    def __reduce__(self) -> str:  # one object, also after pickling
+        return "NO_VALUE"
+
+
+#: ``Arg.value`` when the message shows no value
+NO_VALUE: Any = _NoValue()
+
+
+@dataclass(frozen=True)
+class Arg:
+    """One argument a message names, filled into its template's placeholder.
+
+    ``argument`` the Python parameter (``"fix"``), ``key`` the entry of a mapping argument
+    (``"T0"``), ``value`` what was given, when the message shows it. ``form`` is how Python
+    writes an entry: ``"index"`` ``fix['T0']``, ``"entry"`` ``fix={'T0': ...}``, ``"tuple"``
+    ``free=('q',)``, ``"bare"`` the key alone (``alpha`` among the operating point's
+    entries). ``fmt`` formats the value (default: ``repr`` in Python, ``str`` on the command
+    line); ``shown`` replaces the value on the command line when it is written otherwise
+    there (``flight_path=0.05 rad (2.86 deg)`` is ``--flight-path 2.86deg``).
+    """
+
+    argument: str
+    key: str | None = None
+    value: Any = NO_VALUE
+    form: str = "index"
+    fmt: str = ""
+    shown: str | None = None
+
+    def python(self) -> str:
+        """The argument as a Python call writes it."""
+        if self.key is None:
+            name = self.argument
+        elif self.form == "bare":
+            name = self.key
+        elif self.form == "entry":
+            name = f"{self.argument}={{{self.key!r}: ...}}"
+        elif self.form == "tuple":
+            name = f"{self.argument}=({self.key!r},)"
+        else:
+            name = f"{self.argument}[{self.key!r}]"
+        if self.value is NO_VALUE:
+            return name
+        return f"{name}={format(self.value, self.fmt) if self.fmt else repr(self.value)}"
+
+    def value_text(self) -> str | None:
+        """The value as the command line writes it (None: the message shows none)."""
+        if self.shown is not None:
+            return self.shown
+        if self.value is NO_VALUE:
+            return None
+        return format(self.value, self.fmt) if self.fmt else str(self.value)
+
+
+def literal(text: str) -> str:
+    """``text`` (user input) put into a template as it is: its braces doubled."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
+_FIRST: Any = object()
+
+
+def _restore(cls: type[BaseException], args: tuple[Any, ...], state: dict[str, Any]) -> BaseException:
+    exc = cls.__new__(cls)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
+
 
 class InputError(ValueError):
     """An argument the user gave is malformed or contradictory (exit code 2).
 
     ``argument``: the Python parameter, case-file key or parameter field concerned (None when
-    the message concerns no single one); ``key``: the entry of a mapping argument, if any.
+    the message concerns no single one; by default the first of ``names``); ``key``: the entry
+    of a mapping argument, if any. With ``names``, ``message`` is a template with one
+    placeholder (``{0}``, ``{1}``, ...) per :class:`Arg`.
     """
 
-    def __init__(self, message: str, *, argument: str | None = None, key: str | None = None) -> None:
-        super().__init__(message)
-        self.argument = argument
-        self.key = key
+    def __init__(self, message: str, *names: Arg, argument: str | None = _FIRST,
+                 key: str | None = _FIRST) -> None:
+        self.template = message
+        self.names = names
+        super().__init__(message.format(*(a.python() for a in names)) if names else message)
+        first = names[0] if names else None
+        self.argument = (first.argument if first else None) if argument is _FIRST else argument
+        self.key = (first.key if first else None) if key is _FIRST else key
+
+    def render(self, spell: Callable[[Arg], str]) -> str:
+        """The message with each named argument spelled by ``spell`` (the CLI: as its flag)."""
+        return self.template.format(*(spell(a) for a in self.names)) if self.names else str(self)
+
+    def __reduce__(self) -> tuple[Any, ...]:  # keyword-only fields survive a process pool
+        return _restore, (type(self), self.args, dict(self.__dict__))
 
 
 class UnitError(InputError):
@@ -47,7 +139,7 @@ class ParameterError(InputError):
 
     def __init__(self, message: str, *, argument: str | None = None, reason: str = "", value: float | None = None,
                  low: float | None = None, high: float | None = None, unit: str = "") -> None:
-        super().__init__(message, argument=argument)
+        super().__init__(message, argument=argument, key=None)
         self.reason = reason or message
         self.value, self.low, self.high, self.unit = value, low, high, unit
 
@@ -80,10 +172,13 @@ class PhysicsError(RuntimeError):
         super().__init__(message)
         self.limit = limit
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _restore, (type(self), self.args, dict(self.__dict__))
+
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during long work that saved what it had: the message says what and how to resume."""
 
 
-__all__ = ["AtmosphereError", "CaseFileError", "FreestreamModeError", "InputError", "Interrupted", "ParameterError",
-           "PhysicsError", "UnitError"]
+__all__ = ["Arg", "AtmosphereError", "CaseFileError", "FreestreamModeError", "InputError", "Interrupted",
+           "ParameterError", "PhysicsError", "UnitError", "literal"]

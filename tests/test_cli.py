@@ -615,3 +615,45 @@ def test_console_script_derivatives_json(nominal_json):
                          timeout=120, check=False)
     assert bad.returncode == 2 and bad.stdout == "" and len(bad.stderr.splitlines()) == 1
     assert "A_D" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# errors carry the arguments they name: the CLI spells them as its flags from one table
+
+
+def test_every_argument_an_error_names_has_a_flag():
+    """Each ``Arg("name", ...)`` the library raises is in the CLI's table (else the CLI would show
+    the Python spelling)."""
+    import re
+
+    from hsv_casadi.cli.options import FLAGS, POINT_FLAGS
+
+    named = set()
+    for path in (REPO / "hsv_casadi").rglob("*.py"):
+        named |= set(re.findall(r"\bArg\(\"(\w+)\"", path.read_text()))
+    assert named and named - {"point"} <= set(FLAGS), sorted(named - set(FLAGS))
+    from hsv_casadi.sweep.grid import POINT_AXES
+    assert set(POINT_FLAGS) == set(POINT_AXES)
+
+
+def test_an_error_names_its_arguments_in_python_and_as_flags(paper_vehicle):
+    import pickle
+
+    from hsv_casadi.cli.options import cli_message
+    from hsv_casadi.errors import InputError
+    from hsv_casadi.flight import FlightCondition
+    from hsv_casadi.trim import steady_spec
+
+    condition = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    with pytest.raises(InputError) as info:
+        steady_spec(paper_vehicle, condition, load_factor=1.5, fix={"q": 0.01})
+    exc = info.value
+    assert str(exc).startswith("fix={'q': ...} contradicts load_factor=1.5: the pull-up needs q = ")
+    assert cli_message(exc).startswith("--fix q contradicts --load-factor 1.5: the pull-up needs q = ")
+    assert (exc.argument, exc.key) == ("fix", "q")
+    again = pickle.loads(pickle.dumps(exc))  # through a process pool
+    assert (str(again), cli_message(again), again.argument) == (str(exc), cli_message(exc), "fix")
+    with pytest.raises(InputError) as info:  # user text with braces stays as it was written
+        steady_spec(paper_vehicle, condition, free=["{0}"])
+    assert str(info.value).startswith("condition '{0}': unknown") and "(and free=('q',) releases" in str(info.value)
+    assert "(and --free q releases" in cli_message(info.value)

@@ -20,9 +20,10 @@ from typing import Any, NoReturn
 
 from hsv_casadi.cli.analysis import add_analysis_commands
 from hsv_casadi.cli.export import add_export_command
+from hsv_casadi.cli.options import cli_message
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
-from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.errors import InputError, Interrupted, PhysicsError
 from hsv_casadi.output.atomic import check_target
 from hsv_casadi.output.report import SUFFIXES
 from hsv_casadi.version import __version__
@@ -142,10 +143,10 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"{prefix}: no answer: {exc}", file=sys.stderr)
         return 1
     except INPUT_ERRORS as exc:
-        print(f"{prefix}: error: {exc}", file=sys.stderr)
+        print(f"{prefix}: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
-        print(f"{prefix}: {exc}" if str(exc) else f"{prefix}: interrupted", file=sys.stderr)
+        print(f"{prefix}: {exc}" if isinstance(exc, Interrupted) else f"{prefix}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -9,7 +9,6 @@ and :class:`~hsv_casadi.trim.TrimSpec`, and :func:`solve_trim` trims there.
 from __future__ import annotations
 
 import argparse
-import re
 
 from hsv_casadi.cli.options import load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
@@ -146,41 +145,8 @@ def trim_spec(vehicle: Vehicle, condition: FlightCondition, args: argparse.Names
     n = None
     if args.load_factor is not None:
         n = parse_number("--load-factor", args.load_factor)
-    try:
-        return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
-                           targets=targets, objective=args.objective)
-    except InputError as exc:
-        raise InputError(cli_wording(str(exc))) from None
-
-
-#: The library's argument names (steady_spec) as the CLI's flags.
-_CLI_WORDS = (
-    (re.compile(r"fix=\{'(\w+)': \.\.\.\}"), r"--fix \1"),
-    (re.compile(r"fix\['(\w+)'\]"), r"--fix \1"),
-    (re.compile(r"free=\('(\w+)',\)"), r"--free \1"),
-    (re.compile(r"targets\['(\w+)'\]"), r"--target \1"),
-    (re.compile(r"\bload_factor=?"), "--load-factor "),
-    (re.compile(r"\bflight_path=\S+ rad \((\S+) deg\)"), r"--flight-path \1deg"),
-    (re.compile(r"\bflight_path\b"), "--flight-path"),
-    (re.compile(r"\bobjective='?([\w-]+)'?"), r"--objective \1"),
-    (re.compile(r"\(free\)"), "(--free)"),
-    (re.compile(r"\bmode='(\w+)'"), r"--mode \1"),
-    (re.compile(r"\bdiagnosis='(\w+)'"), r"--diagnosis \1"),
-    (re.compile(r"\bparams\['(\w+)'\]"), r"--param \1"),
-    (re.compile(r"\bfix_T0\b"), "--fix T0"),
-    (re.compile(r"\bpoint\['A_D'\]"), "--ad"),
-    (re.compile(r"\bpoint\['(\w+)'\]"), lambda m: f"--{m.group(1).lower()}"),
-    (re.compile(r"\bT0 in the operating point\b"), "--t0"),
-    (re.compile(r"the operating point \(alpha, delta, A_D, T0, eta\)"),
-     "the operating point (--alpha, --delta, --ad, --t0, --eta)"),
-)
-
-
-def cli_wording(message: str) -> str:
-    """A steady_spec message in the CLI's terms (``fix={'h': ...}`` -> ``--fix h``)."""
-    for pattern, repl in _CLI_WORDS:
-        message = pattern.sub(repl, message)
-    return message.replace("--load-factor  ", "--load-factor ").replace("--load-factor ,", "--load-factor,")
+    return steady_spec(vehicle, condition, flight_path=gamma, load_factor=n, fix=fix, free=args.free,
+                       targets=targets, objective=args.objective)
 
 
 def solve_trim(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoint]:
@@ -192,5 +158,5 @@ def solve_trim(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoi
     return vehicle, model, trim(model, condition, spec)
 
 
-__all__ = ["FIX_UNITS", "TARGET_UNITS", "add_condition_options", "cli_wording", "flight_condition", "solve_trim",
+__all__ = ["FIX_UNITS", "TARGET_UNITS", "add_condition_options", "flight_condition", "solve_trim",
            "trim_spec"]

@@ -7,9 +7,37 @@ import math
 from collections.abc import Sequence
 
 from hsv_casadi.case_file import DEFAULT_CASE, load_case
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import Arg, InputError
 from hsv_casadi.flight import check_mach
 from hsv_casadi.parameters import Vehicle
+
+#: The library's arguments (the Python parameter an error names) as the CLI's flags; a mapping
+#: argument's flag is followed by the entry's name (``fix={'T0': ...}`` is ``--fix T0``).
+FLAGS = {
+    "fix": "--fix", "targets": "--target", "free": "--free", "params": "--param", "load_factor": "--load-factor",
+    "flight_path": "--flight-path", "objective": "--objective", "mode": "--mode", "diagnosis": "--diagnosis",
+    "mach": "--mach", "altitude": "--altitude", "chunk": "--chunk", "workers": "--workers",
+    "scheduler": "--scheduler", "output": "--output",
+}
+#: The operating point's entries (argument ``point``), one flag each.
+POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "A_D": "--ad", "T0": "--t0", "eta": "--eta"}
+
+
+def flag(arg: Arg) -> str:
+    """An argument an error names as the command line writes it: ``--fix T0``, ``--load-factor 2``."""
+    if arg.argument == "point" and arg.key in POINT_FLAGS:
+        name = POINT_FLAGS[arg.key]
+    elif arg.argument in FLAGS:
+        name = FLAGS[arg.argument] + ("" if arg.key is None else f" {arg.key}")
+    else:  # an argument no flag sets: as Python writes it
+        return arg.python()
+    value = arg.value_text()
+    return name if value is None else f"{name} {value}"
+
+
+def cli_message(exc: InputError) -> str:
+    """An input error's message in the CLI's terms: every argument it names as its flag."""
+    return exc.render(flag)
 
 
 def parse_number(flag: str, text: str) -> float:

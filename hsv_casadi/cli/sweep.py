@@ -17,8 +17,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from hsv_casadi.case_file import DEFAULT_CASE
-from hsv_casadi.cli.conditions import cli_wording
-from hsv_casadi.cli.options import add_case_option, load_vehicle
+from hsv_casadi.cli.options import POINT_FLAGS, add_case_option, load_vehicle
 from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import dataset, make_spec, runner
@@ -26,7 +25,8 @@ from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_
 from hsv_casadi.sweep.store import CheckpointStore
 from hsv_casadi.trim import TrimStatus
 
-_POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
+#: --ad -> A_D: the dest of each operating-point flag (``point_ad``) and the entry it sets
+_POINT_DESTS = {flag[2:]: name for name, flag in POINT_FLAGS.items()}
 
 
 def _spec(args: argparse.Namespace) -> SweepSpec:
@@ -66,17 +66,14 @@ def _spec(args: argparse.Namespace) -> SweepSpec:
         raise InputError(f"{' and '.join('--fix ' + n for n in fix)} given, but a level trim has one degree of "
                          "freedom (five unknowns, four force conditions); fix one of them")
     point: dict[str, tuple[float, ...]] = {}
-    for flag, name in _POINT_FLAGS.items():
-        text = getattr(args, f"point_{flag}")
+    for dest, name in _POINT_DESTS.items():
+        text = getattr(args, f"point_{dest}")
         if text is not None:
             dim, unit = POINT_AXES[name]
-            point[name] = parse_range(text, dim, unit, what=f"--{flag}")
-    try:
-        return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
-                         flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
-                         point=point, chunk=args.chunk, diagnosis=args.diagnosis)
-    except InputError as exc:
-        raise InputError(cli_wording(str(exc))) from None
+            point[name] = parse_range(text, dim, unit, what=POINT_FLAGS[name])
+    return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
+                     flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
+                     point=point, chunk=args.chunk, diagnosis=args.diagnosis)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hsv_casadi.case_file import load_case
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import Arg, InputError, literal
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.sweep import dataset, runner
 from hsv_casadi.sweep.grid import SweepSpec
@@ -31,18 +31,19 @@ if TYPE_CHECKING:
     import xarray as xr
 
 
-def _values(v: float | Iterable[float], what: str = "value") -> tuple[float, ...]:
+def _values(v: float | Iterable[float], what: Arg) -> tuple[float, ...]:
     """One or several numbers as a tuple of floats; bad input (exit 2) names ``what``."""
     if v is None:
-        raise InputError(f"{what} = None: no value")
+        raise InputError("{0} = None: no value", what)
+    shown = literal(repr(v))
     try:
         values = tuple(float(x) for x in np.atleast_1d(np.asarray(v, dtype=float)).ravel())
     except (TypeError, ValueError):
-        raise InputError(f"{what} = {v!r}: not a number or a list of numbers") from None
+        raise InputError(f"{{0}} = {shown}: not a number or a list of numbers", what) from None
     if not all(np.isfinite(values)):
-        raise InputError(f"{what} = {v!r}: not finite")
+        raise InputError(f"{{0}} = {shown}: not finite", what)
     if len(set(values)) != len(values):
-        raise InputError(f"{what} = {v!r}: repeated values")
+        raise InputError(f"{{0}} = {shown}: repeated values", what)
     return values
 
 
@@ -60,15 +61,16 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
         vehicle, name = load_case(case), str(case)
     fix = dict(fix or {})
     if mode == "fixed" and objective is not None:
-        raise InputError(f"objective={objective!r} is for mode='trim'; mode='fixed' does not trim")
+        raise InputError("{0} is for {1}; {2} does not trim", Arg("objective", value=objective),
+                         Arg("mode", value="trim"), Arg("mode", value="fixed"))
     if fix and objective is not None:
-        raise InputError(f"fix={{{next(iter(fix))!r}: ...}} makes the trim square: there is no objective to "
-                         f"choose (objective={objective!r}); drop one")
-    return SweepSpec(vehicle, name, _values(mach, "mach"), _values(altitude, "altitude"),
-                     _values(flight_path, "flight_path"),
-                     {k: _values(v, f"params[{k!r}]") for k, v in (params or {}).items()}, mode,
-                     {k: _values(v, f"fix[{k!r}]") for k, v in fix.items()}, objective or "min-control",
-                     {k: _values(v, f"point[{k!r}]") for k, v in (point or {}).items()}, chunk, diagnosis)
+        raise InputError("{0} makes the trim square: there is no objective to choose ({1}); drop one",
+                         Arg("fix", next(iter(fix)), form="entry"), Arg("objective", value=objective))
+    return SweepSpec(vehicle, name, _values(mach, Arg("mach")), _values(altitude, Arg("altitude")),
+                     _values(flight_path, Arg("flight_path")),
+                     {k: _values(v, Arg("params", k)) for k, v in (params or {}).items()}, mode,
+                     {k: _values(v, Arg("fix", k)) for k, v in fix.items()}, objective or "min-control",
+                     {k: _values(v, Arg("point", k)) for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
 def run_spec(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from hsv_casadi.atmosphere import check_altitude
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import Arg, InputError
 from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.model.vehicle import FORCE_SCALES
 from hsv_casadi.parameters import Vehicle, case_hash
@@ -54,6 +54,8 @@ MAX_POINTS = 5_000_000
 #: What a trim sweep may fix (one of them; the level trim's unknowns) and its objectives.
 FIXABLE = ("alpha", "delta", "A_D", "T0", "eta")
 OBJECTIVES = ("min-control", "min-fuel")
+#: The operating point's entries, as a message names them all.
+_POINT = tuple(Arg("point", name, form="bare") for name in POINT_AXES)
 
 
 def _value(text: str, dimension: str | None, unit: str, what: str) -> float:
@@ -128,27 +130,30 @@ class SweepSpec:
 
     def __post_init__(self) -> None:
         if self.mode not in ("trim", "fixed"):
-            raise InputError(f"mode {self.mode!r}: use trim or fixed")
+            raise InputError(f"mode {self.mode!r}: use trim or fixed", argument="mode")
         for name in self.params:
             if name not in P_PARAMETERS and name not in VEHICLE_PARAMETERS:
-                raise InputError(f"params[{name!r}]: unknown; use {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))}")
+                raise InputError(f"{{0}}: unknown; use {', '.join((*P_PARAMETERS, *VEHICLE_PARAMETERS))}",
+                                 Arg("params", name))
         if self.mode == "trim" and self.point:
-            raise InputError("the operating point (alpha, delta, A_D, T0, eta) is for mode='fixed'; "
-                             "mode='trim' solves for it")
+            raise InputError("the operating point ({0}, {1}, {2}, {3}, {4}) is for {5}; {6} solves for it",
+                             *_POINT, Arg("mode", value="fixed"), Arg("mode", value="trim"), argument="point", key=None)
         if self.mode == "fixed" and self.fix:
-            raise InputError(f"fix={{{next(iter(self.fix))!r}: ...}} is for mode='trim'; in mode='fixed' "
-                             "the operating point (alpha, delta, A_D, T0, eta) sets it")
+            raise InputError("{0} is for {1}; in {2} the operating point ({3}, {4}, {5}, {6}, {7}) sets it",
+                             Arg("fix", next(iter(self.fix)), form="entry"), Arg("mode", value="trim"),
+                             Arg("mode", value="fixed"), *_POINT)
         if self.diagnosis not in ("full", "quick"):
-            raise InputError(f"diagnosis={self.diagnosis!r}: use 'full' or 'quick'")
+            raise InputError("{0}: use 'full' or 'quick'", Arg("diagnosis", value=self.diagnosis))
         if self.objective not in OBJECTIVES:
-            raise InputError(f"objective={self.objective!r}: use {' or '.join(OBJECTIVES)}")
+            raise InputError(f"{{0}}: use {' or '.join(OBJECTIVES)}", Arg("objective", value=self.objective))
         for name in self.fix:
             if name not in FIXABLE:
-                raise InputError(f"fix={{{name!r}: ...}}: a sweep's level trim fixes one of {', '.join(FIXABLE)}"
-                                 + ("; h and u are the grid's altitude and Mach number" if name in ("h", "u") else ""))
+                raise InputError(f"{{0}}: a sweep's level trim fixes one of {', '.join(FIXABLE)}"
+                                 + ("; h and u are the grid's altitude and Mach number" if name in ("h", "u") else ""),
+                                 Arg("fix", name, form="entry"))
         if len(self.fix) > 1:
             raise InputError(f"fix: {' and '.join(self.fix)} both fixed, but a level trim has one degree of "
-                             "freedom (five unknowns, four force conditions); fix one of them")
+                             "freedom (five unknowns, four force conditions); fix one of them", argument="fix")
         object.__setattr__(self, "params", dict(self.params))
         object.__setattr__(self, "point", {k: tuple(float(x) for x in np.atleast_1d(v)) for k, v in self.point.items()})
         object.__setattr__(self, "fix", {k: tuple(float(x) for x in np.atleast_1d(v)) for k, v in self.fix.items()})
@@ -156,48 +161,50 @@ class SweepSpec:
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         for m in self.mach:
             if not 1.0 <= m <= 30.0:
-                raise InputError(f"--mach {m:g}: a sweep covers hypersonic Mach numbers in [1, 30]")
+                raise InputError(f"--mach {m:g}: a sweep covers hypersonic Mach numbers in [1, 30]",
+                                 argument="mach")
         for h in self.altitude:
             check_altitude(h)
         for g in self.flight_path:
             if not abs(g) < math.pi / 2:
-                raise InputError(f"--flight-path {math.degrees(g):g} deg: must be within (-90, 90) deg")
+                raise InputError(f"--flight-path {math.degrees(g):g} deg: must be within (-90, 90) deg",
+                                 argument="flight_path")
         for name, values in self.params.items():
             if not all(math.isfinite(float(v)) and float(v) > 0.0 for v in values):
-                raise InputError(f"params[{name!r}] = {', '.join(f'{float(v):g}' for v in values)}: "
+                raise InputError(f"{{0}} = {', '.join(f'{float(v):g}' for v in values)}: "
                                  f"{'a force scale factor' if name in P_PARAMETERS else 'a vehicle parameter'} "
-                                 "must be positive and finite")
+                                 "must be positive and finite", Arg("params", name))
         limits = {"alpha": (-math.pi / 2, math.pi / 2, False), "delta": (-math.pi / 2, math.pi / 2, False),
                   "A_D": (0.0, 1.0, False), "T0": (0.0, math.inf, True), "eta": (-math.inf, math.inf, False)}
         for name, values in self.point.items():  # fixed values: the trim limits, below
             if name not in limits:
-                raise InputError(f"point[{name!r}]: unknown; the operating point is alpha, delta, A_D, T0, eta")
+                raise InputError("{0}: unknown; the operating point is alpha, delta, A_D, T0, eta", Arg("point", name))
             lo, hi, closed = limits[name]
             if not values:
-                raise InputError(f"point[{name!r}]: no value")
+                raise InputError("{0}: no value", Arg("point", name))
             for v in values:
                 inside = (lo <= v < hi) if closed else (lo < v < hi)
                 if not (math.isfinite(v) and inside):
                     shown = f"{math.degrees(v):g} deg" if name in ("alpha", "delta") else f"{v:g}"
-                    raise InputError(f"point[{name!r}] = {shown}: outside its range "
+                    raise InputError(f"{{0}} = {shown}: outside its range "
                                      + {"alpha": "(-90, 90) deg", "delta": "(-90, 90) deg", "A_D": "(0, 1)",
-                                        "T0": "[0, inf) R", "eta": "(finite)"}[name])
+                                        "T0": "[0, inf) R", "eta": "(finite)"}[name], Arg("point", name))
         bounds = variable_bounds(self.vehicle.limits, atmosphere=True)
         for name, values in self.fix.items():
             lo, hi = bounds[name]
             if not values:
-                raise InputError(f"fix[{name!r}]: no value")
+                raise InputError("{0}: no value", Arg("fix", name))
             for v in values:
                 if not lo <= v <= hi:
                     angle = name in ("alpha", "delta")
                     unit = " deg" if angle else (" R" if name == "T0" else "")
                     conv = math.degrees if angle else float
-                    raise InputError(f"fix[{name!r}] = {conv(v):g}{unit} is outside the trim limits "
-                                     f"[{conv(lo):g}, {conv(hi):g}]{unit}")
+                    raise InputError(f"{{0}} = {conv(v):g}{unit} is outside the trim limits "
+                                     f"[{conv(lo):g}, {conv(hi):g}]{unit}", Arg("fix", name))
         if self.size > MAX_POINTS:
             raise InputError(f"the grid has {self.size} points; at most {MAX_POINTS}")
         if not self.chunk >= 1:
-            raise InputError("chunk must be positive")
+            raise InputError("chunk must be positive", argument="chunk")
 
     @property
     def fixed(self) -> str | None:

@@ -20,7 +20,7 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import Arg, InputError, literal
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.frozen import FrozenDict
 from hsv_casadi.model.limits import ETA_DOT_MAX, Q_MAX, variable_bounds
@@ -92,40 +92,41 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     targets_in = dict(targets or {})
     free = tuple(free)
     if objective is not None and objective not in OBJECTIVES:
-        raise InputError(f"objective={objective!r}: use one of {', '.join(OBJECTIVES)}", argument="objective")
+        raise InputError(f"{{0}}: use one of {', '.join(OBJECTIVES)}", Arg("objective", value=objective))
     if not (math.isfinite(flight_path) and abs(flight_path) < math.pi / 2):
-        raise InputError(f"flight_path={flight_path!r} rad ({math.degrees(flight_path):g} deg): "
-                         "must be within (-90, 90) deg", argument="flight_path")
+        deg = f"{math.degrees(flight_path):g}"
+        raise InputError("{0}: must be within (-90, 90) deg",
+                         Arg("flight_path", value=f"{flight_path!r} rad ({deg} deg)", fmt="s", shown=f"{deg}deg"))
     for name in fix:
         if name in ("h", "u"):
-            raise InputError(f"fix={{{name!r}: ...}}: {name} is set by the flight condition "
-                             f"({'altitude' if name == 'h' else 'speed'}); give it there", argument="fix", key=name)
+            raise InputError(f"{{0}}: {name} is set by the flight condition "
+                             f"({'altitude' if name == 'h' else 'speed'}); give it there",
+                             Arg("fix", name, form="entry"))
         if name not in FIXABLE:
-            raise InputError(f"fix={{{name!r}: ...}}: unknown name; fixable: {', '.join(FIXABLE)}",
-                             argument="fix", key=name)
+            raise InputError(f"{{0}}: unknown name; fixable: {', '.join(FIXABLE)}", Arg("fix", name, form="entry"))
     free_vars = tuple(n for n in free if n in VARIABLES)
     free = tuple(n for n in free if n not in VARIABLES)
     for name in free_vars:
         if name != "q":
-            raise InputError(f"free=({name!r},): only q, which steady flight fixes, can be freed"
+            raise InputError("{0}: only q, which steady flight fixes, can be freed"
                              + ("; h and u are the flight condition" if name in ("h", "u") else
-                                f"; {name} is already free unless fix fixes it"), argument="free", key=name)
+                                f"; {name} is already free unless fix fixes it"), Arg("free", name, form="tuple"))
         if load_factor is not None:
-            raise InputError("free=('q',) contradicts load_factor, which sets q", argument="free", key="q")
+            raise InputError("{0} contradicts {1}, which sets q", Arg("free", "q", form="tuple"), Arg("load_factor"))
         if "q" in fix:
-            raise InputError("free=('q',) and fix={'q': ...} contradict each other", argument="free", key="q")
+            raise InputError("{0} and {1} contradict each other", Arg("free", "q", form="tuple"),
+                             Arg("fix", "q", form="entry"))
     for name in (*free, *targets_in):
         if name not in CONDITIONS:
-            raise InputError(f"condition {name!r}: unknown; conditions are {', '.join(CONDITIONS)} "
-                             "(and free=('q',) releases the pitch rate)",
+            raise InputError(f"condition {literal(repr(name))}: unknown; conditions are {', '.join(CONDITIONS)} "
+                             "(and {0} releases the pitch rate)", Arg("free", "q", form="tuple"),
                              argument="targets" if name in targets_in else "free", key=name)
     if "speed" in free or "speed" in targets_in:
         raise InputError("the speed is set by the flight condition (its Mach number, velocity or dynamic pressure); "
                          "it can be neither released nor targeted",
                          argument="targets" if "speed" in targets_in else "free", key="speed")
     if "h_dot" in targets_in and flight_path != 0.0:
-        raise InputError("targets['h_dot'] and flight_path both set the climb rate; give one",
-                         argument="targets", key="h_dot")
+        raise InputError("{0} and {1} both set the climb rate; give one", Arg("targets", "h_dot"), Arg("flight_path"))
     for name, value in targets_in.items():
         _check_target(name, value, condition.velocity)
 
@@ -134,11 +135,11 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     mode = "level" if flight_path == 0.0 else ("climb" if flight_path > 0 else "descent")
     if load_factor is not None:
         if not (math.isfinite(load_factor) and 0.0 < load_factor <= 10.0):
-            raise InputError(f"load_factor={load_factor!r}: the load factor must be in (0, 10]", argument="load_factor")
+            raise InputError("{0}: the load factor must be in (0, 10]", Arg("load_factor", value=load_factor))
         q = g * (load_factor - math.cos(flight_path)) / V
         if "q" in fix and not math.isclose(fix["q"], q, rel_tol=1e-12, abs_tol=1e-15):
-            raise InputError(f"fix={{'q': ...}} contradicts load_factor={load_factor:g}: the pull-up needs "
-                             f"q = {math.degrees(q):.6g} deg/s", argument="fix", key="q")
+            raise InputError(f"{{0}} contradicts {{1}}: the pull-up needs q = {math.degrees(q):.6g} deg/s",
+                             Arg("fix", "q", form="entry"), Arg("load_factor", value=load_factor, fmt="g"))
         fixed["q"] = q
         if q != 0.0:
             mode = "pull-up" if q > 0.0 else "push-over"
@@ -148,17 +149,17 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     if free or free_vars or targets_in or "q" in fix:
         mode = "custom"
     if "q" in fixed and not abs(fixed["q"]) <= Q_MAX:
+        source = () if load_factor is None else (Arg("load_factor", value=load_factor, fmt="g"),)
         raise InputError(f"pitch rate q = {math.degrees(fixed['q']):.6g} deg/s is outside +-{math.degrees(Q_MAX):g} "
-                         "deg/s" + (f" (from load_factor={load_factor:g})" if load_factor is not None else ""),
-                         argument="load_factor" if load_factor is not None else "fix",
-                         key=None if load_factor is not None else "q")
+                         "deg/s" + (" (from {0})" if source else ""), *source,
+                         argument="load_factor" if source else "fix", key=None if source else "q")
 
     tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
           "eta_dot": 0.0, "eta_ddot": 0.0}
     for name in free:
         if name not in tg:
-            raise InputError(f"free=({name!r},): this trim does not hold {name}, so there is nothing to release",
-                             argument="free", key=name)
+            raise InputError(f"{{0}}: this trim does not hold {name}, so there is nothing to release",
+                             Arg("free", name, form="tuple"))
         tg.pop(name)
     tg.update(targets_in)
     if "theta_dot" in tg and "q" in fixed:
@@ -185,9 +186,9 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
     ordered = {name: tg[name] for name in CONDITIONS if name in tg}
     n_free = sum(1 for v in VARIABLES if v not in fixed)
     if objective is not None and objective != "none" and n_free == len(ordered):
-        raise InputError(f"objective={objective!r}: the specification is square (as many conditions as "
-                         "unknowns), so there is nothing left to optimize; fix one variable fewer or drop "
-                         "the objective", argument="objective")
+        raise InputError("{0}: the specification is square (as many conditions as unknowns), so there is nothing "
+                         "left to optimize; fix one variable fewer or drop the objective",
+                         Arg("objective", value=objective))
     if objective is None:
         objective = "min-control" if n_free > len(ordered) else "none"
     spec = TrimSpec(fixed=fixed, targets=ordered, objective=objective, mode=mode, flight_path=flight_path,
@@ -231,8 +232,7 @@ def _check_target(name: str, value: float, V: float) -> None:
               "eta_dot": ETA_DOT_MAX, "eta_ddot": 1e4}
     unit = CONDITION_UNITS[CONDITIONS.index(name)]
     if not (math.isfinite(value) and abs(value) <= limits[name]):
-        raise InputError(f"targets[{name!r}] = {value:g} {unit}: outside +-{limits[name]:g} {unit}",
-                         argument="targets", key=name)
+        raise InputError(f"{{0}} = {value:g} {unit}: outside +-{limits[name]:g} {unit}", Arg("targets", name))
 
 
 def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> TrimSpec:
@@ -255,8 +255,8 @@ def validate(vehicle: Vehicle, condition: FlightCondition, spec: TrimSpec) -> Tr
     for name, value in spec.fixed.items():
         lo, hi, unit = ranges[name]
         if not (math.isfinite(value) and lo <= value <= hi):
-            raise InputError(f"fix[{name!r}] = {display_value(value, unit)} is outside the trim limits "
-                             f"[{display_value(lo, unit)}, {display_value(hi, unit)}]", argument="fix", key=name)
+            raise InputError(f"{{0}} = {display_value(value, unit)} is outside the trim limits "
+                             f"[{display_value(lo, unit)}, {display_value(hi, unit)}]", Arg("fix", name))
     if spec.objective not in OBJECTIVES:
         raise InputError(f"objective {spec.objective!r}: use one of {', '.join(OBJECTIVES)}", argument="objective")
     return count(spec)
@@ -268,9 +268,11 @@ def count(spec: TrimSpec) -> TrimSpec:
     if n_cond > n_free:
         raise InputError(
             f"over-determined trim: {n_cond} conditions ({', '.join(spec.targets)}) for {n_free} free unknowns "
-            f"({', '.join(spec.free) or 'none'}); unfix a variable or release a condition (free)")
+            f"({', '.join(spec.free) or 'none'}); unfix a variable or release a condition ({{0}})", Arg("free"),
+            argument=None)
     if n_cond < n_free and spec.objective == "none":
         raise InputError(
             f"under-determined trim: {n_free} free unknowns ({', '.join(spec.free)}) for {n_cond} conditions; "
-            f"fix {n_free - n_cond} more or choose objective='min-control' or 'min-fuel'")
+            f"fix {n_free - n_cond} more or choose {{0}} or 'min-fuel'", Arg("objective", value="min-control"),
+            argument=None)
     return spec
