@@ -16,6 +16,8 @@
   * :class:`FreestreamModeError`: work for one freestream mode given to a model of the other.
 
 * :class:`PhysicsError` (a ``RuntimeError``): the model has no valid answer here, exit code 1.
+* :class:`ExecutionError` (a ``RuntimeError``): the work could not be carried out where it was
+  sent (a Dask scheduler that went away), exit code 1.
 * :class:`Interrupted` (a ``KeyboardInterrupt``): Ctrl-C during long work that saved what it had.
 """
 
@@ -176,9 +178,14 @@ class PhysicsError(RuntimeError):
         return _restore, (type(self), self.args, dict(self.__dict__))
 
 
+class ExecutionError(RuntimeError):
+    """The work could not be carried out where it was sent (a Dask scheduler went away), exit
+    code 1; the message says what was kept and how to resume."""
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during long work that saved what it had: the message says what and how to resume."""
 
 
-__all__ = ["Arg", "AtmosphereError", "CaseFileError", "FreestreamModeError", "InputError", "Interrupted",
-           "ParameterError", "PhysicsError", "UnitError", "literal"]
+__all__ = ["Arg", "AtmosphereError", "CaseFileError", "ExecutionError", "FreestreamModeError", "InputError",
+           "Interrupted", "ParameterError", "PhysicsError", "UnitError", "literal"]

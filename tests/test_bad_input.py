@@ -634,3 +634,126 @@ def test_export_refuses_a_sample_time_rk4_cannot_follow(tmp_path):
     run = invoke("export", "--output", str(tmp_path), "--mach", "8", "--altitude", "85kft", "--dt", "1000s")
     assert_one_line_failure(run, 2, "unstable above")
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------
+# 9. Faults and hostile input at the command line
+
+
+def _subprocess(*argv: str, stdout, cwd=None):
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    return subprocess.run([sys.executable, "-m", "hsv_casadi", *argv], stdout=stdout, stderr=subprocess.PIPE,
+                          text=True, env=env, cwd=cwd, timeout=300)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_full_stdout_is_one_line_with_the_reason_and_what_was_written(tmp_path):
+    out = tmp_path / "t.json"
+    with open("/dev/full", "w") as full:
+        proc = _subprocess("trim", "--mach", "8", "--altitude", "85kft", "--output", str(out), stdout=full)
+        helped = _subprocess("--help", stdout=full)
+    assert proc.returncode == 1 and len(proc.stderr.splitlines()) == 1, proc.stderr
+    assert "No space left on device" in proc.stderr and f"written to {out}" in proc.stderr
+    assert json.loads(out.read_text())["status"] == "converged"  # the result is kept, and said so
+    assert helped.returncode == 1 and len(helped.stderr.splitlines()) == 1, helped.stderr
+    assert "cannot write to stdout" in helped.stderr
+
+
+def test_a_value_with_a_line_break_is_shown_escaped_on_one_line():
+    line = assert_one_line_failure(invoke("trim", "--mach", "8", "--altitude", "85kft", "--load-factor", "inf\n"),
+                                   2, "--load-factor")
+    assert "inf\\n" in line
+
+
+def test_a_huge_range_count_is_short_and_a_bad_scheduler_is_refused_at_once(tmp_path, monkeypatch):
+    import time
+
+    monkeypatch.chdir(tmp_path)
+    line = assert_one_line_failure(invoke("sweep", "--mach", "5:12:1e-300", "--altitude", "85kft", "--output", "o.nc"),
+                                   2, "too many")
+    assert len(line) < 200, line
+    started = time.monotonic()
+    line = assert_one_line_failure(invoke("sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R",
+                                          "--output", "o.nc", "--scheduler", "tcp://localhost:99999"), 2,
+                                   "--scheduler 'tcp://localhost:99999'")
+    assert time.monotonic() - started < 3.0 and "port" in line.lower()
+    with pytest.raises(InputError, match="scheduler='tls://a:1'"):
+        hsv.sweep(mach=8.0, altitude=85e3, fix={"T0": 2000.0}, scheduler="tls://a:1", output=str(tmp_path / "p.nc"))
+    assert not list(tmp_path.iterdir())
+
+
+def test_write_errors_name_the_flag(tmp_path):
+    out = tmp_path / "z.npz"
+    assert_one_line_failure(invoke("zeros", "--output", str(out)), 2, f"--output {out}: this output has no arrays")
+    assert not out.exists()
+
+
+def test_a_scheduler_that_goes_away_says_so_and_how_to_resume(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    from distributed.client import FutureCancelledError
+
+    class Gone:
+        key = "k"
+
+        def result(self):
+            raise FutureCancelledError("k", "scheduler-connection-lost")
+
+    class Client:
+        def __init__(self, address, timeout):
+            pass
+
+        def submit(self, *args, **kwargs):
+            return Gone()
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(distributed, "Client", Client)
+    monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures))
+    out = tmp_path / "o.nc"
+    run = invoke("sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
+                 "--scheduler", "tcp://127.0.0.1:8786")
+    line = assert_one_line_failure(run, 1, "Dask scheduler tcp://127.0.0.1:8786 went away", "rerun the same command")
+    assert "nothing written" in line and not out.exists()
+
+
+def test_an_invalid_fixed_mode_point_has_nan_numbers(paper_vehicle):
+    ds = hsv.sweep(paper_vehicle, mode="fixed", mach=[8.0], altitude=[85e3], point={"alpha": [0.0, math.radians(-30)]},
+                   workers=1)
+    good, bad = (ds.isel(mach=0, altitude=0, alpha=i) for i in (0, 1))
+    assert str(good.status.values) == "valid" and str(bad.status.values) == "invalid"
+    assert np.isfinite(good.A.values).all() and np.isnan(bad.A.values).all()
+    assert np.isnan(bad.eigenvalues.values).all() and np.isnan(bad.X_alpha.values).all()
+    assert np.isfinite(bad.residual.values) and np.isfinite(bad.margin_forebody_compression.values)
+
+
+def test_directory_outputs_are_created_when_their_parent_exists(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    base = ("export", "--format", "mat", "--mach", "8", "--altitude", "85kft")
+    run = invoke(*base, "--output", "new/")
+    assert run.code == 0, run.err
+    assert (tmp_path / "new" / "manifest.json").is_file()
+    again = assert_one_line_failure(invoke(*base, "--output", "new"), 2, "manifest.json", "--force")
+    assert "new" in again
+    assert invoke(*base, "--output", "new", "--force").code == 0
+    (tmp_path / "file").write_text("x")
+    assert_one_line_failure(invoke(*base, "--output", "file"), 2, "not a directory")
+    assert_one_line_failure(invoke(*base, "--output", "missing/new"), 2, "no such directory")
+    assert invoke("export", "--mach", "5", "--altitude", "110000ft", "--output", "none").code == 1  # no trim
+    assert_one_line_failure(invoke(*base, "--dt", "1000s", "--output", "none"), 2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "new"]  # a failure leaves no directory
+    assert not [p for p in (tmp_path / "new").iterdir() if p.name.startswith(".")]
+    usage = " ".join(invoke("export", "--help").out.split("\n\n")[0].split())
+    assert "--output DIR" in usage and "[--output DIR]" not in usage
+
+
+def test_report_into_a_new_directory_as_the_readme_shows(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    monkeypatch.chdir(tmp_path)
+    run = invoke("report", "--output", "out/")
+    assert run.code == 0, run.err
+    assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "modes_paper.png").is_file()
+    assert_one_line_failure(invoke("report", "--output", "out/"), 2, "report.md", "--force")

@@ -147,7 +147,7 @@ def test_cli_export(cli, tmp_path):
 
 def test_cli_export_refusals(cli, tmp_path):
     assert_one_line_failure(cli("export", "--mach", "8", "--altitude", "85000ft", "--output",
-                                str(tmp_path / "missing")), 2, "no such directory")
+                                str(tmp_path / "missing" / "out")), 2, "no such directory")
     assert_one_line_failure(cli("export", "--mach", "8", "--altitude", "85000ft"), 2, "--output")
     assert_one_line_failure(cli("export", "--mach", "8", "--altitude", "85000ft", "--dt", "2deg",
                                 "--output", str(tmp_path)), 2, "--dt")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -23,7 +24,7 @@ from hsv_casadi.cli.export import add_export_command
 from hsv_casadi.cli.options import cli_message
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
-from hsv_casadi.errors import InputError, Interrupted, PhysicsError
+from hsv_casadi.errors import ExecutionError, InputError, Interrupted, PhysicsError
 from hsv_casadi.output.atomic import check_target
 from hsv_casadi.output.report import SUFFIXES
 from hsv_casadi.version import __version__
@@ -52,7 +53,22 @@ class _Parser(argparse.ArgumentParser):
         self.register("action", "store", _StoreOnce)
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see --help)\n")
+
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        # ``--mach=--`` is the value "--" (argparse drops a "--" it takes for the end of the options)
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            value = self._get_value(action, "--")
+            self._check_value(action, value)
+            return value
+        return super()._get_values(action, arg_strings)
+
+    def _print_message(self, message: str, file: Any = None) -> None:
+        # argparse ignores a failed write (``--help > /dev/full`` exited 0): _main reports it
+        if message:
+            stream = file or sys.stderr
+            stream.write(message)
+            stream.flush()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -106,8 +122,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+        _say(f"{PROG}: interrupted")
         return 130
+
+
+def one_line(text: object) -> str:
+    """A message as one line: a line break or other control character (in a value the user gave)
+    is shown escaped, as ``repr`` would."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
+def _say(line: str) -> None:
+    print(one_line(line), file=sys.stderr)
+
+
+def _quiet_stdout() -> None:
+    """After a failed write to stdout: point its descriptor at /dev/null, so that the flush at
+    exit cannot print a second error."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a file (captured output)
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, fd)
+    os.close(null)
+
+
+def _written(args: argparse.Namespace) -> str | None:
+    """The file or directory a successful command has written, if any."""
+    for name in ("output", "sweep_output", "plot_output", "directory"):
+        value = getattr(args, name, None)
+        if value is not None:
+            return str(value)
+    return None
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -117,6 +164,10 @@ def _main(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(_join_negative_values(argv, _value_options(parser)))
     except SystemExit as exc:
         return int(exc.code or 0)
+    except OSError as exc:  # --help or --version on a stdout that takes nothing (a full device)
+        _quiet_stdout()
+        _say(f"{PROG}: cannot write to stdout ({exc.strerror or exc})")
+        return 1
     prefix = f"{PROG} {args.command}"
     held_back = io.StringIO()
     try:
@@ -129,24 +180,33 @@ def _main(argv: Sequence[str] | None) -> int:
             report, code = args.handler(args)
         text = report.render("table" if writes_directory else args.format)
         if args.output is not None and code == 0 and not writes_directory:
-            report.write(args.output)  # atomic; a refused path fails before anything is printed
+            report.write(args.output, what="--output")  # atomic; the result is kept if stdout fails below
         try:
             sys.stdout.write(text.rstrip("\n") + "\n")
             sys.stdout.flush()
         except OSError as exc:
-            print(f"{prefix}: cannot write the output to stdout ({exc.strerror})", file=sys.stderr)
+            _quiet_stdout()
+            reason = f"cannot write to stdout ({exc.strerror or exc})"
+            if code and report.error:
+                _say(f"{prefix}: no answer: {report.error}; and {reason}")
+                return code
+            written = _written(args) if code == 0 else None
+            _say(f"{prefix}: {reason}" + (f"; the result was written to {written}" if written else ""))
             return 1
         if code and report.error:
-            print(f"{prefix}: no answer: {report.error}", file=sys.stderr)
+            _say(f"{prefix}: no answer: {report.error}")
         return code
     except PhysicsError as exc:
-        print(f"{prefix}: no answer: {exc}", file=sys.stderr)
+        _say(f"{prefix}: no answer: {exc}")
+        return 1
+    except ExecutionError as exc:
+        _say(f"{prefix}: {exc}")
         return 1
     except INPUT_ERRORS as exc:
-        print(f"{prefix}: error: {cli_message(exc)}", file=sys.stderr)
+        _say(f"{prefix}: error: {cli_message(exc)}")
         return 2
     except KeyboardInterrupt as exc:
-        print(f"{prefix}: {exc}" if isinstance(exc, Interrupted) else f"{prefix}: interrupted", file=sys.stderr)
+        _say(f"{prefix}: {exc}" if isinstance(exc, Interrupted) else f"{prefix}: interrupted")
         return 130
 
 

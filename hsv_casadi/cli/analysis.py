@@ -28,7 +28,17 @@ from hsv_casadi.analysis.sensitivity import (
 )
 from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, Zero, Zeros, transmission_zeros
 from hsv_casadi.cli.conditions import add_condition_options, flight_condition, trim_spec
-from hsv_casadi.cli.options import add_case_option, add_output_options, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.options import (
+    add_case_option,
+    add_force_option,
+    add_output_options,
+    check_output_directory,
+    load_vehicle,
+    output_directory,
+    parse_mach,
+    parse_number,
+    readable,
+)
 from hsv_casadi.cli.plotting import add_plot_option, check_plot, save_modes_plot, save_zeros_plot
 from hsv_casadi.cli.reports import condition_json, derivatives_report, modes_report, point_json
 from hsv_casadi.derivatives import stability_derivatives
@@ -313,6 +323,10 @@ def cmd_zeros(args: argparse.Namespace) -> tuple[Report, int]:
 
 # --- sensitivity ----------------------------------------------------------------------------
 
+#: The largest force scale factor taken: far beyond any uncertainty, short of overflowing the model.
+MAX_SCALE = 100.0
+
+
 def parse_scales(texts: list[str]) -> dict[str, float]:
     out: dict[str, float] = {}
     for text in texts:
@@ -326,6 +340,8 @@ def parse_scales(texts: list[str]) -> dict[str, float]:
         factor = parse_number(f"--scale {name}", value)
         if not factor > 0.0:
             raise InputError(f"--scale {name}={value}: a scale factor must be positive")
+        if factor > MAX_SCALE:
+            raise InputError(f"--scale {name}={value}: at most {MAX_SCALE:g} (a factor on the {name} forces)")
         out[name] = factor
     return out
 
@@ -380,13 +396,14 @@ def cmd_sensitivity(args: argparse.Namespace) -> tuple[Report, int]:
 def cmd_report(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.plots.report import write_report  # the plot extra (see cli.plotting)
 
-    directory = Path(args.directory)
-    if not directory.is_dir():
-        raise InputError(f"--output {directory}: not an existing directory (hsv_casadi does not create directories)")
+    create = check_output_directory(args.directory, "report.md", args.force)  # refused before any work
     sweep = None if args.sweep is None else Path(args.sweep)
+    if args.sweep is not None:
+        readable(args.sweep, "--sweep")
     if sweep is not None and not sweep.is_file():
         raise InputError(f"--sweep {sweep}: no such file")
-    result = write_report(directory, case=args.case, sweep=sweep)
+    with output_directory(args.directory, create) as directory:
+        result = write_report(directory, case=args.case, sweep=sweep)
     lines = [f"Reproduction report written to {result.page}", *(f"  {p}" for p in result.files)]
     return Report("\n".join(lines), {"page": str(result.page), "files": [str(p) for p in result.files],
                                      "summary": result.summary}), 0
@@ -443,12 +460,14 @@ def add_analysis_commands(sub: Any) -> None:
     s.set_defaults(handler=cmd_sensitivity)
 
     r = sub.add_parser("report", help="one-page Markdown reproduction report with PNG figures",
-                       description="Write report.md and its PNGs into an existing directory: Table 5 against the "
-                       "paper, the modes against Fig. 6, the zeros, the force sensitivities beside the paper's "
-                       "claims, and a trimmable-envelope map if --sweep gives a sweep file.")
+                       description="Write report.md and its PNGs into a directory (created if its parent "
+                       "exists): Table 5 against the paper, the modes against Fig. 6, the zeros, the force "
+                       "sensitivities beside the paper's claims, and a trimmable-envelope map if --sweep gives a "
+                       "sweep file.")
     add_case_option(r)
     r.add_argument("--output", dest="directory", required=True, metavar="DIR",
-                   help="existing directory to write report.md and the figures into")
+                   help="directory to write report.md and the figures into (created if its parent exists)")
+    add_force_option(r, "report.md")
     r.add_argument("--sweep", default=None, metavar="FILE.nc",
                    help="a sweep file (hsv-casadi sweep: status over mach and altitude) for the envelope map")
     r.add_argument("--format", choices=("table", "json"), default="table", help="what to print on stdout")

@@ -1,8 +1,9 @@
 """The ``export`` command: trim, then write the model for MPC code outside Python.
 
 ``hsv-casadi export --format casadi|c|acados|mat [trim options] [--dt 0.02s] --output DIR``
-(:mod:`hsv_casadi.mpc.export`). ``--format`` here names what is written into DIR, which must
-exist; stdout lists the files written. No trim, no files (exit 1); a ``--dt`` the RK4 step
+(:mod:`hsv_casadi.mpc.export`). ``--format`` here names what is written into DIR, created when
+its parent exists (one that already holds an export needs ``--force``); stdout lists the files
+written. No trim, no files (exit 1); a ``--dt`` the RK4 step
 cannot take at the trim is refused by the library's check (``mpc.discretize.check_sample_time``).
 """
 
@@ -12,7 +13,7 @@ import argparse
 from typing import Any
 
 from hsv_casadi.cli.conditions import add_condition_options, solve_trim
-from hsv_casadi.cli.options import add_case_option
+from hsv_casadi.cli.options import add_case_option, add_force_option, check_output_directory, output_directory
 from hsv_casadi.errors import InputError
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.units import parse_quantity
@@ -20,11 +21,9 @@ from hsv_casadi.units import parse_quantity
 
 def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.cli.reports import trim_report
-    from hsv_casadi.mpc.export import check_directory, export
+    from hsv_casadi.mpc.export import export
 
-    if args.output is None:
-        raise InputError("--output DIR is required: the directory to write into")
-    check_directory(args.output)  # refused before any work
+    create = check_output_directory(args.output, "manifest.json", args.force)  # refused before any work
     dt = parse_quantity(args.dt, "time", "s", what="--dt")
     if not dt > 0.0:
         raise InputError(f"--dt {args.dt}: the sample time must be > 0 s")
@@ -33,7 +32,8 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
         report = trim_report(vehicle, tp, None)
         report.error = f"no trim to export about: {tp.reason}"
         return report, 1
-    out = export(model, tp, args.output, args.format, dt=dt)
+    with output_directory(args.output, create) as directory:
+        out = export(model, tp, directory, args.format, dt=dt)
     rows = [[name, str((out.directory / name).stat().st_size)] for name in out.files]
     table = (f"exported ({args.format}) at Mach {tp.mach:g}, h = {tp.x[0]:.0f} ft, dt = {dt:g} s, "
              f"case {out.manifest['case']} (hash {out.manifest['case_hash']}), CasADi {out.manifest['casadi_version']}"
@@ -52,5 +52,7 @@ def add_export_command(sub: Any) -> None:
     e.add_argument("--format", choices=("casadi", "c", "acados", "mat"), default="casadi",
                    help="what to write (default: casadi)")
     e.add_argument("--dt", default="0.02s", help="sample time of the discrete model (bare number: s), default 0.02s")
-    e.add_argument("--output", metavar="DIR", default=None, help="existing directory to write into (required)")
+    e.add_argument("--output", metavar="DIR", required=True,
+                   help="directory to write into (created if its parent exists)")
+    add_force_option(e, "manifest.json")
     e.set_defaults(handler=_cmd_export, output_is_directory=True)

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
-from collections.abc import Sequence
+import os
+import shutil
+from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 from hsv_casadi.case_file import DEFAULT_CASE, load_case
 from hsv_casadi.errors import Arg, InputError
 from hsv_casadi.flight import check_mach
+from hsv_casadi.output.atomic import NAME_MAX
 from hsv_casadi.parameters import Vehicle
 
 #: The library's arguments (the Python parameter an error names) as the CLI's flags; a mapping
@@ -72,4 +77,73 @@ def add_output_options(p: argparse.ArgumentParser, formats: Sequence[str] = ("ta
 
 
 def load_vehicle(case: str | None) -> Vehicle:
+    if case is not None:
+        readable(case, "--case")
     return load_case(DEFAULT_CASE if case is None else case)
+
+
+def readable(path: str, what: str) -> None:
+    """Refuse a file name the system cannot even look up (too long, a loop of links): one line
+    naming ``what``, instead of the OSError of the first look-up; a missing file is the reader's
+    to report."""
+    too_long = next((part for part in Path(path).parts if len(part.encode()) > NAME_MAX), None)
+    if too_long is not None:
+        raise InputError(f"{what}: a name in the path is {len(too_long.encode())} bytes long; at most {NAME_MAX}")
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise InputError(f"{what} {path}: {exc.strerror or exc}") from None
+
+
+def add_force_option(p: argparse.ArgumentParser, marker: str) -> None:
+    p.add_argument("--force", action="store_true",
+                   help=f"write into a directory that already holds {marker} (its files are replaced)")
+
+
+def check_output_directory(path: str, marker: str, force: bool) -> bool:
+    """Refuse (exit 2), before any work, an ``--output DIR`` the command cannot write into: a
+    missing parent, a file in the way, or (without ``force``) a directory that already holds
+    what the command writes (``marker``: its ``report.md``, ``manifest.json``). True when the
+    directory is still to be created (by :func:`output_directory`)."""
+    if not str(path).strip():
+        raise InputError("--output: empty path")
+    readable(path, "--output")
+    d = Path(path)
+    try:
+        if d.exists() or d.is_symlink():
+            if not d.is_dir():
+                raise InputError(f"--output {d}: not a directory (a file is in the way)")
+            if not os.access(d, os.W_OK | os.X_OK):
+                raise InputError(f"--output {d}: the directory is not writable")
+            if (d / marker).exists() and not force:
+                raise InputError(f"--output {d}: already holds {marker}; give --force to replace its files, "
+                                 "or another directory")
+            return False
+        parent = d.parent
+        if not parent.is_dir():
+            raise InputError(f"--output {d}: no such directory {parent} to create it in")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise InputError(f"--output {d}: cannot create it: the directory {parent} is not writable")
+    except OSError as exc:
+        raise InputError(f"--output {d}: {exc.strerror or exc}") from None
+    return True
+
+
+@contextlib.contextmanager
+def output_directory(path: str, create: bool) -> Iterator[Path]:
+    """The output directory, created first when ``create``; removed again, with what was written
+    into it, if the work inside fails or is interrupted (a failure leaves no directory behind)."""
+    d = Path(path)
+    if create:
+        try:
+            d.mkdir()
+        except OSError as exc:
+            raise InputError(f"--output {d}: cannot create the directory ({exc.strerror or exc})") from None
+    try:
+        yield d
+    except BaseException:
+        if create:
+            shutil.rmtree(d, ignore_errors=True)
+        raise

@@ -17,10 +17,10 @@ from typing import Any, NoReturn
 import numpy as np
 
 from hsv_casadi.case_file import DEFAULT_CASE
-from hsv_casadi.cli.options import POINT_FLAGS, add_case_option, load_vehicle
-from hsv_casadi.errors import InputError, Interrupted
+from hsv_casadi.cli.options import POINT_FLAGS, add_case_option, load_vehicle, readable
+from hsv_casadi.errors import ExecutionError, InputError, Interrupted
 from hsv_casadi.output import Report, format_table
-from hsv_casadi.sweep import dataset, make_spec, runner
+from hsv_casadi.sweep import check_scheduler, dataset, make_spec, runner
 from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
 from hsv_casadi.sweep.store import CheckpointStore
 from hsv_casadi.trim import TrimStatus
@@ -78,6 +78,7 @@ def _spec(args: argparse.Namespace) -> SweepSpec:
 
 def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     spec = _spec(args)
+    scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.sweep_output).suffix.lower())
     dataset.check_output(args.sweep_output)
     if args.workers is not None and args.workers < 1:
@@ -89,12 +90,16 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     results: dict[int, dict[str, np.ndarray]] = {}
     with runner.one_interrupt():  # a second Ctrl-C cannot cut the partial file short
         try:
-            results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
+            results = runner.run(spec, workers=args.workers, scheduler=scheduler, store=store,
                                  progress=progress, notice=lambda line: print(
                                      f"hsv-casadi sweep: {line}", file=user_stderr, flush=True))
         except KeyboardInterrupt:
             progress.close()
             _write_partial(spec, store, args.sweep_output)
+        except ExecutionError as exc:
+            progress.close()
+            raise ExecutionError(f"{exc}; nothing written; rerun the same command to resume (finished chunks "
+                                 f"are kept in {store.directory})") from None
     progress.close()
     ds = dataset.build(spec, runner.merge(spec, results))
     dataset.write(ds, args.sweep_output)
@@ -145,6 +150,7 @@ def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoRe
 def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.plots.envelope import plot_envelope  # the plot extra (see cli.plotting)
 
+    readable(args.input, "sweep file")
     path = plot_envelope(args.input, args.what, args.plot_output)
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
 

@@ -35,17 +35,22 @@ def check_target(path: str | os.PathLike[str], what: str = "output path") -> Pat
     p = Path(text)
     if str(text).endswith(("/", os.sep)):
         raise InputError(f"{what} {text}: ends with a path separator, so it names a directory; give a file name")
-    if p.is_dir():
-        raise InputError(f"{what} {p}: is a directory; give a file name")
+    long = next((part for part in p.parts if len(part.encode()) > NAME_MAX), None)
+    if long is not None:
+        raise InputError(f"{what}: {'the file name' if long == p.name else 'a directory name'} is "
+                         f"{len(long.encode())} bytes long; at most {NAME_MAX}")
     parent = p.parent
-    if not parent.is_dir():
-        raise InputError(f"{what} {p}: the directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"{what} {p}: the directory {parent} is not writable")
-    if p.exists() and not p.is_file():
-        raise InputError(f"{what} {p}: not a regular file")
-    if len(p.name.encode()) > NAME_MAX:
-        raise InputError(f"{what}: the file name is {len(p.name.encode())} bytes long; at most {NAME_MAX}")
+    try:  # the checks themselves can fail (a path longer than the system takes, a loop of links)
+        if p.is_dir():
+            raise InputError(f"{what} {p}: is a directory; give a file name")
+        if not parent.is_dir():
+            raise InputError(f"{what} {p}: the directory {parent} does not exist")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise InputError(f"{what} {p}: the directory {parent} is not writable")
+        if p.exists() and not p.is_file():
+            raise InputError(f"{what} {p}: not a regular file")
+    except OSError as exc:
+        raise InputError(f"{what} {p}: {exc.strerror or exc}") from None
     try:  # the access check passes for root everywhere: try a temporary file beside the target
         fd, probe = tempfile.mkstemp(prefix=temp_prefix(p), suffix=".probe", dir=parent)
     except OSError as exc:

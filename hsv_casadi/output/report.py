@@ -54,21 +54,22 @@ class Report:
             return self.csv_text()
         return self.table
 
-    def check_path(self, path: str | Path) -> Path:
-        """Refuse (InputError) a path this report cannot be written to, before any work."""
-        p = check_target(path)
+    def check_path(self, path: str | Path, what: str = "output path") -> Path:
+        """Refuse (InputError) a path this report cannot be written to, before any work; the
+        message starts with ``what`` (the CLI: ``--output``)."""
+        p = check_target(path, what)
         suffix = p.suffix.lower()
         if suffix not in SUFFIXES:
-            raise InputError(f"output path {p}: unknown suffix {p.suffix!r}; use one of {', '.join(SUFFIXES)}")
+            raise InputError(f"{what} {p}: unknown suffix {p.suffix!r}; use one of {', '.join(SUFFIXES)}")
         if suffix in (".npz", ".mat") and not self.arrays:
-            raise InputError(f"output path {p}: this output has no arrays for {suffix}; use .json or .csv")
+            raise InputError(f"{what} {p}: this output has no arrays for {suffix}; use .json or .csv")
         if suffix == ".csv" and not self.csv_rows:
-            raise InputError(f"output path {p}: this output has no CSV form; use .json")
+            raise InputError(f"{what} {p}: this output has no CSV form; use .json")
         return p
 
-    def write(self, path: str | Path) -> Path:
-        """Write the report atomically, its format from the suffix."""
-        p = self.check_path(path)
+    def write(self, path: str | Path, what: str = "output path") -> Path:
+        """Write the report atomically, its format from the suffix (errors start with ``what``)."""
+        p = self.check_path(path, what)
         suffix = p.suffix.lower()
 
         def dump(tmp: Path) -> None:
@@ -86,7 +87,7 @@ class Report:
                 savemat(tmp, {k: (v.astype(object) if v.dtype.kind == "U" and v.ndim else v)
                               for k, v in ((k, np.asarray(v)) for k, v in self.arrays.items())})
 
-        return write_atomic(p, dump)
+        return write_atomic(p, dump, what)
 
 
 def jsonable(obj: Any) -> Any:

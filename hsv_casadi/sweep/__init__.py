@@ -14,6 +14,7 @@ the failures, report),
 
 from __future__ import annotations
 
+import urllib.parse
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hsv_casadi.case_file import load_case
-from hsv_casadi.errors import Arg, InputError, literal
+from hsv_casadi.errors import Arg, ExecutionError, InputError, literal
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.sweep import dataset, runner
 from hsv_casadi.sweep.grid import SweepSpec
@@ -73,15 +74,46 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
                      {k: _values(v, Arg("point", k)) for k, v in (point or {}).items()}, chunk, diagnosis)
 
 
+def check_scheduler(address: str) -> str:
+    """A Dask scheduler address the sweep can use, refused (bad input) at once otherwise:
+    ``tcp://HOST:PORT`` or ``HOST:PORT`` with the port in 1-65535. ``tls://`` needs security
+    settings the sweep does not take, and an ``inproc://`` scheduler lives in another process."""
+    name = Arg("scheduler", value=address, shown=repr(address))
+    form = "give the Dask scheduler's address as tcp://HOST:PORT"
+    if not isinstance(address, str):
+        raise InputError(f"{{0}}: not a string; {form}", name)
+    scheme, sep, rest = address.strip().partition("://")
+    if not sep:
+        scheme, rest = "tcp", address.strip()
+    if scheme != "tcp":
+        raise InputError(f"{{0}}: the sweep connects over tcp only; {form}", name)
+    try:
+        parts = urllib.parse.urlsplit(f"tcp://{rest}")
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise InputError(f"{{0}}: not an address ({literal(str(exc))}); {form}", name) from None
+    if not host or port is None or port == 0 or parts.path or parts.query or parts.fragment:
+        raise InputError(f"{{0}}: {form}", name)
+    return f"tcp://{rest}"
+
+
 def run_spec(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
              output: str | None = None, progress: Callable[[int], None] | None = None) -> xr.Dataset:
     """Run a specification; with ``output`` checkpoint beside it, resume, and write it atomically."""
     store = None
+    if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
     dataset.require_extra(Path(output).suffix.lower() if output is not None else "")
     if output is not None:
         dataset.check_output(output)
         store = CheckpointStore.beside(output, spec)
-    results = runner.run(spec, workers=workers, scheduler=scheduler, store=store, progress=progress)
+    try:
+        results = runner.run(spec, workers=workers, scheduler=scheduler, store=store, progress=progress)
+    except ExecutionError as exc:
+        if store is None:
+            raise
+        raise ExecutionError(f"{exc}; the finished chunks are kept in {store.directory}: run the same sweep "
+                             "again to resume") from None
     ds = dataset.build(spec, runner.merge(spec, results))
     if output is not None and store is not None:
         dataset.write(ds, output)
@@ -117,4 +149,4 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
     return run_spec(spec, workers=workers, scheduler=scheduler, output=output)
 
 
-__all__ = ["make_spec", "run_spec", "sweep"]
+__all__ = ["check_scheduler", "make_spec", "run_spec", "sweep"]

@@ -77,6 +77,9 @@ def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> d
     reasons = np.array([", ".join(n for n, v in zip(names, row, strict=True) if v) for row in violated],
                        dtype=object)
     valid = ~violated.any(axis=1)
+    for key, v in out.items():  # an invalid point is a failed one: NaN numbers but its residual and margins
+        if key != "residual" and not key.startswith("margin_") and v.dtype.kind in "fc":
+            out[key] = np.where(valid.reshape((-1,) + (1,) * (v.ndim - 1)), v, np.nan)
     out["status"] = np.where(valid, "valid", "invalid").astype(object)
     out["reason"] = np.where(valid, "inside every validity limit",
                              np.array(["outside the validity limits: " + r for r in reasons], dtype=object))

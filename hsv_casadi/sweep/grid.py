@@ -85,9 +85,10 @@ def parse_range(text: str, dimension: str | None, unit: str, *, what: str) -> tu
             raise InputError(f"{what} {text!r}: the step must be positive")
         if stop < start:
             raise InputError(f"{what} {text!r}: stop is below start")
-        n = math.floor((stop - start) / step + 1e-9) + 1
+        steps = (stop - start) / step  # inf for a step too small to count
+        n = math.floor(steps + 1e-9) + 1 if steps < MAX_POINTS else MAX_POINTS + 1
         if n > MAX_POINTS:
-            raise InputError(f"{what} {text!r}: {n} values is too many")
+            raise InputError(f"{what} {text!r}: {steps + 1:.3g} values is too many (at most {MAX_POINTS})")
         values = tuple(float(start + i * step) for i in range(n))
     else:
         values = tuple(_value(p, dimension, unit, what) for p in text.split(","))

@@ -37,7 +37,7 @@ from typing import TextIO
 import numpy as np
 
 import hsv_casadi.codegen as codegen
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import ExecutionError, InputError
 from hsv_casadi.sweep.chunk import solve_chunk
 from hsv_casadi.sweep.grid import SweepSpec
 from hsv_casadi.sweep.store import CheckpointStore, DamagedChunk
@@ -159,9 +159,11 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
         from distributed import Client, as_completed
     except ImportError:
         raise InputError("--scheduler needs Dask: pip install 'hsv-casadi[distributed]'") from None
+    from distributed.client import FutureCancelledError
+
     try:
         client = Client(scheduler, timeout=10)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
         futures = [client.submit(_solve_chunk, codegen.enabled(), spec, a, b, pure=False,
@@ -170,6 +172,9 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
         start_of = {f.key: a for f, (a, _b) in zip(futures, chunks, strict=True)}
         for fut in as_completed(futures):
             yield start_of[fut.key], fut.result()
+    except (FutureCancelledError, OSError) as exc:  # the scheduler (or its connection) went away
+        raise ExecutionError(f"the Dask scheduler {scheduler} went away during the sweep "
+                             f"({type(exc).__name__})") from None
     finally:
         client.close()
 
