@@ -105,7 +105,14 @@ def test_every_command_under_hostile_flags(fuzz_dir, data):
     ["sensitivity", "--scale", "aero=1e308"],
     ["trim", "--mach", "8", "--altitude", "85kft\n90kft"],
     *[["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", "o.nc", "--scheduler", s]
-      for s in ["", "garbage", "tcp://:", "tcp://[::1", "inproc://x", "tls://a:8786", "tcp://localhost:99999"]],
+      for s in ["", "garbage", "tcp://:", "tcp://[::1", "inproc://x", "tls://a:8786", "tcp://localhost:99999",
+                "tcp://localhost:0", "tcp://localhost", "tcp://a:1/path", "tcp://a:1\n"]],
+    ["export", "--mach", "8", "--altitude", "85kft", "--output", "d" * 300],
+    ["export", "--mach", "8", "--altitude", "85kft", "--output", "no/such/parent"],
+    ["report", "--output", "r" * 300 + "/x"],
+    ["report", "--output", "o.nc/x"],
+    ["trim", "--mach", "8", "--altitude", "85kft", "--load-factor", "inf\n"],
+    ["sweep", "--mach", "5:12:1e-320", "--altitude", "85kft", "--output", "o.nc", "--mode", "fixed"],
 ])
 def test_known_hostile_invocations_are_one_line(tmp_path, monkeypatch, argv):
     monkeypatch.chdir(tmp_path)
