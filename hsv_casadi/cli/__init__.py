@@ -5,6 +5,10 @@ It parses, calls what a user would import, prints, and returns exit codes
 2 bad input (one-line message). Never a traceback for either; a computation with no
 answer writes no file; Ctrl-C prints one line. What CasADi or IPOPT print or warn (on
 stdout or stderr) while the command runs is held back (it is not the user's output).
+Every message is one line (a line break in a value is shown escaped), and an input error's
+arguments are spelled as flags (:func:`hsv_casadi.cli.options.cli_message`). The ``--output``
+file is written before stdout: a stdout that cannot be written (a full device) exits 1 with
+one line giving the reason and what was written.
 """
 
 from __future__ import annotations
