@@ -17,16 +17,16 @@ from typing import Any, NoReturn
 import numpy as np
 
 from hsv_casadi.case_file import DEFAULT_CASE
-from hsv_casadi.cli.conditions import cli_wording
-from hsv_casadi.cli.options import add_case_option, load_vehicle
-from hsv_casadi.errors import InputError, Interrupted
+from hsv_casadi.cli.options import POINT_FLAGS, add_case_option, load_vehicle, readable
+from hsv_casadi.errors import ExecutionError, InputError, Interrupted
 from hsv_casadi.output import Report, format_table
-from hsv_casadi.sweep import dataset, make_spec, runner
+from hsv_casadi.sweep import check_scheduler, dataset, make_spec, runner
 from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
 from hsv_casadi.sweep.store import CheckpointStore
 from hsv_casadi.trim import TrimStatus
 
-_POINT_FLAGS = {"alpha": "alpha", "delta": "delta", "ad": "A_D", "t0": "T0", "eta": "eta"}
+#: --ad -> A_D: the dest of each operating-point flag (``point_ad``) and the entry it sets
+_POINT_DESTS = {flag[2:]: name for name, flag in POINT_FLAGS.items()}
 
 
 def _spec(args: argparse.Namespace) -> SweepSpec:
@@ -66,21 +66,19 @@ def _spec(args: argparse.Namespace) -> SweepSpec:
         raise InputError(f"{' and '.join('--fix ' + n for n in fix)} given, but a level trim has one degree of "
                          "freedom (five unknowns, four force conditions); fix one of them")
     point: dict[str, tuple[float, ...]] = {}
-    for flag, name in _POINT_FLAGS.items():
-        text = getattr(args, f"point_{flag}")
+    for dest, name in _POINT_DESTS.items():
+        text = getattr(args, f"point_{dest}")
         if text is not None:
             dim, unit = POINT_AXES[name]
-            point[name] = parse_range(text, dim, unit, what=f"--{flag}")
-    try:
-        return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
-                         flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
-                         point=point, chunk=args.chunk, diagnosis=args.diagnosis)
-    except InputError as exc:
-        raise InputError(cli_wording(str(exc))) from None
+            point[name] = parse_range(text, dim, unit, what=POINT_FLAGS[name])
+    return make_spec(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
+                     flight_path=gamma, params=params, fix=fix, objective=args.objective, mode=args.mode,
+                     point=point, chunk=args.chunk, diagnosis=args.diagnosis)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     spec = _spec(args)
+    scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.sweep_output).suffix.lower())
     dataset.check_output(args.sweep_output)
     if args.workers is not None and args.workers < 1:
@@ -92,12 +90,16 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     results: dict[int, dict[str, np.ndarray]] = {}
     with runner.one_interrupt():  # a second Ctrl-C cannot cut the partial file short
         try:
-            results = runner.run(spec, workers=args.workers, scheduler=args.scheduler, store=store,
+            results = runner.run(spec, workers=args.workers, scheduler=scheduler, store=store,
                                  progress=progress, notice=lambda line: print(
                                      f"hsv-casadi sweep: {line}", file=user_stderr, flush=True))
         except KeyboardInterrupt:
             progress.close()
             _write_partial(spec, store, args.sweep_output)
+        except ExecutionError as exc:
+            progress.close()
+            raise ExecutionError(f"{exc}; nothing written; rerun the same command to resume (finished chunks "
+                                 f"are kept in {store.directory})") from None
     progress.close()
     ds = dataset.build(spec, runner.merge(spec, results))
     dataset.write(ds, args.sweep_output)
@@ -148,6 +150,7 @@ def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoRe
 def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.plots.envelope import plot_envelope  # the plot extra (see cli.plotting)
 
+    readable(args.input, "sweep file")
     path = plot_envelope(args.input, args.what, args.plot_output)
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
 
