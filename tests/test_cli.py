@@ -147,7 +147,7 @@ def test_derivatives_table_has_all_rows_and_units(cli):
 @pytest.mark.parametrize("name", ["X_M", "Z_alpha", "M_alpha", "M_q", "Q_eta", "X_AD", "M_T0", "Q_delta"])
 def test_derivatives_table_values_match_table5(cli, name):
     _unit, values = parse_derivative_table(cli("derivatives").out)[name]
-    for column, value in zip((*PARTS, "total"), values):
+    for column, value in zip((*PARTS, "total"), values, strict=True):
         assert_matches_table5(name, column, value)  # printed to 6 significant digits
 
 

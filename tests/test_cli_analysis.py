@@ -49,7 +49,7 @@ def test_modes_json_at_the_trim_matches_the_api(modes_trim_json, paper_vehicle):
     cls = classify_modes(paper_coordinates(hsv.linearize(model, tp), paper_vehicle.elastic.dtau1))
     rows = modes_trim_json["classified_modes"]
     assert [r["kind"] for r in rows] == [m.kind for m in cls.modes]
-    for r, m in zip(rows, cls.modes):
+    for r, m in zip(rows, cls.modes, strict=True):
         assert r["frequency_rad_per_s"] == pytest.approx(m.frequency, rel=1e-9)
     assert modes_trim_json["trim"]["flight_condition"]["altitude_ft"] == pytest.approx(85_000.0)
 

@@ -374,7 +374,7 @@ def test_trim_csv_and_array_outputs(cli, tmp_path):
     assert run.code == 0
     rows = list(csv.reader(io.StringIO(run.out)))
     assert len(rows) == 2 and rows[0][0] == "status" and rows[1][0] == "converged"
-    record = dict(zip(*rows))
+    record = dict(zip(*rows, strict=True))
     assert float(record["residual_norm"]) <= 1e-9 and "margin_combustor_unchoked_nd" in record
     path = tmp_path / "trim.npz"
     assert cli("trim", *BASE, "--output", str(path)).code == 0

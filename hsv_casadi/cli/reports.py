@@ -105,7 +105,7 @@ def modes_report(vehicle: Vehicle, point: EvaluationPoint, lin: LinearModel, mod
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]
     vec_body = []
-    for j, (name, unit) in enumerate(zip(lin.state_names, units)):  # no modes: no rows (not strict)
+    for j, (name, unit) in enumerate(zip(lin.state_names, units, strict=False)):  # no modes: no units, no rows
         row = [f"{name} [{unit}]"]
         for m in modes:
             v = m.eigenvector[j]
