@@ -22,6 +22,7 @@ from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import (
     AtmosphereError,
     CaseFileError,
+    ExecutionError,
     FreestreamModeError,
     InputError,
     ParameterError,
@@ -56,6 +57,7 @@ __all__ = [
     "Controls",
     "Derivatives",
     "EvaluationPoint",
+    "ExecutionError",
     "FlightCondition",
     "Freestream",
     "FreestreamMode",
