@@ -247,11 +247,12 @@ _LENGTH_SUFFIX = st.sampled_from(["ft", "m", "km", "in"])
 
 
 @settings(max_examples=50, deadline=None)
-@given(length=st.floats(min_value=1e-30, max_value=1e30, allow_nan=False, allow_infinity=False),
-       unit=_LENGTH_SUFFIX)
-def test_any_positive_length_in_any_unit_converts_like_units(tmp_path_factory: pytest.TempPathFactory,
-                                                             length: float, unit: str) -> None:
-    """The paper's section scaled to ``length`` (in ``unit``), every length key in ``unit``."""
+@given(length_ft=st.floats(min_value=1.001, max_value=1999.0), unit=_LENGTH_SUFFIX)  # off the ends: round-off
+def test_any_plausible_length_in_any_unit_converts_like_units(tmp_path_factory: pytest.TempPathFactory,
+                                                              length_ft: float, unit: str) -> None:
+    """The paper's section scaled to any length of the plausible range (1 - 2,000 ft), written in
+    ``unit``, every length key in ``unit``."""
+    length = units.from_internal(length_ft, unit, "length")
     document = shipped()
     geometry = document["geometry"]
     for key in ("height_ft", "forebody_horizontal_length_ft", "afterbody_horizontal_length_ft"):
@@ -416,7 +417,21 @@ def test_source_needs_a_citation_and_strings(tmp_path: Path) -> None:
 
 def test_negative_length(tmp_path: Path) -> None:
     assert mutated_error(tmp_path, "geometry", "length_ft", -150.0).endswith(
-        ": geometry.length_ft = -150.0: -150 ft is outside the allowed range (0, inf) ft")
+        ": geometry.length_ft = -150.0: -150 ft is outside the allowed range [1, 2000] ft")
+
+
+@pytest.mark.parametrize(("table", "key", "value", "words"), [
+    ("geometry", "length_ft", 3000.0, "geometry.length_ft = 3000.0: 3000 ft is outside the allowed range [1, 2000] ft"),
+    ("geometry", "control_surface_z_ft", 1e300, "geometry.control_surface_z_ft = 1e+300"),
+    ("mass", "mass_slug_per_ft", 5e-324, "mass.mass_slug_per_ft = 5e-324"),
+    ("elastic", "frequency_rad_per_s", 1e300, "elastic.frequency_rad_per_s = 1e+300"),
+    ("engine", "nozzle_area_ratio", 1e300, "engine.nozzle_area_ratio = 1e+300"),
+])
+def test_implausible_values_are_refused_naming_the_key(tmp_path: Path, table: str, key: str, value: float,
+                                                       words: str) -> None:
+    """Outside the plausible ranges (docs/conventions.md, "Case files"): the values that used to
+    overflow the graph or make a matrix singular."""
+    assert words in mutated_error(tmp_path, table, key, value)
 
 
 def test_gamma_not_above_one(tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ system library), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per poi
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import importlib.util
 import io
@@ -208,6 +209,18 @@ def _entry_unit(ds: xr.Dataset, base: str, name: str) -> str:
     return str(ds[base].attrs.get("units", ""))
 
 
+def _local_write_lock() -> contextlib.AbstractContextManager[object]:
+    """xarray takes its write lock from Dask's current scheduler: with a ``distributed`` client
+    alive in the process (a sweep on a cluster, or one whose scheduler went away) that is a lock
+    on the cluster, and writing a local file then needs the cluster. Writing here is local: Dask's
+    synchronous scheduler for the write (nothing to do without Dask)."""
+    if importlib.util.find_spec("dask") is None:
+        return contextlib.nullcontext()
+    import dask  # the distributed extra
+
+    return dask.config.set(scheduler="synchronous")
+
+
 def write(ds: xr.Dataset, path: str | Path) -> Path:
     """Write the Dataset atomically; the format follows the suffix."""
     p = check_output(str(path))
@@ -218,7 +231,8 @@ def write(ds: xr.Dataset, path: str | Path) -> Path:
             # built in memory and written by Python: h5py writing straight to a full disk crashes
             # the interpreter (SIGSEGV) instead of raising, and leaves its temporary file behind
             buffer = io.BytesIO()
-            ds.to_netcdf(buffer, engine="h5netcdf")
+            with _local_write_lock():
+                ds.to_netcdf(buffer, engine="h5netcdf")
             with open(tmp, "wb") as fh:
                 fh.write(buffer.getbuffer())
         elif suffix == ".csv":
