@@ -32,6 +32,7 @@ from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
+from hsv_casadi.schedule import schedule
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import (
@@ -90,6 +91,7 @@ __all__ = [
     "paper_point_family",
     "paper_state_space",
     "require_converged",
+    "schedule",
     "stability_derivatives",
     "steady_spec",
     "sweep",

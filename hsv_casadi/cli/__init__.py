@@ -20,6 +20,7 @@ from typing import Any, NoReturn
 
 from hsv_casadi.cli.analysis import add_analysis_commands
 from hsv_casadi.cli.export import add_export_command
+from hsv_casadi.cli.schedule import add_schedule_command
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
 from hsv_casadi.errors import InputError, PhysicsError
@@ -63,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_analysis_commands(sub)
     add_trim_commands(sub)
     add_sweep_commands(sub)
+    add_schedule_command(sub)
     add_export_command(sub)
     return parser
 

@@ -1,0 +1,131 @@
+"""The ``schedule`` command (docs/schedule.md): trims and Jacobians over Mach x altitude or Mach x
+dynamic pressure, written as a schedule (NetCDF) that ``hsv_casadi.schedule.Schedule.load`` reads.
+
+Exit 0 when the schedule is written (however many nodes failed to trim: they are masked), 1
+when no node trims (nothing written), 2 for bad input (one line, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from hsv_casadi.case_file import DEFAULT_CASE
+from hsv_casadi.cli.conditions import cli_wording
+from hsv_casadi.cli.options import add_case_option, load_vehicle
+from hsv_casadi.errors import InputError
+from hsv_casadi.output import Report, format_table
+from hsv_casadi.schedule import METHODS, schedule
+from hsv_casadi.sweep import runner
+from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.units import parse_quantity
+
+#: The API's argument names as the command's flags (for messages).
+_FLAGS = {"mach": "--mach", "altitude": "--altitude", "dynamic_pressure": "--dynamic-pressure",
+          "method": "--method", "output": "--output", "flight_path": "--flight-path", "params": "--param",
+          "fix": "--fix", "objective": "--objective"}
+
+
+def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]) -> dict[str, float]:
+    """``NAME=VALUE`` options, one value each, with units (bad input names the flag)."""
+    out: dict[str, float] = {}
+    for text in texts:
+        name, _, value = (t.strip() for t in text.partition("="))
+        if name not in known or not value:
+            raise InputError(f"{flag} {text!r}: expected NAME=VALUE with NAME one of {', '.join(known)}")
+        if name in out:
+            raise InputError(f"{flag} {name} given twice; give it once")
+        dim, unit = known[name]
+        values = parse_range(value, dim, unit, what=f"{flag} {name}")
+        if len(values) != 1:
+            raise InputError(f"{flag} {name}={value}: a schedule takes one value (it is a grid over Mach and "
+                             "altitude or dynamic pressure)")
+        out[name] = values[0]
+    return out
+
+
+def _cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
+    vehicle = load_vehicle(args.case)
+    mach = parse_range(args.mach, None, "-", what="--mach")
+    altitude = dynamic_pressure = None
+    if args.dynamic_pressure is not None:
+        dynamic_pressure = parse_range(args.dynamic_pressure, "pressure", "psf", what="--dynamic-pressure")
+    else:
+        altitude = parse_range(args.altitude, "length", "ft", what="--altitude")
+    flight_path = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
+    params = _pairs(args.param, "--param", {**{k: (None, "-") for k in P_PARAMETERS},
+                                            **{k: (v[1], v[2]) for k, v in VEHICLE_PARAMETERS.items()}})
+    fix = _pairs(args.fix, "--fix", POINT_AXES)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: at least 1")
+    second = len(dynamic_pressure) if dynamic_pressure is not None else len(altitude or ())
+    progress = runner.LogProgress(len(mach) * second, stream=getattr(args, "user_stderr", sys.stderr))
+    try:
+        result = schedule(vehicle if args.case is not None else DEFAULT_CASE, mach=mach, altitude=altitude,
+                          dynamic_pressure=dynamic_pressure, method=args.method, flight_path=flight_path,
+                          params=params, fix=fix, objective=args.objective, diagnosis=args.diagnosis,
+                          workers=args.workers, output=args.schedule_output, progress=progress)
+    except InputError as exc:
+        message, name = str(exc), exc.argument
+        if name in _FLAGS and message.startswith(name):
+            message = _FLAGS[name] + message[len(name):]
+        raise InputError(cli_wording(message), argument=name) from None
+    finally:
+        progress.close()
+    n1, n2 = result.shape
+    trimmed = int(result.mask.sum())
+    over = " x ".join(result.variables)
+    rows = [[name, f"{nodes[0]:g}", f"{nodes[-1]:g}", len(nodes), unit]
+            for name, nodes, unit in zip(result.variables, result.grid, result.units(), strict=True)]
+    table = "\n".join([
+        f"schedule of {result.data.attrs.get('case', DEFAULT_CASE)} over {over}: {n1} x {n2} nodes, "
+        f"{trimmed} trimmed (the cells around the other {n1 * n2 - trimmed} are masked), {result.method} "
+        "interpolation",
+        f"written to {args.schedule_output}",
+        "",
+        format_table(["variable", "from", "to", "nodes", "unit"], rows),
+    ])
+    payload = {"variables": list(result.variables), "shape": [n1, n2], "trimmed": trimmed,
+               "method": result.method, "output": str(args.schedule_output),
+               "grid": {name: [float(v) for v in nodes] for name, nodes in zip(result.variables, result.grid,
+                                                                                strict=True)}}
+    return Report(table, payload), 0
+
+
+def add_schedule_command(sub: Any) -> None:
+    s = sub.add_parser("schedule", help="trims and A, B over Mach x altitude or dynamic pressure, interpolated "
+                       "(a scheduled model, .nc)",
+                       description="Build a scheduled model: a trim sweep over Mach x altitude or Mach x dynamic "
+                       "pressure, then CasADi interpolants of the trim, A, B and the margins over it (docs/"
+                       "schedule.md). Ranges are start:stop:step (stop included) or comma lists, each value with "
+                       "an optional unit. Nodes that do not trim are masked.")
+    add_case_option(s)
+    s.add_argument("--mach", default="5:12:0.25", help="Mach range (default 5:12:0.25)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--altitude", default="60kft:110kft:2kft",
+                   help="altitude range (bare number: ft; default 60kft:110kft:2kft)")
+    g.add_argument("--dynamic-pressure", default=None,
+                   help="dynamic-pressure range q = rho V^2/2 (bare number: psf), e.g. 1000psf:2000psf:100psf; "
+                   "the altitude of each node from the US 1976 atmosphere")
+    s.add_argument("--method", choices=METHODS, default="linear",
+                   help="interpolation: linear (default; local, exact masking) or bspline (cubic, smooth)")
+    s.add_argument("--flight-path", default="0deg", help="flight-path angle of every trim (bare number: deg)")
+    s.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parameter for every trim: " + ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
+                   + ", e.g. k_aero=0.9")
+    s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="trim square with one of alpha, delta, A_D, T0, eta fixed, e.g. T0=2000R; default: the "
+                   "--objective")
+    s.add_argument("--objective", choices=OBJECTIVES, default=None,
+                   help="what chooses the trim when nothing is fixed: min-control (default) or min-fuel")
+    s.add_argument("--diagnosis", choices=("full", "quick"), default="full",
+                   help="full (default): every untrimmed node with hsv.trim's status and reason; quick: without")
+    s.add_argument("--output", dest="schedule_output", required=True, metavar="PATH",
+                   help="the schedule: .nc (NetCDF4)")
+    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
+    s.set_defaults(handler=_cmd_schedule, output=None)
+
+
+__all__ = ["add_schedule_command"]
