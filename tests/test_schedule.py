@@ -276,6 +276,7 @@ def test_bad_input_is_refused_before_any_trim(kwargs, argument, words):
 @pytest.mark.parametrize(("args", "words"), [
     (["--mach", "8"], ("--mach", "at least 2")),
     (["--mach", "8:7:0.5"], ("--mach", "stop is below start")),
+    (["--mach", "7,8", "--altitude", "5:12:1e-320"], ("--altitude", "too small")),
     (["--mach", "7,8", "--altitude", "80kft,85kft", "--dynamic-pressure", "1000psf,1500psf"], ("not allowed",)),
     (["--mach", "7,8", "--dynamic-pressure", "1000psf,99999psf"], ("is not reached",)),
     (["--mach", "7,8", "--altitude", "80kft,85kft", "--method", "cubic"], ("--method",)),

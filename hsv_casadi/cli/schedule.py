@@ -27,6 +27,14 @@ _FLAGS = {"mach": "--mach", "altitude": "--altitude", "dynamic_pressure": "--dyn
           "fix": "--fix", "objective": "--objective"}
 
 
+def _range(text: str, dimension: str | None, unit: str, what: str) -> tuple[float, ...]:
+    """:func:`~hsv_casadi.sweep.grid.parse_range`, with a step so small that the count overflows refused."""
+    try:
+        return parse_range(text, dimension, unit, what=what)
+    except OverflowError:
+        raise InputError(f"{what} {text!r}: the step is too small (too many values)") from None
+
+
 def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]) -> dict[str, float]:
     """``NAME=VALUE`` options, one value each, with units (bad input names the flag)."""
     out: dict[str, float] = {}
@@ -37,7 +45,7 @@ def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]
         if name in out:
             raise InputError(f"{flag} {name} given twice; give it once")
         dim, unit = known[name]
-        values = parse_range(value, dim, unit, what=f"{flag} {name}")
+        values = _range(value, dim, unit, f"{flag} {name}")
         if len(values) != 1:
             raise InputError(f"{flag} {name}={value}: a schedule takes one value (it is a grid over Mach and "
                              "altitude or dynamic pressure)")
@@ -47,12 +55,12 @@ def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]
 
 def _cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
     vehicle = load_vehicle(args.case)
-    mach = parse_range(args.mach, None, "-", what="--mach")
+    mach = _range(args.mach, None, "-", "--mach")
     altitude = dynamic_pressure = None
     if args.dynamic_pressure is not None:
-        dynamic_pressure = parse_range(args.dynamic_pressure, "pressure", "psf", what="--dynamic-pressure")
+        dynamic_pressure = _range(args.dynamic_pressure, "pressure", "psf", "--dynamic-pressure")
     else:
-        altitude = parse_range(args.altitude, "length", "ft", what="--altitude")
+        altitude = _range(args.altitude, "length", "ft", "--altitude")
     flight_path = parse_quantity(args.flight_path, "angle", "deg", what="--flight-path")
     params = _pairs(args.param, "--param", {**{k: (None, "-") for k in P_PARAMETERS},
                                             **{k: (v[1], v[2]) for k, v in VEHICLE_PARAMETERS.items()}})
