@@ -9,6 +9,8 @@ for the cubic B-spline), is swept once per module.
 from __future__ import annotations
 
 import math
+import shutil
+import subprocess
 
 import casadi as ca
 import numpy as np
@@ -309,3 +311,43 @@ def test_cli_writes_a_schedule_that_loads(tmp_path):
     assert loaded.variables == ("mach", "altitude") and loaded.shape == (2, 2)
     assert math.isclose(loaded.at(7.75, 85_000.0).x[0], 85_000.0)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sched.nc"]
+
+
+@pytest.mark.parametrize("fmt", ["casadi", "c", "mat"])
+def test_export_writes_the_function_or_its_table(linear, tmp_path, fmt):
+    import json
+
+    from scipy.io import loadmat
+
+    paths = linear.export(tmp_path, fmt)
+    names = sorted(p.name for p in paths)
+    assert sorted(p.name for p in tmp_path.iterdir()) == names  # nothing else left behind
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["variables"] == ["mach", "altitude"] and manifest["method"] == "linear"
+    assert [o["name"] for o in manifest["function"]["outputs"]] == list(OUTPUTS)
+    s = [8.3, 86_100.0]
+    if fmt == "casadi":
+        loaded = ca.Function.load(str(tmp_path / "schedule.casadi"))
+        np.testing.assert_array_equal(np.asarray(loaded(s)[2].full()), np.asarray(linear.function(s)[2].full()))
+    elif fmt == "c":
+        assert names == ["Makefile", "hsv_schedule.c", "hsv_schedule.h", "manifest.json"]
+        assert "schedule" in (tmp_path / "hsv_schedule.h").read_text()
+        if shutil.which("gcc") and shutil.which("make"):  # CI has both (docs/conventions.md)
+            subprocess.run(["make", "-s", "-C", str(tmp_path)], check=True, capture_output=True)
+            compiled = ca.external("schedule", str(tmp_path / "libhsv_schedule.so"))
+            for a, b in zip(compiled(s), linear.function(s), strict=True):
+                np.testing.assert_allclose(np.asarray(a.full()), np.asarray(b.full()), rtol=1e-14, atol=0.0)
+    else:
+        data = loadmat(tmp_path / "schedule.mat")
+        assert data["A"].shape == (5, 5, 7, 7)
+        np.testing.assert_array_equal(data["mach"].ravel(), MACH)
+        np.testing.assert_allclose(data["A"][2, 2], linear.at(8.0, 85_000.0).A, rtol=1e-12)
+
+
+def test_export_refuses_a_missing_directory_or_format(linear, tmp_path):
+    with pytest.raises(InputError, match="no such directory"):
+        linear.export(tmp_path / "missing")
+    with pytest.raises(InputError, match="use one of casadi, c, mat") as info:
+        linear.export(tmp_path, "acados")
+    assert info.value.argument == "fmt"
+    assert not list(tmp_path.iterdir())

@@ -23,6 +23,7 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.frozen import FrozenDict, frozen_array
 from hsv_casadi.model.vehicle import CONTROLS, STATES
 from hsv_casadi.schedule import table as tables
+from hsv_casadi.schedule.export import export_schedule
 from hsv_casadi.schedule.interpolation import METHODS, build_function
 from hsv_casadi.schedule.variables import UNITS, check_variables, schedule_variable
 from hsv_casadi.sweep import dataset as sweep_dataset
@@ -154,6 +155,11 @@ class Schedule:
             raise InputError(f"{p}: not a schedule (no schedule_variables attribute)", argument="path")
         variables = check_variables(tuple(t.strip() for t in text.split(",")))
         return cls.from_dataset(ds, variables, str(ds.attrs.get("schedule_method", "linear")))
+
+    def export(self, directory: str | os.PathLike[str], fmt: str = "casadi") -> list[Path]:
+        """Write the Function as ``.casadi``, generated C or a ``.mat`` table into an existing
+        directory (:func:`~hsv_casadi.schedule.export.export_schedule`); the paths written."""
+        return export_schedule(self, directory, fmt)
 
     def units(self) -> tuple[str, str]:
         """The internal unit of each scheduling variable."""
