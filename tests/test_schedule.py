@@ -351,3 +351,15 @@ def test_export_refuses_a_missing_directory_or_format(linear, tmp_path):
         linear.export(tmp_path, "acados")
     assert info.value.argument == "fmt"
     assert not list(tmp_path.iterdir())
+
+
+def test_a_real_untrimmable_node_is_masked():
+    """At Mach 5-5.5 the combustor chokes above about 90 kft (docs/sweep.md): those cells are masked."""
+    sched = schedule(mach=(5.0, 5.5), altitude=(70_000.0, 80_000.0, 100_000.0), workers=1)
+    assert sched.mask.tolist() == [[True, True, False], [True, True, False]]
+    assert float(sched.function([5.25, 75_000.0])[5]) == 1.0
+    assert float(sched.function([5.25, 90_000.0])[5]) == 0.0
+    with pytest.raises(InputError, match=r"h = 100,000 ft is combustor-choked \(") as info:
+        sched.at(5.25, 90_000.0)
+    assert info.value.argument == "mach"
+    sched.at(5.25, 80_000.0)  # the edge of the trimmed cells is still valid

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -80,8 +81,6 @@ def schedule(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Itera
     if np.size(flight_path) != 1:
         raise InputError("flight_path: a schedule takes one value", argument="flight_path")
     if output is not None:
-        from pathlib import Path
-
         if Path(output).suffix.lower() != ".nc":
             raise InputError(f"--output {output}: a schedule is saved as NetCDF (.nc)", argument="output")
         sweep_dataset.require_extra(".nc")
