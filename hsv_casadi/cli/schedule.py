@@ -84,12 +84,14 @@ def _cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
     n1, n2 = result.shape
     trimmed = int(result.mask.sum())
     over = " x ".join(result.variables)
-    rows = [[name, f"{nodes[0]:g}", f"{nodes[-1]:g}", len(nodes), unit]
+    rows = [[name, f"{nodes[0]:g}", f"{nodes[-1]:g}", len(nodes), "-" if unit == "1" else unit]
             for name, nodes, unit in zip(result.variables, result.grid, result.units(), strict=True)]
+    masked = n1 * n2 - trimmed
+    trimmed_text = f"all {trimmed} trimmed" if not masked else \
+        f"{trimmed} trimmed (the cells around the other {masked} are masked)"
     table = "\n".join([
         f"schedule of {result.data.attrs.get('case', DEFAULT_CASE)} over {over}: {n1} x {n2} nodes, "
-        f"{trimmed} trimmed (the cells around the other {n1 * n2 - trimmed} are masked), {result.method} "
-        "interpolation",
+        f"{trimmed_text}, {result.method} interpolation",
         f"written to {args.schedule_output}",
         "",
         format_table(["variable", "from", "to", "nodes", "unit"], rows),

@@ -120,6 +120,7 @@ def _dynamic_pressure_sweeps(case: str | Vehicle, machs: tuple[float, ...], pres
     description = json.loads(str(out.attrs["spec"]))
     description.update(mach=list(machs), dynamic_pressure_psf=list(pressures))
     description.pop("altitude_ft", None)
+    out.attrs.pop("spec_key", None)  # the key of one Mach's sweep, not of this grid
     out.attrs.update(spec=json.dumps(description, sort_keys=True), points=int(len(machs) * len(pressures)),
                      converged=int(np.sum(np.asarray(out["status"].values, dtype=str) == "converged")))
     return out

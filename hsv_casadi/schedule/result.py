@@ -120,7 +120,8 @@ class Schedule:
         corners = []
         for v, nodes in zip(s, self.grid, strict=True):
             j = int(np.clip(np.searchsorted(nodes, v, side="right") - 1, 0, len(nodes) - 2))
-            corners.append([j, j + 1] if not math.isclose(v, nodes[j]) else [j])
+            on = [k for k in (j, j + 1) if math.isclose(v, nodes[k], rel_tol=1e-12)]  # on a grid line
+            corners.append(on or [j, j + 1])
         bad = [(i, j) for i in corners[0] for j in corners[1] if not self.mask[i, j]]
         i, j = bad[0] if bad else (corners[0][0], corners[1][0])
         node = self.data.isel({self.variables[0]: i, self.variables[1]: j})
