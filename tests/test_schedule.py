@@ -363,3 +363,13 @@ def test_a_real_untrimmable_node_is_masked():
         sched.at(5.25, 90_000.0)
     assert info.value.argument == "mach"
     sched.at(5.25, 80_000.0)  # the edge of the trimmed cells is still valid
+
+
+def test_only_a_trim_sweep_over_the_two_variables_makes_a_schedule(linear):
+    with pytest.raises(InputError, match="is over k_aero, mach, altitude") as info:
+        Schedule.from_dataset(linear.data.expand_dims(k_aero=[0.9, 1.0]), linear.variables)
+    assert info.value.argument == "ds"
+    with pytest.raises(InputError, match="lacks alpha"):
+        Schedule.from_dataset(linear.data.drop_vars("alpha"), linear.variables)
+    with pytest.raises(InputError, match="is over mach, altitude"):
+        Schedule.from_dataset(linear.data, ("mach", "dynamic_pressure"))

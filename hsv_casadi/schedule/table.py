@@ -18,7 +18,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 
 from hsv_casadi.atmosphere import us1976
-from hsv_casadi.errors import PhysicsError
+from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.trim.status import TrimStatus
 
 if TYPE_CHECKING:
@@ -63,6 +63,12 @@ def altitude_grid(ds: xr.Dataset, second: str) -> np.ndarray:
 def from_dataset(ds: xr.Dataset, second: str) -> Table:
     """The table of a trim sweep's Dataset over (mach, ``second``); PhysicsError when no node trimmed."""
     dims = ("mach", second)
+    needed = ("status", "reason", "alpha", "theta", "eta", "delta", "A_D", "T0", "A", "B")
+    missing = [n for n in needed if n not in ds.variables]
+    if missing or "status" not in ds or set(ds["status"].dims) != set(dims):
+        shown = f"lacks {', '.join(missing)}" if missing else f"is over {', '.join(map(str, ds['status'].dims))}"
+        raise InputError(f"the Dataset {shown}: a schedule is built from a trim sweep over {' x '.join(dims)} "
+                         "(mode='trim', one value of every other axis)", argument="ds")
     grid = (np.asarray(ds["mach"].values, dtype=float), np.asarray(ds[second].values, dtype=float))
     mask = np.asarray(ds["status"].transpose(*dims).values, dtype=str) == TrimStatus.CONVERGED
     if not mask.any():
