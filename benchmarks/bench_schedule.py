@@ -8,8 +8,9 @@ B-spline):
   interpolants), and of that the interpolants alone (``Schedule.from_dataset`` on the sweep's
   Dataset); one evaluation of ``schedule.function``;
 * **interpolation error** at cell centres (midway between the grid's nodes in both
-  variables), at every centre whose four nodes trimmed (``valid`` = 1) for the two coarser
-  grids and at 120 random such centres for the finest: the interpolated trim (alpha, delta [deg],
+  variables), at every centre whose four nodes trimmed for the two coarser grids and at 120
+  random such centres for the finest, each method where its ``valid`` is 1 (the B-spline also
+  masks the cells next to an untrimmed node): the interpolated trim (alpha, delta [deg],
   A_D, T0 [R], eta, body speed u [ft/s]), margins and A, B against the exact ``hsv.trim`` and
   ``hsv.linearize`` there. A, B are compared scaled by ``model.variable_scales``
   (diag(1/s_x) [A B] diag(s_x, s_u), as bench_linearize), as the largest entry error over the
@@ -120,13 +121,17 @@ def run(repeat: int | None) -> dict[str, Any]:
                            f"{1e6 * t_eval['bspline']:.0f} us"])
         entry = {"spacing": {"mach": dm, "altitude_ft": dh}, "nodes": n_nodes, "trimmed": int(sched.mask.sum()),
                  "build_s": t_build, "interpolants_s": t_interp, "evaluation_s": t_eval,
-                 "centres": len(good), "exact_failed": failed, "errors": {}}
-        for method, s in by_method.items():
-            err = _errors(s, model, exact, good)
+                 "centres": {}, "exact_failed": failed, "errors": {}}
+        spline_cells = [c for c in good if float(by_method["bspline"].function(list(c))[5]) == 1.0]
+        runs = [("linear", by_method["linear"], good), ("bspline", by_method["bspline"], spline_cells),
+                ("linear, B-spline's cells", by_method["linear"], spline_cells)]
+        for method, s, mine in runs:  # the B-spline masks more cells: both compared on its cells too
+            err = _errors(s, model, exact, mine)
             entry["errors"][method] = err
             ratio = {k: previous[method][k]["median"] / err[k]["median"]
                      if method in previous and err[k]["median"] > 0 else float("nan") for k in err}
-            rows.append([label, method, len(good),
+            entry["centres"][method] = len(mine)
+            rows.append([label, method, len(mine),
                          *(f"{err[k]['median']:.2g} / {err[k]['max']:.2g}" for k in (*TRIM, "margins", "AB")),
                          f"{ratio['alpha']:.2g}", f"{ratio['AB']:.2g}"])
             worst_rows.append([label, method, *(f"M {err[k]['where'][0]:g}, {err[k]['where'][1]:,.0f} ft"

@@ -163,9 +163,8 @@ def _with_untrimmed_node(ds, i: int, j: int):
     return ds
 
 
-@pytest.mark.parametrize("method", ["linear", "bspline"])
-def test_untrimmed_nodes_mask_their_cells(linear, method):
-    masked = Schedule.from_dataset(_with_untrimmed_node(linear.data, 2, 2), linear.variables, method)
+def test_untrimmed_nodes_mask_their_cells(linear):
+    masked = Schedule.from_dataset(_with_untrimmed_node(linear.data, 2, 2), linear.variables)
     assert not masked.mask[2, 2] and masked.mask.sum() == 24
     # the four cells around node (8, 85,000 ft) and their edges through it are masked ...
     for s in ((7.75, 83_750.0), (8.25, 83_750.0), (7.75, 86_250.0), (8.25, 86_250.0), (8.0, 85_000.0),
@@ -180,8 +179,22 @@ def test_untrimmed_nodes_mask_their_cells(linear, method):
         out = masked.function(list(s))
         assert float(out[5]) == 1.0, s
         assert all(np.all(np.isfinite(np.asarray(o.full()))) for o in out)
-    if method == "linear":  # local: a cell away from the failed node is unchanged
-        np.testing.assert_array_equal(masked.at(7.25, 81_250.0).A, linear.at(7.25, 81_250.0).A)
+    # local: a cell away from the failed node is unchanged
+    np.testing.assert_array_equal(masked.at(7.25, 81_250.0).A, linear.at(7.25, 81_250.0).A)
+
+
+def test_bspline_masks_the_cells_next_to_an_untrimmed_node(linear):
+    masked = Schedule.from_dataset(_with_untrimmed_node(linear.data, 0, 0), linear.variables, "bspline")
+    # the cell of node (7, 80,000 ft) and the cells whose nodes are next to it
+    for s in ((7.25, 81_250.0), (7.75, 83_750.0), (7.25, 83_750.0), (7.75, 81_250.0)):
+        assert float(masked.function(list(s))[5]) == 0.0, s
+        with pytest.raises(InputError, match=r"M = 7, h = 80,000 ft \(in or next to the cell: a B-spline masks "
+                           r"both\) is combustor-choked"):
+            masked.at(*s)
+    # two nodes away in either variable the cells are valid
+    for s in ((8.25, 86_250.0), (7.25, 86_250.0), (8.25, 81_250.0), (8.75, 88_750.0)):
+        assert float(masked.function(list(s))[5]) == 1.0, s
+        masked.at(*s)
 
 
 def test_a_grid_where_nothing_trims_has_no_schedule(linear):

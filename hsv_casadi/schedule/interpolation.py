@@ -2,22 +2,24 @@
 
 ``schedule(s[2]) -> (x_trim[7], u_trim[3], A[7x7], B[7x3], margins[m], valid)``: one
 ``casadi.interpolant`` over every node's vector (x*, u*, A, B column-major, margins), and a
-linear interpolant of the mask of trimmed nodes. ``valid`` is 1 where s lies in the grid and
-every node of its cell trimmed (the mask's linear interpolant is 1 there and below 1 in any
-cell that touches an untrimmed node), else 0.
+linear interpolant of the mask of usable nodes (:func:`valid_nodes`). ``valid`` is 1 where s
+lies in the grid and every node of its cell is usable (the mask's linear interpolant is 1 there
+and below 1 in any cell that touches an unusable node), else 0.
 
 Methods: ``linear`` (the default) interpolates each cell from its four nodes: exact at the
 nodes, no overshoot (a margin never crosses zero between two nodes where it holds), and a
 cell's values depend only on its own nodes, so masking is exact; its derivatives are
 piecewise constant. ``bspline`` (cubic, CasADi's) is smooth with continuous derivatives but
 global: every value depends on the data of nearby cells, the filled values of untrimmed nodes
-included. docs/schedule.md gives the measured errors of both against exact trims.
+included, so it masks one more ring of nodes around each untrimmed one. docs/schedule.md gives
+the measured errors of both against exact trims.
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+from scipy.ndimage import binary_erosion
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.schedule.table import N_U, N_X, Table
@@ -42,6 +44,16 @@ def check_method(method: str, grid: tuple[np.ndarray, np.ndarray],
     return method
 
 
+def valid_nodes(mask: np.ndarray, method: str) -> np.ndarray:
+    """The nodes a cell may use: the trimmed ones (linear); for the B-spline only those whose
+    neighbours (one node in every direction, diagonals included) trimmed too, so that a cell
+    next to an untrimmed node is masked as well (docs/schedule.md §3: the spline's values there
+    depend on the filled values of that node)."""
+    if method == "linear":
+        return np.asarray(mask, dtype=bool)
+    return binary_erosion(mask, structure=np.ones((3, 3), dtype=bool), border_value=1)
+
+
 def _flat(values: np.ndarray) -> np.ndarray:
     """(n1, n2, k) node vectors in CasADi's order: the output index fastest, then the first axis."""
     return np.ascontiguousarray(values.transpose(2, 0, 1)).ravel(order="F")
@@ -53,7 +65,8 @@ def build_function(table: Table, method: str = "linear", name: str = "schedule")
     grid = [np.asarray(g, dtype=float) for g in table.grid]
     vectors = table.node_vectors()
     values = ca.interpolant(f"{name}_values", method, grid, _flat(vectors))
-    cells = ca.interpolant(f"{name}_cells", "linear", grid, _flat(table.mask.astype(float)[:, :, None]))
+    usable = valid_nodes(table.mask, method).astype(float)
+    cells = ca.interpolant(f"{name}_cells", "linear", grid, _flat(usable[:, :, None]))
     s = ca.MX.sym("s", 2)
     v = values(s)
     m = table.margins.shape[2]
@@ -69,4 +82,4 @@ def build_function(table: Table, method: str = "linear", name: str = "schedule")
                                    ca.reshape(parts[3], N_X, N_U), parts[4], valid], ["s"], list(OUTPUTS))
 
 
-__all__ = ["METHODS", "OUTPUTS", "build_function", "check_method"]
+__all__ = ["METHODS", "OUTPUTS", "build_function", "check_method", "valid_nodes"]

@@ -122,12 +122,17 @@ class Schedule:
             j = int(np.clip(np.searchsorted(nodes, v, side="right") - 1, 0, len(nodes) - 2))
             on = [k for k in (j, j + 1) if math.isclose(v, nodes[k], rel_tol=1e-12)]  # on a grid line
             corners.append(on or [j, j + 1])
+        spline = self.method != "linear"
+        if spline:  # a B-spline cell is masked by an untrimmed node next to one of its nodes too
+            corners = [sorted({min(max(k + d, 0), len(g) - 1) for k in c for d in (-1, 0, 1)})
+                       for c, g in zip(corners, self.grid, strict=True)]
         bad = [(i, j) for i in corners[0] for j in corners[1] if not self.mask[i, j]]
         i, j = bad[0] if bad else (corners[0][0], corners[1][0])
         node = self.data.isel({self.variables[0]: i, self.variables[1]: j})
         where = ", ".join(_show(n, float(g[k])) for n, g, k in zip(self.variables, self.grid, (i, j), strict=True))
+        note = " (in or next to the cell: a B-spline masks both)" if spline else ""
         return (f"{_show(self.variables[0], s[0])}, {_show(self.variables[1], s[1])} is in an untrimmable cell "
-                f"of the schedule: the node {where} is {node['status'].item()} ({node['reason'].item()})")
+                f"of the schedule: the node {where}{note} is {node['status'].item()} ({node['reason'].item()})")
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the schedule as NetCDF (``.nc``), atomically; :meth:`load` reads it back."""
