@@ -16,9 +16,9 @@ B-spline):
   (diag(1/s_x) [A B] diag(s_x, s_u), as bench_linearize), as the largest entry error over the
   largest entry of the exact scaled [A B]. Centres where the exact trim fails are counted.
 
-Ratios: the error of each spacing over the next finer one (about 4 for a second-order method
-where the model is smooth). Nothing is asserted; docs/schedule.md gives the figures and the
-default chosen from them.
+Ratios: the median error of each spacing over the next finer one's (about 4 for a
+second-order method where the model is smooth). Nothing is asserted; docs/schedule.md gives the
+figures and the default chosen from them.
 """
 
 from __future__ import annotations
