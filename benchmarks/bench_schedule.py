@@ -10,7 +10,8 @@ B-spline):
 * **interpolation error** at cell centres (midway between the grid's nodes in both
   variables), at every centre whose four nodes trimmed for the two coarser grids and at 120
   random such centres for the finest, each method where its ``valid`` is 1 (the B-spline also
-  masks the cells next to an untrimmed node): the interpolated trim (alpha, delta [deg],
+  masks the cells next to an untrimmed node, so linear is also measured on the B-spline's
+  cells): the interpolated trim (alpha, delta [deg],
   A_D, T0 [R], eta, body speed u [ft/s]), margins and A, B against the exact ``hsv.trim`` and
   ``hsv.linearize`` there. A, B are compared scaled by ``model.variable_scales``
   (diag(1/s_x) [A B] diag(s_x, s_u), as bench_linearize), as the largest entry error over the
