@@ -29,6 +29,7 @@ BASE = {
     "linearize": ["--mach", "8", "--altitude", "85kft"],
     "sweep": ["--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--workers", "1"],
     "export": ["--format", "casadi", "--mach", "8", "--altitude", "85kft", "--dt", "0.02s"],
+    "schedule": ["--mach", "7,8", "--altitude", "80kft,85kft"],
 }
 #: values no command should take as good input (or should take without a traceback)
 HOSTILE = ["--", "", " ", "\n", "8\n9", "nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "1e400", "-1", "0",
@@ -72,10 +73,10 @@ def hostile_argv(draw, tmp: Path) -> tuple[list[str], list[Path]]:
             argv += [f"{flag}={value}"]
         else:
             argv += [flag, value, flag, value]
-    out = tmp / {"sweep": "out.nc", "export": "outdir"}.get(command, "out.json")
+    out = tmp / {"sweep": "out.nc", "schedule": "sched.nc", "export": "outdir"}.get(command, "out.json")
     if out.exists():
         out.unlink() if out.is_file() else None
-    if command in ("sweep", "export") or draw(st.booleans()):
+    if command in ("sweep", "schedule", "export") or draw(st.booleans()):
         argv += ["--output", str(out)]
     return argv, [out]
 

@@ -27,6 +27,7 @@ from hsv_casadi.cli.analysis import add_analysis_commands
 from hsv_casadi.cli.cache import add_cache_command
 from hsv_casadi.cli.export import add_export_command
 from hsv_casadi.cli.options import cli_message
+from hsv_casadi.cli.schedule import add_schedule_command
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
 from hsv_casadi.errors import ExecutionError, InputError, Interrupted, PhysicsError
@@ -85,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_analysis_commands(sub)
     add_trim_commands(sub)
     add_sweep_commands(sub)
+    add_schedule_command(sub)
     add_export_command(sub)
     add_cache_command(sub)
     return parser
