@@ -118,7 +118,7 @@ def _write_casadi(tmp: Path, fns: dict[str, ca.Function]) -> list[str]:
     return names
 
 
-MAKEFILE = """# Builds lib{name}.so from the CasADi-generated {name}.c (hsv_casadi export --format c).
+MAKEFILE = """# Builds lib{name}.so from the CasADi-generated {name}.c ({what}).
 CC ?= gcc
 CFLAGS ?= -O2 -fPIC -fno-math-errno
 
@@ -132,12 +132,18 @@ clean:
 """
 
 
+def makefile(name: str, what: str) -> str:
+    """The Makefile beside exported C: builds ``lib<name>.so`` from ``<name>.c``; ``what`` says
+    in its first line where the C came from."""
+    return MAKEFILE.format(name=name, what=what)
+
+
 def _write_c(tmp: Path, fns: dict[str, ca.Function]) -> list[str]:
     gen = ca.CodeGenerator(f"{C_NAME}.c", {"with_header": True, "mex": False})
     for fn in fns.values():
         gen.add(fn)
     gen.generate(str(tmp) + os.sep)
-    (tmp / "Makefile").write_text(MAKEFILE.format(name=C_NAME))
+    (tmp / "Makefile").write_text(makefile(C_NAME, "hsv_casadi export --format c"))
     return [f"{C_NAME}.c", f"{C_NAME}.h", "Makefile"]
 
 

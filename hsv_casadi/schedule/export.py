@@ -28,6 +28,7 @@ from scipy.io import savemat
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
+from hsv_casadi.mpc.export import makefile
 from hsv_casadi.output.report import jsonable
 from hsv_casadi.schedule import table as tables
 from hsv_casadi.version import __version__
@@ -37,18 +38,6 @@ if TYPE_CHECKING:
 
 FORMATS = ("casadi", "c", "mat")
 C_NAME = "hsv_schedule"
-MAKEFILE = """# Builds lib{name}.so from the CasADi-generated {name}.c (a schedule exported as C).
-CC ?= gcc
-CFLAGS ?= -O2 -fPIC -fno-math-errno
-
-lib{name}.so: {name}.c {name}.h
-\t$(CC) $(CFLAGS) -shared {name}.c -o $@ -lm
-
-clean:
-\trm -f lib{name}.so
-
-.PHONY: clean
-"""
 
 
 def _manifest(sched: Schedule, fmt: str, files: list[str]) -> dict[str, Any]:
@@ -79,7 +68,7 @@ def _write_c(tmp: Path, sched: Schedule) -> list[str]:
     gen = ca.CodeGenerator(f"{C_NAME}.c", {"with_header": True, "mex": False})
     gen.add(sched.function)
     gen.generate(str(tmp) + os.sep)
-    (tmp / "Makefile").write_text(MAKEFILE.format(name=C_NAME))
+    (tmp / "Makefile").write_text(makefile(C_NAME, "a schedule exported as C"))
     return [f"{C_NAME}.c", f"{C_NAME}.h", "Makefile"]
 
 
