@@ -30,6 +30,7 @@ from hsv_casadi.errors import (
 )
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
+from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
@@ -85,6 +86,7 @@ __all__ = [
     "linearize_batch",
     "list_cases",
     "load_case",
+    "load_maneuver",
     "modal_analysis",
     "nonlinear_state_space",
     "paper_point_family",

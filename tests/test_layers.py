@@ -23,7 +23,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "hsv_casadi.parameters", "hsv_casadi.case_file", "hsv_casadi.atmosphere", "hsv_casadi.flight",
               "hsv_casadi.codegen", "hsv_casadi.output", "hsv_casadi.threads")),
     ("model", ("hsv_casadi.model", "hsv_casadi.analytic")),
-    ("trim", ("hsv_casadi.trim",)),
+    ("trim", ("hsv_casadi.trim", "hsv_casadi.maneuver")),
     ("linearize", ("hsv_casadi.linearize", "hsv_casadi.derivatives", "hsv_casadi.statespace")),
     ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc")),
     ("plots", ("hsv_casadi.plots",)),
