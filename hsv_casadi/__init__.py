@@ -33,6 +33,7 @@ from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, lineari
 from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
+from hsv_casadi.simulate import simulate
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import (
@@ -92,6 +93,7 @@ __all__ = [
     "paper_point_family",
     "paper_state_space",
     "require_converged",
+    "simulate",
     "stability_derivatives",
     "steady_spec",
     "sweep",

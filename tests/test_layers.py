@@ -25,7 +25,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("model", ("hsv_casadi.model", "hsv_casadi.analytic")),
     ("trim", ("hsv_casadi.trim", "hsv_casadi.maneuver")),
     ("linearize", ("hsv_casadi.linearize", "hsv_casadi.derivatives", "hsv_casadi.statespace")),
-    ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc")),
+    ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc", "hsv_casadi.simulate")),
     ("plots", ("hsv_casadi.plots",)),
     ("api", ("hsv_casadi",)),  # the package root: imports the layers below, imported by nothing inside
     ("cli", ("hsv_casadi.cli", "hsv_casadi.__main__")),
