@@ -4,12 +4,14 @@ the tracking quality of the controllers is tested with them (tests/test_mpc.py).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 import pytest
+from cli_run import assert_one_line_failure, invoke
 
 import hsv_casadi as hsv
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
@@ -260,3 +262,89 @@ def test_a_ramp_maneuver_from_a_dynamic_pressure_start(model):
     assert ds.V_ref.values[-1] == pytest.approx(start.velocity + 2.0)
     assert ds.h.values[0] == pytest.approx(start.altitude, rel=1e-12)
     assert ds.qbar.values[0] == pytest.approx(1500.0, rel=1e-9)
+
+
+# --- the simulate command ---------------------------------------------------------------------
+
+CLI_START = ("simulate", "--mach", "8", "--altitude", "85000ft", "--duration", "2s")
+
+
+def test_cli_a_run_that_leaves_the_valid_region_exits_1_with_the_file_written_and_marked(tmp_path):
+    xr = pytest.importorskip("xarray")
+    out = tmp_path / "run.nc"
+    run = invoke(*CLI_START, "--perturb", "alpha=1deg", "--controller", "none", "--output", str(out),
+                 "--format", "json")
+    assert run.code == 1 and "Traceback" not in run.err
+    (line,) = run.err.splitlines()
+    assert line.startswith("hsv-casadi simulate: no answer: the plant left the valid region at t = 1.7")
+    assert "combustor_unchoked = -" in line and f"written to {out}, marked valid = no" in line
+    payload = json.loads(run.out)
+    assert payload["valid"] == "no" and payload["violation"]["margin"] == "combustor_unchoked"
+    ds = xr.load_dataset(out, engine="h5netcdf")
+    assert ds.attrs["valid"] == "no" and ds.attrs["violation_margin"] == "combustor_unchoked"
+
+
+def test_cli_a_valid_run_exits_0_and_writes_the_history_and_the_plot(tmp_path):
+    pytest.importorskip("matplotlib")
+    csv, png = tmp_path / "run.csv", tmp_path / "run.png"
+    run = invoke(*CLI_START, "--perturb", "alpha=0.5deg", "--controller", "mpc", "--plant-scale", "aero=0.95",
+                 "--output", str(csv), "--plot", str(png))
+    assert (run.code, run.err) == (0, ""), run.err
+    assert "valid: yes" in run.out and "k_aero = 0.95" in run.out and "controller step time: median" in run.out
+    assert csv.read_text().splitlines()[1].startswith("s,")  # the units row
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.png"]
+
+
+def test_cli_a_shipped_maneuver_shortened(tmp_path):
+    run = invoke("simulate", "--maneuver", "climb_and_accelerate", "--duration", "0.1s", "--controller", "none",
+                 "--format", "json")
+    assert run.code == 0, run.err
+    assert '"maneuver": "climb_and_accelerate"' in run.out and '"samples": 6' in run.out
+
+
+_BAD = [
+    (("--controller", "pid"), "invalid choice: 'pid'"),
+    (("--controller", "none", "--altitude-step", "300000ft"), "--altitude-step: reference h reaches"),
+    (("--controller", "none", "--speed-step", "-7000ft/s"), "--speed-step: reference V reaches"),
+    (("--controller", "none", "--dt", "0.5s", "--substeps", "1"), "--dt: dt = 0.5 s: the fastest mode"),
+    (("--controller", "none", "--dt", "-1s"), "--dt: dt = -1"),
+    (("--controller", "none", "--perturb", "beta=1deg"), "--perturb 'beta=1deg': expected NAME=VALUE"),
+    (("--controller", "none", "--plant-scale", "areo=0.9"), "--plant-scale 'areo=0.9'"),
+    (("--controller", "none", "--plant-scale", "aero=-1"), "a scale factor is positive"),
+    (("--controller", "none", "--maneuver", "climb_and_accelerate"), "--maneuver sets the start"),
+]
+
+
+@pytest.mark.parametrize(("extra", "words"), _BAD, ids=[b[1][:24] for b in _BAD])
+def test_cli_bad_input_exits_2_with_one_line_and_no_file(tmp_path, extra, words):
+    out = tmp_path / "run.nc"
+    run = invoke(*CLI_START, *extra, "--output", str(out))
+    assert_one_line_failure(run, 2, words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_bad_maneuver_files_and_paths_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((Path(__file__).parents[1] / "trim_cases" / "maneuvers" / "climb_and_accelerate.toml")
+                   .read_text().replace("mach = 8.0", "mach = 8.0\nmahc = 3"))
+    out = tmp_path / "run.nc"
+    line = assert_one_line_failure(invoke("simulate", "--maneuver", str(bad), "--controller", "none", "--output",
+                                          str(out)), 2, "unknown key start.mahc")
+    assert str(bad) in line and not out.exists()
+    assert_one_line_failure(invoke("simulate", "--maneuver", "nowhere", "--controller", "none"), 2,
+                            "no maneuver named 'nowhere'")
+    assert_one_line_failure(invoke(*CLI_START, "--controller", "none", "--output", str(tmp_path / "run.txt")), 2,
+                            "a simulation writes .nc")
+    assert_one_line_failure(invoke(*CLI_START, "--controller", "none", "--plot", str(tmp_path / "run.gif")), 2,
+                            "--plot")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_cli_controllers_that_need_the_tracking_factory(tmp_path, monkeypatch):
+    import hsv_casadi.mpc
+    monkeypatch.delattr(hsv_casadi.mpc, "controller", raising=False)
+    out = tmp_path / "run.nc"
+    assert_one_line_failure(invoke(*CLI_START, "--controller", "lqr", "--output", str(out)), 2,
+                            "--controller: controller 'lqr' needs the tracking controllers")
+    assert not out.exists()

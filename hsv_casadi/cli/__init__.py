@@ -20,6 +20,7 @@ from typing import Any, NoReturn
 
 from hsv_casadi.cli.analysis import add_analysis_commands
 from hsv_casadi.cli.export import add_export_command
+from hsv_casadi.cli.simulate import add_simulate_command
 from hsv_casadi.cli.sweep import add_sweep_commands
 from hsv_casadi.cli.trim import add_trim_commands
 from hsv_casadi.errors import InputError, PhysicsError
@@ -64,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_trim_commands(sub)
     add_sweep_commands(sub)
     add_export_command(sub)
+    add_simulate_command(sub)
     return parser
 
 
