@@ -99,7 +99,10 @@ def test_a_fixed_freestream_model_cannot_fly_a_maneuver(paper_model):
 # --- the time history -----------------------------------------------------------------------
 
 def test_holding_the_trim_stays_at_the_trim(model, trim_point):
-    ds = hsv.simulate(model, None, short(), trim_point=trim_point)
+    calls: list[tuple[int, int]] = []
+    ds = hsv.simulate(model, None, short(), trim_point=trim_point, progress=lambda done, total: calls.append(
+        (done, total)))
+    assert calls == [(k, 101) for k in range(1, 102)]
     condition = FlightCondition.from_mach_altitude(8.0, 85_000.0)
     assert ds.attrs["valid"] == "yes" and violation_text(ds) == ""
     assert ds.sizes["time"] == 101 and ds.time.values[-1] == pytest.approx(2.0)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from hsv_casadi.atmosphere import R_AIR
+from hsv_casadi.codegen import compiled
 from hsv_casadi.errors import FreestreamModeError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
@@ -42,11 +43,14 @@ OUTPUTS = {
 @dataclass(frozen=True, eq=False)
 class PlantFunctions:
     """What the simulation loop calls: ``step(x, u, p) -> x_next``, ``limits(x, u, p) -> g``,
-    ``outputs(x, u, p) -> (V, mach, qbar, nz, gamma)``."""
+    ``outputs(x, u, p) -> (V, mach, qbar, nz, gamma)``, and ``sample``: the limits and the step
+    in one Function, run in generated C (:func:`hsv_casadi.codegen.compiled`; CasADi's virtual
+    machine without a compiler)."""
 
     step: ca.Function
     limits: ca.Function
     outputs: ca.Function
+    sample: ca.Function  #: sample(x, u, p) -> (g, x_next): limits and step in one call, generated C where it can
     limit_names: tuple[str, ...]
     limit_units: tuple[str, ...]  #: internal units, "1" for dimensionless
     limit_definitions: tuple[str, ...]
@@ -111,8 +115,9 @@ def output_function(model: VehicleModel) -> ca.Function:
     return model.derived(("simulate_outputs",), build)
 
 
-def plant_functions(model: VehicleModel, dt: float, substeps: int) -> PlantFunctions:
-    """The plant's Functions for a sample time ``dt`` [s] and ``substeps`` RK4 steps per sample.
+def plant_functions(model: VehicleModel, dt: float, substeps: int, *, generated: bool = True) -> PlantFunctions:
+    """The plant's Functions for a sample time ``dt`` [s] and ``substeps`` RK4 steps per sample
+    (``generated=False``: ``sample`` on CasADi's virtual machine, nothing compiled).
 
     The model must take its freestream from the atmosphere (a maneuver changes the altitude).
     """
@@ -122,8 +127,19 @@ def plant_functions(model: VehicleModel, dt: float, substeps: int) -> PlantFunct
         raise FreestreamModeError("a simulation flies through the atmosphere: build the model with "
                                   "build_model(vehicle, freestream='atmosphere') (the default)", argument="model")
     limits, names, units, definitions = limit_function(model)
-    return PlantFunctions(step_function(model, dt, substeps), limits, output_function(model), names, units,
-                          definitions)
+    step = step_function(model, dt, substeps)
+
+    def build() -> ca.Function:
+        x = ca.SX.sym("x", len(STATES))
+        u = ca.SX.sym("u", len(CONTROLS))
+        p = ca.SX.sym("p", len(model.p_names))
+        return ca.Function("plant_sample", [x, u, p], [limits(x, u, p), step(x, u, p)], ["x", "u", "p"],
+                           ["g", "x_next"])
+
+    sample = model.derived(("simulate_sample", float(dt), substeps), build)
+    if generated:
+        sample = compiled(sample)
+    return PlantFunctions(step, limits, output_function(model), sample, names, units, definitions)
 
 
 __all__ = ["OUTPUTS", "PlantFunctions", "limit_function", "output_function", "plant_functions"]

@@ -71,10 +71,11 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     if not isinstance(maneuver, Maneuver):
         raise InputError(f"maneuver = {maneuver!r}: a Maneuver (hsv.load_maneuver)", argument="maneuver")
     dt, K = maneuver.dt, maneuver.samples
-    plant = plant_functions(model, dt, maneuver.substeps)
+    plant_functions(model, dt, maneuver.substeps, generated=False)  # refuses a fixed-freestream model first
     tp = start_trim(model, maneuver) if trim_point is None else trim_point
     p = parameter_vector(model, params, base=tp.p)
     check_sample_time(linearize(model, tp), dt, maneuver.substeps)
+    plant = plant_functions(model, dt, maneuver.substeps)
     if controller is not None:
         c_dt = float(getattr(controller, "dt", math.nan))
         if not math.isclose(c_dt, dt, rel_tol=1e-9, abs_tol=0.0):
@@ -110,8 +111,10 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
             except PhysicsError as exc:
                 u, status[k] = u_prev, f"failed: {exc}"
         U[k] = u
+        x_next = np.full(len(STATES), np.nan)
         if np.all(np.isfinite(x)) and np.all(np.isfinite(u)):
-            G[k] = np.asarray(plant.limits(x, u, p), dtype=float).ravel()
+            g, x_next = (np.asarray(v, dtype=float).ravel() for v in plant.sample(x, u, p))
+            G[k] = g
         broken = ~(G[k] >= 0.0)
         if not np.all(np.isfinite(x)):
             violation = (float(times[k]), "state", math.nan)
@@ -123,7 +126,7 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
         if violation is not None:
             break
         if k < K:
-            X[k + 1] = np.asarray(plant.step(x, u, p), dtype=float).ravel()
+            X[k + 1] = x_next
         u_prev = u
     n = last + 1
     Y = np.full((K + 1, 5), np.nan)
