@@ -227,6 +227,15 @@ def test_step_maneuver_and_perturbation():
     with pytest.raises(InputError) as info:
         step_maneuver(8.0, altitude=85_000.0, perturbation={"beta": 1.0})
     assert (info.value.argument, info.value.key) == ("perturbation", "beta")
+    with pytest.raises(InputError, match="alpha given twice"):
+        Maneuver("m", 8.0, 85_000.0, perturbation=(("alpha", DEG), ("alpha", DEG)))
+    climb = Signal("gamma", "ramp", 0.0, 2.0 * DEG, start=0.0, rate=1.0 * DEG)
+    m = Maneuver("m", 8.0, 85_000.0, references=(climb,), duration=4.0)
+    assert m.commanded() == ("gamma",) and m.reference(1.0)["gamma"] == pytest.approx(DEG)
+    assert m.reference(1.0)["h"] == 85_000.0
+    with pytest.raises(InputError, match="reference gamma reaches 95 deg") as info:
+        Maneuver("m", 8.0, 85_000.0, references=(Signal("gamma", "step", 0.0, 95.0 * DEG),), duration=4.0)
+    assert info.value.argument == "gamma"
     with pytest.raises(InputError, match="shorter than one sample"):
         Maneuver("m", 8.0, 85_000.0, duration=0.001)
     with pytest.raises(InputError, match="reference h reaches") as info:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import math
 import sys
 import time
@@ -145,6 +146,8 @@ def _cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
         check_output(args.simulate_output)
     if args.plot is not None:
         check_image(args.plot, what="--plot")
+        if importlib.util.find_spec("matplotlib") is None:
+            raise InputError("--plot needs matplotlib: pip install 'hsv-casadi[plot]'")
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
     model = build_model(vehicle)
     tp = start_trim(model, maneuver)

@@ -75,7 +75,10 @@ class Maneuver:
             if ref.name in seen:
                 raise InputError(f"reference {ref.name} given twice", argument=ref.name)
             seen.add(ref.name)
+        names = [name for name, _ in self.perturbation]
         for name, value in self.perturbation:
+            if names.count(name) > 1:
+                raise InputError(f"perturbation {name} given twice; give it once", argument="perturbation", key=name)
             if name not in STATES:
                 raise InputError(f"perturbation {name!r}: not a state; the states are {', '.join(STATES)}",
                                  argument="perturbation", key=name)
