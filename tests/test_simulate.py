@@ -351,3 +351,9 @@ def test_cli_controllers_that_need_the_tracking_factory(tmp_path, monkeypatch):
     assert_one_line_failure(invoke(*CLI_START, "--controller", "lqr", "--output", str(out)), 2,
                             "--controller: controller 'lqr' needs the tracking controllers")
     assert not out.exists()
+
+
+def test_the_public_names():
+    from hsv_casadi.simulate.run import simulate
+
+    assert hsv.simulate is simulate and "simulate" in hsv.__all__ and "load_maneuver" in hsv.__all__
