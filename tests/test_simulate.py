@@ -247,7 +247,12 @@ def test_the_history_is_written_as_netcdf_csv_and_npz(tmp_path: Path, diverging)
     assert len(lines) == 2 + diverging.sizes["time"]
     npz = np.load(write(diverging, tmp_path / "run.npz"))
     assert np.array_equal(npz["h"], diverging.h.values, equal_nan=True) and str(npz["attr_valid"]) == "no"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.nc", "run.npz"]  # no temporary files
+    from scipy.io import loadmat
+
+    mat = loadmat(write(diverging, tmp_path / "run.mat"))
+    assert np.array_equal(mat["margin_combustor_unchoked"].ravel(), diverging.margin_combustor_unchoked.values,
+                          equal_nan=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.mat", "run.nc", "run.npz"]  # nothing else
     with pytest.raises(InputError, match=r"a simulation writes \.nc, \.csv, \.npz, \.mat"):
         write(diverging, tmp_path / "run.txt")
     with pytest.raises(InputError, match="does not exist"):
@@ -357,3 +362,26 @@ def test_the_public_names():
     from hsv_casadi.simulate.run import simulate
 
     assert hsv.simulate is simulate and "simulate" in hsv.__all__ and "load_maneuver" in hsv.__all__
+
+
+def test_cli_progress_is_one_line_rewritten_on_a_terminal_and_nothing_elsewhere():
+    import io
+
+    from hsv_casadi.cli.simulate import _TerminalProgress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        progress = _TerminalProgress(stream)
+        for k in range(1, 11):
+            progress(k, 10)
+        progress.close()
+    assert pipe.getvalue() == ""
+    text = tty.getvalue()
+    import re
+
+    # at most every 0.2 s, and the last sample: a fast run shows only that one
+    assert re.fullmatch(r"\rhsv-casadi simulate: 10/10 samples, \d+ samples/s\n", text), text
