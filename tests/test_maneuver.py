@@ -63,6 +63,15 @@ def test_a_rate_limited_filter_is_a_ramp_then_the_lag_continuous_in_value_and_sl
     assert abs(float(f(f.settle_time)) - 87_000.0) == pytest.approx(2.0, rel=1e-9)  # 0.1 % of the change
 
 
+def test_a_constant_dynamic_pressure_reference_must_start_at_the_start():
+    start = FlightCondition.from_mach_dynamic_pressure(6.0, 1500.0)
+    speed = Signal("V", "ramp", start.velocity, start.velocity + 10.0, rate=1.0)
+    Maneuver("m", 6.0, dynamic_pressure=1500.0, references=(ConstantDynamicPressure(speed, 1500.0), speed))
+    with pytest.raises(InputError, match="1600 psf at the V reference's start") as info:
+        Maneuver("m", 6.0, dynamic_pressure=1500.0, references=(ConstantDynamicPressure(speed, 1600.0), speed))
+    assert info.value.argument == "h"
+
+
 @pytest.mark.parametrize("mach", [6.0, 7.3, 8.0, 10.0])
 def test_constant_dynamic_pressure_altitude_matches_the_flight_condition(mach):
     exact = FlightCondition.from_mach_dynamic_pressure(mach, 1500.0)

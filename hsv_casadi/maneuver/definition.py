@@ -92,6 +92,9 @@ class Maneuver:
                 if not math.isclose(ref.initial, start, rel_tol=1e-9, abs_tol=1e-9):
                     raise InputError(f"reference {ref.name} starts at {ref.initial!r}, not at the start trim's "
                                      f"{start!r}", argument=ref.name)
+            elif abs(ref.initial - condition.altitude) > 1.0:  # the constant-q altitude: its table is within 0.2 ft
+                raise InputError(f"reference h: {ref.dynamic_pressure:g} psf at the V reference's start is "
+                                 f"{ref.initial:.0f} ft, not the start's {condition.altitude:.0f} ft", argument="h")
         self._check_limits()
 
     # -- the start ---------------------------------------------------------------------------
