@@ -182,6 +182,7 @@ _GOOD = (SHIPPED / "climb_and_accelerate.toml").read_text()
     ("change_ft = 2000.0", "change_deg = 2.0", "reference.h.change_deg",
      ["'deg' is a unit of angle, but change is length"]),
     ("dt_s = 0.02", "dt_s = -0.02", "run.dt_s", ["dt = -0.02"]),
+    ("duration_s = 60.0", "duration_ms = 1.0", "run.duration_ms", ["shorter than one sample"]),
     ("time_constant_s = 2.5\n\n[reference.V]", "time_constant_s = 0.0\n\n[reference.V]",
      "reference.h.time_constant_s", ["positive time constant"]),
     ("altitude_ft = 85000.0", "altitude_ft = 85000.0\ndynamic_pressure_psf = 1500.0", "start.altitude_ft",

@@ -179,7 +179,7 @@ class _Reader:
         if (altitude is None) == (qbar is None):
             raise self.error("[start] needs altitude_<unit> or dynamic_pressure_<unit> (one of them)", alt_key)
         gamma, _ = self.number(start, "start", "flight_path", "angle", default=0.0)
-        duration, _ = self.number(run, "run", "duration", "time", required=True)
+        duration, duration_key = self.number(run, "run", "duration", "time", required=True)
         dt, dt_key = self.number(run, "run", "dt", "time", required=True)
         substeps_raw = run.get("substeps", 4)
         if isinstance(substeps_raw, bool) or not isinstance(substeps_raw, int) or substeps_raw < 1:
@@ -192,21 +192,18 @@ class _Reader:
                                                                           else "a case name or path"), f"start.{key}")
         perturbation = self.perturbation(start.get("perturbation", {}))
         assert mach is not None and duration is not None and dt is not None
-        base = dict(name=name, mach=mach, altitude=altitude, dynamic_pressure=qbar)
         try:
-            condition = Maneuver(**base).condition()  # type: ignore[arg-type]
+            condition = Maneuver(name, mach, altitude, qbar).condition()
         except InputError as exc:
             raise self.error(str(exc), alt_key if altitude is not None else q_key) from None
         references, keys = self.references(condition.altitude, condition.velocity, gamma or 0.0,
                                            condition.dynamic_pressure)
         try:
-            return Maneuver(**base, references=tuple(references), duration=duration, dt=dt,  # type: ignore[arg-type]
-                            substeps=substeps_raw, case=case, flight_path=gamma or 0.0, objective=objective,
-                            perturbation=perturbation, description=str(source.get("description", "")))
+            return Maneuver(name, mach, altitude, qbar, tuple(references), duration, dt, substeps_raw, case,
+                            gamma or 0.0, objective, perturbation, str(source.get("description", "")))
         except InputError as exc:
-            key = keys.get(exc.argument or "", {"dt": dt_key, "duration": "run.duration_s"}.get(exc.argument or "",
-                                                                                                 "start"))
-            raise self.error(str(exc), key) from None
+            where = {"dt": dt_key, "duration": duration_key, "perturbation": f"start.perturbation.{exc.key}", **keys}
+            raise self.error(str(exc), where.get(exc.argument or "", "start")) from None
 
     def perturbation(self, table: Any) -> tuple[tuple[str, float], ...]:
         if not isinstance(table, dict):
