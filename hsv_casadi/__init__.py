@@ -31,9 +31,11 @@ from hsv_casadi.errors import (
 )
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, jacobian_model, linearize, linearize_batch
+from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel, build_model
 from hsv_casadi.parameters import Controls, EvaluationPoint, Freestream, Vehicle
 from hsv_casadi.schedule import Schedule, schedule
+from hsv_casadi.simulate import simulate
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.sweep import sweep
 from hsv_casadi.trim import (
@@ -89,12 +91,14 @@ __all__ = [
     "linearize_batch",
     "list_cases",
     "load_case",
+    "load_maneuver",
     "modal_analysis",
     "nonlinear_state_space",
     "paper_point_family",
     "paper_state_space",
     "require_converged",
     "schedule",
+    "simulate",
     "stability_derivatives",
     "steady_spec",
     "sweep",

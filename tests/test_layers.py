@@ -23,9 +23,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
               "hsv_casadi.parameters", "hsv_casadi.case_file", "hsv_casadi.atmosphere", "hsv_casadi.flight",
               "hsv_casadi.codegen", "hsv_casadi.output", "hsv_casadi.threads")),
     ("model", ("hsv_casadi.model", "hsv_casadi.analytic")),
-    ("trim", ("hsv_casadi.trim",)),
+    ("trim", ("hsv_casadi.trim", "hsv_casadi.maneuver")),
     ("linearize", ("hsv_casadi.linearize", "hsv_casadi.derivatives", "hsv_casadi.statespace")),
-    ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc", "hsv_casadi.schedule")),
+    ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc", "hsv_casadi.schedule",
+                  "hsv_casadi.simulate")),
     ("plots", ("hsv_casadi.plots",)),
     ("api", ("hsv_casadi",)),  # the package root: imports the layers below, imported by nothing inside
     ("cli", ("hsv_casadi.cli", "hsv_casadi.__main__")),
