@@ -30,6 +30,8 @@ BASE = {
     "sweep": ["--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--workers", "1"],
     "export": ["--format", "casadi", "--mach", "8", "--altitude", "85kft", "--dt", "0.02s"],
     "schedule": ["--mach", "7,8", "--altitude", "80kft,85kft"],
+    "simulate": ["--mach", "8", "--altitude", "85kft", "--perturb", "alpha=0.1deg", "--controller", "none",
+                 "--duration", "0.2s"],
 }
 #: values no command should take as good input (or should take without a traceback)
 HOSTILE = ["--", "", " ", "\n", "8\n9", "nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "1e400", "-1", "0",
@@ -73,7 +75,7 @@ def hostile_argv(draw, tmp: Path) -> tuple[list[str], list[Path]]:
             argv += [f"{flag}={value}"]
         else:
             argv += [flag, value, flag, value]
-    out = tmp / {"sweep": "out.nc", "schedule": "sched.nc", "export": "outdir"}.get(command, "out.json")
+    out = tmp / {"sweep": "out.nc", "schedule": "sched.nc", "simulate": "run.nc", "export": "outdir"}.get(command, "out.json")
     if out.exists():
         out.unlink() if out.is_file() else None
     if command in ("sweep", "schedule", "export") or draw(st.booleans()):
