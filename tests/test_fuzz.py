@@ -75,7 +75,8 @@ def hostile_argv(draw, tmp: Path) -> tuple[list[str], list[Path]]:
             argv += [f"{flag}={value}"]
         else:
             argv += [flag, value, flag, value]
-    out = tmp / {"sweep": "out.nc", "schedule": "sched.nc", "simulate": "run.nc", "export": "outdir"}.get(command, "out.json")
+    suffixes = {"sweep": "out.nc", "schedule": "sched.nc", "simulate": "run.nc", "export": "outdir"}
+    out = tmp / suffixes.get(command, "out.json")
     if out.exists():
         out.unlink() if out.is_file() else None
     if command in ("sweep", "schedule", "export") or draw(st.booleans()):

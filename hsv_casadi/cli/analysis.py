@@ -43,6 +43,7 @@ from hsv_casadi.cli.plotting import add_plot_option, check_plot, save_modes_plot
 from hsv_casadi.cli.reports import condition_json, derivatives_report, modes_report, point_json
 from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.errors import InputError
+from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model import VehicleModel, build_model
 from hsv_casadi.output import Report, format_table
@@ -220,7 +221,9 @@ def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
     check_plot(args)
     where = resolve(args)
     lin = linear_model(where, args.model)
-    report = modes_report(where.vehicle, where.point, lin, modal_analysis(lin))
+    source = ("set directly" if where.trim is None or where.trim.condition.source is FreestreamMode.FIXED
+              else f"US 1976 at h = {where.trim.condition.altitude:,.0f} ft")
+    report = modes_report(where.vehicle, where.point, lin, modal_analysis(lin), source)
     table, rows = classification_table(lin)
     head = f"Trimmed first, {where.describe()}\n" if where.trim is not None else ""
     report.table = (head + report.table + "\n\nClassified modes (by participation factors; 'mode #' refers to the "

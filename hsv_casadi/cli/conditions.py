@@ -117,7 +117,8 @@ def flight_condition(vehicle: Vehicle, args: argparse.Namespace) -> FlightCondit
         assert mach is not None and qbar is not None
         return FlightCondition.from_mach_dynamic_pressure(mach, qbar)
     raise InputError("give the flight condition as --mach and --altitude, --velocity and --altitude, "
-                     f"--mach and --dynamic-pressure, or --case-freestream (got: {', '.join(sorted(given)) or 'none'})")
+                     "--mach and --dynamic-pressure, --mach with --pressure and --temperature (a freestream set "
+                     f"directly), or --case-freestream (got: {', '.join(sorted(given)) or 'none'})")
 
 
 def trim_spec(vehicle: Vehicle, condition: FlightCondition, args: argparse.Namespace) -> TrimSpec:

@@ -19,6 +19,7 @@ from hsv_casadi.linearize import LinearModel, sorted_eigenvalues
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.parameters import EvaluationPoint, Vehicle
+from hsv_casadi.trim import RESIDUAL_TOLERANCE
 from hsv_casadi.trim.result import TrimPoint, margin_info
 from hsv_casadi.trim.spec import CONDITIONS, TrimSpec, describe_fixed
 
@@ -41,11 +42,13 @@ def point_json(point: EvaluationPoint) -> dict:
     }
 
 
-def point_header(vehicle: Vehicle, point: EvaluationPoint) -> str:
+def point_header(vehicle: Vehicle, point: EvaluationPoint, source: str = "set directly") -> str:
+    """The evaluation point in two lines; ``source`` says where its freestream comes from (``set
+    directly`` as the paper does, or the atmosphere at a trim's altitude)."""
     fs, c = point.freestream, point.controls
     return (f"case {vehicle.name}: M = {fs.mach:g}, alpha = {math.degrees(point.alpha):.4g} deg, "
             f"delta = {math.degrees(c.delta):.4g} deg, A_D = {c.A_D:g}, T0 = {c.T0:g} R\n"
-            f"freestream (set directly): P_inf = {fs.pressure:g} psf, T_inf = {fs.temperature:g} R, "
+            f"freestream ({source}): P_inf = {fs.pressure:g} psf, T_inf = {fs.temperature:g} R, "
             f"V_inf = {fs.velocity:.6g} ft/s, a_inf = V/M = {fs.speed_of_sound:.6g} ft/s")
 
 
@@ -100,7 +103,8 @@ def mode_table(modes: list[Mode]) -> str:
     return format_table(header, body)
 
 
-def modes_report(vehicle: Vehicle, point: EvaluationPoint, lin: LinearModel, modes: list[Mode]) -> Report:
+def modes_report(vehicle: Vehicle, point: EvaluationPoint, lin: LinearModel, modes: list[Mode],
+                 source: str = "set directly") -> Report:
     eig = sorted_eigenvalues(lin.A)
     units = modes[0].display_units if modes else ()
     vec_header = ["state [unit]", *(f"mode {i}" for i in range(1, len(modes) + 1))]
@@ -113,7 +117,7 @@ def modes_report(vehicle: Vehicle, point: EvaluationPoint, lin: LinearModel, mod
         vec_body.append(row)
     table = "\n".join([
         f"Open-loop modes: {lin.description}",
-        point_header(vehicle, point),
+        point_header(vehicle, point, source),
         "",
         mode_table(modes),
         "",
@@ -260,6 +264,37 @@ def _released(spec: TrimSpec) -> list[str]:
     return [c for c in CONDITIONS if c not in spec.targets and c != "theta_dot"]
 
 
+def _shown_fixed(tp: TrimPoint) -> list[str]:
+    """The fixed variables worth printing: with a freestream set directly the altitude state is a
+    placeholder (0 ft, the freestream does not depend on it), so it is left out."""
+    direct = tp.condition.source is FreestreamMode.FIXED
+    return [n for n in tp.spec.fixed if not (direct and n == "h")]
+
+
+def _rate_shown(tp: TrimPoint, row: dict[str, object]) -> object:
+    """A rate as the table shows it: its target where the scaled residual of its condition is
+    within the residual floor (docs/conventions.md §4), so round-off (u_dot = 9.6e-14) reads as
+    what it is; JSON keeps every digit."""
+    name, target = str(row["name"]), row["target_value"]
+    residual = tp.residual.get(name)
+    if target is not None and residual is not None and abs(residual) <= RESIDUAL_TOLERANCE:
+        return target
+    return row["value"]
+
+
+def _below_floor(vehicle: Vehicle, tp: TrimPoint, key: str, value: float) -> float:
+    """A rate state of the values table, q [deg/s] or eta_dot [1/s], as 0 where its scaled size is
+    within the residual floor (q V/g and eta_dot/omega1, the scales of theta_dot and eta_dot in
+    docs/conventions.md §4): eta_dot = -2.5e-30 is round-off. The other values as they are."""
+    if key == "q_deg_per_s":
+        scaled = math.radians(value) * tp.condition.velocity / vehicle.mass.g
+    elif key == "eta_dot_per_s":
+        scaled = value / vehicle.elastic.omega
+    else:
+        return value
+    return 0.0 if abs(scaled) <= RESIDUAL_TOLERANCE else value
+
+
 def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Report:
     c = tp.condition
     src = ("US 1976 atmosphere" if c.source is FreestreamMode.ATMOSPHERE else "freestream set directly")
@@ -271,11 +306,13 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
         f"scaled model residual {tp.residual_norm:.2e} (converged means <= 1e-9); solver {tp.method}: "
         f"{tp.solver_status}, {tp.iterations} iterations, {tp.wall_time * 1e3:.1f} ms",
         f"objective: {tp.spec.objective if tp.spec.degrees_of_freedom else 'none (square specification)'}; "
-        f"fixed: {describe_fixed(vehicle, tp.condition, tp.spec)}; released: {', '.join(_released(tp.spec)) or 'none'}",
+        f"fixed: {describe_fixed(vehicle, tp.condition, tp.spec, _shown_fixed(tp))}; "
+        f"released: {', '.join(_released(tp.spec)) or 'none'}",
     ]
     if not tp.converged:
         head.append("values below are the best point found, NOT a trim")
-    values = format_table(["quantity", "value", "unit"], [[lab, val, unit] for _, lab, val, unit in trim_values(tp)])
+    values = format_table(["quantity", "value", "unit"],
+                          [[lab, _below_floor(vehicle, tp, key, val), unit] for key, lab, val, unit in trim_values(tp)])
     st = tp.stations
     stations = format_table(
         ["station", "M [-]", "P [psf]", "T [R]"],
@@ -283,7 +320,7 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
          (("1 diffuser inlet", "1"), ("2 combustor inlet", "2"), ("3 combustor exit", "3"), ("e engine exit", "e"))])
     rates = rate_rows(tp)
     rate_table = format_table(["rate", "value", "target", "unit"],
-                              [[r["name"], r["value"], r["target"], r["unit"]] for r in rates])
+                              [[r["name"], _rate_shown(tp, r), r["target"], r["unit"]] for r in rates])
     mrows = margin_rows(tp)
     margins = format_table(
         ["constraint", "quantity", "value", "margin (>= 0 holds)", "unit"],
