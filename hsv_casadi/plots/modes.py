@@ -27,25 +27,54 @@ if TYPE_CHECKING:
 COLOURS = {"height": "tab:blue", "pitch": "tab:red", "elastic": "tab:green", "zero": "tab:gray"}
 
 
-def _pole_map(ax: Axes, cls: ModeClassification, zeros: Zeros | None) -> None:
+#: Poles within this fraction of the largest |s| are drawn again, labelled, in a zoomed inset
+#: (the phugoid and the structural zero sit within 0.1 rad/s of the origin, poles 16 rad/s away).
+NEAR_ORIGIN = 0.05
+
+
+def _markers(ax: Axes, cls: ModeClassification, zeros: Zeros | None, label: bool) -> None:
     for kind, colour in COLOURS.items():
         pts = [s for s, k in zip(cls.eigenvalues, cls.kinds, strict=True) if k == kind]
         if pts:
             ax.plot([s.real for s in pts], [s.imag for s in pts], "x", color=colour, ms=9, mew=2,
-                    label=KIND_LABELS[kind])
-    for s in cls.eigenvalues:
+                    label=KIND_LABELS[kind] if label else None)
+    if zeros is not None and len(zeros.zeros):
+        z = zeros.values
+        ax.plot(z.real, z.imag, "o", mfc="none", color="black", ms=8,
+                label=f"zeros {zeros.channel}" if label else None)
+    ax.axhline(0.0, color="0.7", lw=0.8)
+    ax.axvline(0.0, color="0.7", lw=0.8)
+
+
+def _annotate(ax: Axes, poles: list[complex]) -> None:
+    for s in poles:
         if s.imag >= 0.0:
             ax.annotate(f"{s.real:.3g}" + (f"±j{s.imag:.3g}" if s.imag else ""), (s.real, s.imag),
                         textcoords="offset points", xytext=(4, 6), fontsize=7)
-    if zeros is not None and len(zeros.zeros):
-        z = zeros.values
-        ax.plot(z.real, z.imag, "o", mfc="none", color="black", ms=8, label=f"zeros {zeros.channel}")
-    ax.axhline(0.0, color="0.7", lw=0.8)
-    ax.axvline(0.0, color="0.7", lw=0.8)
+
+
+def _pole_map(ax: Axes, cls: ModeClassification, zeros: Zeros | None) -> None:
+    """The poles by class (and the zeros, if given); the poles near the origin again in a zoomed
+    inset, so the phugoid and the structural zero are told apart, each with its value."""
+    poles = [complex(s) for s in cls.eigenvalues]
+    reach = max((abs(s) for s in poles), default=1.0) or 1.0
+    near = [s for s in poles if abs(s) <= NEAR_ORIGIN * reach]
+    _markers(ax, cls, zeros, label=True)
+    _annotate(ax, [s for s in poles if s not in near])
+    if near:
+        inset = ax.inset_axes((0.6, 0.1, 0.36, 0.34))  # lower right: no pole of this vehicle there
+        _markers(inset, cls, zeros, label=False)
+        half = 1.6 * max(max(abs(s.real), abs(s.imag)) for s in near) or 1e-3
+        inset.set_xlim(-half, half)
+        inset.set_ylim(-half, half)
+        inset.tick_params(labelsize=6)
+        inset.set_title(f"|s| < {NEAR_ORIGIN * reach:.2g} rad/s", fontsize=6)
+        _annotate(inset, near)
+        ax.indicate_inset_zoom(inset, edgecolor="0.5")
     ax.set_xlabel("real part [rad/s]")
     ax.set_ylabel("imaginary part [rad/s]")
-    ax.set_title("poles (x) and zeros (o)")
-    ax.legend(fontsize=7, loc="best")
+    ax.set_title("poles (x) and zeros (o)" if zeros is not None and len(zeros.zeros) else "poles (x)")
+    ax.legend(fontsize=7, loc="upper right")
 
 
 def _bars(ax: Axes, cls: ModeClassification, index: int, labels: list[str]) -> None:
