@@ -10,6 +10,7 @@ first value (the title says which). :func:`load_sweep` reads and checks a sweep 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -79,6 +80,30 @@ def _status(ds: xr.Dataset) -> tuple[np.ndarray, str]:
     return status, good
 
 
+_LIMIT_PHRASE = re.compile(r"(?:the )?([\w +()-]+?) (?:is|are) at (?:its|their) (lower|upper) limit")
+
+
+def _reasons(ds: xr.Dataset) -> np.ndarray:
+    """The reasons on the map's grid (altitude x mach), like :func:`_status`'s statuses."""
+    extra = {d: 0 for d in ds.status.dims if d not in ("mach", "altitude")}
+    sel = ds.isel(extra) if extra else ds
+    if "reason" not in sel:
+        return np.full(sel.status.transpose("altitude", "mach").shape, "", dtype=object)
+    return sel.reason.transpose("altitude", "mach").values.astype(str)
+
+
+def _limits_named(reasons: np.ndarray) -> str:
+    """Which limit stops the trim at the points of status ``limit``: the most frequent "X is at
+    its lower/upper limit" of their reasons (one or two), e.g. "alpha at its lower limit"."""
+    counts: dict[str, int] = {}
+    for reason in reasons.ravel():
+        for thing, side in _LIMIT_PHRASE.findall(str(reason)):
+            key = f"{thing.strip()} at its {side} limit"
+            counts[key] = counts.get(key, 0) + 1
+    top = sorted(counts, key=lambda k: -counts[k])[:2]
+    return ", ".join(top)
+
+
 def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
     """The map of ``what`` (a key of :data:`WHATS` or ``margin:NAME``) over Mach x altitude."""
     ds = load_sweep(ds, what="sweep")
@@ -129,14 +154,16 @@ def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
             title += f"\nfrequency = {PAIR_FREQUENCY}"
     kinds = [k for k in np.unique(status) if k not in (good, "valid", "converged")]
     from matplotlib.patches import Patch  # the plot extra, present once new_figure has succeeded
-    from scipy.ndimage import label as regions  # slow to import: kept off every CLI start (--help)
+    from scipy.ndimage import distance_transform_edt  # slow to import: kept off every CLI start (--help)
+    from scipy.ndimage import label as regions
 
     handles = []
     big = max(4, status.size // 100)  # regions labelled in place; every kind is in the legend
     for i, kind in enumerate(kinds):
         n_kind = int(np.sum(status == kind))
+        named = _limits_named(_reasons(ds)[status == kind]) if kind == TrimStatus.LIMIT else ""
         handles.append(Patch(facecolor="white", edgecolor="k", hatch=_HATCHES[i % len(_HATCHES)],
-                             label=f"{kind} ({n_kind})"))
+                             label=f"{kind}{': ' + named if named else ''} ({n_kind})"))
         mask = (status == kind).astype(float)
         ax.contourf(mach, alt_kft, mask, levels=[0.5, 1.5], colors="none", hatches=[_HATCHES[i % len(_HATCHES)]])
         ax.contour(mach, alt_kft, mask, levels=[0.5], colors="k", linewidths=0.6)
@@ -145,9 +172,16 @@ def envelope_figure(ds: xr.Dataset, what: str = "trimmable") -> Figure:
             jj, ii = np.nonzero(labelled == r)
             if ii.size < big:
                 continue
-            # the region's point nearest its centroid (inside the region, even for an L shape)
-            k = int(np.argmin((ii - ii.mean()) ** 2 + (jj - jj.mean()) ** 2))
-            ax.text(float(mach[ii[k]]), float(alt_kft[jj[k]]), kind, ha="center", va="center", fontsize=8,
+            # the region's point deepest inside it, the map's edges counting as its border (a label
+            # there would cover the axis labels), the one nearest the centroid among equals
+            inside = np.pad(labelled == r, 1)
+            depth = distance_transform_edt(inside)[1:-1, 1:-1][jj, ii]
+            k = int(np.lexsort(((ii - ii.mean()) ** 2 + (jj - jj.mean()) ** 2, -depth))[0])
+            # on the map's edge the label grows inwards, so it never covers the axes and their labels
+            col, row = int(ii[k]), int(jj[k])
+            ha = "left" if col == 0 else "right" if col == len(mach) - 1 else "center"
+            va = "bottom" if row == 0 else "top" if row == len(alt_kft) - 1 else "center"
+            ax.text(float(mach[col]), float(alt_kft[row]), kind, ha=ha, va=va, fontsize=8,
                     bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
     if handles:
         ax.legend(handles=handles, loc="upper right", fontsize=8, title="no trim (points)", title_fontsize=8,
