@@ -143,7 +143,7 @@ def _write_c(tmp: Path, fns: dict[str, ca.Function]) -> list[str]:
     for fn in fns.values():
         gen.add(fn)
     gen.generate(str(tmp) + os.sep)
-    (tmp / "Makefile").write_text(makefile(C_NAME, "hsv_casadi export --format c"))
+    (tmp / "Makefile").write_text(makefile(C_NAME, "the model and its discrete steps exported as C"))
     return [f"{C_NAME}.c", f"{C_NAME}.h", "Makefile"]
 
 
