@@ -10,12 +10,16 @@
 * :mod:`~hsv_casadi.mpc.condense`: the multiple-shooting QP condensed in the inputs;
 * :mod:`~hsv_casadi.mpc.ocp`: ``ocp(model, trim_point, settings, method=...)``, a ready
   linear, real-time-iteration or IPOPT MPC;
+* :mod:`~hsv_casadi.mpc.tracking`, :mod:`~hsv_casadi.mpc.controllers`: ``controller(kind, model,
+  trim_point, schedule=..., settings=...)``, altitude and speed tracking (LQR, linear MPC, LPV MPC,
+  RTI NMPC) behind one ``TrackingController`` interface;
 * :mod:`~hsv_casadi.mpc.simulate`: closed and open loop on the nonlinear plant;
 * :mod:`~hsv_casadi.mpc.export`: serialized Functions, C with a Makefile, A/B as .mat and JSON.
 
 User documentation: docs/mpc.md.
 """
 
+from hsv_casadi.mpc.controllers import TrackingController, controller
 from hsv_casadi.mpc.discretize import (
     DiscreteLinearModel,
     DiscreteModel,
@@ -28,7 +32,7 @@ from hsv_casadi.mpc.ocp import Controller, IpoptMPC, LinearMPC, MPCStep, Nonline
 from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_functions
 from hsv_casadi.mpc.params import parameter_vector
 from hsv_casadi.mpc.scaling import Scaling, scaling
-from hsv_casadi.mpc.settings import MPCSettings
+from hsv_casadi.mpc.settings import MPCSettings, TrackingSettings
 from hsv_casadi.mpc.simulate import Trajectory, closed_loop, open_loop
 
 __all__ = [
@@ -43,10 +47,13 @@ __all__ = [
     "MPCStep",
     "NonlinearMPC",
     "Scaling",
+    "TrackingController",
+    "TrackingSettings",
     "Trajectory",
     "acados_model",
     "check_sample_time",
     "closed_loop",
+    "controller",
     "discretize",
     "discretize_linear",
     "dompc_model",

@@ -81,6 +81,8 @@ class MPCStep:
     active: int  #: constraints active in the QP (nodes x rows)
     predicted_x: np.ndarray  #: predicted states over the horizon, (horizon + 1) x 7
     predicted_u: np.ndarray  #: planned inputs, horizon x 3
+    #: ``"ok"``, or the solver's words when it found no solution and the step fell back
+    status: str = "ok"
 
     def __post_init__(self) -> None:
         for name in ("u", "predicted_x", "predicted_u"):

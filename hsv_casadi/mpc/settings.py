@@ -118,3 +118,63 @@ class MPCSettings:
 
 #: the settings of every default (horizon 50, dt 0.02 s, DEFAULT_Q, DEFAULT_R, LQR terminal cost)
 DEFAULT_SETTINGS = MPCSettings()
+
+
+#: what the tracking controllers weigh (:mod:`hsv_casadi.mpc.tracking`): the errors of the tracked
+#: outputs (altitude h, flight speed V, flight-path angle gamma) and of their integrals, then the
+#: deviation of states from the steady state that meets the reference
+TRACKING_WEIGHTS = ("h", "V", "gamma", "h_integral", "V_integral", "alpha", "theta", "q", "eta", "eta_dot")
+#: default weights of the tracking controllers, of the scaled errors (h / 1e4 ft, V / 1e3 ft/s, gamma / 0.1 rad)
+DEFAULT_TRACKING_Q: Mapping[str, float] = MappingProxyType({
+    "h": 1e7, "V": 1e6, "gamma": 1e3, "h_integral": 1e6, "V_integral": 1e5, "alpha": 10.0, "theta": 0.0,
+    "q": 1.0, "eta": 10.0, "eta_dot": 1.0})
+#: default input weights of the tracking controllers, of the scaled deviation from the steady-state input
+DEFAULT_TRACKING_R: Mapping[str, float] = MappingProxyType({"delta": 1.0, "A_D": 10.0, "T0": 1.0})
+
+
+@dataclass(frozen=True)
+class TrackingSettings:
+    """The problem of a tracking controller (:func:`hsv_casadi.mpc.controller`; docs/mpc.md).
+
+    ``Q`` weighs the scaled output errors and their integrals and the scaled deviation of states
+    from the steady state that meets the reference (:data:`TRACKING_WEIGHTS`), ``R`` the scaled
+    deviation of the inputs from that steady state's; both dimensionless, stored complete by name.
+    The LQR uses the weights alone (no horizon, no constraints but the input bounds).
+    """
+
+    horizon: int = 50  #: prediction horizon [samples]
+    dt: float = 0.02  #: sample time [s]
+    Q: Weights = field(default_factory=lambda: DEFAULT_TRACKING_Q)
+    R: Weights = field(default_factory=lambda: DEFAULT_TRACKING_R)
+    #: validity margins (``"margins"`` for all, or by name) and states whose bounds are kept
+    constraints: tuple[str, ...] = DEFAULT_CONSTRAINTS
+
+    def __post_init__(self) -> None:
+        base = MPCSettings(horizon=self.horizon, dt=self.dt, terminal="none", constraints=self.constraints)
+        Q = _weights(self.Q, DEFAULT_TRACKING_Q, TRACKING_WEIGHTS, "Q")
+        R = _weights(self.R, DEFAULT_TRACKING_R, CONTROLS, "R")
+        if any(v <= 0.0 for v in R.values()):
+            raise InputError("R: every input weight must be > 0 (the QP needs a positive definite Hessian)",
+                             argument="R")
+        object.__setattr__(self, "dt", base.dt)
+        object.__setattr__(self, "Q", MappingProxyType(Q))
+        object.__setattr__(self, "R", MappingProxyType(R))
+        object.__setattr__(self, "constraints", base.constraints)
+
+    def __hash__(self) -> int:
+        assert isinstance(self.Q, Mapping) and isinstance(self.R, Mapping)
+        return hash((self.horizon, self.dt, tuple(self.Q.items()), tuple(self.R.items()), self.constraints))
+
+    def weight(self, name: str) -> float:
+        """One weight of ``Q`` (:data:`TRACKING_WEIGHTS`) by name."""
+        assert isinstance(self.Q, Mapping)
+        return float(self.Q[name])
+
+    @property
+    def input_weights(self) -> np.ndarray:
+        """The diagonal of R, in the order of the inputs (delta, A_D, T0)."""
+        assert isinstance(self.R, Mapping)
+        return np.array([self.R[n] for n in CONTROLS])
+
+
+DEFAULT_TRACKING_SETTINGS = TrackingSettings()

@@ -111,7 +111,7 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
     aref = np.full(K + 1, float(controller.trim_point.alpha))
     for k in range(K):
         ref = reference(k * dt) if reference is not None else None
-        if ref:
+        if ref and "alpha" in ref:
             aref[k] = ref["alpha"]
         step = controller.step(X[k], ref)
         U[k] = step.u

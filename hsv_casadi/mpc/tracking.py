@@ -1,0 +1,536 @@
+"""Controllers that track altitude and speed: gain-scheduled LQR, linear MPC, LPV MPC and RTI NMPC.
+
+All four follow a reference ``{"h": ft, "V": ft/s, "gamma": rad}`` (missing keys: the trim's
+values) with integral action on the altitude and speed errors, in the scaled variables of
+:mod:`hsv_casadi.mpc.scaling` about the trim they are built at. Their prediction state is
+the model's seven states followed by the integrals of the scaled h and V errors,
+``z_{k+1} = z_k + dt (y_k - y_ref)``; the cost (weights :class:`~hsv_casadi.mpc.settings.TrackingSettings`)
+weighs the output errors (h, V = u / cos(alpha), gamma = theta - alpha), the integrals, and the
+deviation of the states and inputs from a steady state (x_t, u_t) that meets the reference:
+
+* ``"lqr"`` (:class:`ScheduledLQR`): u = u_t - K (a - a_t), the gain K of the discrete LQR
+  (Riccati equation) of the augmented zero-order-hold model, designed at nodes of a Mach x
+  altitude grid from the schedule's A, B and interpolated bilinearly to the current Mach and
+  altitude (one gain at the trim without a schedule); the inputs clipped to their bounds. It keeps
+  no validity margin: it is the classic baseline the MPCs are measured against;
+* ``"mpc"`` (:class:`LinearTrackingMPC`): the trim's zero-order-hold model, condensed once;
+* ``"lpv-mpc"`` (:class:`TrackingMPC` with a schedule): at every sample the schedule's trim and
+  A, B at the current Mach and altitude give an affine prediction model, the margins linearised
+  at the current state and last input;
+* ``"nmpc"`` (:class:`TrackingMPC` without one): real-time iteration on the RK4 step of the
+  nonlinear model (as ``ocp(..., method="rti")``), the margins linearised along the guess.
+
+The steady state (x_t, u_t) is the schedule's trim at the reference's Mach and altitude when
+there is a schedule, else the least-norm solution of the design model's steady-state equations
+with the reference's outputs; the integrals remove what either gets wrong. Every validity margin
+and state bound named in the settings and the input bounds are hard constraints of the MPCs' QPs
+(:mod:`hsv_casadi.mpc.qp`). A QP without a solution does not raise: the step holds the last input
+and says why in ``MPCStep.status``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Protocol
+
+import casadi as ca
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import expm, solve_discrete_are
+
+from hsv_casadi.atmosphere import us1976
+from hsv_casadi.codegen import compiled
+from hsv_casadi.errors import InputError, PhysicsError
+from hsv_casadi.linearize import LinearModel, linearize
+from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.condense import node_rows, on_nodes, predict, state_rows
+from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
+from hsv_casadi.mpc.ocp import MPCStep, _constraint_names, single_threaded_blas, stage_function
+from hsv_casadi.mpc.qp import DenseQP, QPResult
+from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
+from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, TrackingSettings
+from hsv_casadi.threads import serialized
+from hsv_casadi.trim.result import TrimPoint
+
+#: the signals a reference may name: altitude [ft], flight speed [ft/s], flight-path angle [rad]
+REFERENCE_NAMES = ("h", "V", "gamma")
+H, U_B, ALPHA, THETA = (STATES.index(n) for n in ("h", "u", "alpha", "theta"))
+N_X, N_U = len(STATES), len(CONTROLS)
+#: the prediction's state: the model's seven, then the integrals of the h and V errors
+N_A = N_X + 2
+
+
+class ScheduledPointLike(Protocol):
+    """What a schedule gives at one Mach and altitude: the trim and its continuous A, B."""
+
+    @property
+    def x(self) -> np.ndarray: ...
+
+    @property
+    def u(self) -> np.ndarray: ...
+
+    @property
+    def A(self) -> np.ndarray: ...
+
+    @property
+    def B(self) -> np.ndarray: ...
+
+
+class ScheduleLike(Protocol):
+    """The part of :class:`hsv_casadi.schedule.Schedule` the controllers use."""
+
+    def at(self, mach: float, altitude: float, /) -> ScheduledPointLike: ...
+
+
+def flight_speed(x: npt.ArrayLike) -> float:
+    """V = u / cos(alpha) [ft/s] of a state vector (docs/model.md, the body-axis speeds)."""
+    x = np.asarray(x, dtype=float)
+    return float(x[U_B] / math.cos(x[ALPHA]))
+
+
+def speed_of_sound(h_ft: float) -> float:
+    """a(h) [ft/s] of the US Standard Atmosphere 1976 (:func:`hsv_casadi.atmosphere.us1976`)."""
+    return float(us1976(float(h_ft))[3])
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact zero-order hold of continuous (A, B): expm([[A, B], [0, 0]] dt)."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+class _Tracking:
+    """What every tracking controller shares: scaling, weights, references, targets, integrals."""
+
+    kind = ""
+
+    @serialized
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint,
+                 settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
+        if not isinstance(settings, TrackingSettings):
+            raise InputError(f"settings = {settings!r}: a TrackingSettings", argument="settings")
+        if not trim_point.converged:
+            raise PhysicsError(f"no converged trim to build a controller about: {trim_point.reason}", limit="trim")
+        self.model, self.trim_point, self.settings, self.schedule = model, trim_point, settings, schedule
+        self.p = np.asarray(trim_point.p, dtype=float)  #: the model's parameter vector, the trim's
+        self.scaling: Scaling = scaling(model, trim_point.x, trim_point.u)
+        sc = self.scaling
+        #: the trim's outputs h [ft], V [ft/s], gamma [rad] and their scales (the scaled errors' units)
+        self.y0 = np.array([trim_point.x[H], flight_speed(trim_point.x), trim_point.x[THETA] - trim_point.x[ALPHA]])
+        self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
+        self.R = np.diag(settings.input_weights)
+        self.constraint_names = _constraint_names(model, settings.constraints)
+        self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
+        self.margins_hat = scaled_margins(model, sc, self.margin_names)
+        self.bounded_state_indices = [STATES.index(n) for n in self.constraint_names if n in STATES]
+        sel = self.bounded_state_indices
+        lo = np.array([model.bounds[STATES[i]][0] for i in sel])
+        hi = np.array([model.bounds[STATES[i]][1] for i in sel])
+        self.x_lo = (lo - sc.x0[sel]) / sc.s_x[sel]
+        self.x_hi = (hi - sc.x0[sel]) / sc.s_x[sel]
+        self.u_lo = sc.scale_u([model.bounds[n][0] for n in CONTROLS])
+        self.u_hi = sc.scale_u([model.bounds[n][1] for n in CONTROLS])
+        self.linear_model: LinearModel = linearize(model, trim_point)
+        zd = discretize_linear(self.linear_model, self.dt)
+        self.A_trim, self.B_trim = sc.scale_linear(zd.A_d, zd.B_d)
+        self.z = np.zeros(2)  # the integrals of the scaled h and V errors, the controller's own state
+        self.u_last = np.array(trim_point.u, dtype=float)
+        self.last: MPCStep | None = None
+        single_threaded_blas()
+
+    name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
+
+    @property
+    def horizon(self) -> int:
+        return self.settings.horizon
+
+    @property
+    def dt(self) -> float:
+        """The sample time [s] (``settings.dt``)."""
+        return self.settings.dt
+
+    def reset(self) -> None:
+        """Forget the integral states and the warm start."""
+        self.z = np.zeros(2)
+        self.u_last = np.array(self.trim_point.u, dtype=float)
+        self.last = None
+
+    # outputs, weights and targets ------------------------------------------------------------
+    def output_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``C`` (3 x 7) and ``o`` with y_hat = C x_hat + o exact at ``x`` (internal units) and
+        linear about it: the scaled h, V and gamma errors from the trim's outputs."""
+        sc = self.scaling
+        u_b, a = float(x[U_B]), float(x[ALPHA])
+        C = np.zeros((3, N_X))
+        C[0, H] = 1.0
+        C[1, U_B] = sc.s_x[U_B] / (math.cos(a) * self.s_y[1])
+        C[1, ALPHA] = u_b * math.sin(a) / math.cos(a) ** 2 * sc.s_x[ALPHA] / self.s_y[1]
+        C[2, THETA], C[2, ALPHA] = sc.s_x[THETA] / self.s_y[2], -sc.s_x[ALPHA] / self.s_y[2]
+        y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+        return C, y_hat - C @ sc.scale_x(x)
+
+    def weights(self, C: np.ndarray) -> np.ndarray:
+        """The weight of the augmented state's deviation from its target (N_A x N_A)."""
+        s = self.settings
+        Wy = np.diag([s.weight(n) for n in ("h", "V", "gamma")])
+        Q = np.zeros((N_A, N_A))
+        Q[:N_X, :N_X] = C.T @ Wy @ C
+        for n in ("alpha", "theta", "q", "eta", "eta_dot"):
+            Q[STATES.index(n), STATES.index(n)] += s.weight(n)
+        Q[N_X, N_X], Q[N_X + 1, N_X + 1] = s.weight("h_integral"), s.weight("V_integral")
+        return Q
+
+    def augment(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A, B of the augmented scaled model (one pair): the h and V rows of ``C`` integrated."""
+        Aa = np.zeros((N_A, N_A))
+        Aa[:N_X, :N_X] = A
+        Aa[N_X:, :N_X] = self.dt * C[:2]
+        Aa[N_X:, N_X:] = np.eye(2)
+        Ba = np.zeros((N_A, N_U))
+        Ba[:N_X] = B
+        return Aa, Ba
+
+    def lqr(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The discrete LQR (gain K, cost-to-go P) of the augmented model with these weights."""
+        Aa, Ba = self.augment(A, B, C)
+        Q = self.weights(C)
+        try:
+            P = solve_discrete_are(Aa, Ba, Q, self.R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise InputError(f"the Riccati equation of the tracking weights has no stabilising solution ({exc}); "
+                             "weigh h, V and their integrals", argument="Q") from None
+        P = 0.5 * (P + P.T)
+        K = np.linalg.solve(self.R + Ba.T @ P @ Ba, Ba.T @ P @ Aa)
+        return K, P
+
+    def reference_hat(self, reference: Mapping[str, float] | None) -> tuple[np.ndarray, dict[str, float]]:
+        """The scaled h, V, gamma references, and the reference complete in internal units."""
+        ref = dict(reference or {})
+        unknown = set(ref) - set(REFERENCE_NAMES)
+        if unknown:
+            raise InputError(f"reference: {sorted(unknown)[0]!r} cannot be commanded; the references are "
+                             f"'h' [ft], 'V' [ft/s] and 'gamma' [rad]", argument="reference")
+        full = {n: float(ref.get(n, self.y0[i])) for i, n in enumerate(REFERENCE_NAMES)}
+        return (np.array(list(full.values())) - self.y0) / self.s_y, full
+
+    def target(self, ref: dict[str, float], ref_hat: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray,
+               C: np.ndarray, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The scaled steady state (x_t, u_t) meeting the reference: the schedule's trim there, else
+        the least-norm solution of x = A x + B u + d, C x + o = ref_hat (the discrete model)."""
+        if self.schedule is not None:
+            pt = self.schedule.at(ref["V"] / speed_of_sound(ref["h"]), ref["h"])
+            return self.scaling.scale_x(pt.x), self.scaling.scale_u(pt.u)
+        M = np.zeros((N_X + 3, N_X + N_U))
+        M[:N_X, :N_X] = A - np.eye(N_X)
+        M[:N_X, N_X:] = B
+        M[N_X:, :N_X] = C
+        sol = np.linalg.lstsq(M, np.concatenate([-d, ref_hat - o]), rcond=1e-10)[0]
+        return sol[:N_X], sol[N_X:]
+
+    @serialized
+    def step(self, x: npt.ArrayLike, reference: Mapping[str, float] | None = None) -> MPCStep:
+        """The input to apply now at the measured state ``x`` (internal units), following
+        ``reference`` ({"h": ft, "V": ft/s, "gamma": rad}; missing: the trim's values)."""
+        t0 = time.perf_counter()
+        xv = np.asarray(x, dtype=float).ravel()
+        ref_hat, ref = self.reference_hat(reference)
+        with single_threaded_blas():
+            out = self._step(xv, ref_hat, ref)
+        y_hat = (np.array([xv[H], flight_speed(xv)]) - self.y0[:2]) / self.s_y[:2]
+        self.z = self.z + self.dt * (y_hat - ref_hat[:2])
+        self.u_last = np.array(out.u)
+        self.last = replace(out, solve_time=time.perf_counter() - t0)
+        return self.last
+
+    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
+        raise NotImplementedError
+
+    def _hold(self, x: np.ndarray, why: str) -> MPCStep:
+        """The step when the QP has no solution: hold the last input, say why."""
+        N = self.horizon
+        return MPCStep(self.u_last, 0.0, 0, 0, np.tile(x, (N + 1, 1)), np.tile(self.u_last, (N, 1)), why)
+
+    # the condensed QP of an affine (time-varying) model, in absolute scaled inputs --------------
+    def solve_affine(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
+                     Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
+                     Cu: np.ndarray, qp: DenseQP | None) -> tuple[np.ndarray, np.ndarray, DenseQP, QPResult]:
+        """min sum (a_k - a_t)' Q (a_k - a_t) (Q_N last) + (u_k - u_t)' R (u_k - u_t) subject to
+        a_{k+1} = A_k a_k + B_k u_k + d_k, c0_k + Cx_k x_k + Cu_k u_k >= 0, the state and input
+        bounds; returns (U, predicted a), the QP and its result."""
+        N = self.horizon
+        pred = predict(A, B, d)
+        assert pred.Phi is not None
+        free = np.einsum("kij,j->ki", pred.Phi, a0) + pred.phi  # a_k at U = 0
+        Gs = pred.Gam[1:]
+        Qs = np.broadcast_to(Q, (N, N_A, N_A)).copy()
+        Qs[-1] = Q_N
+        QG = np.einsum("kij,kjl->kil", Qs, Gs)
+        r = np.diag(self.R)
+        Hm = np.einsum("kij,kil->jl", Gs, QG) + np.diag(np.tile(r, N))
+        g = np.einsum("kil,ki->l", QG, free[1:] - a_t[None, :]) - np.tile(r * u_t, N)
+        rows, lo, hi = [], [], []
+        nm = c0.shape[1]
+        if nm:
+            rows.append(node_rows(Cx, Cu, pred.Gam))
+            lo.append(-(c0 + on_nodes(Cx, free)).reshape(-1))
+            hi.append(np.full(N * nm, np.inf))
+        sel = self.bounded_state_indices
+        if sel:
+            rows.append(state_rows(pred.Gam, sel))
+            lo.append((self.x_lo[None, :] - free[1:, sel]).reshape(-1))
+            hi.append((self.x_hi[None, :] - free[1:, sel]).reshape(-1))
+        rows.append(np.eye(N * N_U))
+        lo.append(np.tile(self.u_lo, N))
+        hi.append(np.tile(self.u_hi, N))
+        active = qp.active if qp is not None else ()
+        qp = DenseQP(Hm)
+        qp.active = active
+        res = qp.solve(g, np.concatenate(lo), np.concatenate(hi), G=np.vstack(rows))
+        return res.z.reshape(N, N_U), free + pred.Gam @ res.z, qp, res
+
+
+class ScheduledLQR(_Tracking):
+    """Gain-scheduled LQR with integral action (see the module docstring)."""
+
+    kind = "lqr"
+    #: the spacing of the gain nodes in Mach and altitude [ft] when there is a schedule
+    node_spacing = (0.25, 2000.0)
+
+    @serialized
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint,
+                 settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
+        super().__init__(model, trim_point, settings, schedule)
+        C, _ = self.output_rows(np.asarray(trim_point.x))
+        self.K_trim = self.lqr(self.A_trim, self.B_trim, C)[0]
+        self._gains: dict[tuple[int, int], np.ndarray | None] = {}
+        self.mach0 = flight_speed(trim_point.x) / speed_of_sound(trim_point.x[H])
+
+    def node_gain(self, i: int, j: int) -> np.ndarray | None:
+        """The LQR gain at node (i, j): Mach mach0 + i dM, altitude h0 + j dh, from the schedule's
+        A, B there (None where the schedule has no trim)."""
+        key = (i, j)
+        if key not in self._gains:
+            assert self.schedule is not None
+            dm, dh = self.node_spacing
+            try:
+                pt = self.schedule.at(self.mach0 + i * dm, float(self.trim_point.x[H]) + j * dh)
+            except InputError:
+                self._gains[key] = None
+                return None
+            A, B = self.scaling.scale_linear(*zoh(np.asarray(pt.A), np.asarray(pt.B), self.dt))
+            C, _ = self.output_rows(np.asarray(pt.x))
+            self._gains[key] = self.lqr(A, B, C)[0]
+        return self._gains[key]
+
+    def gain(self, x: np.ndarray) -> np.ndarray:
+        """The gain at the state's Mach and altitude: bilinear between the four nodes around it
+        (those the schedule covers, their weights renormalised; the trim's gain if none)."""
+        if self.schedule is None:
+            return self.K_trim
+        dm, dh = self.node_spacing
+        s = (flight_speed(x) / speed_of_sound(x[H]) - self.mach0) / dm
+        t = (float(x[H]) - float(self.trim_point.x[H])) / dh
+        i, j = math.floor(s), math.floor(t)
+        fs, ft = s - i, t - j
+        K, total = np.zeros_like(self.K_trim), 0.0
+        for di, dj, w in ((0, 0, (1 - fs) * (1 - ft)), (1, 0, fs * (1 - ft)), (0, 1, (1 - fs) * ft), (1, 1, fs * ft)):
+            Kn = self.node_gain(i + di, j + dj) if w > 0.0 else None
+            if Kn is not None:
+                K, total = K + w * Kn, total + w
+        return K / total if total > 0.0 else self.K_trim
+
+    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
+        C, o = self.output_rows(x)
+        x_t, u_t = self.target(ref, ref_hat, self.A_trim, self.B_trim, np.zeros(N_X), C, o)
+        a = np.concatenate([self.scaling.scale_x(x) - x_t, self.z])
+        u_hat = np.clip(u_t - self.gain(x) @ a, self.u_lo, self.u_hi)
+        u = self.scaling.unscale_u(u_hat)
+        return MPCStep(u, 0.0, 0, 0, x[None, :], u[None, :])
+
+
+class LinearTrackingMPC(_Tracking):
+    """Linear MPC on the trim's zero-order-hold model, condensed once (see the module docstring)."""
+
+    kind = "mpc"
+
+    @serialized
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint,
+                 settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
+        super().__init__(model, trim_point, settings, None)
+        N = self.horizon
+        self.C, _ = self.output_rows(np.asarray(trim_point.x))
+        A, B = self.augment(self.A_trim, self.B_trim, self.C)
+        Q = self.weights(self.C)
+        _, Q_N = self.lqr(self.A_trim, self.B_trim, self.C)
+        # a_k = Phi_k a_0 + Gam_k U + Psi_k w with w = (the offset of the integrals' rows) / dt
+        E = np.zeros((N_A, 2))
+        E[N_X:] = self.dt * np.eye(2)
+        pred = predict(np.broadcast_to(A, (N, N_A, N_A)), np.broadcast_to(B, (N, N_A, N_U)), np.zeros((N, N_A)))
+        assert pred.Phi is not None
+        Psi = np.zeros((N + 1, N_A, 2))
+        for k in range(N):
+            Psi[k + 1] = A @ Psi[k] + E
+        Qs = np.broadcast_to(Q, (N, N_A, N_A)).copy()
+        Qs[-1] = Q_N
+        Gs = pred.Gam[1:]
+        QG = np.einsum("kij,kjl->kil", Qs, Gs)
+        r = np.diag(self.R)
+        Hm = np.einsum("kij,kil->jl", Gs, QG) + np.diag(np.tile(r, N))
+        # g = QG' (Phi a0 + Psi w - a_t) - Rbar u_t
+        self._g_a0 = np.einsum("kil,kij->lj", QG, pred.Phi[1:])
+        self._g_w = np.einsum("kil,kij->lj", QG, Psi[1:])
+        self._g_at = -np.einsum("kil->li", QG)
+        self._g_ut = -np.kron(np.ones((N, 1)), np.diag(r))
+        c0, Cx, Cu = _margin_linearisation(self.margins_hat, self.p, np.zeros(N_X), np.zeros(N_U))
+        nm = c0.size
+        rows, lo_parts = [], []
+        if nm:
+            Cx_k, Cu_k = np.broadcast_to(Cx, (N, nm, N_X)), np.broadcast_to(Cu, (N, nm, N_U))
+            rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
+            lo_parts.append(("margins", np.tile(-c0, N), -on_nodes(Cx_k, pred.Phi).reshape(N * nm, N_A),
+                             -on_nodes(Cx_k, Psi).reshape(N * nm, 2)))
+        self._nm = nm
+        sel = self.bounded_state_indices
+        if sel:
+            rows.append(state_rows(pred.Gam, sel))
+        rows.append(np.eye(N * N_U))
+        self.G = np.vstack(rows)
+        self._margin_bounds = lo_parts[0][1:] if nm else None
+        self._Phi, self._Psi, self._Gam = pred.Phi, Psi, pred.Gam
+        self.qp = DenseQP(Hm, self.G)
+
+    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
+        N, sel = self.horizon, self.bounded_state_indices
+        x_hat = self.scaling.scale_x(x)
+        _, o = self.output_rows(x)
+        w = o[:2] - ref_hat[:2]  # the integrals' offset: y_hat - ref_hat = C x_hat + w
+        x_t, u_t = self.target(ref, ref_hat, self.A_trim, self.B_trim, np.zeros(N_X), self.C, o)
+        a0 = np.concatenate([x_hat, self.z])
+        a_t = np.concatenate([x_t, np.zeros(2)])
+        g = self._g_a0 @ a0 + self._g_w @ w + self._g_at @ a_t + self._g_ut @ u_t
+        lo, hi = [], []
+        if self._margin_bounds is not None:
+            b0, b_a, b_w = self._margin_bounds
+            lo.append(b0 + b_a @ a0 + b_w @ w)
+            hi.append(np.full(b0.size, np.inf))
+        if sel:
+            free = (np.einsum("kij,j->ki", self._Phi[1:], a0) + self._Psi[1:] @ w)[:, sel]
+            lo.append((self.x_lo[None, :] - free).reshape(-1))
+            hi.append((self.x_hi[None, :] - free).reshape(-1))
+        lo.append(np.tile(self.u_lo, N))
+        hi.append(np.tile(self.u_hi, N))
+        try:
+            res = self.qp.solve(g, np.concatenate(lo), np.concatenate(hi))
+        except PhysicsError as exc:
+            return self._hold(x, str(exc))
+        U = res.z.reshape(N, N_U)
+        X = (self._Phi @ a0 + self._Gam @ res.z + self._Psi @ w)[:, :N_X]
+        return MPCStep(self.scaling.unscale_u(U[0]), 0.0, res.iterations, len(res.active),
+                       self.scaling.unscale_x(X.T).T, self.scaling.unscale_u(U.T).T)
+
+
+def _margin_linearisation(margins_hat: ca.Function, p: np.ndarray, x_hat: np.ndarray,
+                          u_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scaled margins c0 + C_x x_hat + C_u u_hat, exact at (x_hat, u_hat) and linear about it."""
+    if margins_hat.size1_out(0) == 0:
+        return np.zeros(0), np.zeros((0, N_X)), np.zeros((0, N_U))
+    xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
+    c = margins_hat(xh, uh, ca.DM(p))
+    jac = ca.Function("margin_jac", [xh, uh], [c, ca.jacobian(c, xh), ca.jacobian(c, uh)])
+    cv, Cx, Cu = (np.asarray(v, dtype=float) for v in jac(x_hat, u_hat))
+    return cv.ravel() - Cx @ x_hat - Cu @ u_hat, Cx, Cu
+
+
+class TrackingMPC(_Tracking):
+    """LPV MPC (with a schedule) or RTI NMPC (without): a model that changes every sample."""
+
+    @serialized
+    def __init__(self, model: VehicleModel, trim_point: TrimPoint,
+                 settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None,
+                 *, nonlinear: bool = False) -> None:
+        super().__init__(model, trim_point, settings, schedule)
+        self.nonlinear = nonlinear
+        self.kind = "nmpc" if nonlinear else "lpv-mpc"
+        if not nonlinear and schedule is None:
+            raise InputError("the LPV MPC takes its models from a schedule: give schedule=", argument="schedule")
+        C, _ = self.output_rows(np.asarray(trim_point.x))
+        self.Q_N = self.lqr(self.A_trim, self.B_trim, C)[1]
+        sc = self.scaling
+        if nonlinear:
+            check_sample_time(self.linear_model, self.dt)
+            self.stages = compiled(stage_function(sc, self.margins_hat, self.dt).map(self.horizon))
+        else:
+            xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
+            c = self.margins_hat(xh, uh, ca.DM(self.p))
+            self._margin_jac = compiled(ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh),
+                                                                                    ca.jacobian(c, uh)])))
+        self._xbar = np.zeros((self.horizon + 1, N_X))
+        self._ubar = np.zeros((self.horizon, N_U))
+        self._qp: DenseQP | None = None
+
+    def reset(self) -> None:
+        super().reset()
+        self._xbar[:] = 0.0
+        self._ubar[:] = 0.0
+        self._qp = None
+
+    def _model(self, x: np.ndarray, x_hat: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(A_k, B_k, d_k) of the scaled model over the horizon and the margins' (c0_k, Cx_k, Cu_k)."""
+        N, sc = self.horizon, self.scaling
+        nm = len(self.margin_names)
+        if self.nonlinear:
+            xbar, ubar = self._xbar, self._ubar
+            xbar[0] = x_hat
+            A_s, B_s, xn, c, Cx, Cu = (np.asarray(v, dtype=float) for v in self.stages(xbar[:N].T, ubar.T, self.p))
+            A = A_s.reshape(N_X, N, N_X).transpose(1, 0, 2)
+            B = B_s.reshape(N_X, N, N_U).transpose(1, 0, 2)
+            d = xn.T - np.einsum("kij,kj->ki", A, xbar[:N]) - np.einsum("kij,kj->ki", B, ubar)
+            Cx_k = Cx.reshape(nm, N, N_X).transpose(1, 0, 2)
+            Cu_k = Cu.reshape(nm, N, N_U).transpose(1, 0, 2)
+            c0 = c.T - np.einsum("kij,kj->ki", Cx_k, xbar[:N]) - np.einsum("kij,kj->ki", Cu_k, ubar)
+            return A, B, d, c0, Cx_k, Cu_k
+        assert self.schedule is not None
+        pt = self.schedule.at(flight_speed(x) / speed_of_sound(x[H]), float(x[H]))
+        A1, B1 = sc.scale_linear(*zoh(np.asarray(pt.A), np.asarray(pt.B), self.dt))
+        xs, us = sc.scale_x(pt.x), sc.scale_u(pt.u)
+        d1 = xs - A1 @ xs - B1 @ us
+        u_hat = sc.scale_u(self.u_last)
+        cv, Cx1, Cu1 = (np.asarray(v, dtype=float) for v in self._margin_jac(x_hat, u_hat))
+        c01 = cv.ravel() - Cx1 @ x_hat - Cu1 @ u_hat
+        return (np.broadcast_to(A1, (N, N_X, N_X)), np.broadcast_to(B1, (N, N_X, N_U)), np.tile(d1, (N, 1)),
+                np.tile(c01, (N, 1)), np.broadcast_to(Cx1, (N, nm, N_X)), np.broadcast_to(Cu1, (N, nm, N_U)))
+
+    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
+        N, sc = self.horizon, self.scaling
+        x_hat = sc.scale_x(x)
+        A, B, d, c0, Cx, Cu = self._model(x, x_hat)
+        C, o = self.output_rows(x)
+        Aa = np.zeros((N, N_A, N_A))
+        Aa[:, :N_X, :N_X] = A
+        Aa[:, N_X:, :N_X] = self.dt * C[:2]
+        Aa[:, N_X:, N_X:] = np.eye(2)
+        Ba = np.zeros((N, N_A, N_U))
+        Ba[:, :N_X] = B
+        da = np.zeros((N, N_A))
+        da[:, :N_X] = d
+        da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2])
+        x_t, u_t = self.target(ref, ref_hat, A[0], B[0], d[0], C, o)
+        a0 = np.concatenate([x_hat, self.z])
+        try:
+            U, Xa, self._qp, res = self.solve_affine(a0, Aa, Ba, da, self.weights(C), self.Q_N,
+                                                     np.concatenate([x_t, np.zeros(2)]), u_t, c0, Cx, Cu, self._qp)
+        except PhysicsError as exc:
+            self._qp = None
+            return self._hold(x, str(exc))
+        X = Xa[:, :N_X]
+        if self.nonlinear:  # the guess of the next sample: this plan, shifted by one
+            self._xbar[:-1], self._xbar[-1] = X[1:], X[-1]
+            self._ubar[:-1], self._ubar[-1] = U[1:], U[-1]
+        return MPCStep(sc.unscale_u(U[0]), 0.0, res.iterations, len(res.active), sc.unscale_x(X.T).T,
+                       sc.unscale_u(U.T).T)

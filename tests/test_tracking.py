@@ -1,0 +1,165 @@
+"""The tracking controllers: one interface, four kinds, altitude and speed references, hard limits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import hsv_casadi as hsv
+from hsv_casadi import mpc
+from hsv_casadi.mpc.tracking import flight_speed
+
+
+@dataclass(frozen=True)
+class _Point:
+    x: np.ndarray
+    u: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    margins: np.ndarray
+
+
+class StandInSchedule:
+    """The interface of hsv_casadi.schedule.Schedule (``at``, ``function``) from a few trims,
+    interpolated linearly over Mach x altitude: for these tests only."""
+
+    variables = ("mach", "altitude")
+
+    def __init__(self, model, machs, altitudes):
+        self.mach, self.altitude = np.asarray(machs, float), np.asarray(altitudes, float)
+        rows = []
+        for h in self.altitude:
+            for m in self.mach:
+                tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(float(m), float(h)))
+                hsv.require_converged(tp)
+                lin = hsv.linearize(model, tp)
+                g = np.asarray(model.constraints(tp.x, tp.u, tp.p)).ravel()
+                rows.append(np.concatenate([tp.x, tp.u, np.ravel(lin.A, order="F"), np.ravel(lin.B, order="F"), g]))
+        data = np.array(rows)  # Mach varies fastest, as casadi.interpolant wants
+        s = ca.MX.sym("s", 2)
+        v = ca.interpolant("schedule", "linear", [self.mach, self.altitude], data.T.ravel(order="F"))(s)
+        inside = ca.logic_and(ca.logic_and(s[0] >= self.mach[0], s[0] <= self.mach[-1]),
+                              ca.logic_and(s[1] >= self.altitude[0], s[1] <= self.altitude[-1]))
+        self.function = ca.Function("schedule", [s], [v[:7], v[7:10], ca.reshape(v[10:59], 7, 7),
+                                                      ca.reshape(v[59:80], 7, 3), v[80:], inside],
+                                    ["s"], ["x_trim", "u_trim", "A", "B", "margins", "valid"])
+
+    def at(self, mach, altitude):
+        for name, value, grid in (("mach", mach, self.mach), ("altitude", altitude, self.altitude)):
+            if not grid[0] <= value <= grid[-1]:
+                raise hsv.InputError(f"{name} = {value:g} is outside the schedule's grid", argument=name)
+        x, u, A, B, g, _ = (np.asarray(v, float) for v in self.function([mach, altitude]))
+        return _Point(x.ravel(), u.ravel(), A, B, g.ravel())
+
+
+@pytest.fixture(scope="module")
+def setup(paper_vehicle):
+    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+    tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
+    schedule = StandInSchedule(model, [7.9, 8.0, 8.1], [84e3, 85e3, 86e3])
+    return model, tp, schedule
+
+
+def _maneuver(tp, dh=200.0, dV=20.0, T=2.0):
+    h0, V0 = tp.x[0], flight_speed(tp.x)
+
+    def reference(t):
+        s = 0.5 - 0.5 * math.cos(math.pi * min(max(t / T, 0.0), 1.0))
+        return {"h": h0 + dh * s, "V": V0 + dV * s}
+
+    return reference
+
+
+def test_stand_in_schedule_is_the_trim_at_its_nodes(setup):
+    model, tp, schedule = setup
+    pt = schedule.at(8.0, 85e3)
+    assert np.allclose(pt.x, tp.x, rtol=1e-9, atol=1e-12) and np.allclose(pt.u, tp.u, rtol=1e-9)
+    assert np.allclose(pt.A, hsv.linearize(model, tp).A, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", mpc.controllers.KINDS)
+def test_every_kind_holds_the_trim_and_has_the_interface(setup, kind):
+    model, tp, schedule = setup
+    c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=20))
+    assert isinstance(c, mpc.TrackingController) and c.name == kind and c.dt == 0.02
+    for _ in range(3):
+        step = c.step(tp.x)
+    assert step.status == "ok" and step.solve_time > 0.0
+    assert np.allclose(step.u, tp.u, rtol=1e-6, atol=1e-8 * np.abs(tp.u).max())
+
+
+@pytest.mark.parametrize("kind", mpc.controllers.KINDS)
+def test_every_kind_follows_a_climb_and_acceleration(setup, kind):
+    """+20 ft and +2 ft/s over 2 s on the nonlinear plant with k_aero = 0.9 (controller nominal):
+    the errors stay of the command's size while the tail-controlled vehicle starts the climb
+    (its altitude first drops), then fall below a tenth of it within 8 s; the MPCs keep every
+    validity margin >= 0."""
+    model, tp, schedule = setup
+    c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    dh, dV = 20.0, 2.0
+    reference = _maneuver(tp, dh, dV)
+    run = mpc.closed_loop(model, c, tp.x, 8.0, params={"k_aero": 0.9}, reference=reference)
+    h_ref = np.array([reference(t)["h"] for t in run.t])
+    V_ref = np.array([reference(t)["V"] for t in run.t])
+    e_h = run.state("h") - h_ref
+    e_V = run.x[:, 1] / np.cos(run.x[:, 2]) - V_ref
+    assert np.abs(e_h).max() < 1.25 * dh and np.abs(e_V).max() < 2.5 * dV, (kind, e_h.max(), e_V.max())
+    assert np.abs(e_h[-25:]).max() < 0.1 * dh and np.abs(e_V[-25:]).max() < 0.15 * dV, (kind, e_h[-1], e_V[-1])
+    if kind != "lqr":
+        assert run.margins.min() >= 0.0
+    lo = np.array([model.bounds[n][0] for n in hsv.CONTROLS])
+    hi = np.array([model.bounds[n][1] for n in hsv.CONTROLS])
+    tol = 1e-8 * np.array([model.variable_scales[n] for n in hsv.CONTROLS])  # the QP's tolerance, scaled
+    assert np.all(run.u >= lo - tol) and np.all(run.u <= hi + tol)
+
+
+def test_integral_action_removes_the_offset_of_a_plant_mismatch(setup):
+    """At a constant reference the linear MPC on a plant with k_thrust = 1.1 ends on it: the
+    integrals of the h and V errors, not the model, carry the vehicle there."""
+    model, tp, _ = setup
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=25))
+    run = mpc.closed_loop(model, c, tp.x, 20.0, params={"k_thrust": 1.1})
+    V = run.x[:, 1] / np.cos(run.x[:, 2])
+    assert abs(run.state("h")[-1] - tp.x[0]) < 2.0 and abs(V[-1] - flight_speed(tp.x)) < 0.2
+    assert abs(V[-1] - flight_speed(tp.x)) < 0.5 * np.abs(V - flight_speed(tp.x)).max()
+
+
+def test_bad_input_is_named(setup):
+    model, tp, _ = setup
+    with pytest.raises(hsv.InputError) as err:
+        mpc.controller("pid", model, tp)  # type: ignore[arg-type]
+    assert err.value.argument == "kind"
+    with pytest.raises(hsv.InputError) as err:
+        mpc.controller("lpv-mpc", model, tp)
+    assert err.value.argument == "schedule"
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=5))
+    with pytest.raises(hsv.InputError, match="'alpha' cannot be commanded") as err:
+        c.step(tp.x, {"alpha": 0.02})
+    assert err.value.argument == "reference"
+    with pytest.raises(hsv.InputError) as err:
+        mpc.TrackingSettings(Q={"h_integral": -1.0})
+    assert err.value.argument == "Q"
+    with pytest.raises(hsv.InputError) as err:
+        mpc.controller("mpc", model, tp, settings=mpc.MPCSettings())  # type: ignore[arg-type]
+    assert err.value.argument == "settings"
+
+
+def test_a_qp_without_solution_holds_the_input_and_says_so(setup):
+    """A state far outside what the margins allow: the MPC's QP fails, the step does not raise."""
+    model, tp, _ = setup
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=10))
+    c.qp.max_iter = 1
+    x = np.array(tp.x)
+    x[2] += math.radians(3.0)
+    step = c.step(x)
+    assert step.status != "ok" and "did not converge" in step.status
+    assert np.array_equal(step.u, tp.u)
+
+
+def test_old_controllers_report_ok(setup):
+    model, tp, _ = setup
+    assert mpc.ocp(model, tp, horizon=5, method="linear").step(tp.x).status == "ok"
