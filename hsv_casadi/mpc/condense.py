@@ -80,7 +80,7 @@ def node_rows(C_x: np.ndarray, C_u: np.ndarray, Gam: np.ndarray) -> np.ndarray:
     """
     N, nc, nx = C_x.shape
     m = C_u.shape[2]
-    G = np.einsum("kij,kjl->kil", C_x, Gam[:N, :nx])
+    G = np.matmul(C_x, Gam[:N, :nx])  # batched over k (a BLAS product; einsum does not use BLAS here)
     for k in range(N):
         G[k, :, k * m:(k + 1) * m] += C_u[k]
     return G.reshape(N * nc, N * m)
@@ -90,7 +90,9 @@ def on_nodes(C_x: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """``C_x,k Y_k`` on the nodes k = 0..N-1 of a predicted quantity ``Y`` ((N + 1, n, ...), its
     first nx states used): (N, nc, ...), e.g. the offsets of :func:`node_rows`' constraints."""
     N, _, nx = C_x.shape
-    return np.einsum("kij,kj...->ki...", C_x, Y[:N, :nx])
+    if Y.ndim == 2:
+        return np.matmul(C_x, Y[:N, :nx, None])[..., 0]
+    return np.matmul(C_x, Y[:N, :nx])
 
 
 def state_rows(Gam: np.ndarray, states: list[int]) -> np.ndarray:

@@ -140,6 +140,13 @@ class _Tracking:
         zd = discretize_linear(self.linear_model, self.dt)
         self.A_trim, self.B_trim = sc.scale_linear(zd.A_d, zd.B_d)
         self.z = np.zeros(2)  # the integrals of the scaled h and V errors, the controller's own state
+        #: the trim's output rows, and the least-norm map from the outputs' references to a steady state
+        self.C_trim = self.output_rows(np.asarray(trim_point.x, dtype=float))[0]
+        M = np.zeros((N_X + 3, N_X + N_U))
+        M[:N_X, :N_X] = self.A_trim - np.eye(N_X)
+        M[:N_X, N_X:] = self.B_trim
+        M[N_X:, :N_X] = self.C_trim
+        self._target_map = np.linalg.pinv(M, rcond=1e-10)
         self.u_last = np.array(trim_point.u, dtype=float)
         self.last: MPCStep | None = None
         single_threaded_blas()
@@ -219,18 +226,16 @@ class _Tracking:
         full = {n: float(ref.get(n, self.y0[i])) for i, n in enumerate(REFERENCE_NAMES)}
         return (np.array(list(full.values())) - self.y0) / self.s_y, full
 
-    def target(self, ref: dict[str, float], ref_hat: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray,
-               C: np.ndarray, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def target(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The scaled steady state (x_t, u_t) meeting the reference: the schedule's trim there, else
-        the least-norm solution of x = A x + B u + d, C x + o = ref_hat (the discrete model)."""
+        the least-norm solution of x = A x + B u, C x + o = ref_hat with the trim's discrete model
+        and output rows C, their offset o exact at the current state ``x``."""
         if self.schedule is not None:
             pt = self.schedule.at(ref["V"] / speed_of_sound(ref["h"]), ref["h"])
             return self.scaling.scale_x(pt.x), self.scaling.scale_u(pt.u)
-        M = np.zeros((N_X + 3, N_X + N_U))
-        M[:N_X, :N_X] = A - np.eye(N_X)
-        M[:N_X, N_X:] = B
-        M[N_X:, :N_X] = C
-        sol = np.linalg.lstsq(M, np.concatenate([-d, ref_hat - o]), rcond=1e-10)[0]
+        x_hat = self.scaling.scale_x(x)
+        y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+        sol = self._target_map @ np.concatenate([np.zeros(N_X), ref_hat - y_hat + self.C_trim @ x_hat])
         return sol[:N_X], sol[N_X:]
 
     @serialized
@@ -266,14 +271,15 @@ class _Tracking:
         N = self.horizon
         pred = predict(A, B, d)
         assert pred.Phi is not None
-        free = np.einsum("kij,j->ki", pred.Phi, a0) + pred.phi  # a_k at U = 0
+        free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
         Gs = pred.Gam[1:]
-        Qs = np.broadcast_to(Q, (N, N_A, N_A)).copy()
-        Qs[-1] = Q_N
-        QG = np.einsum("kij,kjl->kil", Qs, Gs)
+        QG = np.empty_like(Gs)
+        QG[:-1] = np.matmul(Q, Gs[:-1])
+        QG[-1] = Q_N @ Gs[-1]
         r = np.diag(self.R)
-        Hm = np.einsum("kij,kil->jl", Gs, QG) + np.diag(np.tile(r, N))
-        g = np.einsum("kil,ki->l", QG, free[1:] - a_t[None, :]) - np.tile(r * u_t, N)
+        QGf = QG.reshape(N * N_A, -1)
+        Hm = Gs.reshape(N * N_A, -1).T @ QGf + np.diag(np.tile(r, N))
+        g = QGf.T @ (free[1:] - a_t[None, :]).reshape(-1) - np.tile(r * u_t, N)
         rows, lo, hi = [], [], []
         nm = c0.shape[1]
         if nm:
@@ -346,8 +352,7 @@ class ScheduledLQR(_Tracking):
         return K / total if total > 0.0 else self.K_trim
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
-        C, o = self.output_rows(x)
-        x_t, u_t = self.target(ref, ref_hat, self.A_trim, self.B_trim, np.zeros(N_X), C, o)
+        x_t, u_t = self.target(ref, ref_hat, x)
         a = np.concatenate([self.scaling.scale_x(x) - x_t, self.z])
         u_hat = np.clip(u_t - self.gain(x) @ a, self.u_lo, self.u_hi)
         u = self.scaling.unscale_u(u_hat)
@@ -376,16 +381,17 @@ class LinearTrackingMPC(_Tracking):
         Psi = np.zeros((N + 1, N_A, 2))
         for k in range(N):
             Psi[k + 1] = A @ Psi[k] + E
-        Qs = np.broadcast_to(Q, (N, N_A, N_A)).copy()
-        Qs[-1] = Q_N
         Gs = pred.Gam[1:]
-        QG = np.einsum("kij,kjl->kil", Qs, Gs)
+        QG = np.empty_like(Gs)
+        QG[:-1] = np.matmul(Q, Gs[:-1])
+        QG[-1] = Q_N @ Gs[-1]
         r = np.diag(self.R)
-        Hm = np.einsum("kij,kil->jl", Gs, QG) + np.diag(np.tile(r, N))
+        QGf = QG.reshape(N * N_A, -1)
+        Hm = Gs.reshape(N * N_A, -1).T @ QGf + np.diag(np.tile(r, N))
         # g = QG' (Phi a0 + Psi w - a_t) - Rbar u_t
-        self._g_a0 = np.einsum("kil,kij->lj", QG, pred.Phi[1:])
-        self._g_w = np.einsum("kil,kij->lj", QG, Psi[1:])
-        self._g_at = -np.einsum("kil->li", QG)
+        self._g_a0 = QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A)
+        self._g_w = QGf.T @ Psi[1:].reshape(N * N_A, 2)
+        self._g_at = -QG.sum(axis=0).T
         self._g_ut = -np.kron(np.ones((N, 1)), np.diag(r))
         c0, Cx, Cu = _margin_linearisation(self.margins_hat, self.p, np.zeros(N_X), np.zeros(N_U))
         nm = c0.size
@@ -410,7 +416,7 @@ class LinearTrackingMPC(_Tracking):
         x_hat = self.scaling.scale_x(x)
         _, o = self.output_rows(x)
         w = o[:2] - ref_hat[:2]  # the integrals' offset: y_hat - ref_hat = C x_hat + w
-        x_t, u_t = self.target(ref, ref_hat, self.A_trim, self.B_trim, np.zeros(N_X), self.C, o)
+        x_t, u_t = self.target(ref, ref_hat, x)
         a0 = np.concatenate([x_hat, self.z])
         a_t = np.concatenate([x_t, np.zeros(2)])
         g = self._g_a0 @ a0 + self._g_w @ w + self._g_at @ a_t + self._g_ut @ u_t
@@ -420,7 +426,7 @@ class LinearTrackingMPC(_Tracking):
             lo.append(b0 + b_a @ a0 + b_w @ w)
             hi.append(np.full(b0.size, np.inf))
         if sel:
-            free = (np.einsum("kij,j->ki", self._Phi[1:], a0) + self._Psi[1:] @ w)[:, sel]
+            free = (self._Phi[1:] @ a0 + self._Psi[1:] @ w)[:, sel]
             lo.append((self.x_lo[None, :] - free).reshape(-1))
             hi.append((self.x_hi[None, :] - free).reshape(-1))
         lo.append(np.tile(self.u_lo, N))
@@ -490,10 +496,10 @@ class TrackingMPC(_Tracking):
             A_s, B_s, xn, c, Cx, Cu = (np.asarray(v, dtype=float) for v in self.stages(xbar[:N].T, ubar.T, self.p))
             A = A_s.reshape(N_X, N, N_X).transpose(1, 0, 2)
             B = B_s.reshape(N_X, N, N_U).transpose(1, 0, 2)
-            d = xn.T - np.einsum("kij,kj->ki", A, xbar[:N]) - np.einsum("kij,kj->ki", B, ubar)
+            d = xn.T - np.matmul(A, xbar[:N, :, None])[..., 0] - np.matmul(B, ubar[:, :, None])[..., 0]
             Cx_k = Cx.reshape(nm, N, N_X).transpose(1, 0, 2)
             Cu_k = Cu.reshape(nm, N, N_U).transpose(1, 0, 2)
-            c0 = c.T - np.einsum("kij,kj->ki", Cx_k, xbar[:N]) - np.einsum("kij,kj->ki", Cu_k, ubar)
+            c0 = c.T - np.matmul(Cx_k, xbar[:N, :, None])[..., 0] - np.matmul(Cu_k, ubar[:, :, None])[..., 0]
             return A, B, d, c0, Cx_k, Cu_k
         assert self.schedule is not None
         pt = self.schedule.at(flight_speed(x) / speed_of_sound(x[H]), float(x[H]))
@@ -520,7 +526,7 @@ class TrackingMPC(_Tracking):
         da = np.zeros((N, N_A))
         da[:, :N_X] = d
         da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2])
-        x_t, u_t = self.target(ref, ref_hat, A[0], B[0], d[0], C, o)
+        x_t, u_t = self.target(ref, ref_hat, x)
         a0 = np.concatenate([x_hat, self.z])
         try:
             U, Xa, self._qp, res = self.solve_affine(a0, Aa, Ba, da, self.weights(C), self.Q_N,
