@@ -16,7 +16,16 @@ Two parts, one run (benchmarks/README.md):
   perturbation and on the 1 deg command step (k_aero = 1); IPOPT and do-mpc over the first
   second only (they are slow).
 
+* **tracking step** (horizon 50, dt 0.02 s): every controller of ``mpc.controller(kind, ...)``
+  (``"lqr"``, ``"mpc"``, ``"lpv-mpc"``, ``"nmpc"``) on the first 2 s of a climb and acceleration
+  (+2,000 ft, +200 ft/s shaped over 60 s) on the nonlinear plant, k_aero = 0.9, in the same run
+  as the old paths above (``ocp(method="rti")``, ``ocp(method="linear")``), with the ratios of
+  their medians. The LQR and the LPV MPC take a schedule from ``hsv.schedule`` over Mach 7.75-8.5
+  and 84,000-88,000 ft; without it the LPV row is skipped and the LQR has the trim's gain.
+
 Targets (issue 8): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
+Targets (faster real-time steps): the RTI step <= 1/4 of the old RTI path's, the linear MPC step
+<= 1/2 of the old linear path's, in the same run.
 Run ``python benchmarks/bench_mpc.py [--output results.json] [--repeat N]``. Nothing is
 asserted; read the ratios.
 """
@@ -75,6 +84,38 @@ def _closed_loop_times(s: Any, ctrl: Any, duration: float, x_perturbed: np.ndarr
     return {"perturbation": np.asarray(a), "step": np.asarray(b)}
 
 
+def _tracking_times(s: Any, medians: dict[str, float]) -> tuple[list[list[Any]], dict[str, Any]]:
+    """Step times of the four tracking controllers on the first 2 s of the climb and acceleration."""
+    model, tp = s.model, s.trim
+    h0 = float(tp.x[0])
+    V0 = float(tp.x[1] / math.cos(tp.x[2]))
+
+    def reference(t: float) -> dict[str, float]:
+        shape = 0.5 - 0.5 * math.cos(math.pi * min(t / 60.0, 1.0))
+        return {"h": h0 + 2000.0 * shape, "V": V0 + 200.0 * shape}
+
+    schedule = None
+    if hasattr(hsv, "schedule"):
+        schedule = hsv.schedule(mach=np.arange(7.75, 8.51, 0.25), altitude=np.arange(84e3, 88.1e3, 2e3))
+    else:
+        print("hsv.schedule is not available: the LPV MPC's row is skipped, the LQR has the trim's gain")
+    rows, out = [], {}
+    settings = mpc.TrackingSettings(horizon=HORIZON, dt=DT)
+    for kind in mpc.controllers.KINDS:
+        if kind == "lpv-mpc" and schedule is None:
+            continue
+        ctrl = mpc.controller(kind, model, tp, schedule=schedule, settings=settings)
+        times = np.asarray(mpc.closed_loop(model, ctrl, tp.x, 2.0, params={"k_aero": 0.9},
+                                           reference=reference).solve_times)
+        old = "NMPC, RTI" if kind in ("nmpc", "lpv-mpc") else "linear (condensed QP)"
+        ratio = float(np.median(times)) / medians[old]
+        out[kind] = {"median_ms": float(np.median(times)) * 1e3, "worst_ms": float(times.max()) * 1e3,
+                     "samples": int(times.size), f"median / old {old}": ratio}
+        rows.append([kind, times.size, fmt_time(float(np.median(times))), fmt_time(float(times.max())),
+                     f"{ratio:.3f} ({old})"])
+    return rows, out
+
+
 def run(repeat: int | None = None) -> dict[str, Any]:
     repeat = repeat or 15
     sys.path.insert(0, str(EXAMPLES))
@@ -125,7 +166,10 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         "NMPC worst <= 20 ms": bool(max(v["worst_ms"] for v in rti.values()) <= 20.0),
     }
     print_table("Targets (issue 8)", ["target", "met"], [[k, v] for k, v in targets.items()])
-    return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps,
+    track_rows, tracking = _tracking_times(s, medians)
+    print_table(f"Tracking step, horizon {HORIZON}, dt {DT} s, climb and acceleration (k_aero = 0.9)",
+                ["controller", "samples", "median", "worst", "median / old path's"], track_rows)
+    return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps, "tracking_step": tracking,
             "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
 
 
