@@ -90,9 +90,7 @@ def on_nodes(C_x: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """``C_x,k Y_k`` on the nodes k = 0..N-1 of a predicted quantity ``Y`` ((N + 1, n, ...), its
     first nx states used): (N, nc, ...), e.g. the offsets of :func:`node_rows`' constraints."""
     N, _, nx = C_x.shape
-    if Y.ndim == 2:
-        return np.matmul(C_x, Y[:N, :nx, None])[..., 0]
-    return np.matmul(C_x, Y[:N, :nx])
+    return np.einsum("kij,kj...->ki...", C_x, Y[:N, :nx])
 
 
 def state_rows(Gam: np.ndarray, states: list[int]) -> np.ndarray:
