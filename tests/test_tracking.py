@@ -148,16 +148,26 @@ def test_bad_input_is_named(setup):
     assert err.value.argument == "settings"
 
 
-def test_a_qp_without_solution_holds_the_input_and_says_so(setup):
-    """A state far outside what the margins allow: the MPC's QP fails, the step does not raise."""
+def test_a_qp_without_solution_falls_back_on_the_plan_and_says_so(setup):
+    """A QP stopped before it converges (one active-set iteration allowed, a 3 deg alpha
+    perturbation): the step does not raise; it applies the trim's input without a plan, the
+    next input of the last plan with one."""
     model, tp, _ = setup
     c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=10))
-    c.qp.max_iter = 1
     x = np.array(tp.x)
     x[2] += math.radians(3.0)
+    c.qp.max_iter = 1
     step = c.step(x)
     assert step.status != "ok" and "did not converge" in step.status
     assert np.array_equal(step.u, tp.u)
+    c.reset()
+    c.qp.max_iter = None
+    plan = c.step(tp.x, {"h": tp.x[0] + 50.0})
+    assert plan.status == "ok"
+    c.qp.max_iter = 1
+    step = c.step(x)
+    assert "did not converge" in step.status
+    assert np.array_equal(step.u, plan.predicted_u[1]) and np.array_equal(step.predicted_u[:-1], plan.predicted_u[1:])
 
 
 def test_old_controllers_report_ok(setup):

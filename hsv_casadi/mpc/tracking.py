@@ -24,8 +24,8 @@ The steady state (x_t, u_t) is the schedule's trim at the reference's Mach and a
 there is a schedule, else the least-norm solution of the design model's steady-state equations
 with the reference's outputs; the integrals remove what either gets wrong. Every validity margin
 and state bound named in the settings and the input bounds are hard constraints of the MPCs' QPs
-(:mod:`hsv_casadi.mpc.qp`). A QP without a solution does not raise: the step holds the last input
-and says why in ``MPCStep.status``.
+(:mod:`hsv_casadi.mpc.qp`). A QP without a solution does not raise: the step applies the next input
+of the last plan (the last input when there is none) and says why in ``MPCStep.status``.
 """
 
 from __future__ import annotations
@@ -257,8 +257,13 @@ class _Tracking:
         raise NotImplementedError
 
     def _hold(self, x: np.ndarray, why: str) -> MPCStep:
-        """The step when the QP has no solution: hold the last input, say why."""
+        """The step when the QP has no solution: the next input of the last plan (the plan shifted
+        by one sample, its last input repeated), or the last input without a plan; says why."""
         N = self.horizon
+        if self.last is not None and self.last.predicted_u.shape[0] > 1:
+            U = np.vstack([self.last.predicted_u[1:], self.last.predicted_u[-1:]])
+            X = np.vstack([self.last.predicted_x[1:], self.last.predicted_x[-1:]])
+            return MPCStep(U[0], 0.0, 0, 0, X, U, why)
         return MPCStep(self.u_last, 0.0, 0, 0, np.tile(x, (N + 1, 1)), np.tile(self.u_last, (N, 1)), why)
 
     # the condensed QP of an affine (time-varying) model, in absolute scaled inputs --------------
@@ -533,7 +538,11 @@ class TrackingMPC(_Tracking):
                                                      np.concatenate([x_t, np.zeros(2)]), u_t, c0, Cx, Cu, self._qp)
         except PhysicsError as exc:
             self._qp = None
-            return self._hold(x, str(exc))
+            held = self._hold(x, str(exc))
+            if self.nonlinear:  # the next guess: the plan applied, shifted as after a solution
+                self._xbar[:-1], self._xbar[-1] = self._xbar[1:].copy(), self._xbar[-1]
+                self._ubar[:-1], self._ubar[-1] = self._ubar[1:].copy(), self._ubar[-1]
+            return held
         X = Xa[:, :N_X]
         if self.nonlinear:  # the guess of the next sample: this plan, shifted by one
             self._xbar[:-1], self._xbar[-1] = X[1:], X[-1]
