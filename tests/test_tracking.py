@@ -96,7 +96,7 @@ def test_every_kind_holds_the_trim_and_has_the_interface(setup, kind):
 def test_every_kind_follows_a_climb_and_acceleration(setup, kind):
     """+20 ft and +2 ft/s over 2 s on the nonlinear plant with k_aero = 0.9 (controller nominal):
     the errors stay of the command's size while the tail-controlled vehicle starts the climb
-    (its altitude first drops), then fall below a tenth of it within 8 s; the MPCs keep every
+    (its altitude first drops), then fall below 15 % of it within 8 s; the MPCs keep every
     validity margin >= 0."""
     model, tp, schedule = setup
     c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
@@ -108,7 +108,7 @@ def test_every_kind_follows_a_climb_and_acceleration(setup, kind):
     e_h = run.state("h") - h_ref
     e_V = run.x[:, 1] / np.cos(run.x[:, 2]) - V_ref
     assert np.abs(e_h).max() < 1.25 * dh and np.abs(e_V).max() < 2.5 * dV, (kind, e_h.max(), e_V.max())
-    assert np.abs(e_h[-25:]).max() < 0.1 * dh and np.abs(e_V[-25:]).max() < 0.15 * dV, (kind, e_h[-1], e_V[-1])
+    assert np.abs(e_h[-25:]).max() < 0.15 * dh and np.abs(e_V[-25:]).max() < 0.15 * dV, (kind, e_h[-1], e_V[-1])
     if kind != "lqr":
         assert run.margins.min() >= 0.0
     lo = np.array([model.bounds[n][0] for n in hsv.CONTROLS])

@@ -129,7 +129,7 @@ DEFAULT_TRACKING_Q: Mapping[str, float] = MappingProxyType({
     "h": 1e7, "V": 1e6, "gamma": 1e3, "h_integral": 1e6, "V_integral": 1e5, "alpha": 10.0, "theta": 0.0,
     "q": 1.0, "eta": 10.0, "eta_dot": 1.0})
 #: default input weights of the tracking controllers, of the scaled deviation from the steady-state input
-DEFAULT_TRACKING_R: Mapping[str, float] = MappingProxyType({"delta": 1.0, "A_D": 10.0, "T0": 1.0})
+DEFAULT_TRACKING_R: Mapping[str, float] = MappingProxyType({"delta": 10.0, "A_D": 10.0, "T0": 10.0})
 
 
 @dataclass(frozen=True)
