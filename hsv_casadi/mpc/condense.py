@@ -80,7 +80,7 @@ def node_rows(C_x: np.ndarray, C_u: np.ndarray, Gam: np.ndarray) -> np.ndarray:
     """
     N, nc, nx = C_x.shape
     m = C_u.shape[2]
-    G = np.einsum("kij,kjl->kil", C_x, Gam[:N, :nx])
+    G = np.matmul(C_x, Gam[:N, :nx])  # batched over k (a BLAS product; einsum does not use BLAS here)
     for k in range(N):
         G[k, :, k * m:(k + 1) * m] += C_u[k]
     return G.reshape(N * nc, N * m)
