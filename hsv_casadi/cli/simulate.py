@@ -152,7 +152,7 @@ def _cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
     model = build_model(vehicle)
     tp = start_trim(model, maneuver)
     try:
-        controller = build_controller(args.controller, model, tp, dt=maneuver.dt)
+        controller = build_controller(args.controller, model, tp, dt=maneuver.dt, maneuver=maneuver)
         progress = _TerminalProgress(getattr(args, "user_stderr", sys.stderr))
         try:
             ds = simulate(model, controller, maneuver, params={_SCALES[k]: v for k, v in params.items()},

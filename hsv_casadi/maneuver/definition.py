@@ -111,10 +111,17 @@ class Maneuver:
         return steady_spec(vehicle, self.condition(), flight_path=self.flight_path, objective=self.objective)
 
     def initial_state(self, x_trim: npt.ArrayLike) -> np.ndarray:
-        """The trimmed state with the maneuver's perturbation added."""
+        """The trimmed state with the maneuver's perturbation added. A perturbation of alpha keeps
+        the flight speed V = u / cos(alpha) (a gust turns the flow, it does not slow the vehicle),
+        unless the perturbation sets u itself."""
         x = np.array(x_trim, dtype=float).ravel()
+        a, u = STATES.index("alpha"), STATES.index("u")
+        speed = x[u] / np.cos(x[a])
+        given = dict(self.perturbation)
         for name, value in self.perturbation:
             x[STATES.index(name)] += value
+        if "alpha" in given and "u" not in given:
+            x[u] = speed * np.cos(x[a])
         return x
 
     # -- the references ----------------------------------------------------------------------

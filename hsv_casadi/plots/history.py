@@ -1,4 +1,4 @@
-"""Time histories of a simulation (``hsv-casadi simulate --plot``): signals against their
+"""Time histories of a simulation (the ``--plot`` of ``hsv-casadi simulate``): signals against their
 references and limits, margins against zero.
 
 Ten panels over time: the altitude and the flight speed with their references; alpha, eta,

@@ -10,10 +10,22 @@
 User documentation: docs/simulate.md.
 """
 
-from hsv_casadi.simulate.controllers import KINDS, SimulatedController, TrimRegulator, build_controller
+from hsv_casadi.simulate.controllers import KINDS, SimulatedController, build_controller, schedule_for
 from hsv_casadi.simulate.history import check_output, violation_text, write
 from hsv_casadi.simulate.plant import OUTPUTS, plant_functions
 from hsv_casadi.simulate.run import Progress, simulate, start_trim
 
-__all__ = ["KINDS", "OUTPUTS", "Progress", "SimulatedController", "TrimRegulator", "build_controller", "check_output",
-           "plant_functions", "simulate", "start_trim", "violation_text", "write"]
+__all__ = [
+    "KINDS",
+    "OUTPUTS",
+    "Progress",
+    "SimulatedController",
+    "build_controller",
+    "check_output",
+    "plant_functions",
+    "schedule_for",
+    "simulate",
+    "start_trim",
+    "violation_text",
+    "write",
+]

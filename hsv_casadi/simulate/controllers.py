@@ -1,12 +1,10 @@
 """The controllers a simulation can fly, by kind: ``lqr``, ``mpc``, ``lpv-mpc``, ``nmpc`` or ``none``.
 
 :func:`build_controller` builds them through the tracking-controller factory
-``hsv_casadi.mpc.controller(kind, model, trim_point, schedule=..., settings=...)`` when the
-package has it. Without it, ``mpc`` and ``nmpc`` are the existing
-:func:`hsv_casadi.mpc.ocp` controllers (``method="linear"`` and ``"rti"``), which regulate
-to the start trim (they track an alpha reference only: the h and V references are not
-followed, see :class:`TrimRegulator`), and ``lqr`` and ``lpv-mpc`` are refused. ``none``
-holds the trim's inputs (no controller: :func:`hsv_casadi.simulate.simulate` takes ``None``).
+:func:`hsv_casadi.mpc.controller` (docs/mpc.md, "Tracking controllers"), with the maneuver's
+sample time; ``none`` holds the trim's inputs (no controller: :func:`hsv_casadi.simulate.simulate`
+takes ``None``). The scheduled kinds (``lqr``, ``lpv-mpc``) need a schedule: given, or built by
+:func:`schedule_for` over the maneuver's path.
 
 A controller :func:`~hsv_casadi.simulate.simulate` flies is anything with ``dt`` [s],
 ``reset()`` and ``step(x, reference)`` returning an object with ``u``, ``solve_time`` [s] and,
@@ -16,22 +14,25 @@ optionally, ``status`` ("ok" when absent); an optional ``name`` labels the run.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
 from hsv_casadi.errors import InputError
+from hsv_casadi.flight import FlightCondition
+from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.mpc.controllers import Kind, controller
+from hsv_casadi.mpc.settings import TrackingSettings
+from hsv_casadi.schedule import Schedule, schedule
 from hsv_casadi.trim.result import TrimPoint
-
-if TYPE_CHECKING:
-    from hsv_casadi.mpc.ocp import Controller
 
 #: The kinds a simulation can be flown with (``--controller``).
 KINDS = ("lqr", "mpc", "lpv-mpc", "nmpc", "none")
-#: What the existing ocp controllers stand in for until the tracking factory is there.
-_OCP_METHODS = {"mpc": "linear", "nmpc": "rti"}
+#: The kinds that take their model from a schedule.
+SCHEDULED = ("lqr", "lpv-mpc")
+#: The schedule's spacing around a maneuver's path: Mach and altitude [ft] (docs/schedule.md).
+SCHEDULE_SPACING = (0.25, 2000.0)
 
 
 class ControllerStep(Protocol):
@@ -55,47 +56,35 @@ class SimulatedController(Protocol):
     def step(self, x: np.ndarray, reference: Mapping[str, float]) -> ControllerStep: ...
 
 
-class TrimRegulator:
-    """An existing :func:`~hsv_casadi.mpc.ocp` controller regulating to its trim: it is stepped
-    without a reference (its alpha reference is the trim's), so the h and V references of a
-    maneuver are not tracked."""
-
-    def __init__(self, inner: Controller, kind: str) -> None:
-        self.inner, self.kind = inner, kind
-        self.name = f"{kind} (ocp method={inner.method!r}, regulating to the start trim)"
-
-    @property
-    def dt(self) -> float:
-        return self.inner.dt
-
-    def reset(self) -> None:
-        self.inner.reset()
-
-    def step(self, x: np.ndarray, reference: Mapping[str, float]) -> ControllerStep:
-        return self.inner.step(x)
+def schedule_for(model: VehicleModel, maneuver: Maneuver, trim_point: TrimPoint) -> Schedule:
+    """A schedule (Mach x altitude) covering the maneuver's reference path with one node of margin
+    on every side, at :data:`SCHEDULE_SPACING`, trimmed as the start trim is (its objective)."""
+    refs = maneuver.references_at(np.linspace(0.0, maneuver.duration, 201))
+    mach = np.array([FlightCondition.from_velocity_altitude(v, h).mach for v, h in zip(refs["V"], refs["h"],
+                                                                                     strict=True)])
+    dm, dh = SCHEDULE_SPACING
+    m_nodes = np.arange(np.floor(mach.min() / dm) - 1, np.ceil(mach.max() / dm) + 2) * dm
+    h_nodes = np.arange(np.floor(refs["h"].min() / dh) - 1, np.ceil(refs["h"].max() / dh) + 2) * dh
+    return schedule(model.vehicle, mach=m_nodes.tolist(), altitude=h_nodes.tolist(),
+                    objective=trim_point.spec.objective if trim_point.spec.degrees_of_freedom else None)
 
 
 def build_controller(kind: str, model: VehicleModel, trim_point: TrimPoint, *, dt: float,
-                     schedule: Any = None) -> SimulatedController | None:
+                     schedule: Schedule | None = None, maneuver: Maneuver | None = None) -> Any:
     """The controller of ``kind`` (:data:`KINDS`) about ``trim_point``, sampling every ``dt`` [s]
-    (None for ``"none"``: hold the trim's inputs). See the module docstring."""
+    (None for ``"none"``: hold the trim's inputs). The scheduled kinds take ``schedule``, or one
+    built over ``maneuver``'s path (:func:`schedule_for`)."""
     if kind not in KINDS:
         raise InputError(f"controller {kind!r}: unknown; use one of {', '.join(KINDS)}", argument="controller")
     if kind == "none":
         return None
-    import hsv_casadi.mpc as mpc_package  # loaded when a controller is built
-    from hsv_casadi.mpc.ocp import ocp
-    from hsv_casadi.mpc.settings import DEFAULT_SETTINGS
-
-    factory = getattr(mpc_package, "controller", None)
-    settings = replace(DEFAULT_SETTINGS, dt=dt)
-    if callable(factory):
-        built: SimulatedController = factory(kind, model, trim_point, schedule=schedule, settings=settings)
-        return built
-    if kind in _OCP_METHODS:
-        return TrimRegulator(ocp(model, trim_point, settings, method=_OCP_METHODS[kind]), kind)  # type: ignore[arg-type]
-    raise InputError(f"controller {kind!r} needs the tracking controllers (hsv_casadi.mpc.controller), which this "
-                     "installation does not have; use mpc, nmpc or none", argument="controller")
+    if kind in SCHEDULED and schedule is None:
+        if maneuver is None:
+            raise InputError(f"controller {kind!r} needs a schedule (or the maneuver to build one over)",
+                             argument="schedule")
+        schedule = schedule_for(model, maneuver, trim_point)
+    return controller(cast(Kind, kind), model, trim_point, schedule=schedule, settings=TrackingSettings(dt=dt))
 
 
-__all__ = ["KINDS", "ControllerStep", "SimulatedController", "TrimRegulator", "build_controller"]
+__all__ = ["KINDS", "SCHEDULED", "SCHEDULE_SPACING", "ControllerStep", "SimulatedController", "build_controller",
+           "schedule_for"]
