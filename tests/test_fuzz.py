@@ -49,7 +49,7 @@ def _options(command: str) -> list[str]:
     return [o for o in out if o not in ("--output", "--plot", "--scheduler")]  # files and servers: below
 
 
-def _check(run, outputs: list[Path]) -> None:
+def check_run(run, outputs: list[Path]) -> None:
     assert "Traceback" not in run.err, run.err[-2000:]
     assert run.code in (0, 1, 2), (run.code, run.err[-500:])
     if run.code == 2:
@@ -96,7 +96,7 @@ def test_every_command_under_hostile_flags(fuzz_dir, data):
     for p in outputs:
         if p.is_file():
             p.unlink()
-    _check(invoke(*argv), [p for p in outputs if not p.exists()])
+    check_run(invoke(*argv), [p for p in outputs if not p.exists()])
 
 
 @pytest.mark.parametrize("argv", [
@@ -122,7 +122,7 @@ def test_known_hostile_invocations_are_one_line(tmp_path, monkeypatch, argv):
     monkeypatch.chdir(tmp_path)
     run = invoke(*argv)
     assert run.code == 2, run.err[-1500:]
-    _check(run, [tmp_path / "o.nc"])
+    check_run(run, [tmp_path / "o.nc"])
 
 
 def _numeric_keys() -> list[tuple[str, str]]:
@@ -165,7 +165,7 @@ def test_an_impossible_case_value_is_refused_naming_the_key(fuzz_dir, target, li
     path.write_text(_with(section, key, literal))
     for command in (["trim", "--mach", "8", "--altitude", "85kft"], ["derivatives"]):
         run = invoke(command[0], "--case", str(path), *command[1:])
-        _check(run, [])
+        check_run(run, [])
         assert run.code == 2 and key in run.err, (key, literal, run.code, run.err[-600:])
 
 
@@ -179,7 +179,7 @@ def test_case_files_with_odd_values_never_crash(fuzz_dir, target, literal):
     path.write_text(_with(section, key, literal))
     for command in (["trim", "--mach", "8", "--altitude", "85kft"], ["modes"], ["derivatives"]):
         run = invoke(command[0], "--case", str(path), *command[1:], "--format", "json")
-        _check(run, [])
+        check_run(run, [])
 
 
 @pytest.mark.parametrize("content", [
@@ -194,16 +194,16 @@ def test_hostile_case_files_are_one_line(tmp_path, content):
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
     run = invoke("trim", "--case", str(path), "--mach", "8", "--altitude", "85kft")
-    _check(run, [])
+    check_run(run, [])
     assert run.code == 2
 
 
 def test_a_directory_and_a_huge_file_as_case_are_one_line(tmp_path):
     (tmp_path / "dir.toml").mkdir()
-    _check(run := invoke("trim", "--case", str(tmp_path / "dir.toml"), "--mach", "8", "--altitude", "85kft"), [])
+    check_run(run := invoke("trim", "--case", str(tmp_path / "dir.toml"), "--mach", "8", "--altitude", "85kft"), [])
     assert run.code == 2
     huge = tmp_path / "huge.toml"
     with open(huge, "wb") as fh:
         fh.write(b"# " + b"x" * (50 * 1024 * 1024) + b"\n")
-    _check(run := invoke("trim", "--case", str(huge), "--mach", "8", "--altitude", "85kft"), [])
+    check_run(run := invoke("trim", "--case", str(huge), "--mach", "8", "--altitude", "85kft"), [])
     assert run.code == 2

@@ -63,6 +63,20 @@ N_X, N_U = len(STATES), len(CONTROLS)
 N_A = N_X + 2
 
 
+def _condensed_cost(Gs: np.ndarray, Q: np.ndarray, Q_N: np.ndarray, r: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The condensed quadratic cost of a prediction a_k = ... + Gs[k-1] U (k = 1..N): the stacked
+    weighted sensitivities Q Gs (Q_N on the last node) as one (N n_a, N n_u) matrix, the Hessian
+    Gs' Q Gs + diag(r, ..., r), and r (the input weights)."""
+    N = len(Gs)
+    QG = np.empty_like(Gs)
+    QG[:-1] = np.matmul(Q, Gs[:-1])
+    QG[-1] = Q_N @ Gs[-1]
+    QGf = QG.reshape(N * Gs.shape[1], -1)
+    Hm = Gs.reshape(N * Gs.shape[1], -1).T @ QGf + np.diag(np.tile(r, N))
+    return QGf, Hm, r
+
+
 class ScheduledPointLike(Protocol):
     """What a schedule gives at one Mach and altitude: the trim and its continuous A, B."""
 
@@ -278,12 +292,7 @@ class _Tracking:
         assert pred.Phi is not None
         free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
         Gs = pred.Gam[1:]
-        QG = np.empty_like(Gs)
-        QG[:-1] = np.matmul(Q, Gs[:-1])
-        QG[-1] = Q_N @ Gs[-1]
-        r = np.diag(self.R)
-        QGf = QG.reshape(N * N_A, -1)
-        Hm = Gs.reshape(N * N_A, -1).T @ QGf + np.diag(np.tile(r, N))
+        QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
         g = QGf.T @ (free[1:] - a_t[None, :]).reshape(-1) - np.tile(r * u_t, N)
         rows, lo, hi = [], [], []
         nm = c0.shape[1]
@@ -387,16 +396,11 @@ class LinearTrackingMPC(_Tracking):
         for k in range(N):
             Psi[k + 1] = A @ Psi[k] + E
         Gs = pred.Gam[1:]
-        QG = np.empty_like(Gs)
-        QG[:-1] = np.matmul(Q, Gs[:-1])
-        QG[-1] = Q_N @ Gs[-1]
-        r = np.diag(self.R)
-        QGf = QG.reshape(N * N_A, -1)
-        Hm = Gs.reshape(N * N_A, -1).T @ QGf + np.diag(np.tile(r, N))
+        QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
         # g = QG' (Phi a0 + Psi w - a_t) - Rbar u_t
         self._g_a0 = QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A)
         self._g_w = QGf.T @ Psi[1:].reshape(N * N_A, 2)
-        self._g_at = -QG.sum(axis=0).T
+        self._g_at = -QGf.reshape(N, N_A, -1).sum(axis=0).T
         self._g_ut = -np.kron(np.ones((N, 1)), np.diag(r))
         c0, Cx, Cu = _margin_linearisation(self.margins_hat, self.p, np.zeros(N_X), np.zeros(N_U))
         nm = c0.size
