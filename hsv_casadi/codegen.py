@@ -39,12 +39,14 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 #: Flags of every compilation (part of the cache key).
 CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
@@ -302,10 +304,6 @@ class BlockEvaluator:
     """
 
     def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1) -> None:
-        import threading
-
-        import numpy as np
-
         args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
         outs = fn.call(args)
         self.in_sizes = [a.numel() for a in args]
@@ -329,8 +327,6 @@ class BlockEvaluator:
     def __call__(self, W: Any) -> Any:
         """Outputs at N points: W (N, n_in) packed inputs -> (N, n_out) packed dense outputs
         (each output column-major, in the Function's output order)."""
-        import numpy as np
-
         W = np.asarray(W, dtype=float)
         n = W.shape[0]
         res = np.empty((n, self._out.shape[1]))

@@ -38,6 +38,7 @@ from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATE
 from hsv_casadi.output.atomic import check_target
 from hsv_casadi.simulate.plant import OUTPUTS, PlantFunctions
 from hsv_casadi.sweep import dataset as sweep_dataset
+from hsv_casadi.version import __version__
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -84,8 +85,6 @@ class Run:
 def history(run: Run) -> xr.Dataset:
     """The Dataset of a run (see the module docstring)."""
     import xarray as xr
-
-    from hsv_casadi.version import __version__
 
     dims = ("time",)
     variables: dict[str, Any] = {}

@@ -28,6 +28,8 @@ from hsv_casadi.codegen import compiled
 from hsv_casadi.errors import FreestreamModeError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
+from hsv_casadi.mpc.discretize import step_function
+from hsv_casadi.mpc.outputs import output_functions
 from hsv_casadi.trim.result import margin_info
 
 #: The outputs of :func:`output_function`: name -> (unit, long name).
@@ -98,8 +100,6 @@ def output_function(model: VehicleModel) -> ca.Function:
     """``outputs(x, u, p) -> V, mach, qbar, nz, gamma`` (see :data:`OUTPUTS`); built once per model."""
 
     def build() -> ca.Function:
-        from hsv_casadi.mpc.outputs import output_functions  # the MPC package loads when a simulation runs
-
         x = ca.SX.sym("x", len(STATES))
         u = ca.SX.sym("u", len(CONTROLS))
         p = ca.SX.sym("p", len(model.p_names))
@@ -121,8 +121,6 @@ def plant_functions(model: VehicleModel, dt: float, substeps: int, *, generated:
 
     The model must take its freestream from the atmosphere (a maneuver changes the altitude).
     """
-    from hsv_casadi.mpc.discretize import step_function  # the MPC package loads when a simulation runs
-
     if model.freestream_mode != FreestreamMode.ATMOSPHERE:
         raise FreestreamModeError("a simulation flies through the atmosphere: build the model with "
                                   "build_model(vehicle, freestream='atmosphere') (the default)", argument="model")

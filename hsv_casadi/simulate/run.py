@@ -33,6 +33,8 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import linearize
 from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.discretize import check_sample_time
+from hsv_casadi.mpc.params import parameter_vector
 from hsv_casadi.simulate.controllers import SimulatedController
 from hsv_casadi.simulate.history import NOT_SIMULATED, Run, history
 from hsv_casadi.simulate.plant import plant_functions
@@ -65,9 +67,6 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     others the start trim's; ``progress``: :data:`Progress`; ``trim_point``: the start trim, if
     already computed (else it is trimmed here).
     """
-    from hsv_casadi.mpc.discretize import check_sample_time  # the MPC package loads when a simulation runs
-    from hsv_casadi.mpc.params import parameter_vector
-
     if not isinstance(maneuver, Maneuver):
         raise InputError(f"maneuver = {maneuver!r}: a Maneuver (hsv.load_maneuver)", argument="maneuver")
     dt, K = maneuver.dt, maneuver.samples
