@@ -42,7 +42,7 @@ from hsv_casadi.parameters import (
 )
 from hsv_casadi.units import INTERNAL_UNIT, UNITS, from_internal, to_internal, units_of
 
-__all__ = ["DEFAULT_CASE", "list_cases", "load_case"]
+__all__ = ["DEFAULT_CASE", "case_directory", "list_cases", "load_case", "toml_stems"]
 
 DEFAULT_CASE = "chavez_schmidt_1994"
 
@@ -182,12 +182,21 @@ def _case_dir() -> Traversable:
     return resources.files("hsv_casadi") / "trim_cases"
 
 
-def list_cases() -> list[str]:
-    """Names (file stems) of the shipped case files, sorted."""
-    directory = _case_dir()
+def case_directory() -> Traversable:
+    """Where the shipped TOML files are (``trim_cases/``; maneuvers in its ``maneuvers/``)."""
+    return _case_dir()
+
+
+def toml_stems(directory: Traversable) -> list[str]:
+    """Names (file stems) of the TOML files in ``directory``, sorted (none if it is missing)."""
     if not directory.is_dir():
         return []
     return sorted(p.name.removesuffix(".toml") for p in directory.iterdir() if p.name.endswith(".toml"))
+
+
+def list_cases() -> list[str]:
+    """Names (file stems) of the shipped case files, sorted."""
+    return toml_stems(_case_dir())
 
 
 def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[Traversable, str]:

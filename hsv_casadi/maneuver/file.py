@@ -42,7 +42,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, cast
 
-from hsv_casadi.case_file import _case_dir
+from hsv_casadi.case_file import case_directory, toml_stems
 from hsv_casadi.errors import CaseFileError, InputError
 from hsv_casadi.maneuver.definition import OBJECTIVES, Maneuver
 from hsv_casadi.maneuver.signals import SHAPES, ConstantDynamicPressure, Reference, Shape, Signal
@@ -60,15 +60,12 @@ CONSTANT_Q = "constant-dynamic-pressure"
 
 
 def _directory() -> Traversable:
-    return _case_dir() / MANEUVER_DIRECTORY
+    return case_directory() / MANEUVER_DIRECTORY
 
 
 def list_maneuvers() -> list[str]:
     """Names (file stems) of the shipped maneuvers, sorted."""
-    directory = _directory()
-    if not directory.is_dir():
-        return []
-    return sorted(p.name.removesuffix(".toml") for p in directory.iterdir() if p.name.endswith(".toml"))
+    return toml_stems(_directory())
 
 
 def _resolve(name_or_path: str | os.PathLike[str]) -> tuple[Traversable, str]:

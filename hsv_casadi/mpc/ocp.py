@@ -56,7 +56,7 @@ from hsv_casadi.mpc.condense import Prediction, hessian, node_rows, on_nodes, pr
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
-from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings
+from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings, SampledBySettings
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
 
@@ -129,7 +129,7 @@ def _stack(bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.
     return np.concatenate(b0), np.vstack(b_x), np.concatenate(b_ref)
 
 
-def _constraint_names(model: VehicleModel, names: tuple[str, ...]) -> tuple[str, ...]:
+def expand_constraints(model: VehicleModel, names: tuple[str, ...]) -> tuple[str, ...]:
     """The settings' constraint names for this model: ``"margins"`` expanded, each name once."""
     known = (*model.constraint_names, *STATES)
     out: list[str] = []
@@ -142,10 +142,11 @@ def _constraint_names(model: VehicleModel, names: tuple[str, ...]) -> tuple[str,
     return tuple(dict.fromkeys(out))
 
 
-class _Controller:
+class _Controller(SampledBySettings):
     """What every method shares: settings, scaling, weights, constraints, the integral state."""
 
     method: Method
+    settings: MPCSettings
 
     @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
@@ -160,7 +161,7 @@ class _Controller:
         #: the weights as matrices: Q over the augmented state (the model's, then alpha_integral), R over the inputs
         self.Q = np.diag(settings.state_weights)
         self.R = np.diag(settings.input_weights)
-        self.constraint_names = _constraint_names(model, settings.constraints)
+        self.constraint_names = expand_constraints(model, settings.constraints)
         #: the validity margins kept, and c_hat(x_hat, u_hat, p) of them (scaled, scaled variables)
         self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
         self.margins_hat = scaled_margins(model, sc, self.margin_names)
@@ -181,16 +182,6 @@ class _Controller:
         self.z = 0.0  # the integral of the alpha error (scaled), the controller's own state
         self.last: MPCStep | None = None
         single_threaded_blas()  # finds the BLAS libraries now, not in the first step
-
-    @property
-    def horizon(self) -> int:
-        """The prediction horizon [samples] (``settings.horizon``)."""
-        return self.settings.horizon
-
-    @property
-    def dt(self) -> float:
-        """The sample time [s] (``settings.dt``)."""
-        return self.settings.dt
 
     def _lqr_cost_to_go(self) -> np.ndarray:
         """The discrete-time LQR cost-to-go of the augmented trim model (Riccati equation)."""

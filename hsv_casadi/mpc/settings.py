@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Literal, TypeAlias
+from typing import Literal, Protocol, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -178,3 +178,30 @@ class TrackingSettings:
 
 
 DEFAULT_TRACKING_SETTINGS = TrackingSettings()
+
+
+class SampleTiming(Protocol):
+    """What a controller's settings say about its sampling (:class:`MPCSettings`, :class:`TrackingSettings`)."""
+
+    @property
+    def horizon(self) -> int: ...
+
+    @property
+    def dt(self) -> float: ...
+
+
+class SampledBySettings:
+    """The horizon and sample time of a controller, read from its ``settings`` (one place for
+    every controller class: :mod:`~hsv_casadi.mpc.ocp` and :mod:`~hsv_casadi.mpc.tracking`)."""
+
+    settings: SampleTiming
+
+    @property
+    def horizon(self) -> int:
+        """The prediction horizon [samples] (``settings.horizon``)."""
+        return self.settings.horizon
+
+    @property
+    def dt(self) -> float:
+        """The sample time [s] (``settings.dt``)."""
+        return self.settings.dt

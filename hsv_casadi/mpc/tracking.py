@@ -48,10 +48,10 @@ from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.condense import node_rows, on_nodes, predict, state_rows
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
-from hsv_casadi.mpc.ocp import MPCStep, _constraint_names, single_threaded_blas, stage_function
+from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, single_threaded_blas, stage_function
 from hsv_casadi.mpc.qp import DenseQP, QPResult
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
-from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, TrackingSettings
+from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, SampledBySettings, TrackingSettings
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
 
@@ -119,10 +119,11 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
-class _Tracking:
+class _Tracking(SampledBySettings):
     """What every tracking controller shares: scaling, weights, references, targets, integrals."""
 
     kind = ""
+    settings: TrackingSettings
 
     @serialized
     def __init__(self, model: VehicleModel, trim_point: TrimPoint,
@@ -139,7 +140,7 @@ class _Tracking:
         self.y0 = np.array([trim_point.x[H], flight_speed(trim_point.x), trim_point.x[THETA] - trim_point.x[ALPHA]])
         self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
         self.R = np.diag(settings.input_weights)
-        self.constraint_names = _constraint_names(model, settings.constraints)
+        self.constraint_names = expand_constraints(model, settings.constraints)
         self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
         self.margins_hat = scaled_margins(model, sc, self.margin_names)
         self.bounded_state_indices = [STATES.index(n) for n in self.constraint_names if n in STATES]
@@ -166,15 +167,6 @@ class _Tracking:
         single_threaded_blas()
 
     name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
-
-    @property
-    def horizon(self) -> int:
-        return self.settings.horizon
-
-    @property
-    def dt(self) -> float:
-        """The sample time [s] (``settings.dt``)."""
-        return self.settings.dt
 
     def reset(self) -> None:
         """Forget the integral states and the warm start."""
