@@ -63,6 +63,32 @@ def test_a_rate_limited_filter_is_a_ramp_then_the_lag_continuous_in_value_and_sl
     assert abs(float(f(f.settle_time)) - 87_000.0) == pytest.approx(2.0, rel=1e-9)  # 0.1 % of the change
 
 
+def test_a_smooth_ramp_is_an_s_curve_exactly_at_its_end_continuous_in_value_and_slope():
+    s = Signal("h", "smooth", 85_000.0, 87_000.0, start=1.0, rate=80.0, time_constant=13.0)
+    assert s.settle_time == pytest.approx(1.0 + 2000.0 / 80.0 + 13.0)  # |change| / rate + time constant
+    t = np.arange(0.0, 60.0, 1e-3)
+    v, slope = s(t), s.slope(t)
+    assert v[0] == 85_000.0 and float(s(s.settle_time)) == pytest.approx(87_000.0, abs=1e-9)
+    assert float(s(1.0 + 6.5)) == pytest.approx(85_000.0 + 0.5 * (80.0 / 13.0) * 6.5**2, rel=1e-12)
+    assert slope.max() == pytest.approx(80.0) and slope.min() == 0.0
+    assert np.max(np.abs(np.diff(slope))) / 1e-3 <= 80.0 / 13.0 * (1 + 1e-9)  # the acceleration rate / tau
+    assert np.allclose(np.gradient(v, t)[1:-1], slope[1:-1], rtol=0, atol=5e-3)  # slope is dv/dt
+    short = Signal("V", "smooth", 0.0, -10.0, rate=6.0, time_constant=5.0)  # never reaches the rate
+    assert short.settle_time == pytest.approx(2.0 * math.sqrt(10.0 / (6.0 / 5.0)))
+    assert float(short(short.settle_time)) == pytest.approx(-10.0) and short.slope([1.0])[0] < 0.0
+
+
+def test_the_reference_rates_are_the_references_slopes():
+    for name in ("climb_and_accelerate", "envelope_transit"):
+        m = load_maneuver(name)
+        t = np.arange(0.0, m.duration, 0.05)
+        refs, rates = m.references_at(t), m.reference_rates_at(t)
+        for signal in ("h", "V"):
+            fd = np.gradient(refs[signal], t)[1:-1]
+            assert np.allclose(fd, rates[f"{signal}_dot"][1:-1], rtol=0, atol=1e-2 * np.abs(fd).max()), signal
+        assert set(m.command(10.0)) == {"h", "V", "h_dot", "V_dot"}
+
+
 def test_a_constant_dynamic_pressure_reference_must_start_at_the_start():
     start = FlightCondition.from_mach_dynamic_pressure(6.0, 1500.0)
     speed = Signal("V", "ramp", start.velocity, start.velocity + 10.0, rate=1.0)
@@ -173,7 +199,7 @@ _GOOD = (SHIPPED / "climb_and_accelerate.toml").read_text()
     ("rate_ft_per_s = 80.0", "rate_ft_per_s = 80.0\nrate_ft = 3.0", "reference.h.rate_ft",
      ["reference.h.rate_ft: 'ft' is a unit of length, but rate is velocity", "rate_ft_per_s"]),
     ("dt_s = 0.02", "dt_s = 0.02\ndtt_s = 1.0", "run.dtt_s", ["unknown key run.dtt_s", "did you mean dt_s"]),
-    ('shape = "filter"\nchange_ft', 'shape = "wobble"\nchange_ft', "reference.h.shape", ["wobble"]),
+    ('shape = "smooth"\nchange_ft', 'shape = "wobble"\nchange_ft', "reference.h.shape", ["wobble"]),
     ("change_ft = 2000.0", "change_ft = 300000.0", "reference.h.change_ft",
      ["reference h reaches", "ft", "altitude floor and ceiling"]),
     ("change_ft_per_s = 200.0", "change_ft_per_s = 400000.0", "reference.V.change_ft_per_s",
@@ -183,7 +209,7 @@ _GOOD = (SHIPPED / "climb_and_accelerate.toml").read_text()
      ["'deg' is a unit of angle, but change is length"]),
     ("dt_s = 0.02", "dt_s = -0.02", "run.dt_s", ["dt = -0.02"]),
     ("duration_s = 60.0", "duration_ms = 1.0", "run.duration_ms", ["shorter than one sample"]),
-    ("time_constant_s = 2.5\n\n[reference.V]", "time_constant_s = 0.0\n\n[reference.V]",
+    ("time_constant_s = 13.0\n\n[reference.V]", "time_constant_s = 0.0\n\n[reference.V]",
      "reference.h.time_constant_s", ["positive time constant"]),
     ("altitude_ft = 85000.0", "altitude_ft = 85000.0\ndynamic_pressure_psf = 1500.0", "start.altitude_ft",
      ["one of them"]),

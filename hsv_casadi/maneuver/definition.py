@@ -157,6 +157,20 @@ class Maneuver:
             out[name] = np.asarray(ref(t), dtype=float)
         return out
 
+    def command(self, t: float) -> dict[str, float]:
+        """What a controller follows at time ``t`` [s]: :meth:`reference` with the rates of the h
+        and V references (``h_dot`` [ft/s], ``V_dot`` [ft/s^2]), as ``hsv.simulate`` gives it."""
+        rates = self.reference_rates_at(np.array([float(t)]))
+        return {**self.reference(t), **{k: float(v[0]) for k, v in rates.items()}}
+
+    def reference_rates_at(self, times: npt.ArrayLike) -> dict[str, np.ndarray]:
+        """The rates of the h and V references at ``times`` [s]: ``{"h_dot": ft/s, "V_dot": ft/s^2}``
+        (0 where not commanded): what a controller feeds forward to follow a ramp without lag."""
+        t = np.asarray(times, dtype=float)
+        by_name = {r.name: r for r in self.references}
+        return {f"{n}_dot": (np.asarray(by_name[n].slope(t), dtype=float) if n in by_name else np.zeros(t.shape))
+                for n in ("h", "V")}
+
     @property
     def settle_time(self) -> float:
         """When the last reference has (nearly) reached its final value [s] (0: nothing commanded)."""
@@ -208,10 +222,10 @@ class Maneuver:
         return out
 
 
-#: The shapes of the references the CLI's --altitude-step and --speed-step make: rate-limited
-#: filters (rate [unit/s], time constant [s]), the shipped climb_and_accelerate maneuver's, which
-#: settle a 2,000 ft climb and a 200 ft/s acceleration within 40 s.
-STEP_SHAPES: Mapping[str, tuple[float, float]] = {"h": (80.0, 2.5), "V": (7.0, 2.5)}
+#: The shapes of the references the CLI's --altitude-step and --speed-step make: smooth ramps
+#: (rate [unit/s], the time [s] the rate ramps in and out over), the shipped climb_and_accelerate
+#: maneuver's, which bring a 2,000 ft climb and a 200 ft/s acceleration to their ends within 40 s.
+STEP_SHAPES: Mapping[str, tuple[float, float]] = {"h": (80.0, 13.0), "V": (6.0, 5.0)}
 
 
 def step_maneuver(mach: float, *, altitude: float | None = None, dynamic_pressure: float | None = None,
@@ -219,7 +233,7 @@ def step_maneuver(mach: float, *, altitude: float | None = None, dynamic_pressur
                   perturbation: Mapping[str, float] | None = None, name: str = "steps",
                   **options: Any) -> Maneuver:
     """A maneuver commanding changes of altitude [ft] and speed [ft/s] from the trim at ``start`` [s],
-    each as a rate-limited filter of :data:`STEP_SHAPES`; ``options``: the other fields of
+    each as a smooth ramp of :data:`STEP_SHAPES`; ``options``: the other fields of
     :class:`Maneuver` (``duration``, ``dt``, ``substeps``, ``case``, ``flight_path``, ...)."""
     condition = Maneuver(name, mach, altitude, dynamic_pressure).condition()
     references: list[Reference] = []
@@ -227,7 +241,7 @@ def step_maneuver(mach: float, *, altitude: float | None = None, dynamic_pressur
                                     ("V", speed_change, condition.velocity)):
         if change:
             rate, tau = STEP_SHAPES[signal]
-            references.append(Signal(signal, "filter", initial, initial + change, start, rate, tau))
+            references.append(Signal(signal, "smooth", initial, initial + change, start, rate, tau))
     return Maneuver(name, mach, altitude, dynamic_pressure, tuple(references),
                     perturbation=tuple((perturbation or {}).items()), **options)
 

@@ -20,11 +20,11 @@ ends in its unit (``altitude_ft``, ``dt_s``, ``rate_ft_per_s2``), as in the case
     substeps = 4                   # optional, RK4 steps of the plant per sample
 
     [reference.h]
-    shape = "filter"               # step, ramp, filter; for h also constant-dynamic-pressure
+    shape = "smooth"               # step, ramp, filter, smooth; for h also constant-dynamic-pressure
     change_ft = 2000.0             # or final_ft (absolute)
     start_s = 2.0                  # optional, default 0
-    rate_ft_per_s = 80.0           # ramp: required; filter: optional rate limit
-    time_constant_s = 2.5          # filter
+    rate_ft_per_s = 80.0           # ramp, smooth: required; filter: optional rate limit
+    time_constant_s = 13.0         # filter: its lag; smooth: how long the rate ramps in and out
 
 ``shape = "constant-dynamic-pressure"`` (for ``h`` only) commands the altitude at which the ``V``
 reference flies at ``dynamic_pressure_psf`` (default: the start's). Every problem is a one-line

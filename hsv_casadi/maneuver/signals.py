@@ -8,7 +8,12 @@ from its initial value (the start trim's) to a final one, beginning at ``start``
 * ``filter``: the first-order filter ``dr/dt = (final - r) / time_constant`` with its rate
   limited to ``rate``: a straight line at ``rate`` while the remaining change exceeds
   ``rate * time_constant``, then the exponential approach (closed form, continuous in value
-  and slope). A filter without a rate limit is the plain first-order lag.
+  and slope). A filter without a rate limit is the plain first-order lag;
+* ``smooth``: a ramp at ``rate`` whose rate itself ramps in and out over ``time_constant``
+  (constant acceleration ``rate / time_constant``, an S-curve): continuous in value and slope,
+  at the final value exactly ``|change| / rate + time_constant`` after ``start`` (sooner, without
+  reaching ``rate``, when the change is smaller than ``rate * time_constant``). The shape for a
+  commanded climb: the flight-path angle, and so the altitude rate, cannot jump.
 
 :class:`ConstantDynamicPressure` commands the altitude at which the speed reference ``V_ref(t)``
 gives the dynamic pressure ``q = rho(h) V^2 / 2`` (US 1976 atmosphere, docs/conventions.md):
@@ -31,8 +36,8 @@ import numpy.typing as npt
 from hsv_casadi.atmosphere import H_MAX_FT, H_MIN_FT, us1976
 from hsv_casadi.errors import InputError
 
-Shape = Literal["step", "ramp", "filter"]
-SHAPES: tuple[Shape, ...] = ("step", "ramp", "filter")
+Shape = Literal["step", "ramp", "filter", "smooth"]
+SHAPES: tuple[Shape, ...] = ("step", "ramp", "filter", "smooth")
 #: The signals a maneuver can command and their internal units.
 SIGNALS = {"h": "ft", "V": "ft/s", "gamma": "rad"}
 #: How close a filter comes to its final value when it counts as settled (fraction of the change).
@@ -68,10 +73,10 @@ class Signal:
         if not self.rate > 0.0:
             raise InputError(f"reference {self.name}: rate = {self.rate!r} must be positive",
                              argument=f"{self.name}.rate")
-        if self.shape == "ramp" and not math.isfinite(self.rate):
-            raise InputError(f"reference {self.name}: a ramp needs its rate", argument=f"{self.name}.rate")
-        if self.shape == "filter" and not (math.isfinite(self.time_constant) and self.time_constant > 0.0):
-            raise InputError(f"reference {self.name}: a filter needs a positive time constant, got "
+        if self.shape in ("ramp", "smooth") and not math.isfinite(self.rate):
+            raise InputError(f"reference {self.name}: a {self.shape} needs its rate", argument=f"{self.name}.rate")
+        if self.shape in ("filter", "smooth") and not (math.isfinite(self.time_constant) and self.time_constant > 0.0):
+            raise InputError(f"reference {self.name}: a {self.shape} needs a positive time constant, got "
                              f"{self.time_constant!r} s", argument=f"{self.name}.time_constant")
 
     @property
@@ -83,12 +88,24 @@ class Signal:
         band = self.rate * self.time_constant if self.shape == "filter" else 0.0
         return max(abs(self.change) - band, 0.0) / self.rate
 
+    def _s_curve(self) -> tuple[float, float, float]:
+        """A smooth signal's acceleration a, top rate r_p and duration T (ramping in for r_p / a)."""
+        a, c = self.rate / self.time_constant, abs(self.change)
+        r_p = min(self.rate, math.sqrt(c * a))
+        return a, r_p, (c / r_p + r_p / a) if c > 0.0 else 0.0
+
     def __call__(self, t: npt.ArrayLike) -> np.ndarray:
         """The reference at time(s) ``t`` [s]."""
         tau = np.asarray(t, dtype=float) - self.start
         after = np.maximum(tau, 0.0)
         c, sign = abs(self.change), math.copysign(1.0, self.change)
-        if self.shape == "step":
+        if self.shape == "smooth" and c > 0.0:
+            a, r_p, T = self._s_curve()
+            t_a = r_p / a
+            s = np.minimum(after, T)
+            done = np.where(s <= t_a, 0.5 * a * s**2,
+                            np.where(s <= T - t_a, 0.5 * a * t_a**2 + r_p * (s - t_a), c - 0.5 * a * (T - s) ** 2))
+        elif self.shape in ("step", "smooth"):
             done = np.where(tau >= 0.0, c, 0.0)
         elif self.shape == "ramp":
             done = np.minimum(self.rate * after, c)
@@ -100,11 +117,33 @@ class Signal:
             done = np.where(after <= t1, linear, lag)
         return self.initial + sign * done
 
+    def slope(self, t: npt.ArrayLike) -> np.ndarray:
+        """dr/dt at time(s) ``t`` [unit/s]: the rate of a ramp while it runs, the filter's
+        (rate-limited, then exponential) rate; 0 for a step (its jump has no finite rate)."""
+        tau = np.asarray(t, dtype=float) - self.start
+        after = np.maximum(tau, 0.0)
+        c, sign = abs(self.change), math.copysign(1.0, self.change)
+        if self.shape == "step" or c == 0.0:
+            return np.zeros_like(after)
+        if self.shape == "smooth":
+            a, r_p, T = self._s_curve()
+            t_a = r_p / a
+            rate = np.where(after <= t_a, a * after, np.where(after <= T - t_a, r_p, a * np.maximum(T - after, 0.0)))
+            return np.where(tau < 0.0, 0.0, sign * rate)
+        t1 = self._linear_time()
+        if self.shape == "ramp":
+            return np.where((tau >= 0.0) & (after < t1), sign * self.rate, 0.0)
+        band = min(c, self.rate * self.time_constant)
+        lag = band / self.time_constant * np.exp(-np.maximum(after - t1, 0.0) / self.time_constant)
+        return np.where(tau < 0.0, 0.0, sign * np.where(after < t1, self.rate, lag))
+
     @property
     def settle_time(self) -> float:
         """When the signal has (nearly, for a filter) reached its final value [s]."""
         if self.shape == "step" or self.change == 0.0:
             return self.start
+        if self.shape == "smooth":
+            return self.start + self._s_curve()[2]
         t1 = self._linear_time()
         if self.shape == "ramp":
             return self.start + t1
@@ -116,7 +155,7 @@ class Signal:
                                   "start_s": self.start}
         if math.isfinite(self.rate):
             out["rate"] = self.rate
-        if self.shape == "filter":
+        if self.shape in ("filter", "smooth"):
             out["time_constant_s"] = self.time_constant
         return out
 
@@ -152,6 +191,14 @@ class ConstantDynamicPressure:
     def __call__(self, t: npt.ArrayLike) -> np.ndarray:
         V = self.speed(t)
         return altitude_of_density(2.0 * self.dynamic_pressure / V**2)
+
+    def slope(self, t: npt.ArrayLike) -> np.ndarray:
+        """dh/dt [ft/s] = dh/dV (at constant q, by a central difference of 0.01 ft/s) x dV/dt."""
+        V = self.speed(t)
+        eps = 1e-2
+        dh_dV = (altitude_of_density(2.0 * self.dynamic_pressure / (V + eps) ** 2)
+                 - altitude_of_density(2.0 * self.dynamic_pressure / (V - eps) ** 2)) / (2.0 * eps)
+        return dh_dV * self.speed.slope(t)
 
     @property
     def initial(self) -> float:

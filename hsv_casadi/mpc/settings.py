@@ -124,12 +124,14 @@ DEFAULT_SETTINGS = MPCSettings()
 #: outputs (altitude h, flight speed V, flight-path angle gamma) and of their integrals, then the
 #: deviation of states from the steady state that meets the reference
 TRACKING_WEIGHTS = ("h", "V", "gamma", "h_integral", "V_integral", "alpha", "theta", "q", "eta", "eta_dot")
-#: default weights of the tracking controllers, of the scaled errors (h / 1e4 ft, V / 1e3 ft/s, gamma / 0.1 rad)
+#: default weights of the tracking controllers, of the scaled errors (h / 1e4 ft, V / 1e3 ft/s, gamma / 0.1 rad):
+#: Bryson's rule about 10 ft and 3 ft/s of error, the integrals a decade slower (docs/mpc.md, "Tracking weights")
 DEFAULT_TRACKING_Q: Mapping[str, float] = MappingProxyType({
-    "h": 1e7, "V": 1e6, "gamma": 1e3, "h_integral": 1e6, "V_integral": 1e5, "alpha": 10.0, "theta": 0.0,
+    "h": 1e6, "V": 1e5, "gamma": 1e3, "h_integral": 1e4, "V_integral": 4e3, "alpha": 10.0, "theta": 0.0,
     "q": 1.0, "eta": 10.0, "eta_dot": 1.0})
-#: default input weights of the tracking controllers, of the scaled deviation from the steady-state input
-DEFAULT_TRACKING_R: Mapping[str, float] = MappingProxyType({"delta": 10.0, "A_D": 10.0, "T0": 10.0})
+#: default input weights of the tracking controllers, of the scaled deviation from the target input
+#: (delta / 0.1 rad, A_D / 0.1, T0 / 1000 R): they also choose how the target shares thrust between A_D and T0
+DEFAULT_TRACKING_R: Mapping[str, float] = MappingProxyType({"delta": 1.0, "A_D": 3.0, "T0": 10.0})
 
 
 @dataclass(frozen=True)
@@ -148,8 +150,14 @@ class TrackingSettings:
     R: Weights = field(default_factory=lambda: DEFAULT_TRACKING_R)
     #: validity margins (``"margins"`` for all, or by name) and states whose bounds are kept
     constraints: tuple[str, ...] = DEFAULT_CONSTRAINTS
+    #: how far inside its limit each linearised margin is held, in units of its scale
+    #: (``model.constraint_scales``): room for the curvature the linearisation does not see
+    margin_backoff: float = 0.05
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.margin_backoff, int | float) and 0.0 <= self.margin_backoff < 1.0):
+            raise InputError(f"margin_backoff = {self.margin_backoff!r}: a fraction of each margin's scale in [0, 1)",
+                             argument="margin_backoff")
         base = MPCSettings(horizon=self.horizon, dt=self.dt, terminal="none", constraints=self.constraints)
         Q = _weights(self.Q, DEFAULT_TRACKING_Q, TRACKING_WEIGHTS, "Q")
         R = _weights(self.R, DEFAULT_TRACKING_R, CONTROLS, "R")
@@ -163,7 +171,8 @@ class TrackingSettings:
 
     def __hash__(self) -> int:
         assert isinstance(self.Q, Mapping) and isinstance(self.R, Mapping)
-        return hash((self.horizon, self.dt, tuple(self.Q.items()), tuple(self.R.items()), self.constraints))
+        return hash((self.horizon, self.dt, tuple(self.Q.items()), tuple(self.R.items()), self.constraints,
+                     self.margin_backoff))
 
     def weight(self, name: str) -> float:
         """One weight of ``Q`` (:data:`TRACKING_WEIGHTS`) by name."""

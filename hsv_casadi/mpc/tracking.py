@@ -1,7 +1,8 @@
 """Controllers that track altitude and speed: gain-scheduled LQR, linear MPC, LPV MPC and RTI NMPC.
 
-All four follow a reference ``{"h": ft, "V": ft/s, "gamma": rad}`` (missing keys: the trim's
-values) with integral action on the altitude and speed errors, in the scaled variables of
+All four follow a reference ``{"h": ft, "V": ft/s, "gamma": rad, "h_dot": ft/s, "V_dot": ft/s^2}``
+(missing h, V: the trim's values; missing rates: 0; missing gamma: asin(h_dot / V), the climb
+the rates ask for) with integral action on the altitude and speed errors, in the scaled variables of
 :mod:`hsv_casadi.mpc.scaling` about the trim they are built at. Their prediction state is
 the model's seven states followed by the integrals of the scaled h and V errors,
 ``z_{k+1} = z_k + dt (y_k - y_ref)``; the cost (weights :class:`~hsv_casadi.mpc.settings.TrackingSettings`)
@@ -20,11 +21,17 @@ deviation of the states and inputs from a steady state (x_t, u_t) that meets the
 * ``"nmpc"`` (:class:`TrackingMPC` without one): real-time iteration on the RK4 step of the
   nonlinear model (as ``ocp(..., method="rti")``), the margins linearised along the guess.
 
-The steady state (x_t, u_t) is the schedule's trim at the reference's Mach and altitude when
-there is a schedule, else the least-norm solution of the design model's steady-state equations
-with the reference's outputs; the integrals remove what either gets wrong. Every validity margin
+The target (x_t, u_t) is the state and input that meet the reference's outputs while moving at
+its rates (A dx + B du = (h_dot, u_dot, 0, ...), C dx = the output errors, solved least-norm with
+the continuous A, B): about the schedule's trim at the reference's Mach and altitude with the
+schedule's A, B there when there is a schedule, else about the design trim. The reference's rates
+are fed forward: the MPCs predict the target and the reference moving at them over the horizon,
+so a ramp is followed without the lag of a steady-state target; the integrals remove what the
+feedforward gets wrong. Every validity margin
 and state bound named in the settings and the input bounds are hard constraints of the MPCs' QPs
-(:mod:`hsv_casadi.mpc.qp`). A QP without a solution does not raise: the step applies the next input
+(:mod:`hsv_casadi.mpc.qp`), each linearised margin held ``settings.margin_backoff`` of its scale
+inside its limit (the QP puts its solution on an active constraint; the margin's curvature
+would otherwise take the plant just past it). A QP without a solution does not raise: the step applies the next input
 of the last plan (the last input when there is none) and says why in ``MPCStep.status``.
 """
 
@@ -55,8 +62,9 @@ from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, SampledBySettings
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
 
-#: the signals a reference may name: altitude [ft], flight speed [ft/s], flight-path angle [rad]
-REFERENCE_NAMES = ("h", "V", "gamma")
+#: the signals a reference may name: altitude [ft], flight speed [ft/s], flight-path angle [rad],
+#: and the rates of the altitude and speed references [ft/s, ft/s^2] (fed forward)
+REFERENCE_NAMES = ("h", "V", "gamma", "h_dot", "V_dot")
 H, U_B, ALPHA, THETA = (STATES.index(n) for n in ("h", "u", "alpha", "theta"))
 N_X, N_U = len(STATES), len(CONTROLS)
 #: the prediction's state: the model's seven, then the integrals of the h and V errors
@@ -154,14 +162,11 @@ class _Tracking(SampledBySettings):
         self.linear_model: LinearModel = linearize(model, trim_point)
         zd = discretize_linear(self.linear_model, self.dt)
         self.A_trim, self.B_trim = sc.scale_linear(zd.A_d, zd.B_d)
+        Ac, Bc = sc.scale_linear(self.linear_model.A, self.linear_model.B)
         self.z = np.zeros(2)  # the integrals of the scaled h and V errors, the controller's own state
         #: the trim's output rows, and the least-norm map from the outputs' references to a steady state
         self.C_trim = self.output_rows(np.asarray(trim_point.x, dtype=float))[0]
-        M = np.zeros((N_X + 3, N_X + N_U))
-        M[:N_X, :N_X] = self.A_trim - np.eye(N_X)
-        M[:N_X, N_X:] = self.B_trim
-        M[N_X:, :N_X] = self.C_trim
-        self._target_map = np.linalg.pinv(M, rcond=1e-10)
+        self._target_map = _target_map(Ac, Bc, self.C_trim, settings.input_weights)
         self.u_last = np.array(trim_point.u, dtype=float)
         self.last: MPCStep | None = None
         single_threaded_blas()
@@ -223,26 +228,52 @@ class _Tracking(SampledBySettings):
         return K, P
 
     def reference_hat(self, reference: Mapping[str, float] | None) -> tuple[np.ndarray, dict[str, float]]:
-        """The scaled h, V, gamma references, and the reference complete in internal units."""
+        """The scaled h, V, gamma references, and the reference complete in internal units (the
+        rates 0 where not given, gamma the climb the altitude rate asks for where not given)."""
         ref = dict(reference or {})
         unknown = set(ref) - set(REFERENCE_NAMES)
         if unknown:
             raise InputError(f"reference: {sorted(unknown)[0]!r} cannot be commanded; the references are "
-                             f"'h' [ft], 'V' [ft/s] and 'gamma' [rad]", argument="reference")
-        full = {n: float(ref.get(n, self.y0[i])) for i, n in enumerate(REFERENCE_NAMES)}
-        return (np.array(list(full.values())) - self.y0) / self.s_y, full
+                             f"'h' [ft], 'V' [ft/s], 'gamma' [rad], 'h_dot' [ft/s] and 'V_dot' [ft/s^2]",
+                             argument="reference")
+        full = {n: float(ref.get(n, self.y0[i])) for i, n in enumerate(REFERENCE_NAMES[:2])}
+        full["h_dot"], full["V_dot"] = float(ref.get("h_dot", 0.0)), float(ref.get("V_dot", 0.0))
+        if "gamma" in ref:
+            full["gamma"] = float(ref["gamma"])
+        elif "h_dot" in ref:
+            full["gamma"] = math.asin(max(-1.0, min(1.0, full["h_dot"] / full["V"])))
+        else:
+            full["gamma"] = float(self.y0[2])
+        if not all(math.isfinite(v) for v in full.values()):
+            raise InputError(f"reference = {ref!r}: every value must be finite", argument="reference")
+        return (np.array([full[n] for n in REFERENCE_NAMES[:3]]) - self.y0) / self.s_y, full
 
-    def target(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The scaled steady state (x_t, u_t) meeting the reference: the schedule's trim there, else
-        the least-norm solution of x = A x + B u, C x + o = ref_hat with the trim's discrete model
-        and output rows C, their offset o exact at the current state ``x``."""
+    def reference_rates_hat(self, ref: dict[str, float]) -> np.ndarray:
+        """The rates of the scaled h and V references [1/s]."""
+        return np.array([ref["h_dot"], ref["V_dot"]]) / self.s_y[:2]
+
+    def target(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The scaled target (x_t, u_t) and the rate of x_t: the least-norm solution of
+        A dx + B du = (h_dot, u_dot, 0, ...), C dx = (output errors) with the continuous scaled
+        A, B and the output rows C about the schedule's trim at the reference's Mach and altitude
+        (there is a schedule), else about the design trim (the offset of C exact at ``x``)."""
+        sc = self.scaling
+        xdot = np.zeros(N_X)
+        xdot[H] = ref["h_dot"] / sc.s_x[H]
+        xdot[U_B] = ref["V_dot"] * math.cos(float(self.trim_point.x[ALPHA])) / sc.s_x[U_B]
         if self.schedule is not None:
             pt = self.schedule.at(ref["V"] / speed_of_sound(ref["h"]), ref["h"])
-            return self.scaling.scale_x(pt.x), self.scaling.scale_u(pt.u)
-        x_hat = self.scaling.scale_x(x)
+            xs = np.asarray(pt.x, dtype=float)
+            Ac, Bc = sc.scale_linear(np.asarray(pt.A), np.asarray(pt.B))
+            C, o = self.output_rows(xs)
+            x_s, u_s = sc.scale_x(xs), sc.scale_u(pt.u)
+            sol = _target_map(Ac, Bc, C, self.settings.input_weights) @ np.concatenate([xdot, ref_hat - C @ x_s - o])
+            return x_s + sol[:N_X], u_s + sol[N_X:], xdot
+        x_hat = sc.scale_x(x)
         y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
-        sol = self._target_map @ np.concatenate([np.zeros(N_X), ref_hat - y_hat + self.C_trim @ x_hat])
-        return sol[:N_X], sol[N_X:]
+        sol = self._target_map @ np.concatenate([xdot, ref_hat - y_hat + self.C_trim @ x_hat])
+        return sol[:N_X], sol[N_X:], xdot
 
     @serialized
     def step(self, x: npt.ArrayLike, reference: Mapping[str, float] | None = None) -> MPCStep:
@@ -253,6 +284,8 @@ class _Tracking(SampledBySettings):
         ref_hat, ref = self.reference_hat(reference)
         with single_threaded_blas():
             out = self._step(xv, ref_hat, ref)
+        # the QP meets its bounds to its tolerance; the plant gets inputs inside them exactly
+        out = replace(out, u=np.clip(out.u, self.scaling.unscale_u(self.u_lo), self.scaling.unscale_u(self.u_hi)))
         y_hat = (np.array([xv[H], flight_speed(xv)]) - self.y0[:2]) / self.s_y[:2]
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
         self.u_last = np.array(out.u)
@@ -276,7 +309,8 @@ class _Tracking(SampledBySettings):
     def solve_affine(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                      Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
                      Cu: np.ndarray, qp: DenseQP | None) -> tuple[np.ndarray, np.ndarray, DenseQP, QPResult]:
-        """min sum (a_k - a_t)' Q (a_k - a_t) (Q_N last) + (u_k - u_t)' R (u_k - u_t) subject to
+        """min sum (a_k - a_t,k)' Q (a_k - a_t,k) (Q_N last) + (u_k - u_t)' R (u_k - u_t) (``a_t``:
+        (N, n_a), the targets of the nodes k = 1..N) subject to
         a_{k+1} = A_k a_k + B_k u_k + d_k, c0_k + Cx_k x_k + Cu_k u_k >= 0, the state and input
         bounds; returns (U, predicted a), the QP and its result."""
         N = self.horizon
@@ -285,12 +319,12 @@ class _Tracking(SampledBySettings):
         free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
         Gs = pred.Gam[1:]
         QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
-        g = QGf.T @ (free[1:] - a_t[None, :]).reshape(-1) - np.tile(r * u_t, N)
+        g = QGf.T @ (free[1:] - a_t).reshape(-1) - np.tile(r * u_t, N)
         rows, lo, hi = [], [], []
         nm = c0.shape[1]
         if nm:
             rows.append(node_rows(Cx, Cu, pred.Gam))
-            lo.append(-(c0 + on_nodes(Cx, free)).reshape(-1))
+            lo.append(self.settings.margin_backoff - (c0 + on_nodes(Cx, free)).reshape(-1))
             hi.append(np.full(N * nm, np.inf))
         sel = self.bounded_state_indices
         if sel:
@@ -358,7 +392,7 @@ class ScheduledLQR(_Tracking):
         return K / total if total > 0.0 else self.K_trim
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
-        x_t, u_t = self.target(ref, ref_hat, x)
+        x_t, u_t, _ = self.target(ref, ref_hat, x)
         a = np.concatenate([self.scaling.scale_x(x) - x_t, self.z])
         u_hat = np.clip(u_t - self.gain(x) @ a, self.u_lo, self.u_hi)
         u = self.scaling.unscale_u(u_hat)
@@ -384,15 +418,20 @@ class LinearTrackingMPC(_Tracking):
         E[N_X:] = self.dt * np.eye(2)
         pred = predict(np.broadcast_to(A, (N, N_A, N_A)), np.broadcast_to(B, (N, N_A, N_U)), np.zeros((N, N_A)))
         assert pred.Phi is not None
-        Psi = np.zeros((N + 1, N_A, 2))
+        # and + Psi_v v for the reference's rates: the offset on node k is w + k dt v
+        Psi, Psi_v = np.zeros((N + 1, N_A, 2)), np.zeros((N + 1, N_A, 2))
         for k in range(N):
             Psi[k + 1] = A @ Psi[k] + E
+            Psi_v[k + 1] = A @ Psi_v[k] + k * self.dt * E
         Gs = pred.Gam[1:]
         QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
-        # g = QG' (Phi a0 + Psi w - a_t) - Rbar u_t
+        # g = QG' (Phi a0 + Psi w + Psi_v v - a_t - k dt a_t_dot) - Rbar u_t
+        QGk = QGf.reshape(N, N_A, -1)
         self._g_a0 = QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A)
         self._g_w = QGf.T @ Psi[1:].reshape(N * N_A, 2)
-        self._g_at = -QGf.reshape(N, N_A, -1).sum(axis=0).T
+        self._g_v = QGf.T @ Psi_v[1:].reshape(N * N_A, 2)
+        self._g_at = -QGk.sum(axis=0).T
+        self._g_atdot = -np.einsum("k,kab->ba", self.dt * np.arange(1, N + 1), QGk)
         self._g_ut = -np.kron(np.ones((N, 1)), np.diag(r))
         c0, Cx, Cu = _margin_linearisation(self.margins_hat, self.p, np.zeros(N_X), np.zeros(N_U))
         nm = c0.size
@@ -401,7 +440,7 @@ class LinearTrackingMPC(_Tracking):
             Cx_k, Cu_k = np.broadcast_to(Cx, (N, nm, N_X)), np.broadcast_to(Cu, (N, nm, N_U))
             rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
             lo_parts.append(("margins", np.tile(-c0, N), -on_nodes(Cx_k, pred.Phi).reshape(N * nm, N_A),
-                             -on_nodes(Cx_k, Psi).reshape(N * nm, 2)))
+                             -on_nodes(Cx_k, Psi).reshape(N * nm, 2), -on_nodes(Cx_k, Psi_v).reshape(N * nm, 2)))
         self._nm = nm
         sel = self.bounded_state_indices
         if sel:
@@ -409,7 +448,7 @@ class LinearTrackingMPC(_Tracking):
         rows.append(np.eye(N * N_U))
         self.G = np.vstack(rows)
         self._margin_bounds = lo_parts[0][1:] if nm else None
-        self._Phi, self._Psi, self._Gam = pred.Phi, Psi, pred.Gam
+        self._Phi, self._Psi, self._Psi_v, self._Gam = pred.Phi, Psi, Psi_v, pred.Gam
         self.qp = DenseQP(Hm, self.G)
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
@@ -417,17 +456,19 @@ class LinearTrackingMPC(_Tracking):
         x_hat = self.scaling.scale_x(x)
         _, o = self.output_rows(x)
         w = o[:2] - ref_hat[:2]  # the integrals' offset: y_hat - ref_hat = C x_hat + w
-        x_t, u_t = self.target(ref, ref_hat, x)
+        v = -self.reference_rates_hat(ref)  # its rate along the horizon (the reference moves)
+        x_t, u_t, xdot_t = self.target(ref, ref_hat, x)
         a0 = np.concatenate([x_hat, self.z])
         a_t = np.concatenate([x_t, np.zeros(2)])
-        g = self._g_a0 @ a0 + self._g_w @ w + self._g_at @ a_t + self._g_ut @ u_t
+        g = (self._g_a0 @ a0 + self._g_w @ w + self._g_v @ v + self._g_at @ a_t
+             + self._g_atdot @ np.concatenate([xdot_t, np.zeros(2)]) + self._g_ut @ u_t)
         lo, hi = [], []
         if self._margin_bounds is not None:
-            b0, b_a, b_w = self._margin_bounds
-            lo.append(b0 + b_a @ a0 + b_w @ w)
+            b0, b_a, b_w, b_v = self._margin_bounds
+            lo.append(self.settings.margin_backoff + b0 + b_a @ a0 + b_w @ w + b_v @ v)
             hi.append(np.full(b0.size, np.inf))
         if sel:
-            free = (self._Phi[1:] @ a0 + self._Psi[1:] @ w)[:, sel]
+            free = (self._Phi[1:] @ a0 + self._Psi[1:] @ w + self._Psi_v[1:] @ v)[:, sel]
             lo.append((self.x_lo[None, :] - free).reshape(-1))
             hi.append((self.x_hi[None, :] - free).reshape(-1))
         lo.append(np.tile(self.u_lo, N))
@@ -437,9 +478,20 @@ class LinearTrackingMPC(_Tracking):
         except PhysicsError as exc:
             return self._hold(x, str(exc))
         U = res.z.reshape(N, N_U)
-        X = (self._Phi @ a0 + self._Gam @ res.z + self._Psi @ w)[:, :N_X]
+        X = (self._Phi @ a0 + self._Gam @ res.z + self._Psi @ w + self._Psi_v @ v)[:, :N_X]
         return MPCStep(self.scaling.unscale_u(U[0]), 0.0, res.iterations, len(res.active),
                        self.scaling.unscale_x(X.T).T, self.scaling.unscale_u(U.T).T)
+
+
+def _target_map(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The weighted least-norm inverse of [[A, B], [C, 0]] (continuous scaled A, B; output rows C):
+    maps (state rates, output errors) to the target's (dx, du) of least |dx|^2 + du' diag(r) du.
+    The system has rank n_x + 2 (the altitude rate is the flight-path angle's): the one free
+    direction trades the inputs that make thrust (A_D, T0), and the input weights ``r`` choose."""
+    M = np.zeros((N_X + 3, N_X + N_U))
+    M[:N_X, :N_X], M[:N_X, N_X:], M[N_X:, :N_X] = Ac, Bc, C
+    w = 1.0 / np.sqrt(np.concatenate([np.ones(N_X), r]))
+    return w[:, None] * np.linalg.pinv(M * w[None, :], rcond=1e-10)
 
 
 def _margin_linearisation(margins_hat: ca.Function, p: np.ndarray, x_hat: np.ndarray,
@@ -526,12 +578,15 @@ class TrackingMPC(_Tracking):
         Ba[:, :N_X] = B
         da = np.zeros((N, N_A))
         da[:, :N_X] = d
-        da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2])
-        x_t, u_t = self.target(ref, ref_hat, x)
+        ahead = self.dt * np.arange(N + 1)  # the time of each node from now [s]
+        da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2] - ahead[:N, None] * self.reference_rates_hat(ref)[None, :])
+        x_t, u_t, xdot_t = self.target(ref, ref_hat, x)
         a0 = np.concatenate([x_hat, self.z])
+        a_t = np.zeros((N, N_A))
+        a_t[:, :N_X] = x_t[None, :] + ahead[1:, None] * xdot_t[None, :]
         try:
-            U, Xa, self._qp, res = self.solve_affine(a0, Aa, Ba, da, self.weights(C), self.Q_N,
-                                                     np.concatenate([x_t, np.zeros(2)]), u_t, c0, Cx, Cu, self._qp)
+            U, Xa, self._qp, res = self.solve_affine(a0, Aa, Ba, da, self.weights(C), self.Q_N, a_t, u_t, c0, Cx,
+                                                     Cu, self._qp)
         except PhysicsError as exc:
             self._qp = None
             held = self._hold(x, str(exc))

@@ -3,7 +3,9 @@
 The run starts from the trim at the maneuver's start condition (``hsv.trim`` with the
 maneuver's specification, or ``trim_point``), the maneuver's perturbation added to its state.
 At each sample t_k = k dt the controller sees the full state and the references
-``maneuver.reference(t_k)`` and returns the input, held over the sample (zero-order hold);
+``maneuver.reference(t_k)`` with their rates (``h_dot``, ``V_dot``:
+:meth:`~hsv_casadi.maneuver.Maneuver.reference_rates_at`, for feedforward) and returns the
+input, held over the sample (zero-order hold);
 the plant (:mod:`hsv_casadi.simulate.plant`) integrates the sample by ``maneuver.substeps``
 RK4 steps with its own parameters (``params={"k_aero": 0.9}``, the others the trim's).
 
@@ -83,6 +85,7 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
         controller.reset()
     times = maneuver.times()
     refs = maneuver.references_at(times)
+    commanded = {**refs, **maneuver.reference_rates_at(times)}  # what the controller sees: with the rates
     n_lim = len(plant.limit_names)
     X = np.full((K + 1, len(STATES)), np.nan)
     U = np.full((K + 1, len(CONTROLS)), np.nan)
@@ -102,7 +105,7 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
         elif k == K:  # the last sample: no step follows it, the input is the one held into it
             u, status[k] = u_prev, "held"
         else:
-            ref = {name: float(values[k]) for name, values in refs.items()}
+            ref = {name: float(values[k]) for name, values in commanded.items()}
             try:
                 out = controller.step(x, ref)
                 u, step_time[k] = np.asarray(out.u, dtype=float).ravel(), float(out.solve_time)
