@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from scipy.optimize import brentq
 
 from hsv_casadi.atmosphere import GAMMA_AIR, H_MAX_FT, H_MIN_FT, R_AIR, check_altitude, us1976
 from hsv_casadi.errors import InputError, PhysicsError
@@ -102,6 +101,8 @@ class FlightCondition:
             raise InputError(
                 f"dynamic pressure q = {q:g} psf at M = {mach:g} is not reached between 0 and 86 km "
                 f"(the atmosphere gives {q_lo:.4g} to {q_hi:.4g} psf at this Mach)", argument="dynamic_pressure")
+        from scipy.optimize import brentq  # imported when needed: scipy is slow to import
+
         h = brentq(excess, H_MIN_FT, H_MAX_FT, xtol=1e-9, rtol=4 * np.finfo(float).eps)
         return cls.from_mach_altitude(mach, h)
 

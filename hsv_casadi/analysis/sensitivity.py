@@ -41,7 +41,8 @@ from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, syst
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
-from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
+from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.trim import TrimPoint, require_converged, trim

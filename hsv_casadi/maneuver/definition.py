@@ -29,12 +29,13 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.flight import MACH_MAX, FlightCondition
 from hsv_casadi.maneuver.signals import SIGNALS, ConstantDynamicPressure, Reference, Signal
 from hsv_casadi.model.vehicle import STATES
+from hsv_casadi.names import STEP_SHAPES, TRIM_OBJECTIVES
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim import TrimSpec, steady_spec
 from hsv_casadi.units import from_internal
 
 #: The trim objectives a maneuver may ask for (as steady_spec takes them).
-OBJECTIVES = ("min-control", "min-fuel", "none")
+OBJECTIVES = TRIM_OBJECTIVES
 
 
 @dataclass(frozen=True)
@@ -225,7 +226,6 @@ class Maneuver:
 #: The shapes of the references the CLI's --altitude-step and --speed-step make: smooth ramps
 #: (rate [unit/s], the time [s] the rate ramps in and out over), the shipped climb_and_accelerate
 #: maneuver's, which bring a 2,000 ft climb and a 200 ft/s acceleration to their ends within 40 s.
-STEP_SHAPES: Mapping[str, tuple[float, float]] = {"h": (80.0, 13.0), "V": (6.0, 5.0)}
 
 
 def step_maneuver(mach: float, *, altitude: float | None = None, dynamic_pressure: float | None = None,

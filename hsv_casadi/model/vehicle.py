@@ -55,6 +55,7 @@ from hsv_casadi.model.limits import (
 )
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
+from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.threads import LOCK, serialized
 
@@ -71,7 +72,6 @@ PARTS = ("aero", "thrust", "exhaust")
 FREESTREAM = ("P_inf", "T_inf", "a_inf")
 #: The force scales: uncertainty factors on the aerodynamic, engine-thrust and exhaust-gas loads
 #: (default 1), the last three entries of every model's p.
-FORCE_SCALES = ("k_aero", "k_thrust", "k_exhaust")
 STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
 CHECKS = (
     "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression

@@ -20,7 +20,7 @@ the trim's values). The kinds (:mod:`hsv_casadi.mpc.tracking`, docs/mpc.md):
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Literal, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy.typing as npt
 
@@ -29,10 +29,10 @@ from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.mpc.ocp import MPCStep
 from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, TrackingSettings
 from hsv_casadi.mpc.tracking import LinearTrackingMPC, ScheduledLQR, ScheduleLike, TrackingMPC
+from hsv_casadi.names import CONTROLLER_KINDS, Kind
 from hsv_casadi.trim.result import TrimPoint
 
-Kind = Literal["lqr", "mpc", "lpv-mpc", "nmpc"]
-KINDS: tuple[Kind, ...] = ("lqr", "mpc", "lpv-mpc", "nmpc")
+KINDS = CONTROLLER_KINDS
 
 
 @runtime_checkable

@@ -22,9 +22,10 @@ import numpy as np
 from scipy.ndimage import binary_erosion
 
 from hsv_casadi.errors import InputError
+from hsv_casadi.names import INTERPOLATION_METHODS
 from hsv_casadi.schedule.table import N_U, N_X, Table
 
-METHODS = ("linear", "bspline")
+METHODS = INTERPOLATION_METHODS
 #: The mask's interpolant is 1 in a fully trimmed cell (to rounding), below 1 - 1/4 otherwise.
 _FULL = 1.0 - 1e-9
 #: Output names of the schedule Function, in order.

@@ -24,11 +24,12 @@ from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.mpc.controllers import Kind, controller
 from hsv_casadi.mpc.settings import TrackingSettings
+from hsv_casadi.names import SIMULATION_KINDS
 from hsv_casadi.schedule import Schedule, schedule
 from hsv_casadi.trim.result import TrimPoint
 
 #: The kinds a simulation can be flown with (``--controller``).
-KINDS = ("lqr", "mpc", "lpv-mpc", "nmpc", "none")
+KINDS = SIMULATION_KINDS
 #: The kinds that take their model from a schedule.
 SCHEDULED = ("lqr", "lpv-mpc")
 #: The schedule's spacing around a maneuver's path: Mach and altitude [ft] (docs/schedule.md).

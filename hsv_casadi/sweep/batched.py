@@ -39,6 +39,7 @@ from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.limits import VARIABLE_SCALES
 from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.names import SWEEP_OBJECTIVES
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, trim_rows
 
 #: Unrolled Newton steps of the square trim, and of the KKT system.
@@ -50,7 +51,7 @@ NEIGHBOUR_STEPS = 5
 UNKNOWNS = ("alpha", "delta", "A_D", "T0", "eta")
 UNKNOWN_SCALES = {n: VARIABLE_SCALES[n] for n in UNKNOWNS}
 #: The objectives a batched trim solves (those of the trim NLP, hsv_casadi.trim.nlp).
-OBJECTIVES = ("min-control", "min-fuel")
+OBJECTIVES = SWEEP_OBJECTIVES
 #: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], the fixed unknown's
 #: value (internal units; unused with an objective), then the model's p.
 POINT_INPUTS = ("mach", "h", "gamma", "fixed")

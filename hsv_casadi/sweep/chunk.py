@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel
+from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.sweep import diagnosis
 from hsv_casadi.sweep.active import ActiveSet, KKTIterates, active_rounds
 from hsv_casadi.sweep.batched import SEED_T0, SEEDS, UNKNOWNS, continuation, free_unknowns, inequality_names

@@ -24,21 +24,13 @@ import numpy as np
 from hsv_casadi.atmosphere import check_altitude
 from hsv_casadi.errors import Arg, InputError
 from hsv_casadi.model.limits import variable_bounds
-from hsv_casadi.model.vehicle import FORCE_SCALES
+from hsv_casadi.names import FORCE_SCALES, SWEEP_OBJECTIVES, VEHICLE_PARAMETERS
 from hsv_casadi.parameters import Vehicle, case_hash
 from hsv_casadi.units import parse_quantity
 
 #: Parameters that enter the model's p (no rebuild of the graph).
 P_PARAMETERS = FORCE_SCALES
 #: Vehicle parameters a sweep may vary: name -> (dataclass field path, dimension, default unit).
-VEHICLE_PARAMETERS: dict[str, tuple[str, str | None, str]] = {
-    "mass": ("mass.mass", None, "slug/ft"),
-    "Iyy": ("mass.Iyy", None, "slug*ft^2/ft"),
-    "x_cg": ("geometry.x_cg", "length", "ft"),
-    "omega": ("elastic.omega", None, "rad/s"),
-    "zeta": ("elastic.zeta", None, "-"),
-    "m_bar": ("elastic.m_bar", None, "slug*ft^2/ft"),
-}
 #: Fixed-mode operating-point axes: name -> (dimension, default unit).
 POINT_AXES: dict[str, tuple[str | None, str]] = {
     "alpha": ("angle", "deg"), "delta": ("angle", "deg"), "A_D": (None, "-"), "T0": ("temperature", "R"),
@@ -53,7 +45,7 @@ COORD_UNITS: dict[str, str] = {
 MAX_POINTS = 5_000_000
 #: What a trim sweep may fix (one of them; the level trim's unknowns) and its objectives.
 FIXABLE = ("alpha", "delta", "A_D", "T0", "eta")
-OBJECTIVES = ("min-control", "min-fuel")
+OBJECTIVES = SWEEP_OBJECTIVES
 #: The operating point's entries, as a message names them all.
 _POINT = tuple(Arg("point", name, form="bare") for name in POINT_AXES)
 

@@ -23,7 +23,8 @@ import numpy as np
 
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
-from hsv_casadi.model.vehicle import FORCE_SCALES, VehicleModel, build_model
+from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.layout import N_W, W

@@ -25,13 +25,14 @@ from hsv_casadi.flight import FlightCondition
 from hsv_casadi.frozen import FrozenDict
 from hsv_casadi.model.limits import ETA_DOT_MAX, Q_MAX, variable_bounds
 from hsv_casadi.model.vehicle import CONTROLS, STATES
+from hsv_casadi.names import TRIM_OBJECTIVES
 from hsv_casadi.parameters import Vehicle
 
 VARIABLES = STATES + CONTROLS
 #: Conditions, in the order of the trim NLP's equality rows, with their target units.
 CONDITIONS = ("speed", "h_dot", "u_dot", "alpha_dot", "theta_dot", "q_dot", "eta_dot", "eta_ddot")
 CONDITION_UNITS = ("ft/s", "ft/s", "ft/s^2", "rad/s", "rad/s", "rad/s^2", "1/s", "1/s^2")
-OBJECTIVES = ("min-control", "min-fuel", "none")
+OBJECTIVES = TRIM_OBJECTIVES
 #: What each reported margin measures (>= 0 holds) and its unit.
 MARGIN_DEFINITIONS: dict[str, tuple[str, str]] = {
     "diffuser": ("M2 - (1 + diffuser_margin): started diffuser with a supersonic exit", "-"),
