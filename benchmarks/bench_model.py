@@ -8,6 +8,9 @@ delta 30.02 deg, A_D 0.1482, T0 2000 R, the paper's fixed freestream):
 * the full ``stability_derivatives`` call (validity check + Jacobian + result object);
 * ``hsv-casadi derivatives`` as a subprocess (wall time, Python start-up and imports included),
   also with an empty bytecode cache (every module compiled: the worst case of a fresh install);
+* start-up: ``import hsv_casadi``, ``hsv-casadi --help`` and an argument error, each as a
+  subprocess, against ``import casadi`` in the same run (targets: the import at most 1.5x
+  ``import casadi``, ``--help`` and the argument error at most 0.3 s);
 * baseline, same run: the central finite-difference Jacobian of ``forces`` (16 evaluations,
   what a hand-rolled FD Jacobian pays), its accuracy against the algorithmic one, and a
   Python loop of 1000 ``forces`` calls against ``forces.map(1000)``.
@@ -37,6 +40,9 @@ CASE = "chavez_schmidt_1994"
 N_BATCH = 1000
 #: The target for ``hsv-casadi derivatives`` on a fresh install [s] (benchmarks/README.md, Targets).
 CLI_TARGET_S = 2.0
+#: Start-up targets: ``import hsv_casadi`` / ``import casadi``, and ``--help`` / an argument error [s].
+IMPORT_RATIO_TARGET = 1.5
+HELP_TARGET_S = 0.3
 #: Relative FD steps: central cbrt(eps) (truncation ~ rounding), forward sqrt(eps).
 EPS = np.finfo(float).eps
 #: An AD entry below this fraction of the largest entry of its load row and part is compared
@@ -183,6 +189,15 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     t_import = add(measure("python -c 'import casadi, numpy' (wall)",
                            lambda: _run([sys.executable, "-c", "import casadi, numpy"]), repeat=n(5)))
 
+    # start-up: the package import and the parser alone, against the casadi import
+    t_casadi = add(measure("python -c 'import casadi' (wall)", lambda: _run([sys.executable, "-c", "import casadi"]),
+                           repeat=n(7)))
+    t_package = add(measure("python -c 'import hsv_casadi' (wall)",
+                            lambda: _run([sys.executable, "-c", "import hsv_casadi"]), repeat=n(7)))
+    t_help = add(measure("hsv-casadi --help (wall)", lambda: _run([*cli[:-1], "--help"]), repeat=n(7)))
+    t_bad = add(measure("hsv-casadi trim --mach (argument error, wall)",
+                        lambda: _run([*cli[:-1], "trim", "--mach"]), repeat=n(7)))
+
     # accuracy: what exactness buys
     ad = _as_parts(jac(z, u, fs))
     acc_central = deviation(fd_jacobian(forces, z, u, fs), ad)
@@ -200,6 +215,8 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         "cli_derivatives / python_startup": ratio(t_cli, t_py),
         "cli_derivatives_empty_bytecode_cache / cli_derivatives": ratio(t_cli_fresh, t_cli),
         "cli_derivatives / import_casadi_numpy": ratio(t_cli, t_import),
+        "import_hsv_casadi / import_casadi": ratio(t_package, t_casadi),
+        "cli_help / import_casadi": ratio(t_help, t_casadi),
         "build_atmosphere / build_fixed": ratio(t_build_atm, t_build_fixed),
         "stability_derivatives / forces_jacobian": ratio(t_sd, t_jac),
     }
@@ -222,6 +239,10 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     print(f"\nCLI 'hsv-casadi derivatives' (exit code {cli_rc}): median {fmt_time(t_cli.median)}, "
           f"{fmt_time(t_cli_fresh.median)} with an empty bytecode cache; target < {CLI_TARGET_S:g} s: "
           f"{'met' if met and met_fresh else 'NOT met'} on this machine")
+    import_ratio = t_package.median / t_casadi.median
+    print(f"start-up: import hsv_casadi {fmt_time(t_package.median)} = {import_ratio:.2f} x import casadi "
+          f"(target <= {IMPORT_RATIO_TARGET:g}); --help {fmt_time(t_help.median)}, argument error "
+          f"{fmt_time(t_bad.median)} (target <= {HELP_TARGET_S:g} s)")
     print(f"batched equals looped: max relative difference {batch_dev:.1e}; "
           f"stability_derivatives equals forces_jacobian: max abs difference {sd_dev:.1e}")
 
@@ -239,6 +260,8 @@ def run(repeat: int | None = None) -> dict[str, Any]:
                 "empty_bytecode_cache_median_s": t_cli_fresh.median,
                 "empty_bytecode_cache_target_met": bool(met_fresh)},
         "map_construction_ms": 1e3 * t_map_build.median,
+        "startup": {"import_ratio": import_ratio, "import_ratio_target": IMPORT_RATIO_TARGET,
+                    "help_s": t_help.median, "argument_error_s": t_bad.median, "help_target_s": HELP_TARGET_S},
     }
 
 

@@ -15,83 +15,19 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import io
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
-from hsv_casadi.cli.analysis import add_analysis_commands
-from hsv_casadi.cli.cache import add_cache_command
-from hsv_casadi.cli.export import add_export_command
-from hsv_casadi.cli.options import cli_message
-from hsv_casadi.cli.schedule import add_schedule_command
-from hsv_casadi.cli.simulate import add_simulate_command
-from hsv_casadi.cli.sweep import add_sweep_commands
-from hsv_casadi.cli.trim import add_trim_commands
+from hsv_casadi.cli.arguments import PROG, build_parser, one_line
 from hsv_casadi.errors import ExecutionError, InputError, Interrupted, PhysicsError
-from hsv_casadi.output.atomic import check_target
-from hsv_casadi.output.report import SUFFIXES
-from hsv_casadi.version import __version__
 
-PROG = "hsv-casadi"
-
-
-class _StoreOnce(argparse.Action):
-    """``store``, but an option given twice is an error (the last one would win silently)."""
-
-    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
-                 option_string: str | None = None) -> None:
-        seen = namespace.__dict__.setdefault("_given", set())
-        if self.dest in seen:
-            parser.error(f"{option_string} given twice; give it once")
-        seen.add(self.dest)
-        setattr(namespace, self.dest, values)
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message and exit code 2, and no repeated options."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.register("action", None, _StoreOnce)
-        self.register("action", "store", _StoreOnce)
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {one_line(message)} (see --help)\n")
-
-    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
-        # ``--mach=--`` is the value "--" (argparse drops a "--" it takes for the end of the options)
-        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
-            value = self._get_value(action, "--")
-            self._check_value(action, value)
-            return value
-        return super()._get_values(action, arg_strings)
-
-    def _print_message(self, message: str, file: Any = None) -> None:
-        # argparse ignores a failed write (``--help > /dev/full`` exited 0): _main reports it
-        if message:
-            stream = file or sys.stderr
-            stream.write(message)
-            stream.flush()
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog=PROG, description="Trim and linearisation of air-breathing hypersonic vehicles "
-                     "(Chavez & Schmidt 1994 model) on CasADi.")
-    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-    add_analysis_commands(sub)
-    add_trim_commands(sub)
-    add_sweep_commands(sub)
-    add_schedule_command(sub)
-    add_export_command(sub)
-    add_cache_command(sub)
-    add_simulate_command(sub)
-    return parser
+__all__ = ["PROG", "build_parser", "main", "one_line"]
 
 
 def _value_options(parser: argparse.ArgumentParser) -> set[str]:
@@ -134,12 +70,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted")
         return 130
-
-
-def one_line(text: object) -> str:
-    """A message as one line: a line break or other control character (in a value the user gave)
-    is shown escaped, as ``repr`` would."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def _say(line: str) -> None:
@@ -187,7 +117,7 @@ def _main(argv: Sequence[str] | None) -> int:
         # CasADi prints and warns through Python's sys.stdout and sys.stderr: neither is shown
         args.user_stderr = sys.stderr  # for progress a long command shows; everything else is held back
         with contextlib.redirect_stdout(held_back), contextlib.redirect_stderr(held_back):
-            report, code = args.handler(args)
+            report, code = handler(args.handler)(args)
         text = report.render("table" if writes_directory else args.format)
         if args.output is not None and code == 0 and not writes_directory:
             report.write(args.output, what="--output")  # atomic; the result is kept if stdout fails below
@@ -213,6 +143,8 @@ def _main(argv: Sequence[str] | None) -> int:
         _say(f"{prefix}: {exc}")
         return 1
     except INPUT_ERRORS as exc:
+        from hsv_casadi.cli.options import cli_message
+
         _say(f"{prefix}: error: {cli_message(exc)}")
         return 2
     except KeyboardInterrupt as exc:
@@ -220,8 +152,18 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
+def handler(name: str) -> Callable[[argparse.Namespace], tuple[Any, int]]:
+    """A command's handler from its ``"module:function"`` name (:mod:`hsv_casadi.cli.arguments`):
+    its module, and what it needs (numpy, CasADi, the model), imported now that the command runs."""
+    module, _, function = name.partition(":")
+    return getattr(importlib.import_module(f"hsv_casadi.cli.{module}"), function)
+
+
 def check_output_path(path: str) -> None:
     """Refuse an --output path that cannot be written, before the computation (exit 2)."""
+    from hsv_casadi.output.atomic import check_target
+    from hsv_casadi.output.report import SUFFIXES
+
     p = check_target(path, what="--output")
     if p.suffix.lower() not in SUFFIXES:
         raise InputError(f"--output {p}: unknown suffix {Path(path).suffix!r}; use one of {', '.join(SUFFIXES)}")

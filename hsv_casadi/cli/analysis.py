@@ -27,11 +27,8 @@ from hsv_casadi.analysis.sensitivity import (
     trim_operating_point,
 )
 from hsv_casadi.analysis.zeros import STANDARD_CHANNELS, Zero, Zeros, transmission_zeros
-from hsv_casadi.cli.conditions import add_condition_options, flight_condition, trim_spec
+from hsv_casadi.cli.conditions import flight_condition, trim_spec
 from hsv_casadi.cli.options import (
-    add_case_option,
-    add_force_option,
-    add_output_options,
     check_output_directory,
     load_vehicle,
     output_directory,
@@ -39,7 +36,7 @@ from hsv_casadi.cli.options import (
     parse_number,
     readable,
 )
-from hsv_casadi.cli.plotting import add_plot_option, check_plot, save_modes_plot, save_zeros_plot
+from hsv_casadi.cli.plotting import check_plot, save_modes_plot, save_zeros_plot
 from hsv_casadi.cli.reports import condition_json, derivatives_report, modes_report, point_json
 from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.errors import InputError
@@ -59,20 +56,6 @@ _SPEC_DESTS = ("flight_path", "load_factor", "objective")
 #: Point overrides of the case's operating point (no trim).
 _POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "ad": "--ad", "t0": "--t0", "q": "--q", "eta": "--eta",
                 "eta_dot": "--eta-dot"}
-
-
-def add_analysis_point_options(p: argparse.ArgumentParser) -> None:
-    """The case point's overrides and the trim's flight-condition and specification options."""
-    add_condition_options(p)
-    g = p.add_argument_group("operating point without a trim (the case's point, overridden; --mach keeps "
-                             "P_inf, T_inf and the case's speed of sound)")
-    g.add_argument("--alpha", default=None, help="angle of attack (bare number: deg; or 0.01rad)")
-    g.add_argument("--delta", default=None, help="control-surface deflection (bare number: deg)")
-    g.add_argument("--ad", default=None, help="diffuser area ratio A_D, in (0, 1)")
-    g.add_argument("--t0", default=None, help="combustor total-temperature rise T0 (bare number: R; or 1111K)")
-    g.add_argument("--q", default=None, help="pitch rate q (bare number: deg/s)")
-    g.add_argument("--eta", default=None, help="elastic coordinate eta (dimensionless; one unit = 1 deg of ramp slope)")
-    g.add_argument("--eta-dot", default=None, help="elastic rate eta_dot (1/s)")
 
 
 def _given(args: argparse.Namespace, dest: str) -> bool:
@@ -166,12 +149,6 @@ def linear_model(where: Where, kind: str) -> LinearModel:
     return paper_coordinates(linearize(where.model, where.trim), where.vehicle.elastic.dtau1)
 
 
-def _model_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", choices=("paper", "nonlinear"), default="paper",
-                   help="paper: A_ss of Eqs. (73)-(81) from the derivatives at the point; nonlinear: the exact "
-                        "Jacobian df/dx of the full graph (at a trim: with the atmosphere in it) (default: paper)")
-
-
 # --- derivatives ----------------------------------------------------------------------------
 
 def cmd_derivatives(args: argparse.Namespace) -> tuple[Report, int]:
@@ -236,15 +213,6 @@ def cmd_modes(args: argparse.Namespace) -> tuple[Report, int]:
 
 
 # --- zeros ----------------------------------------------------------------------------------
-
-def _channel_options(p: argparse.ArgumentParser, default_help: str) -> None:
-    p.add_argument("--input", action="append", default=[], metavar="NAME",
-                   help="input of the channel: delta, A_D or T0 (repeat for MIMO)")
-    p.add_argument("--output-signal", action="append", default=[], metavar="NAME",
-                   help="output of the channel: a state (h, u, alpha, theta, q, eta, eta_dot) or nz, the normal "
-                        "load factor at --station (repeat for MIMO; as many as inputs). " + default_help)
-    p.add_argument("--station", default=None,
-                   help="body station of nz, aft of the nose (bare number: ft; default: the mass centre)")
 
 
 def _channels(args: argparse.Namespace, default: list[tuple[tuple[str, ...], tuple[str, ...]]]
@@ -412,69 +380,4 @@ def cmd_report(args: argparse.Namespace) -> tuple[Report, int]:
                                      "summary": result.summary}), 0
 
 
-def add_analysis_commands(sub: Any) -> None:
-    """Register derivatives, modes, zeros, sensitivity and report."""
-    d = sub.add_parser("derivatives", help="stability and control derivatives in Table 5's layout",
-                       description="Stability and control derivatives (Table 5 layout: aero / thrust / exhaust / "
-                       "total, per deg, per deg/s, per R) from algorithmic Jacobians at the case's nominal "
-                       "point, an overridden one, or a trim (give a flight condition).")
-    add_case_option(d)
-    add_analysis_point_options(d)
-    add_output_options(d, suffixes=".json, .csv, .npz, .mat")
-    d.set_defaults(handler=cmd_derivatives)
-
-    m = sub.add_parser("modes", help="open-loop modes: classified, with frequency, damping and eigenvectors",
-                       description="Open-loop modes of the linear model (Eqs. 73-81 by default) at the case's "
-                       "nominal point, an overridden one, or a trim: eigenvalues, omega_n, zeta, time to double "
-                       "or halve, eigenvectors in Fig. 6's display units, and each mode classified by "
-                       "participation (phugoid/height, pitch/short period, elastic bending, structural zero).")
-    add_case_option(m)
-    add_analysis_point_options(m)
-    _model_option(m)
-    add_plot_option(m, "the pole map and one eigenvector bar chart per mode (like Fig. 6)")
-    add_output_options(m, suffixes=".json, .csv, .npz, .mat")
-    m.set_defaults(handler=cmd_modes)
-
-    z = sub.add_parser("zeros", help="transmission zeros of input -> output channels, RHP zeros flagged",
-                       description="Transmission zeros from the generalised eigenvalues of the Rosenbrock system "
-                       "matrix, at the case's point or a trim. Without --input/--output-signal: delta -> alpha, "
-                       "theta, h, q, nz; T0 -> u; A_D -> u.")
-    add_case_option(z)
-    add_analysis_point_options(z)
-    _model_option(z)
-    _channel_options(z, "")
-    add_plot_option(z, "the pole-zero map of the channel")
-    add_output_options(z, suffixes=".json, .csv")
-    z.set_defaults(handler=cmd_zeros)
-
-    s = sub.add_parser("sensitivity", help="percent change of modes, poles and zeros for scaled force parts",
-                       description="Scale the aerodynamic, thrust and exhaust loads (--scale aero=0.9 ...) and "
-                       "report the percent change of each classified mode's frequency and damping, each real "
-                       "pole and each zero of a channel (default delta -> theta): re-evaluated (operating point "
-                       "held, or re-trimmed with --retrim) and to first order by AD.")
-    add_case_option(s)
-    add_analysis_point_options(s)
-    _model_option(s)
-    s.add_argument("--scale", action="append", default=[], metavar="PART=FACTOR",
-                   help="scale factor of a force part: aero, thrust or exhaust (repeat for several)")
-    s.add_argument("--retrim", action="store_true", help="re-trim at the scaled forces (needs a flight condition)")
-    _channel_options(s, "Default: delta -> theta.")
-    add_output_options(s, suffixes=".json, .csv")
-    s.set_defaults(handler=cmd_sensitivity)
-
-    r = sub.add_parser("report", help="one-page Markdown reproduction report with PNG figures",
-                       description="Write report.md and its PNGs into a directory (created if its parent "
-                       "exists): Table 5 against the paper, the modes against Fig. 6, the zeros, the force "
-                       "sensitivities beside the paper's claims, and a trimmable-envelope map if --sweep gives a "
-                       "sweep file.")
-    add_case_option(r)
-    r.add_argument("--output", dest="directory", required=True, metavar="DIR",
-                   help="directory to write report.md and the figures into (created if its parent exists)")
-    add_force_option(r, "report.md")
-    r.add_argument("--sweep", default=None, metavar="FILE.nc",
-                   help="a sweep file (hsv-casadi sweep: status over mach and altitude) for the envelope map")
-    r.add_argument("--format", choices=("table", "json"), default="table", help="what to print on stdout")
-    r.set_defaults(handler=cmd_report, output=None)
-
-
-__all__ = ["add_analysis_commands"]
+__all__ = ["cmd_derivatives", "cmd_modes", "cmd_report", "cmd_sensitivity", "cmd_zeros"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from hsv_casadi.cli.arguments import FIX_UNITS, TARGET_UNITS
 from hsv_casadi.cli.options import load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
@@ -17,27 +18,6 @@ from hsv_casadi.model import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim import TrimPoint, TrimSpec, steady_spec, trim
 from hsv_casadi.units import parse_quantity
-
-#: --fix names -> (dimension, default unit); None = dimensionless
-FIX_UNITS = {
-    "alpha": ("angle", "deg"), "theta": ("angle", "deg"), "delta": ("angle", "deg"),
-    "q": ("angular_rate", "deg_per_s"), "eta": (None, "-"), "eta_dot": (None, "1/s"),
-    "A_D": (None, "-"), "T0": ("temperature", "R"),
-    # parsed so that the specification can say where they are set (the flight condition)
-    "h": ("length", "ft"), "u": ("velocity", "ft_per_s"),
-}
-#: --target names -> (dimension, default unit)
-TARGET_UNITS = {
-    "h_dot": ("velocity", "ft_per_s"), "u_dot": ("acceleration", "ft_per_s2"),
-    "alpha_dot": ("angular_rate", "deg_per_s"), "theta_dot": ("angular_rate", "deg_per_s"),
-    "q_dot": ("angular_acceleration", "deg_per_s2"), "eta_dot": (None, "1/s"), "eta_ddot": (None, "1/s^2"),
-}
-
-
-def _names_with_units(table: dict[str, tuple[str | None, str]]) -> str:
-    """``alpha [deg], ...``: each name with the unit a bare number is in."""
-    return ", ".join(f"{n} [{u.replace('_per_', '/').replace('s2', 's^2')}]" for n, (_, u) in table.items()
-                     if n not in ("h", "u"))
 
 
 def _assignment(flag: str, text: str, table: dict[str, tuple[str | None, str]]) -> tuple[str, float]:
@@ -50,36 +30,6 @@ def _assignment(flag: str, text: str, table: dict[str, tuple[str | None, str]]) 
     if dimension is None:
         return name, parse_number(f"{flag} {name}", value)
     return name, parse_quantity(value, dimension, unit, what=f"{flag} {name}")
-
-
-def add_condition_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("flight condition (one of: --mach with --altitude, --velocity with --altitude, "
-                             "--mach with --dynamic-pressure, --mach with --pressure and --temperature "
-                             "[and --velocity], or --case-freestream)")
-    g.add_argument("--mach", help="free-stream Mach number")
-    g.add_argument("--altitude", help="geometric altitude, US 1976 atmosphere, 0-86 km (bare number: ft; 25.9km)")
-    g.add_argument("--velocity", help="true airspeed (bare number: ft/s; 2400m_per_s)")
-    g.add_argument("--dynamic-pressure", help="q = rho V^2/2 (bare number: psf; 95kPa); sets the altitude")
-    g.add_argument("--pressure", help="free-stream pressure set directly, with --mach and --temperature "
-                   "(bare number: psf); optional --velocity sets V (else V = M sqrt(1.4 R T))")
-    g.add_argument("--temperature", help="free-stream temperature set directly (bare number: R)")
-    g.add_argument("--case-freestream", action="store_true",
-                   help="the case file's freestream set directly (P, T, V), as the paper does; --mach keeps P, T, a")
-    s = p.add_argument_group("trim specification")
-    s.add_argument("--flight-path", default="0deg", help="flight-path angle gamma (bare number: deg), default 0")
-    s.add_argument("--load-factor", default=None, help="steady pull-up at load factor n: q = g (n - cos gamma)/V")
-    s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="fix a state or control; a bare number is in the unit shown: " + _names_with_units(FIX_UNITS)
-                        + " (e.g. T0=2000R, A_D=0.3, alpha=-2deg)")
-    s.add_argument("--free", action="append", default=[], metavar="CONDITION",
-                   help="release a condition of the steady trim (e.g. u_dot for an accelerating point), or q "
-                        "(then --target theta_dot=... sets the pitch rate)")
-    s.add_argument("--target", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a derivative target; a bare number is in the unit shown: "
-                        + _names_with_units(TARGET_UNITS) + " (e.g. u_dot=1ft_per_s2)")
-    s.add_argument("--objective", choices=("min-control", "min-fuel", "none"), default=None,
-                   help="for a trim with a free degree: min-control (closest to the case's nominal controls, "
-                        "default) or min-fuel (least T0); none requires a square specification")
 
 
 def flight_condition(vehicle: Vehicle, args: argparse.Namespace) -> FlightCondition:
@@ -159,5 +109,4 @@ def solve_trim(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoi
     return vehicle, model, trim(model, condition, spec)
 
 
-__all__ = ["FIX_UNITS", "TARGET_UNITS", "add_condition_options", "flight_condition", "solve_trim",
-           "trim_spec"]
+__all__ = ["flight_condition", "solve_trim", "trim_spec"]

@@ -10,16 +10,15 @@ cannot take at the trim is refused by the library's check (``mpc.discretize.chec
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
-from hsv_casadi.cli.conditions import add_condition_options, solve_trim
-from hsv_casadi.cli.options import add_case_option, add_force_option, check_output_directory, output_directory
+from hsv_casadi.cli.conditions import solve_trim
+from hsv_casadi.cli.options import check_output_directory, output_directory
 from hsv_casadi.errors import InputError
 from hsv_casadi.output.report import Report, format_table
 from hsv_casadi.units import parse_quantity
 
 
-def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
+def cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.cli.reports import trim_report
     from hsv_casadi.mpc.export import export
 
@@ -41,18 +40,4 @@ def _cmd_export(args: argparse.Namespace) -> tuple[Report, int]:
     return Report(table, {"directory": str(out.directory), "files": list(out.files), "manifest": out.manifest}), 0
 
 
-def add_export_command(sub: Any) -> None:
-    e = sub.add_parser("export", help="trim, then export the model for MPC tools (casadi, C, acados, .mat)",
-                       description="Trim at the flight condition, then write into DIR: serialized CasADi "
-                       "Functions (casadi), generated C with a header and Makefile (c), the acados model "
-                       "Functions (acados), or A, B continuous and discrete as .mat and JSON (mat); each with "
-                       "manifest.json (versions, case hash, operating point, units).")
-    add_case_option(e)
-    add_condition_options(e)
-    e.add_argument("--format", choices=("casadi", "c", "acados", "mat"), default="casadi",
-                   help="what to write (default: casadi)")
-    e.add_argument("--dt", default="0.02s", help="sample time of the discrete model (bare number: s), default 0.02s")
-    e.add_argument("--output", metavar="DIR", required=True,
-                   help="directory to write into (created if its parent exists)")
-    add_force_option(e, "manifest.json")
-    e.set_defaults(handler=_cmd_export, output_is_directory=True)
+__all__ = ["cmd_export"]

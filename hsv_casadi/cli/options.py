@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import math
 import os
 import shutil
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from pathlib import Path
 
 from hsv_casadi.case_file import DEFAULT_CASE, load_case
@@ -64,18 +63,6 @@ def parse_mach(text: str) -> float:
     return value
 
 
-def add_case_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--case", default=None, metavar="NAME|PATH",
-                   help="vehicle case file: a name in trim_cases/ or a path (default: chavez_schmidt_1994)")
-
-
-def add_output_options(p: argparse.ArgumentParser, formats: Sequence[str] = ("table", "json", "csv"),
-                       suffixes: str = ".json, .csv") -> None:
-    p.add_argument("--format", choices=formats, default="table", help="what to print on stdout (default: table)")
-    p.add_argument("--output", metavar="PATH", default=None,
-                   help=f"also write a file; the format follows the suffix ({suffixes})")
-
-
 def load_vehicle(case: str | None) -> Vehicle:
     if case is not None:
         readable(case, "--case")
@@ -95,11 +82,6 @@ def readable(path: str, what: str) -> None:
         return
     except OSError as exc:
         raise InputError(f"{what} {path}: {exc.strerror or exc}") from None
-
-
-def add_force_option(p: argparse.ArgumentParser, marker: str) -> None:
-    p.add_argument("--force", action="store_true",
-                   help=f"write into a directory that already holds {marker} (its files are replaced)")
 
 
 def check_output_directory(path: str, marker: str, force: bool) -> bool:

@@ -15,11 +15,6 @@ from hsv_casadi.linearize import LinearModel
 from hsv_casadi.plots.figures import check_png, save_png
 
 
-def add_plot_option(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--plot", metavar="FILE.png", default=None,
-                   help=f"also draw {what} as PNG (needs the plot extra: pip install 'hsv-casadi[plot]')")
-
-
 def check_plot(args: argparse.Namespace) -> None:
     """Refuse a --plot path that cannot be written, before any work (exit 2)."""
     if getattr(args, "plot", None) is not None:
@@ -44,4 +39,4 @@ def save_zeros_plot(path: str, lin: LinearModel, zeros: Zeros, title: str) -> No
     save_png(zeros_figure(classify_modes(lin), zeros, title=title), path)
 
 
-__all__ = ["add_plot_option", "check_plot", "save_modes_plot", "save_zeros_plot"]
+__all__ = ["check_plot", "save_modes_plot", "save_zeros_plot"]

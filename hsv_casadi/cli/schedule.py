@@ -9,22 +9,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
 
 from hsv_casadi.case_file import DEFAULT_CASE
-from hsv_casadi.cli.options import add_case_option, cli_message, load_vehicle
+from hsv_casadi.cli.options import cli_message, load_vehicle
 from hsv_casadi.errors import InputError
 from hsv_casadi.output import Report, format_table
-from hsv_casadi.schedule import METHODS, schedule
+from hsv_casadi.schedule import schedule
 from hsv_casadi.sweep import runner
-from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
+from hsv_casadi.sweep.grid import P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, parse_range
 from hsv_casadi.units import parse_quantity
 
 #: The API's argument names as the command's flags (for messages).
 _FLAGS = {"mach": "--mach", "altitude": "--altitude", "dynamic_pressure": "--dynamic-pressure",
           "method": "--method", "output": "--output", "flight_path": "--flight-path", "params": "--param",
           "fix": "--fix", "objective": "--objective"}
-
 
 
 def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]) -> dict[str, float]:
@@ -45,7 +43,7 @@ def _pairs(texts: list[str], flag: str, known: dict[str, tuple[str | None, str]]
     return out
 
 
-def _cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
+def cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
     vehicle = load_vehicle(args.case)
     mach = parse_range(args.mach, None, "-", what="--mach")
     altitude = dynamic_pressure = None
@@ -95,39 +93,4 @@ def _cmd_schedule(args: argparse.Namespace) -> tuple[Report, int]:
     return Report(table, payload), 0
 
 
-def add_schedule_command(sub: Any) -> None:
-    s = sub.add_parser("schedule", help="trims and A, B over Mach x altitude or dynamic pressure, interpolated "
-                       "(a scheduled model, .nc)",
-                       description="Build a scheduled model: a trim sweep over Mach x altitude or Mach x dynamic "
-                       "pressure, then CasADi interpolants of the trim, A, B and the margins over it (docs/"
-                       "schedule.md). Ranges are start:stop:step (stop included) or comma lists, each value with "
-                       "an optional unit. Nodes that do not trim are masked.")
-    add_case_option(s)
-    s.add_argument("--mach", default="5:12:0.25", help="Mach range (default 5:12:0.25)")
-    g = s.add_mutually_exclusive_group()
-    g.add_argument("--altitude", default="60kft:110kft:2kft",
-                   help="altitude range (bare number: ft; default 60kft:110kft:2kft)")
-    g.add_argument("--dynamic-pressure", default=None,
-                   help="dynamic-pressure range q = rho V^2/2 (bare number: psf), e.g. 1000psf:2000psf:100psf; "
-                   "the altitude of each node from the US 1976 atmosphere")
-    s.add_argument("--method", choices=METHODS, default="linear",
-                   help="interpolation: linear (default; local, exact masking) or bspline (cubic, smooth)")
-    s.add_argument("--flight-path", default="0deg", help="flight-path angle of every trim (bare number: deg)")
-    s.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="a parameter for every trim: " + ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
-                   + ", e.g. k_aero=0.9")
-    s.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
-                   help="trim square with one of alpha, delta, A_D, T0, eta fixed, e.g. T0=2000R; default: the "
-                   "--objective")
-    s.add_argument("--objective", choices=OBJECTIVES, default=None,
-                   help="what chooses the trim when nothing is fixed: min-control (default) or min-fuel")
-    s.add_argument("--diagnosis", choices=("full", "quick"), default="full",
-                   help="full (default): every untrimmed node with hsv.trim's status and reason; quick: without")
-    s.add_argument("--output", dest="schedule_output", required=True, metavar="PATH",
-                   help="the schedule: .nc (NetCDF4)")
-    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
-    s.set_defaults(handler=_cmd_schedule, output=None)
-
-
-__all__ = ["add_schedule_command"]
+__all__ = ["cmd_schedule"]

@@ -21,14 +21,14 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from hsv_casadi.cli.options import add_case_option, load_vehicle, parse_mach, parse_number
+from hsv_casadi.cli.options import load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import Maneuver, load_maneuver, step_maneuver
 from hsv_casadi.model import build_model
 from hsv_casadi.model.vehicle import STATE_UNITS, STATES
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.plots.figures import check_image
-from hsv_casadi.simulate import KINDS, build_controller, check_output, simulate, start_trim, violation_text, write
+from hsv_casadi.simulate import build_controller, check_output, simulate, start_trim, violation_text, write
 from hsv_casadi.units import parse_quantity
 
 #: --plant-scale names -> the model's parameter names
@@ -135,7 +135,7 @@ class _TerminalProgress:
             self.stream.flush()
 
 
-def _cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
+def cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
     maneuver = _maneuver(args)
     params = _assignments("--plant-scale", args.plant_scale, _SCALES,
                           lambda name, value: parse_number(f"--plant-scale {name}", value))
@@ -228,42 +228,4 @@ def _report(ds: Any, maneuver: Maneuver, written: Any, plot: str | None) -> Repo
     return Report("\n".join(lines), payload)
 
 
-def add_simulate_command(sub: Any) -> None:
-    s = sub.add_parser("simulate", help="fly a maneuver on the nonlinear plant, to a NetCDF/CSV/NPZ time history",
-                       description="Fly a maneuver (a file, or a trim with altitude and speed steps or a "
-                       "perturbation) with a controller on the nonlinear model (RK4 with substeps); writes the "
-                       "time history (states, inputs, references, outputs, every margin, the controller's step "
-                       "time and status). Exit 0: the plant stayed valid; 1: it left the valid region (time, "
-                       "margin and value on stderr, the file written and marked); 2: bad input.")
-    add_case_option(s)
-    g = s.add_argument_group("the maneuver: --maneuver, or a start condition with steps")
-    g.add_argument("--maneuver", metavar="NAME|FILE",
-                   help="a maneuver file: a name in trim_cases/maneuvers/ (climb_and_accelerate, envelope_transit) "
-                   "or a path")
-    g.add_argument("--mach", help="the start trim's Mach number")
-    g.add_argument("--altitude", help="the start trim's altitude (bare number: ft; 26km)")
-    g.add_argument("--dynamic-pressure", help="the start trim's dynamic pressure instead (bare number: psf)")
-    g.add_argument("--altitude-step", help="commanded altitude change (bare number: ft), a rate-limited filter "
-                   "from t = 1 s (80 ft/s, time constant 2.5 s)")
-    g.add_argument("--speed-step", help="commanded speed change (bare number: ft/s), a rate-limited filter from "
-                   "t = 1 s (7 ft/s^2, time constant 2.5 s)")
-    g.add_argument("--perturb", action="append", default=[], metavar="NAME=VALUE",
-                   help="add to the trimmed state at t = 0 (e.g. alpha=1deg, q=0.5deg_per_s, h=10ft)")
-    s.add_argument("--controller", required=True, choices=KINDS,
-                   help="lqr, mpc, lpv-mpc, nmpc, or none (hold the trim's inputs)")
-    s.add_argument("--duration", default=None, help="the run's length (bare number: s; default: the maneuver's, "
-                   "60 s with steps)")
-    s.add_argument("--dt", default=None, help="the sample time (bare number: s; default: the maneuver's, 0.02 s)")
-    s.add_argument("--substeps", type=int, default=None, help="RK4 steps of the plant per sample (default 4)")
-    s.add_argument("--plant-scale", action="append", default=[], metavar="NAME=VALUE",
-                   help="the plant's force scale, the controller's stays 1: aero, thrust or exhaust (e.g. aero=0.9)")
-    s.add_argument("--output", dest="simulate_output", default=None, metavar="PATH",
-                   help="the time history: .nc (NetCDF4), .csv (with a units row), .npz or .mat")
-    s.add_argument("--plot", default=None, metavar="FILE",
-                   help="draw the time histories against the references and the margins against their limits "
-                   "(.png, .pdf, .svg; needs the plot extra: pip install 'hsv-casadi[plot]')")
-    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
-    s.set_defaults(handler=_cmd_simulate, output=None)
-
-
-__all__ = ["add_simulate_command"]
+__all__ = ["cmd_simulate"]

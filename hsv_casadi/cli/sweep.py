@@ -12,16 +12,16 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import NoReturn
 
 import numpy as np
 
 from hsv_casadi.case_file import DEFAULT_CASE
-from hsv_casadi.cli.options import POINT_FLAGS, add_case_option, load_vehicle, readable
+from hsv_casadi.cli.options import POINT_FLAGS, load_vehicle, readable
 from hsv_casadi.errors import ExecutionError, InputError, Interrupted
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, make_spec, runner
-from hsv_casadi.sweep.grid import OBJECTIVES, P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
+from hsv_casadi.sweep.grid import P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
 from hsv_casadi.sweep.store import CheckpointStore
 from hsv_casadi.trim import TrimStatus
 
@@ -76,7 +76,7 @@ def _spec(args: argparse.Namespace) -> SweepSpec:
                      point=point, chunk=args.chunk, diagnosis=args.diagnosis)
 
 
-def _cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
+def cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     spec = _spec(args)
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.sweep_output).suffix.lower())
@@ -147,7 +147,7 @@ def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoRe
                       f"(the rest: status not-computed); {resume}") from None
 
 
-def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
+def cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
     from hsv_casadi.plots.envelope import plot_envelope  # the plot extra (see cli.plotting)
 
     readable(args.input, "sweep file")
@@ -155,55 +155,4 @@ def _cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
 
 
-def add_sweep_commands(sub: Any) -> None:
-    s = sub.add_parser("sweep", help="trims and Jacobians over a Mach x altitude grid, to a NetCDF/NPZ/MAT/CSV file",
-                       description="Sweep the flight envelope: --mode trim trims and linearises at every point "
-                       "(batched Newton, IPOPT and the full diagnosis where it does not settle); --mode fixed "
-                       "evaluates A, B and the 32 split derivatives at a given operating point. Ranges are "
-                       "start:stop:step (stop included) or comma lists, each value with an optional unit. "
-                       "Checkpoints as it goes: rerun a killed sweep with the same command to resume.")
-    add_case_option(s)
-    s.add_argument("--mach", required=True, help="Mach range, e.g. 5:12:0.25 or 6,8,10")
-    s.add_argument("--altitude", required=True, help="altitude range (bare number: ft), e.g. 60kft:110kft:2kft")
-    s.add_argument("--flight-path", default="0deg", help="flight-path angles (bare number: deg), e.g. 0deg,2deg")
-    s.add_argument("--param", action="append", default=[], metavar="NAME=RANGE",
-                   help="sweep a parameter: " + ", ".join((*P_PARAMETERS, *VEHICLE_PARAMETERS))
-                   + " (internal units), e.g. Iyy=0.8e6,1e6,1.2e6")
-    s.add_argument("--mode", choices=("trim", "fixed"), default="trim", help="trim (default) or fixed")
-    s.add_argument("--fix", action="append", default=[], metavar="NAME=RANGE",
-                   help="trim square with one of alpha, delta, A_D, T0, eta fixed, e.g. T0=2000R; a range "
-                   "(T0=1800R:2200R:100R) is a dimension of the grid; default: the --objective")
-    s.add_argument("--objective", choices=OBJECTIVES, default=None,
-                   help="what chooses the trim when nothing is fixed: min-control (the default; closest to the "
-                   "case's nominal controls) or min-fuel (least T0)")
-    g = s.add_argument_group("operating point of --mode fixed (each a value or a range; default: the case's "
-                             "nominal point)")
-    g.add_argument("--alpha", dest="point_alpha", default=None, help="angle of attack (bare number: deg)")
-    g.add_argument("--delta", dest="point_delta", default=None, help="control-surface deflection (bare number: deg)")
-    g.add_argument("--ad", dest="point_ad", default=None, help="diffuser area ratio A_D")
-    g.add_argument("--t0", dest="point_t0", default=None, help="combustor temperature rise (bare number: R)")
-    g.add_argument("--eta", dest="point_eta", default=None, help="elastic coordinate eta")
-    s.add_argument("--output", dest="sweep_output", required=True, metavar="PATH",
-                   help="the result: .nc (NetCDF4), .npz, .mat or .csv (one row per point)")
-    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
-    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
-    s.add_argument("--diagnosis", choices=("full", "quick"), default="full",
-                   help="full (default): points the batched path leaves get hsv.trim's IPOPT solve and physical "
-                   "diagnosis; quick: they are recorded as untrimmed without IPOPT (a fast map)")
-    s.add_argument("--chunk", type=int, default=500, help="points per chunk (checkpoint unit; default 500)")
-    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
-    s.set_defaults(handler=_cmd_sweep, output=None)
-
-    p = sub.add_parser("plot", help="a map of a sweep over Mach x altitude (PNG, PDF, SVG)",
-                       description="Filled map of a sweep's variable over Mach x altitude; untrimmable areas "
-                       "hatched and labelled with their reason. Needs matplotlib (extra hsv-casadi[plot]).")
-    p.add_argument("input", help="a sweep's .nc file")
-    p.add_argument("--what", default="trimmable",
-                   help="trimmable, alpha, delta, A_D, T0, short-period, elastic, time-to-double or margin:NAME")
-    p.add_argument("--output", dest="plot_output", required=True, metavar="PATH", help="image file (.png, .pdf, .svg)")
-    p.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
-    p.set_defaults(handler=_cmd_plot, output=None)
-
-
-__all__ = ["add_sweep_commands"]
+__all__ = ["cmd_plot", "cmd_sweep", "partial_path"]

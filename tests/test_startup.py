@@ -1,0 +1,89 @@
+"""Start-up: the command line answers ``--help`` and argument errors, and ``import hsv_casadi``
+returns, without loading numpy, scipy or CasADi (docs/conventions.md, "Start-up"); what is loaded
+later is loaded when a name or a command is used. Timings are in benchmarks/bench_model.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import hsv_casadi
+from hsv_casadi import cli
+
+HEAVY = ("numpy", "scipy", "casadi")
+ROOT = Path(hsv_casadi.__file__)
+
+
+def _loaded(code: str) -> dict:
+    """Run ``code`` in a new interpreter; it prints a JSON object, which is returned with the
+    heavy modules loaded by the end under the key "heavy"."""
+    script = (f"import json, sys\n{code}\n"
+              f"out['heavy'] = [m for m in {HEAVY!r} if m in sys.modules]\nprint(json.dumps(out))")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=120)
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_help_and_argument_errors_load_nothing_numerical():
+    out = _loaded("import contextlib, io\nfrom hsv_casadi.cli import main\nout = {'codes': []}\n"
+                  "for argv in (['--help'], ['trim', '--help'], ['simulate', '--help'], ['trim', '--bogus'],\n"
+                  "             ['simulate', '--controller', 'pid'], ['sweep', '--mach'], ['nonsense']):\n"
+                  "    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+                  "        out['codes'].append(main(argv))")
+    assert out["codes"] == [0, 0, 0, 2, 2, 2, 2]
+    assert out["heavy"] == [], f"--help or an argument error imported {out['heavy']}"
+
+
+def test_a_command_that_runs_loads_what_it_needs():
+    out = _loaded("import contextlib, io\nfrom hsv_casadi.cli import main\n"
+                  "with contextlib.redirect_stdout(io.StringIO()):\n"
+                  "    out = {'code': main(['cache', '--info', '--format', 'json'])}")
+    assert out["code"] == 0 and "casadi" in out["heavy"]
+
+
+def test_import_hsv_casadi_is_lazy():
+    out = _loaded("import hsv_casadi\nout = {'before': [m for m in ('numpy', 'scipy', 'casadi') if m in sys.modules]}\n"
+                  "hsv_casadi.build_model\nout['version'] = hsv_casadi.__version__")
+    assert out["before"] == [], f"import hsv_casadi imported {out['before']}"
+    assert "casadi" in out["heavy"] and out["version"] == hsv_casadi.__version__
+
+
+def test_every_public_name_resolves():
+    for name in hsv_casadi.__all__:
+        value = getattr(hsv_casadi, name)
+        assert value is not None, name
+    assert set(hsv_casadi.__all__) <= set(dir(hsv_casadi))
+    from hsv_casadi import TrimPoint, trim  # the from-import form goes through the same lookup
+
+    assert trim.__module__.startswith("hsv_casadi.trim") and TrimPoint.__name__ == "TrimPoint"
+    with pytest.raises(AttributeError, match="no attribute 'trimm'"):
+        hsv_casadi.trimm  # noqa: B018
+
+
+def test_lazy_names_agree_with_the_type_checking_imports_and_all():
+    """One name, one module: the lazy table, the imports type checkers read and ``__all__`` list
+    the same names (a name added to one and not the others would fail at run or check time)."""
+    tree = ast.parse(ROOT.read_text(encoding="utf-8"))
+    block = next(n for n in tree.body if isinstance(n, ast.If) and "TYPE_CHECKING" in ast.unparse(n.test))
+    typed = {node.module: tuple(a.name for a in node.names) for node in block.body
+             if isinstance(node, ast.ImportFrom)}
+    assert typed == hsv_casadi._EXPORTS
+    names = [n for group in typed.values() for n in group]
+    assert len(names) == len(set(names))
+    assert sorted(hsv_casadi.__all__) == sorted([*names, "__version__"])
+
+
+def test_every_command_names_a_handler_that_exists():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert len(sub.choices) >= 12
+    for command, subparser in sub.choices.items():
+        name = subparser.get_default("handler")
+        assert isinstance(name, str) and ":" in name, command
+        assert callable(cli.handler(name)), (command, name)
