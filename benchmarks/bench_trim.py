@@ -38,7 +38,6 @@ import time
 import warnings
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from _common import Timing, bench_main, fmt_time, machine, measure, print_table, ratio
 from scipy.optimize import least_squares
@@ -47,6 +46,7 @@ from hsv_casadi.case_file import load_case
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.vehicle import CONTROLS, STATES, build_model
 from hsv_casadi.trim import RESIDUAL_TOLERANCE, Trimmer
+from hsv_casadi.trim.nlp import FlatFunction
 from hsv_casadi.trim.spec import steady_spec
 
 CASE = "chavez_schmidt_1994"
@@ -316,13 +316,14 @@ class _EvaluationCounter:
         self.trimmer = Trimmer(dataclasses.replace(model, f=self.f, outputs=self.outputs))
         self.helpers: list[_Counting] = []
         self.derivative_helpers: list[_Counting] = []
-        for name, fn in list(vars(self.trimmer).items()):
-            is_helper = isinstance(fn, ca.Function) and fn.class_name() != "IpoptInterface"
-            if is_helper or isinstance(getattr(fn, "flat", None), ca.Function):  # also the flattened helpers
-                counting = _Counting(fn)
-                setattr(self.trimmer, name, counting)
+        fns = self.trimmer.fns
+        fns.report(np.zeros(fns.report.flat.numel_in(0)), np.zeros(fns.report.flat.numel_in(1)))  # compiles them
+        for helper in vars(fns).values():
+            if isinstance(helper, FlatFunction):  # every evaluation goes through its compiled buffer
+                counting = _Counting(helper._eval)
+                helper._eval = counting
                 self.helpers.append(counting)
-                if any(k in out for out in fn.name_out() for k in ("jac", "hess")):
+                if any(k in out for out in helper.names for k in ("jacobian", "hess")):
                     self.derivative_helpers.append(counting)
 
     def count(self, condition, spec, warm) -> dict[str, int]:

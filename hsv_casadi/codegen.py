@@ -49,7 +49,7 @@ import casadi as ca
 import numpy as np
 
 #: Flags of every compilation (part of the cache key).
-CFLAGS = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+CFLAGS = ("-O1", "-fPIC", "-shared", "-fno-math-errno")
 #: The default size bound of the cache [MB] (:func:`cache_limit`).
 DEFAULT_CACHE_MB = 256.0
 _WARNED: set[str] = set()
@@ -127,7 +127,29 @@ def graph_key(fn: ca.Function, compiler: str) -> str:
 def _say_once(message: str) -> None:
     if message not in _WARNED:
         _WARNED.add(message)
-        print(f"hsv_casadi: {message}", file=sys.stderr)
+        _notice(message)
+
+
+#: Where the module's messages go (compilations, fallbacks to the VM): stderr unless
+#: :func:`notices_to` says otherwise (the command line sends them to the user's terminal).
+_NOTICE_STREAM: list[Any] = []
+
+
+def _notice(message: str) -> None:
+    stream = _NOTICE_STREAM[-1] if _NOTICE_STREAM else sys.stderr
+    with contextlib.suppress(OSError, ValueError):
+        print(f"hsv_casadi: {message}", file=stream, flush=True)
+
+
+@contextlib.contextmanager
+def notices_to(stream: Any) -> Iterator[None]:
+    """Send this module's messages (what is being compiled, and where it is cached) to ``stream``
+    inside the block."""
+    _NOTICE_STREAM.append(stream)
+    try:
+        yield
+    finally:
+        _NOTICE_STREAM.pop()
 
 
 def cache_limit() -> int:
@@ -220,66 +242,120 @@ def prune(limit: int | None = None) -> int:
     return removed
 
 
-def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
-    """The compiled shared library of ``fn`` (built now unless cached and intact), or None without
-    a compiler. A damaged cached library is named, discarded and compiled again."""
-    cc = compiler or find_compiler()
-    if cc is None:
-        _say_once("no C compiler found (set CC or install gcc): using CasADi's virtual machine")
-        return None
-    key = graph_key(fn, cc)
-    directory = cache_dir()
-    lib = directory / f"{fn.name()}_{key}.so"
+def _cached(fn: ca.Function, cc: str) -> tuple[Path, bool]:
+    """The library path of ``fn`` and whether an intact copy is cached (or loaded already). A
+    damaged cached library is named and discarded."""
+    lib = cache_dir() / f"{fn.name()}_{graph_key(fn, cc)}.so"
     if str(lib) in _LOADED:
-        return lib
+        return lib, True
     if lib.exists():
         if _intact(lib):
             with contextlib.suppress(OSError):  # recently used (its access time): the last to be pruned
                 os.utime(lib, ns=(time.time_ns(), lib.stat().st_mtime_ns))
-            return lib
+            return lib, True
         _say_once(f"the cached library {lib} is damaged (its checksum does not match); discarded, compiling it "
                   "again")
         for stale in (lib, _digest_file(lib)):
             with contextlib.suppress(OSError):
                 stale.unlink()
+    return lib, False
+
+
+def _build(jobs: list[tuple[ca.Function, Path]], cc: str) -> list[Path | None]:
+    """Compile each (Function, library path) at once, the compilers running in parallel (as many
+    at a time as there are cores); a library that fails to compile is None (the VM is used)."""
+    directory = cache_dir()
     directory.mkdir(parents=True, exist_ok=True)
+    names = ", ".join(fn.name() for fn, _ in jobs)
+    _notice(f"compiling generated C for {names} (once; cached in {directory})")
+    out: list[Path | None] = [None] * len(jobs)
     with tempfile.TemporaryDirectory(dir=directory, prefix=".build_") as tmp:
-        c_name = f"{fn.name()}_{key}.c"
-        gen = ca.CodeGenerator(c_name, {"with_header": False, "mex": False})
-        gen.add(fn)
-        gen.generate(tmp + os.sep)
-        part = Path(tmp) / (lib.name + ".part")
-        cmd = [cc, *CFLAGS, str(Path(tmp) / c_name), "-o", str(part), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if result.returncode != 0:
-            _say_once(f"compiling {fn.name()} failed ({result.stderr.strip().splitlines()[-1:]}): "
-                      "using CasADi's virtual machine")
-            return None
-        digest = Path(tmp) / "digest.part"
-        digest.write_text(_digest(part) + "\n")
-        os.replace(digest, _digest_file(lib))  # before the library: a library without it is rebuilt
-        os.replace(part, lib)
+        commands = []
+        for fn, lib in jobs:
+            c_name = lib.with_suffix(".c").name
+            gen = ca.CodeGenerator(c_name, {"with_header": False, "mex": False})
+            gen.add(fn)
+            gen.generate(tmp + os.sep)
+            part = Path(tmp) / (lib.name + ".part")
+            commands.append(([cc, *CFLAGS, str(Path(tmp) / c_name), "-o", str(part), "-lm"], part))
+        running: list[tuple[int, subprocess.Popen[str]]] = []
+        pending = list(enumerate(commands))
+        width = max(1, os.cpu_count() or 1)
+        try:
+            while pending or running:
+                while pending and len(running) < width:
+                    k, (cmd, _) = pending.pop(0)
+                    running.append((k, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                        text=True)))
+                k, proc = running.pop(0)
+                _, err = proc.communicate()
+                fn, lib = jobs[k]
+                part = commands[k][1]
+                if proc.returncode != 0:
+                    _say_once(f"compiling {fn.name()} failed ({err.strip().splitlines()[-1:]}): "
+                              "using CasADi's virtual machine")
+                    continue
+                digest = Path(tmp) / f"{lib.name}.digest.part"
+                digest.write_text(_digest(part) + "\n")
+                os.replace(digest, _digest_file(lib))  # before the library: a library without it is rebuilt
+                os.replace(part, lib)
+                out[k] = lib
+        finally:
+            for _, proc in running:  # interrupted: no compiler is left running
+                proc.kill()
+                proc.wait()
     prune()
-    return lib
+    return out
+
+
+def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
+    """The compiled shared library of ``fn`` (built now unless cached and intact), or None without
+    a compiler. A damaged cached library is named, discarded and compiled again."""
+    return libraries_for([fn], compiler=compiler)[0]
+
+
+def libraries_for(fns: list[ca.Function], *, compiler: str | None = None) -> list[Path | None]:
+    """:func:`library_for` of several Functions, those not cached compiled in parallel."""
+    cc = compiler or find_compiler()
+    if cc is None:
+        _say_once("no C compiler found (set CC or install gcc): using CasADi's virtual machine")
+        return [None] * len(fns)
+    found = [_cached(fn, cc) for fn in fns]
+    todo = [k for k, (_, cached) in enumerate(found) if not cached]
+    libs: list[Path | None] = [lib for lib, _ in found]
+    if todo:
+        for k, lib in zip(todo, _build([(fns[k], found[k][0]) for k in todo], cc), strict=True):
+            libs[k] = lib
+    return libs
 
 
 def compiled(fn: ca.Function, *, compiler: str | None = None) -> ca.Function:
     """``fn`` evaluated through generated, compiled C (cached on disk), or ``fn`` itself without a
     compiler or with generated C switched off (:func:`enabled`)."""
+    return compiled_many([fn], compiler=compiler)[0]
+
+
+def compiled_many(fns: list[ca.Function], *, compiler: str | None = None) -> list[ca.Function]:
+    """:func:`compiled` of several Functions: those not cached are compiled at once, in parallel."""
     if not enabled():
-        return fn
+        return list(fns)
     try:
-        lib = library_for(fn, compiler=compiler)
+        libs = libraries_for(fns, compiler=compiler)
     except OSError as exc:
-        _say_once(f"cannot build C for {fn.name()} ({exc}): using CasADi's virtual machine")
-        return fn
-    if lib is None:
-        return fn
-    loaded = _LOADED.get(str(lib))
-    if loaded is None:
-        loaded = ca.external(fn.name(), str(lib))
-        _LOADED[str(lib)] = loaded
-    return loaded
+        _say_once(f"cannot build C for {', '.join(fn.name() for fn in fns)} ({exc}): using CasADi's virtual "
+                  "machine")
+        return list(fns)
+    out = []
+    for fn, lib in zip(fns, libs, strict=True):
+        if lib is None:
+            out.append(fn)
+            continue
+        loaded = _LOADED.get(str(lib))
+        if loaded is None:
+            loaded = ca.external(fn.name(), str(lib))
+            _LOADED[str(lib)] = loaded
+        out.append(loaded)
+    return out
 
 
 def clear_loaded() -> None:

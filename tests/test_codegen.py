@@ -112,3 +112,28 @@ def test_force_scale_factors_scale_each_part(atm_model):
         np.testing.assert_allclose(np.asarray(scaled[part]), k * np.asarray(base[part]), rtol=1e-14)
     np.testing.assert_allclose(np.asarray(scaled["total"]),
                                sum(np.asarray(scaled[p]) for p in ("aero", "thrust", "exhaust")), rtol=1e-13)
+
+
+def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_model):
+    """The single trim's Newton and report Functions evaluate through compiled C (one group, on
+    first use) and give the VM's trims: the same point to 1e-12, square and min-control."""
+    from hsv_casadi import codegen
+    from hsv_casadi.flight import FlightCondition
+    from hsv_casadi.trim import Trimmer, steady_spec
+
+    condition = FlightCondition.from_mach_altitude(8.0, 85_000.0)
+    specs = [steady_spec(paper_atm_model.vehicle, condition),
+             steady_spec(paper_atm_model.vehicle, condition, fix={"T0": 700.0})]
+    fast = Trimmer(paper_atm_model)
+    with codegen.use_generated_c(False):
+        slow = Trimmer(paper_atm_model)
+        on_vm = [slow.trim(condition, spec) for spec in specs]
+    compiled = [fast.trim(condition, spec) for spec in specs]
+    helpers = (fast.fns.report, fast.fns.newton_system, fast.fns.kkt_gradient, fast.fns.kkt_system)
+    if codegen.find_compiler() is not None:
+        assert all(h.uses_c for h in helpers)
+    assert not any(h.uses_c for h in (slow.fns.report, slow.fns.newton_system))
+    for a, b in zip(compiled, on_vm, strict=True):
+        assert a.converged and b.converged and a.method == b.method == "newton"
+        np.testing.assert_allclose(a.w, b.w, rtol=1e-12, atol=1e-12)
+        assert a.residual_norm <= 1e-12

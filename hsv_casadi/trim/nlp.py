@@ -14,12 +14,14 @@ and the model parameters p are NLP parameters: one solver, many solves.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
+from hsv_casadi.codegen import compiled_many
 from hsv_casadi.model.limits import FIXED_FREESTREAM_CONSTRAINTS, variable_scales
 from hsv_casadi.model.vehicle import CHECKS, CONTROLS, VehicleModel
 from hsv_casadi.trim.layout import N_W, ParameterLayout, split_w
@@ -46,13 +48,17 @@ IPOPT_OPTIONS: dict[str, Any] = {
 
 
 class FlatFunction:
-    """A Function whose outputs come back as numpy arrays through one dense vector.
+    """A Function whose outputs come back as numpy arrays through one dense vector, evaluated
+    through generated C.
 
-    Converting each casadi output to numpy costs about as much as evaluating a small one; one
-    concatenated output and numpy views keep the Newton loops' overhead down.
+    The concatenated output is evaluated through a ``casadi.FunctionBuffer`` over the compiled
+    Function (:func:`hsv_casadi.codegen.compiled_many`; the VM where there is no compiler or
+    generated C is off): a single trim's Newton steps and report cost a few microseconds each
+    instead of the VM's hundred and more, and no casadi <-> numpy conversion. The Functions of one
+    :class:`TrimFunctions` are compiled together, in parallel, on the first call of any of them.
     """
 
-    def __init__(self, fn: ca.Function) -> None:
+    def __init__(self, fn: ca.Function, group: list[FlatFunction] | None = None) -> None:
         args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
         outs: ca.SX | list[ca.SX] | tuple[ca.SX, ...] = fn(*args)  # a tuple when fn has several outputs
         outs = outs if isinstance(outs, (list, tuple)) else [outs]
@@ -60,9 +66,38 @@ class FlatFunction:
         self.names: list[str] = fn.name_out()
         self.fn = fn
         self.flat = ca.Function(fn.name() + "_flat", args, [ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs))])
+        self._group = group if group is not None else []
+        self._group.append(self)
+        self._ins: list[np.ndarray] = []
+        self._out = np.zeros(0)
+        self._eval: Any = None
+        self.uses_c = False  #: evaluated through compiled C (known after the first call)
+        self._lock = threading.Lock()
+
+    def _bind(self, fn: ca.Function) -> None:
+        self._ins = [np.zeros(self.flat.numel_in(i)) for i in range(self.flat.n_in())]
+        self._out = np.zeros(self.flat.numel_out(0))
+        buffer, self._eval = fn.buffer()
+        for i, a in enumerate(self._ins):
+            # casadi's stub lists a size argument that its Python wrapper takes from the buffer itself
+            buffer.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        buffer.set_res(0, memoryview(self._out))  # type: ignore[call-arg, arg-type]
+        self._buffer = buffer  # the evaluation needs it alive
+        self.uses_c = fn.class_name() == "External"
+
+    def _compile_group(self) -> None:
+        todo = [f for f in self._group if f._eval is None]
+        for f, fn in zip(todo, compiled_many([f.flat for f in todo]), strict=True):
+            f._bind(fn)
 
     def __call__(self, *args: npt.ArrayLike) -> list[np.ndarray]:
-        v = np.asarray(self.flat(*args)).ravel()
+        with self._lock:
+            if self._eval is None:
+                self._compile_group()
+            for slot, a in zip(self._ins, args, strict=True):
+                slot[:] = np.ravel(np.asarray(a, dtype=float))
+            self._eval()
+            v = self._out.copy()
         out, k = [], 0
         for r, c in self.shapes:
             out.append(v[k:k + r * c].reshape((r, c), order="F"))
@@ -124,29 +159,30 @@ class TrimFunctions:
             {"x": w_hat, "p": ca.vertcat(P, flags), "f": lsq, "g": ca.vertcat(cond[:2], ineq)},
             {**IPOPT_OPTIONS, "ipopt.max_iter": 200})
         # everything a TrimPoint reports, from the model's own f, outputs and constraints, in one call
+        group: list[FlatFunction] = []  # compiled together on first use
         self.report = FlatFunction(ca.Function(
             "trim_report", [w_hat, P], [*out, xdot, g_all, cond, ineq, J], ["w_hat", "P"],
-            [*names, "xdot", "constraints", "conditions", "inequalities", "objective"]))
+            [*names, "xdot", "constraints", "conditions", "inequalities", "objective"]), group)
         self.newton_system = FlatFunction(ca.Function(
             "trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
-            ["w_hat", "P"], ["conditions", "inequalities", "jacobian"]))
+            ["w_hat", "P"], ["conditions", "inequalities", "jacobian"]), group)
         lam = ca.SX.sym("lam", len(CONDITIONS))
         lagrangian = J + ca.dot(lam, cond)
         grad_L = ca.gradient(lagrangian, w_hat)
         self.kkt_gradient = FlatFunction(ca.Function(
             "trim_kkt_gradient", [w_hat, lam, P], [grad_L, cond, ineq, ca.jacobian(cond, w_hat)],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"]))
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"]), group)
         self.kkt_system = FlatFunction(ca.Function(
             "trim_kkt_system", [w_hat, lam, P],
             [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"]))
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"]), group)
         self.constraint_rows = rows
 
     def checks(self, model: VehicleModel, w: np.ndarray, P: np.ndarray) -> dict[str, float]:
-        """The model's validity checks at an unscaled w (for starting points)."""
-        x, u = split_w(w)
-        out = model.outputs(x, u, P[self.layout.model])
-        return dict(zip(CHECKS, np.asarray(out[model.outputs.name_out().index("checks")]).ravel(), strict=True))
+        """The model's validity checks at an unscaled w (for starting points), from the compiled
+        report."""
+        checks = self.report.named(w / self.scales, P)["checks"]
+        return dict(zip(CHECKS, checks.ravel(), strict=True))
 
 
 __all__ = ["CONTROL_SCALES", "IPOPT_OPTIONS", "TRIM_CONSTRAINTS", "VARIABLES", "FlatFunction", "TrimFunctions",
