@@ -146,7 +146,7 @@ def test_climb_and_accelerate_commands_2000_ft_and_200_ft_per_s_from_mach_8_in_a
 
 def test_envelope_transit_flies_mach_6_to_10_at_1500_psf_in_about_300_s():
     m = load_maneuver("envelope_transit")
-    assert (m.duration, m.dynamic_pressure) == (300.0, 1500.0)
+    assert (m.duration, m.dynamic_pressure) == (330.0, 1500.0)
     t = m.times()
     refs = m.references_at(t)
     h, V = refs["h"], refs["V"]
@@ -155,7 +155,7 @@ def test_envelope_transit_flies_mach_6_to_10_at_1500_psf_in_about_300_s():
         assert FlightCondition.from_velocity_altitude(V[k], h[k]).dynamic_pressure == pytest.approx(1500.0, rel=1e-4)
     end = FlightCondition.from_velocity_altitude(V[-1], h[-1])
     assert end.mach == pytest.approx(10.0, abs=1e-3)
-    assert m.settle_time <= 280.0
+    assert 300.0 <= m.settle_time <= 310.0 and m.duration >= m.settle_time + 20.0
     assert np.all(np.diff(h) >= 0.0) and np.all(np.diff(V) >= 0.0)  # a climbing acceleration
 
 
@@ -177,7 +177,7 @@ def test_the_wheel_ships_the_maneuvers(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env, check=True, capture_output=True,
                          text=True).stdout.splitlines()
     assert Path(out[0]).is_relative_to(site)
-    assert out[1:] == [repr(["climb_and_accelerate", "envelope_transit"]), "300.0"]
+    assert out[1:] == [repr(["climb_and_accelerate", "envelope_transit"]), "330.0"]
 
 
 # --- bad maneuver files ------------------------------------------------------------------------

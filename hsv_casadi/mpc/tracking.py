@@ -127,6 +127,14 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
+#: The margins one input sets at the current state, monotone in it, and the way that input
+#: restores them (docs/mpc.md, "The input guard"): the combustor by less heat (T0 down, Eqs.
+#: (20)-(22)), the diffuser by a wider throat (A_D up, Eqs. (17)-(19)).
+GUARDED: dict[str, tuple[str, float]] = {"combustor_unchoked": ("T0", -1.0), "diffuser_started": ("A_D", 1.0)}
+#: What the guard leaves of a guarded margin at the applied input (its units, dimensionless).
+GUARD_CUSHION = 0.01
+
+
 class _Tracking(SampledBySettings):
     """What every tracking controller shares: scaling, weights, references, targets, integrals."""
 
@@ -169,6 +177,9 @@ class _Tracking(SampledBySettings):
         self._target_map = _target_map(Ac, Bc, self.C_trim, settings.input_weights)
         self.u_last = np.array(trim_point.u, dtype=float)
         self.last: MPCStep | None = None
+        self._margins = compiled(model.constraints)
+        self._guards = [(model.constraint_names.index(n), CONTROLS.index(c), d) for n, (c, d) in GUARDED.items()
+                        if n in self.margin_names]
         single_threaded_blas()
 
     name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
@@ -285,7 +296,9 @@ class _Tracking(SampledBySettings):
         with single_threaded_blas():
             out = self._step(xv, ref_hat, ref)
         # the QP meets its bounds to its tolerance; the plant gets inputs inside them exactly
-        out = replace(out, u=np.clip(out.u, self.scaling.unscale_u(self.u_lo), self.scaling.unscale_u(self.u_hi)))
+        u = np.clip(out.u, self.scaling.unscale_u(self.u_lo), self.scaling.unscale_u(self.u_hi))
+        u, guarded = self.guard(xv, u)
+        out = replace(out, u=u, status=out.status if not guarded else f"{out.status}; guarded: {', '.join(guarded)}")
         y_hat = (np.array([xv[H], flight_speed(xv)]) - self.y0[:2]) / self.s_y[:2]
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
         self.u_last = np.array(out.u)
@@ -294,6 +307,50 @@ class _Tracking(SampledBySettings):
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
         raise NotImplementedError
+
+    def guard(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """The input with every guarded margin (:data:`GUARDED`) at least :data:`GUARD_CUSHION`
+        at the measured state, by the exact model: the controllers hold the margins as linearised
+        constraints, whose curvature (the combustor near Mach 10, or a plant whose thrust is off)
+        can leave the nonlinear margin short of its bound. Where the margin is short, the one input
+        that sets it moves the restoring way, by regula falsi on the exact margin (a few evaluations
+        of the compiled constraints), as far as needed and no further; its bound is the farthest it
+        goes. Returns the input and the margins it moved for."""
+        moved = []
+        for row, j, direction in self._guards:
+            def margin(v: float, j: int = j, row: int = row, base: np.ndarray = u) -> float:
+                w = base.copy()
+                w[j] = v
+                return float(np.asarray(self._margins(x, w, self.p)).ravel()[row]) - GUARD_CUSHION
+            bad, m_bad = float(u[j]), margin(float(u[j]))
+            if not m_bad < 0.0:
+                continue
+            lo, hi = self.model.bounds[CONTROLS[j]]
+            good = float(hi if direction > 0 else lo)
+            m_good = margin(good)
+            if m_good < 0.0:  # no setting of this input restores it: as far as it goes
+                u = u.copy()
+                u[j] = good
+                moved.append(self.model.constraint_names[row])
+                continue
+            side = 0
+            for _ in range(30):  # Illinois regula falsi, the bracket [bad, good] kept
+                v = good - m_good * (good - bad) / (m_good - m_bad)
+                m_v = margin(v)
+                if m_v >= 0.0:
+                    good, m_good = v, m_v
+                    m_bad = m_bad / 2.0 if side == 1 else m_bad
+                    side = 1
+                    if m_v <= 1e-6:
+                        break
+                else:
+                    bad, m_bad = v, m_v
+                    m_good = m_good / 2.0 if side == -1 else m_good
+                    side = -1
+            u = u.copy()
+            u[j] = good
+            moved.append(self.model.constraint_names[row])
+        return u, moved
 
     def _hold(self, x: np.ndarray, why: str) -> MPCStep:
         """The step when the QP has no solution: the next input of the last plan (the plan shifted
