@@ -176,3 +176,45 @@ def test_a_qp_without_solution_falls_back_on_the_plan_and_says_so(setup):
 def test_old_controllers_report_ok(setup):
     model, tp, _ = setup
     assert mpc.ocp(model, tp, horizon=5, method="linear").step(tp.x).status == "ok"
+
+
+@pytest.mark.parametrize("margin, control, moved", [("combustor_unchoked", "T0", +300.0),
+                                                     ("diffuser_started", "A_D", None)])
+def test_the_input_guard_restores_a_short_margin_exactly_and_no_further(setup, margin, control, moved):
+    """An input that would choke the combustor (T0 too high) or unstart the diffuser (A_D too
+    small) at the measured state comes back to 0.01 of that margin by the exact model, the
+    other inputs untouched; an input inside every margin passes unchanged."""
+    from hsv_casadi.mpc.tracking import GUARD_CUSHION
+
+    model, tp, _ = setup
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=5))
+    x, u = np.array(tp.x), np.array(tp.u)
+    assert np.array_equal(c.guard(x, u)[0], u) and c.guard(x, u)[1] == []
+    j, row = hsv.CONTROLS.index(control), model.constraint_names.index(margin)
+
+    def exact(v):
+        return float(np.asarray(model.constraints(x, v, tp.p)).ravel()[row])
+
+    bad = u.copy()
+    if moved is None:  # the diffuser: A_D below the unstart value (at Mach 8 below its bound, too)
+        bad[j] = 0.5 * u[j]
+        while exact(bad) >= 0.0:
+            bad[j] *= 0.5
+    else:  # the combustor: T0 above the choking value (at Mach 8 above its bound, too)
+        while exact(bad) >= 0.0:
+            bad[j] += moved
+    out, names = c.guard(x, bad)
+    assert names[0] == margin and set(names) <= {"diffuser_started", "combustor_unchoked"}
+    assert GUARD_CUSHION <= exact(out) <= GUARD_CUSHION + 1e-5
+    for other in names[1:]:  # restoring the diffuser can leave the combustor short: then T0 comes down,
+        # to the cushion or, where even no heat leaves it short (M2 just above 1), to T0's bound
+        assert other == "combustor_unchoked"
+        assert exact_margin(model, x, out, tp.p, other) >= GUARD_CUSHION or out[2] == model.bounds["T0"][0]
+    assert out[0] == bad[0]  # delta sets neither
+    if names == [margin]:
+        assert np.array_equal(np.delete(out, j), np.delete(bad, j))
+    assert (out[j] < bad[j]) if moved is not None else (out[j] > bad[j])
+
+
+def exact_margin(model, x, u, p, name):
+    return float(np.asarray(model.constraints(x, u, p)).ravel()[model.constraint_names.index(name)])

@@ -128,9 +128,10 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 
 
 #: The margins one input sets at the current state, monotone in it, and the way that input
-#: restores them (docs/mpc.md, "The input guard"): the combustor by less heat (T0 down, Eqs.
-#: (20)-(22)), the diffuser by a wider throat (A_D up, Eqs. (17)-(19)).
-GUARDED: dict[str, tuple[str, float]] = {"combustor_unchoked": ("T0", -1.0), "diffuser_started": ("A_D", 1.0)}
+#: restores them, in the order they are restored (docs/mpc.md, "The input guard"): the diffuser
+#: by a wider throat (A_D up, Eqs. (17)-(19); it sets M2, which the combustor's margin depends
+#: on), then the combustor by less heat (T0 down, Eqs. (20)-(22)).
+GUARDED: dict[str, tuple[str, float]] = {"diffuser_started": ("A_D", 1.0), "combustor_unchoked": ("T0", -1.0)}
 #: What the guard leaves of a guarded margin at the applied input (its units, dimensionless).
 GUARD_CUSHION = 0.01
 
