@@ -33,6 +33,9 @@ CONTROLLER_KINDS: tuple[Kind, ...] = ("lqr", "mpc", "lpv-mpc", "nmpc")
 #: What a simulation can be flown with: a controller, or "none" (the trim's inputs held).
 SIMULATION_KINDS = (*CONTROLLER_KINDS, "none")
 
+#: How a Monte Carlo draws its plants (docs/montecarlo.md).
+DISTRIBUTIONS = ("uniform", "normal", "lhs")
+
 #: How a schedule interpolates between its nodes (docs/schedule.md).
 INTERPOLATION_METHODS = ("linear", "bspline")
 
@@ -40,5 +43,5 @@ INTERPOLATION_METHODS = ("linear", "bspline")
 #: ramps, altitude [ft/s] and speed [ft/s^2] (docs/simulate.md).
 STEP_SHAPES: dict[str, tuple[float, float]] = {"h": (80.0, 13.0), "V": (6.0, 5.0)}
 
-__all__ = ["CONTROLLER_KINDS", "FORCE_SCALES", "INTERPOLATION_METHODS", "SIMULATION_KINDS", "STEP_SHAPES",
-           "SWEEP_OBJECTIVES", "TRIM_OBJECTIVES", "VEHICLE_PARAMETERS", "Kind"]
+__all__ = ["CONTROLLER_KINDS", "DISTRIBUTIONS", "FORCE_SCALES", "INTERPOLATION_METHODS", "SIMULATION_KINDS",
+           "STEP_SHAPES", "SWEEP_OBJECTIVES", "TRIM_OBJECTIVES", "VEHICLE_PARAMETERS", "Kind"]

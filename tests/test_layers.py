@@ -26,7 +26,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("trim", ("hsv_casadi.trim", "hsv_casadi.maneuver")),
     ("linearize", ("hsv_casadi.linearize", "hsv_casadi.derivatives", "hsv_casadi.statespace")),
     ("analysis", ("hsv_casadi.analysis", "hsv_casadi.sweep", "hsv_casadi.mpc", "hsv_casadi.schedule",
-                  "hsv_casadi.simulate")),
+                  "hsv_casadi.simulate", "hsv_casadi.montecarlo")),
     ("plots", ("hsv_casadi.plots",)),
     ("api", ("hsv_casadi",)),  # the package root: imports the layers below, imported by nothing inside
     ("cli", ("hsv_casadi.cli", "hsv_casadi.__main__")),

@@ -90,7 +90,7 @@ def _quiet_stdout() -> None:
 
 def _written(args: argparse.Namespace) -> str | None:
     """The file or directory a successful command has written, if any."""
-    for name in ("output", "sweep_output", "plot_output", "directory"):
+    for name in ("output", "sweep_output", "montecarlo_output", "plot_output", "directory"):
         value = getattr(args, name, None)
         if value is not None:
             return str(value)

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from hsv_casadi.names import (
+    DISTRIBUTIONS,
     FORCE_SCALES,
     INTERPOLATION_METHODS,
     SIMULATION_KINDS,
@@ -79,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_command(sub)
     add_cache_command(sub)
     add_simulate_command(sub)
+    add_montecarlo_command(sub)
     return parser
 
 
@@ -434,6 +436,37 @@ def add_simulate_command(sub: Any) -> None:
                    "(.png, .pdf, .svg; needs the plot extra: pip install 'hsv-casadi[plot]')")
     s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     s.set_defaults(handler="simulate:cmd_simulate", output=None)
+
+
+
+def add_montecarlo_command(sub: Any) -> None:
+    s = sub.add_parser("montecarlo", help="many drawn plants fly a maneuver: success rate, worst margins, to .nc",
+                       description="Monte Carlo of a maneuver: --runs plants drawn from the --uncertain parameters "
+                       "(force scales k_aero, k_thrust, k_exhaust; vehicle constants " + ", ".join(VEHICLE_PARAMETERS)
+                       + ") fly it with the controller on the nominal model. Writes one row per run (drawn values, "
+                       "pass/fail, worst errors, first violation, smallest margin, step times) and prints the "
+                       "success rate with its 95 % interval, the worst runs and what the failures go with. "
+                       "Checkpoints as it goes: rerun a killed Monte Carlo with the same command to resume.")
+    add_case_option(s)
+    s.add_argument("--maneuver", required=True, metavar="NAME|FILE",
+                   help="a maneuver file: a name in trim_cases/maneuvers/ or a path")
+    s.add_argument("--controller", required=True, choices=SIMULATION_KINDS, help="lpv-mpc, nmpc, mpc, lqr or none")
+    s.add_argument("--runs", type=int, default=100, help="how many plants to draw (default 100)")
+    s.add_argument("--uncertain", action="append", default=[], metavar="NAME=LOW:HIGH|NAME=+-P%",
+                   help="a drawn parameter (repeat): " + ", ".join((*FORCE_SCALES, *VEHICLE_PARAMETERS))
+                   + "; e.g. k_aero=0.9:1.1, Iyy=+-10%%")
+    s.add_argument("--distribution", choices=DISTRIBUTIONS, default="uniform",
+                   help="uniform (default), normal (centred, sd a quarter of the range, truncated to it) or lhs "
+                   "(Latin hypercube)")
+    s.add_argument("--seed", type=int, default=1, help="seed of the draws (default 1): the same seed, the same file")
+    s.add_argument("--output", dest="montecarlo_output", required=True, metavar="PATH",
+                   help="the result: .nc (NetCDF4), .npz, .mat or .csv (one row per run)")
+    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
+    s.add_argument("--chunk", type=int, default=4, help="runs per chunk (the checkpoint unit; default 4)")
+    s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
+    s.set_defaults(handler="montecarlo:cmd_montecarlo", output=None)
 
 
 __all__ = ["PROG", "build_parser", "one_line"]

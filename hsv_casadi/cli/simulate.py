@@ -29,6 +29,7 @@ from hsv_casadi.model.vehicle import STATE_UNITS, STATES
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.plots.figures import check_image
 from hsv_casadi.simulate import build_controller, check_output, simulate, start_trim, violation_text, write
+from hsv_casadi.simulate.metrics import run_metrics
 from hsv_casadi.units import parse_quantity
 
 #: --plant-scale names -> the model's parameter names
@@ -176,39 +177,29 @@ def cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
 
 def _report(ds: Any, maneuver: Maneuver, written: Any, plot: str | None) -> Report:
     t = ds.time.values
-    h_err = np.abs(ds.h.values - ds.h_ref.values)
-    V_err = np.abs(ds.V.values - ds.V_ref.values)
-    settled = t >= maneuver.settle_time + 20.0
-    step = ds.step_time.values[np.isfinite(ds.step_time.values)]
-    rows = []
-    for name in (str(v) for v in ds.data_vars if str(v).startswith("margin_")):
-        values = ds[name].values
-        if np.all(np.isnan(values)):
-            continue
-        k = int(np.nanargmin(values))
-        unit = ds[name].attrs.get("units", "")
-        rows.append([name.removeprefix("margin_"), float(values[k]), "-" if unit == "1" else unit, float(t[k])])
-
-    def worst(err: np.ndarray, where: np.ndarray | None = None) -> float:
-        e = err if where is None else err[where]
-        return float(np.nanmax(e)) if e.size and np.any(np.isfinite(e)) else math.nan
-
+    m = run_metrics(ds, maneuver.settle_time)
+    rows = [[r["margin"], r["value"], r["unit"], r["time_s"]] for r in m["margins"]]
     scales = {k: float(ds.attrs[k]) for k in ("k_aero", "k_thrust", "k_exhaust")}
+
+    def finite(v: float) -> float | None:
+        return None if math.isnan(v) else v
+
     payload = {
         "maneuver": ds.attrs["maneuver"], "controller": ds.attrs["controller"], "plant": scales,
         "valid": ds.attrs["valid"], "samples": int(t.size), "duration_s": float(t[-1]),
         "violation": None if ds.attrs["valid"] == "yes" else {
             "time_s": ds.attrs["violation_time"], "margin": ds.attrs["violation_margin"],
             "value": ds.attrs["violation_value"]},
-        "worst_altitude_error_ft": worst(h_err), "worst_speed_error_ft_per_s": worst(V_err),
-        "worst_altitude_error_after_settling_ft": worst(h_err, settled),
-        "worst_speed_error_after_settling_ft_per_s": worst(V_err, settled),
-        "step_time_median_s": float(np.median(step)) if step.size else None,
-        "step_time_max_s": float(np.max(step)) if step.size else None,
+        "worst_altitude_error_ft": m["altitude_error_ft"], "worst_speed_error_ft_per_s": m["speed_error_ft_per_s"],
+        "worst_altitude_error_after_settling_ft": finite(m["late_altitude_error_ft"]),
+        "worst_speed_error_after_settling_ft_per_s": finite(m["late_speed_error_ft_per_s"]),
+        "step_time_median_s": finite(m["step_time_median_s"]),
+        "step_time_max_s": finite(m["step_time_max_s"]),
         "wall_time_s": float(ds.attrs["wall_time"]),
-        "smallest_margins": [{"margin": r[0], "value": r[1], "unit": r[2], "time_s": r[3]} for r in rows],
+        "smallest_margins": m["margins"],
         "output": None if written is None else str(written), "plot": plot,
     }
+    step = ds.step_time.values[np.isfinite(ds.step_time.values)]
     lines = [
         f"simulation of {ds.attrs['maneuver']} with {ds.attrs['controller']}; plant "
         + ", ".join(f"{k} = {v:g}" for k, v in scales.items()),

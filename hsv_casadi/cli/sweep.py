@@ -20,6 +20,7 @@ from hsv_casadi.case_file import DEFAULT_CASE
 from hsv_casadi.cli.options import POINT_FLAGS, load_vehicle, readable
 from hsv_casadi.errors import ExecutionError, InputError, Interrupted
 from hsv_casadi.output import Report, format_table
+from hsv_casadi.output.atomic import partial_path
 from hsv_casadi.sweep import check_scheduler, dataset, make_spec, runner
 from hsv_casadi.sweep.grid import P_PARAMETERS, POINT_AXES, VEHICLE_PARAMETERS, SweepSpec, parse_range
 from hsv_casadi.sweep.store import CheckpointStore
@@ -122,14 +123,6 @@ def cmd_sweep(args: argparse.Namespace) -> tuple[Report, int]:
     return Report(table, payload), 0
 
 
-def partial_path(output: str | Path) -> Path:
-    """Where an interrupted sweep writes its partial file: ``output`` itself, unless a file is
-    already there (a finished earlier sweep must not be replaced by a partial one): then
-    ``<stem>.partial<suffix>`` beside it."""
-    out = Path(output)
-    return out if not out.exists() else out.with_name(f"{out.stem}.partial{out.suffix}")
-
-
 def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoReturn:
     """After Ctrl-C: the finished chunks as a partial file, and how to resume (exit 130)."""
     from hsv_casadi.sweep import dataset, runner
@@ -155,4 +148,4 @@ def cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
 
 
-__all__ = ["cmd_plot", "cmd_sweep", "partial_path"]
+__all__ = ["cmd_plot", "cmd_sweep"]

@@ -61,6 +61,14 @@ def check_target(path: str | os.PathLike[str], what: str = "output path") -> Pat
     return p
 
 
+def partial_path(output: str | os.PathLike[str]) -> Path:
+    """Where an interrupted run writes its partial file: ``output`` itself, unless a file is
+    already there (a finished earlier run must not be replaced by a partial one): then
+    ``<stem>.partial<suffix>`` beside it."""
+    out = Path(output)
+    return out if not out.exists() else out.with_name(f"{out.stem}.partial{out.suffix}")
+
+
 def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], None], what: str = "output path") -> Path:
     """Run ``write(tmp)`` on a temporary file beside ``path``, then rename it onto ``path``.
 

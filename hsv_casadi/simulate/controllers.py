@@ -57,9 +57,11 @@ class SimulatedController(Protocol):
     def step(self, x: np.ndarray, reference: Mapping[str, float]) -> ControllerStep: ...
 
 
-def schedule_for(model: VehicleModel, maneuver: Maneuver, trim_point: TrimPoint) -> Schedule:
+def schedule_for(model: VehicleModel, maneuver: Maneuver, trim_point: TrimPoint, *,
+                 workers: int | None = None) -> Schedule:
     """A schedule (Mach x altitude) covering the maneuver's reference path with one node of margin
-    on every side, at :data:`SCHEDULE_SPACING`, trimmed as the start trim is (its objective)."""
+    on every side, at :data:`SCHEDULE_SPACING`, trimmed as the start trim is (its objective), on
+    ``workers`` processes (default: all cores; 1 inside a worker of its own)."""
     refs = maneuver.references_at(np.linspace(0.0, maneuver.duration, 201))
     mach = np.array([FlightCondition.from_velocity_altitude(v, h).mach for v, h in zip(refs["V"], refs["h"],
                                                                                      strict=True)])
@@ -67,7 +69,8 @@ def schedule_for(model: VehicleModel, maneuver: Maneuver, trim_point: TrimPoint)
     m_nodes = np.arange(np.floor(mach.min() / dm) - 1, np.ceil(mach.max() / dm) + 2) * dm
     h_nodes = np.arange(np.floor(refs["h"].min() / dh) - 1, np.ceil(refs["h"].max() / dh) + 2) * dh
     return schedule(model.vehicle, mach=m_nodes.tolist(), altitude=h_nodes.tolist(),
-                    objective=trim_point.spec.objective if trim_point.spec.degrees_of_freedom else None)
+                    objective=trim_point.spec.objective if trim_point.spec.degrees_of_freedom else None,
+                    workers=workers)
 
 
 def build_controller(kind: str, model: VehicleModel, trim_point: TrimPoint, *, dt: float,

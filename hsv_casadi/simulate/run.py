@@ -60,23 +60,29 @@ def start_trim(model: VehicleModel, maneuver: Maneuver) -> TrimPoint:
 
 def simulate(model: VehicleModel, controller: SimulatedController | None, maneuver: Maneuver, *,
              params: Mapping[str, float] | None = None, progress: Progress | None = None,
-             trim_point: TrimPoint | None = None) -> xr.Dataset:
+             trim_point: TrimPoint | None = None, plant_model: VehicleModel | None = None) -> xr.Dataset:
     """Fly ``maneuver`` on the nonlinear plant of ``model`` with ``controller`` (None: hold the
     trim's inputs); returns the time history as an ``xarray.Dataset`` (see the module docstring
     and :func:`hsv_casadi.simulate.history.history`).
 
     ``params``: the plant's parameters by name (``model.p_names``, e.g. ``{"k_aero": 0.9}``), the
     others the start trim's; ``progress``: :data:`Progress`; ``trim_point``: the start trim, if
-    already computed (else it is trimmed here).
+    already computed (else it is trimmed here); ``plant_model``: the plant's own model where its
+    vehicle differs from the controller's (mass, inertia, structure: a Monte Carlo's draw), built
+    with the same freestream mode; it starts from the same state and its graph runs on CasADi's
+    virtual machine (a graph per drawn vehicle is not worth compiling).
     """
     if not isinstance(maneuver, Maneuver):
         raise InputError(f"maneuver = {maneuver!r}: a Maneuver (hsv.load_maneuver)", argument="maneuver")
     dt, K = maneuver.dt, maneuver.samples
     plant_functions(model, dt, maneuver.substeps, generated=False)  # refuses a fixed-freestream model first
+    own = plant_model if plant_model is not None and plant_model is not model else None
+    if own is not None:
+        plant_functions(own, dt, maneuver.substeps, generated=False)
     tp = start_trim(model, maneuver) if trim_point is None else trim_point
     p = parameter_vector(model, params, base=tp.p)
     check_sample_time(linearize(model, tp), dt, maneuver.substeps)
-    plant = plant_functions(model, dt, maneuver.substeps)
+    plant = plant_functions(own or model, dt, maneuver.substeps, generated=own is None)
     if controller is not None:
         c_dt = float(getattr(controller, "dt", math.nan))
         if not math.isclose(c_dt, dt, rel_tol=1e-9, abs_tol=0.0):

@@ -32,7 +32,7 @@ import warnings
 from collections.abc import Callable, Generator, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from types import FrameType
-from typing import TextIO
+from typing import Any, Protocol, TextIO
 
 import numpy as np
 
@@ -116,32 +116,48 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
-def _solve_chunk(generated_c: bool, spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]:
-    """:func:`~hsv_casadi.sweep.chunk.solve_chunk` in a worker, under the switch of the process
-    that submitted it (a spawned or Dask worker has its own, from its environment)."""
+class ChunkedSpec(Protocol):
+    """What the runner runs: a specification split into fixed chunks, with a key naming its
+    checkpoints (:class:`~hsv_casadi.sweep.grid.SweepSpec`, a Monte Carlo's specification)."""
+
+    def chunks(self) -> list[tuple[int, int]]: ...
+
+    def key(self) -> str: ...
+
+
+#: What computes one chunk: ``solve(spec, start, stop)`` -> its arrays, with an ``index`` entry.
+#: A module-level function, so that it travels to pool and Dask workers.
+Solve = Callable[[Any, int, int], dict[str, np.ndarray]]
+
+
+def _solve_chunk(generated_c: bool, spec: Any, start: int, stop: int,
+                 solve: Solve = solve_chunk) -> dict[str, np.ndarray]:
+    """``solve`` (default :func:`~hsv_casadi.sweep.chunk.solve_chunk`) in a worker, under the
+    switch of the process that submitted it (a spawned or Dask worker has its own, from its
+    environment)."""
     with codegen.use_generated_c(generated_c):
-        return solve_chunk(spec, start, stop)
+        return solve(spec, start, stop)
 
 
-def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: int | None = None,
-                   scheduler: str | None = None) -> Chunks:
+def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers: int | None = None,
+                   scheduler: str | None = None, solve: Solve = solve_chunk) -> Chunks:
     """(start, result) of each chunk as it completes."""
     if not chunks:
         return
     if scheduler is not None:
-        yield from _dask(spec, chunks, scheduler)
+        yield from _dask(spec, chunks, scheduler, solve)
         return
     n = (os.cpu_count() or 1) if workers is None else workers
     if n < 1:
         raise InputError(f"--workers {n}: at least 1")
     if n == 1 or len(chunks) == 1:
         for start, stop in chunks:
-            yield start, solve_chunk(spec, start, stop)
+            yield start, solve(spec, start, stop)
         return
     pool = ProcessPoolExecutor(max_workers=min(n, len(chunks)), mp_context=_pool_context(),
                                initializer=_worker_init, initargs=(os.getpid(),))
     try:
-        pending = {pool.submit(_solve_chunk, codegen.enabled(), spec, a, b): a for a, b in chunks}
+        pending = {pool.submit(_solve_chunk, codegen.enabled(), spec, a, b, solve): a for a, b in chunks}
         while pending:
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
@@ -153,8 +169,8 @@ def iterate_chunks(spec: SweepSpec, chunks: list[tuple[int, int]], *, workers: i
     pool.shutdown(wait=True)
 
 
-def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
-          scheduler: str) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
+          solve: Solve) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -166,7 +182,7 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     try:
-        futures = [client.submit(_solve_chunk, codegen.enabled(), spec, a, b, pure=False,
+        futures = [client.submit(_solve_chunk, codegen.enabled(), spec, a, b, solve, pure=False,
                                  key=f"hsv-sweep-{spec.key()}-{a}")
                    for a, b in chunks]
         start_of = {f.key: a for f, (a, _b) in zip(futures, chunks, strict=True)}
@@ -179,11 +195,12 @@ def _dask(spec: SweepSpec, chunks: list[tuple[int, int]],
         client.close()
 
 
-def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None,
+def run(spec: ChunkedSpec, *, workers: int | None = None, scheduler: str | None = None,
         store: CheckpointStore | None = None, progress: Progress | None = None,
-        notice: Callable[[str], None] | None = None) -> dict[int, dict[str, np.ndarray]]:
-    """Every chunk's result by start index: those in ``store`` loaded, the rest computed (and saved).
-    ``notice`` receives one line per damaged checkpoint discarded (default: a ``RuntimeWarning``)."""
+        notice: Callable[[str], None] | None = None, solve: Solve = solve_chunk) -> dict[int, dict[str, np.ndarray]]:
+    """Every chunk's result by start index: those in ``store`` loaded, the rest computed by
+    ``solve`` (default: a sweep's chunks) and saved. ``notice`` receives one line per damaged
+    checkpoint discarded (default: a ``RuntimeWarning``)."""
     results: dict[int, dict[str, np.ndarray]] = {}
     chunks = spec.chunks()
     if store is not None:
@@ -192,7 +209,7 @@ def run(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = 
         progress(sum(len(r["index"]) for r in results.values()))
     todo = [(a, b) for a, b in chunks if a not in results]
     # closed at once on any exit, so an interrupted sweep stops its pool before anything else
-    with contextlib.closing(iterate_chunks(spec, todo, workers=workers, scheduler=scheduler)) as it:
+    with contextlib.closing(iterate_chunks(spec, todo, workers=workers, scheduler=scheduler, solve=solve)) as it:
         for start, result in it:
             if store is not None:
                 store.save(start, result)
@@ -250,8 +267,10 @@ def merge(spec: SweepSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[st
 class LogProgress:
     """A tqdm bar on a terminal, else one line on stderr every ``every`` seconds."""
 
-    def __init__(self, total: int, *, every: float = 5.0, stream: TextIO | None = None) -> None:
+    def __init__(self, total: int, *, every: float = 5.0, stream: TextIO | None = None, command: str = "sweep",
+                 unit: str = "points") -> None:
         self.total, self.done, self.every = total, 0, every
+        self.command, self.unit = command, unit
         self.stream = stream or sys.stderr
         self.t0 = self.last = time.perf_counter()
         self.bar = None
@@ -259,7 +278,7 @@ class LogProgress:
             try:
                 from tqdm import tqdm
 
-                self.bar = tqdm(total=total, unit="pt", file=self.stream, smoothing=0.1, dynamic_ncols=True)
+                self.bar = tqdm(total=total, unit=unit, file=self.stream, smoothing=0.1, dynamic_ncols=True)
             except ImportError:  # pragma: no cover - tqdm is in the sweep extra
                 self.bar = None
 
@@ -273,8 +292,9 @@ class LogProgress:
             self.last = now
             rate = self.done / max(now - self.t0, 1e-9)
             eta = (self.total - self.done) / rate if rate > 0 else float("inf")
-            print(f"hsv-casadi sweep: {self.done}/{self.total} points, {rate:.0f} points/s, ETA {eta:.0f} s",
-                  file=self.stream, flush=True)
+            shown = f"{rate:.0f}" if rate >= 10 else f"{rate:.2g}"
+            print(f"hsv-casadi {self.command}: {self.done}/{self.total} {self.unit}, {shown} {self.unit}/s, "
+                  f"ETA {eta:.0f} s", file=self.stream, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:

@@ -19,12 +19,18 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from hsv_casadi.errors import InputError
 from hsv_casadi.output.atomic import NAME_MAX
-from hsv_casadi.sweep.grid import SweepSpec
+
+
+class Keyed(Protocol):
+    """A specification whose key names its checkpoints (a sweep's, a Monte Carlo's)."""
+
+    def key(self) -> str: ...
 
 
 class CheckpointError(InputError):
@@ -38,7 +44,7 @@ class CheckpointStore:
         self.directory = Path(directory)
 
     @classmethod
-    def beside(cls, output: str | os.PathLike[str], spec: SweepSpec) -> CheckpointStore:
+    def beside(cls, output: str | os.PathLike[str], spec: Keyed) -> CheckpointStore:
         p = Path(output)
         name = f".{p.stem}.{spec.key()}.sweep"
         if len(name.encode()) > NAME_MAX:

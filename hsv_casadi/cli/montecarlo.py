@@ -1,0 +1,81 @@
+"""The ``montecarlo`` command (its options: :mod:`hsv_casadi.cli.arguments`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from hsv_casadi.cli.options import load_vehicle
+from hsv_casadi.errors import InputError
+from hsv_casadi.maneuver import load_maneuver
+from hsv_casadi.montecarlo import make_spec, montecarlo, summary
+from hsv_casadi.output import Report, format_table
+from hsv_casadi.sweep import check_scheduler, dataset, runner
+from hsv_casadi.sweep.store import CheckpointStore
+
+
+def _fmt(v: Any, fmt: str = "{:.4g}") -> str:
+    return "-" if v is None else fmt.format(v)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
+    if not args.uncertain:
+        raise InputError("--uncertain: give at least one drawn parameter (e.g. --uncertain k_aero=0.9:1.1)")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: at least 1")
+    if args.runs < 1:
+        raise InputError(f"--runs {args.runs}: at least 1")
+    if args.chunk < 1:
+        raise InputError(f"--chunk {args.chunk}: at least 1")
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: a whole number >= 0")
+    scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
+    dataset.require_extra(Path(args.montecarlo_output).suffix.lower())
+    dataset.check_output(args.montecarlo_output)
+    maneuver = load_maneuver(args.maneuver)
+    vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
+    spec = make_spec(maneuver, args.controller, args.uncertain, runs=args.runs, seed=args.seed,
+                     distribution=args.distribution, case=vehicle, chunk=args.chunk)
+    user_stderr = getattr(args, "user_stderr", sys.stderr)
+    resumed = len(CheckpointStore.beside(args.montecarlo_output, spec).done())
+    progress = runner.LogProgress(spec.runs, stream=user_stderr, command="montecarlo", unit="runs")
+    try:
+        ds = montecarlo(maneuver, args.controller, spec.uncertain, runs=spec.runs, seed=spec.seed,
+                        distribution=spec.distribution, case=vehicle, chunk=spec.chunk, workers=args.workers,
+                        scheduler=scheduler, output=args.montecarlo_output, progress=progress,
+                        notice=lambda line: print(f"hsv-casadi montecarlo: {line}", file=user_stderr, flush=True))
+    finally:
+        progress.close()
+    s = summary(ds)
+    lo, hi = s["success_rate_95"]
+    names = list(spec.names)
+    lines = [
+        f"Monte Carlo of {maneuver.name} with {args.controller}: {spec.runs} plants ({spec.distribution}, seed "
+        f"{spec.seed}; " + ", ".join(f"{u.name} {u.low:.6g}..{u.high:.6g}" for u in spec.uncertain) + ")",
+        f"passed {s['passed']} of {s['computed']}: success rate {_fmt(s['success_rate'], '{:.1%}')} "
+        f"(95 % interval {_fmt(lo, '{:.1%}')} to {_fmt(hi, '{:.1%}')})"
+        + (f"; resumed from {resumed} checkpointed chunks" if resumed else ""),
+        f"smallest validity margin over every run: {_fmt(s['worst_margin'])} ({s['worst_margin_name']}); "
+        f"controller step time median {_fmt((s['step_time_median_s'] or 0) * 1e3, '{:.3g}')} ms, worst "
+        f"{_fmt((s['step_time_max_s'] or 0) * 1e3, '{:.3g}')} ms",
+        f"written to {args.montecarlo_output}",
+        "",
+        "worst runs:",
+        format_table(["run", *names, "status", "failed", "smallest margin", "value", "|h err| ft", "|V err| ft/s"],
+                     [[r["run"], *(f"{r[k]:.6g}" for k in names), r["status"], r["failed"] or "-",
+                       r["smallest_margin"], _fmt(r["smallest_margin_value"]), _fmt(r["altitude_error_ft"]),
+                       _fmt(r["speed_error_ft_per_s"])] for r in s["worst_runs"]]),
+        "",
+        "what the failures and the smallest margin go with (Spearman rank correlation; failure rate in the "
+        "parameter's lowest and highest thirds):",
+        format_table(["parameter", "rho(fail)", "rho(margin)", "fail rate, low third", "high third"],
+                     [[r["parameter"], _fmt(r["rho_fail"], "{:+.2f}"), _fmt(r["rho_margin"], "{:+.2f}"),
+                       _fmt(r.get("fail_rate_low_third"), "{:.0%}"), _fmt(r.get("fail_rate_high_third"), "{:.0%}")]
+                      for r in s["parameters"]]),
+    ]
+    return Report("\n".join(lines), {**s, "output": str(args.montecarlo_output)}), 0
+
+
+__all__ = ["cmd_montecarlo"]

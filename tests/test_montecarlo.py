@@ -1,0 +1,238 @@
+"""Monte Carlo: reproducible draws, the same file whatever the workers, chunks or interruptions,
+failures reported as the plant's own simulation reports them, and bad input in one line.
+
+The runs fly a 1.2-s climb step (60 samples) with the fixed-trim linear MPC: the properties
+tested do not depend on the maneuver's length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hsv_casadi.montecarlo.run as mc_run
+from hsv_casadi.errors import InputError, Interrupted
+from hsv_casadi.maneuver import step_maneuver
+from hsv_casadi.model import build_model
+from hsv_casadi.montecarlo import MonteCarloSpec, Uncertain, make_spec, montecarlo, parse_uncertain, summary, wilson
+from hsv_casadi.montecarlo.spec import vehicle_with
+from hsv_casadi.simulate import simulate
+from hsv_casadi.simulate.controllers import build_controller
+from hsv_casadi.simulate.run import start_trim
+
+UNCERTAIN = ["k_aero=0.9:1.1", "k_thrust=0.9:1.1", "Iyy=+-10%", "omega=+-5%"]
+FIGURES = ("altitude_error_ft", "speed_error_ft_per_s", "smallest_margin_value", "violation_time_s")
+
+
+@pytest.fixture(scope="module")
+def short():
+    return step_maneuver(8.0, altitude=85_000.0, altitude_change=30.0, duration=1.2, start=0.2)
+
+
+@pytest.fixture(scope="module")
+def reference(short):
+    """4 runs in this process, one chunk each."""
+    return montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1)
+
+
+def _same(a, b) -> None:
+    for name in (*FIGURES, "k_aero", "Iyy"):
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert list(a.status.values) == list(b.status.values)
+    assert list(a.smallest_margin.values) == list(b.smallest_margin.values)
+
+
+# --- the draws ------------------------------------------------------------------------------------
+
+def test_draws_are_the_seeds_and_inside_their_ranges(paper_vehicle, short):
+    def spec(**kw):
+        return make_spec(short, "mpc", UNCERTAIN, case=paper_vehicle, **kw)
+
+    a, b = spec(runs=50, seed=7).draws(), spec(runs=50, seed=7).draws()
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, spec(runs=50, seed=8).draws())
+    np.testing.assert_array_equal(spec(runs=20, seed=7).draws(), a[:20])  # a longer run extends a shorter one
+    lo = np.array([0.9, 0.9, 0.9 * paper_vehicle.mass.Iyy, 0.95 * paper_vehicle.elastic.omega])
+    hi = np.array([1.1, 1.1, 1.1 * paper_vehicle.mass.Iyy, 1.05 * paper_vehicle.elastic.omega])
+    for dist in ("uniform", "normal", "lhs"):
+        d = spec(runs=60, seed=1, distribution=dist).draws()
+        assert np.all(d >= lo) and np.all(d <= hi), dist
+    lhs = (spec(runs=60, seed=1, distribution="lhs").draws() - lo) / (hi - lo)
+    for j in range(4):  # one draw in each of the 60 strata of every parameter
+        assert sorted(np.floor(lhs[:, j] * 60).astype(int)) == list(range(60))
+    normal = (spec(runs=2000, seed=1, distribution="normal").draws() - lo) / (hi - lo)
+    assert np.all(np.abs(normal.mean(axis=0) - 0.5) < 0.02) and np.all(np.abs(normal.std(axis=0) - 0.22) < 0.03)
+
+
+def test_uncertain_ranges_are_parsed_and_checked(paper_vehicle):
+    assert parse_uncertain("k_aero=0.9:1.1", paper_vehicle) == Uncertain("k_aero", 0.9, 1.1)
+    u = parse_uncertain("Iyy=+-10%", paper_vehicle)
+    assert (u.low, u.high) == pytest.approx((0.9 * paper_vehicle.mass.Iyy, 1.1 * paper_vehicle.mass.Iyy))
+    x = parse_uncertain("x_cg=90ft:100ft", paper_vehicle)
+    assert (x.low, x.high, x.unit) == (90.0, 100.0, "ft")
+    for text, match in (("k_aero=1.1:0.9", "is empty"), ("k_aero=1:1", "is empty"), ("mach=1:2", "unknown"),
+                        ("k_aero", "expected NAME=LOW:HIGH"), ("Iyy=+-150%", r"in \(0, 100\)"),
+                        ("k_aero=-1:1", "above 0"), ("k_aero=0.9:nan", "finite"), ("k_aero=a:b", "not a number"),
+                        ("zeta=-0.1:0.1", "below 0")):
+        with pytest.raises(InputError, match=match):
+            parse_uncertain(text, paper_vehicle)
+
+
+def test_a_specification_refuses_what_it_cannot_run(paper_vehicle, short):
+    ok = (Uncertain("k_aero", 0.9, 1.1),)
+    for kw, match in (({"runs": 0}, "runs"), ({"runs": -5}, "runs"), ({"seed": -1}, "seed"),
+                      ({"distribution": "cauchy"}, "distribution"), ({"chunk": 0}, "chunk")):
+        with pytest.raises(InputError, match=match):
+            MonteCarloSpec(short, "mpc", paper_vehicle, ok, **{"runs": 3, **kw})
+    with pytest.raises(InputError, match="controller 'pid'"):
+        MonteCarloSpec(short, "pid", paper_vehicle, ok, 3)
+    with pytest.raises(InputError, match="given twice"):
+        MonteCarloSpec(short, "mpc", paper_vehicle, ok * 2, 3)
+    with pytest.raises(InputError, match="no uncertain"):
+        MonteCarloSpec(short, "mpc", paper_vehicle, (), 3)
+
+
+def test_wilson_interval():
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    lo, hi = wilson(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-4) and hi == pytest.approx(0.5962, abs=1e-4)
+
+
+# --- the runs -------------------------------------------------------------------------------------
+
+def test_each_run_is_the_plants_own_simulation(reference, short, paper_vehicle):
+    """A run's record is what simulate() of that plant (its force scales in p, its Iyy and omega
+    in its own model) reports, to the last bit."""
+    spec = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3, case=paper_vehicle, chunk=1)
+    model = build_model(paper_vehicle)
+    tp = start_trim(model, short)
+    ctrl = build_controller("mpc", model, tp, dt=short.dt)
+    k = 2
+    drawn = dict(zip(spec.names, spec.draws()[k], strict=True))
+    plant = build_model(vehicle_with(paper_vehicle, {n: drawn[n] for n in ("Iyy", "omega")}))
+    ds = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp,
+                  plant_model=plant)
+    h_err = float(np.nanmax(np.abs(ds.h.values - ds.h_ref.values)))
+    assert reference.altitude_error_ft.values[k] == h_err
+    assert reference.Iyy.values[k] == drawn["Iyy"]
+    # the plant's vehicle matters: the same run with the nominal Iyy and omega differs
+    nominal = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp)
+    assert float(np.nanmax(np.abs(nominal.h.values - nominal.h_ref.values))) != h_err
+
+
+def test_the_same_file_whatever_the_workers_and_chunks(reference, short):
+    _same(reference, montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=2, chunk=3))
+
+
+def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, tmp_path, monkeypatch):
+    out = tmp_path / "mc.nc"
+    real = mc_run.run_chunk
+    calls = []
+
+    def second_interrupts(spec, start, stop):
+        calls.append(start)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(spec, start, stop)
+
+    monkeypatch.setattr(mc_run, "run_chunk", second_interrupts)
+    with pytest.raises(Interrupted, match=r"1 of 4 runs written to .*mc\.nc.*rerun the same command"):
+        montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out)
+    import xarray as xr
+
+    with xr.open_dataset(out) as partial:
+        assert partial.attrs["complete"] == "no"
+        assert list(partial.status.values).count("not-computed") == 3
+    calls.clear()
+
+    def counted(spec, start, stop):
+        calls.append(start)
+        return real(spec, start, stop)
+
+    monkeypatch.setattr(mc_run, "run_chunk", counted)
+    ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out)
+    assert sorted(calls) == [1, 2, 3]  # the first chunk came from its checkpoint
+    assert ds.attrs["complete"] == "yes"
+    _same(reference, ds)
+    with xr.open_dataset(out) as final:
+        _same(reference, final)
+    assert not any(p.name.endswith(".sweep") for p in tmp_path.iterdir())  # the checkpoints are removed
+
+
+def test_dask_equals_local(reference, short):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, chunk=2, scheduler=cluster.scheduler_address)
+    _same(reference, ds)
+
+
+def test_a_bad_controller_fails_with_the_margin_and_time_of_its_violation(paper_vehicle):
+    """Holding the trim's inputs after a 2-deg alpha kick lets the unstable short period diverge:
+    every run fails, and each record names the margin and time simulate() reports."""
+    kicked = step_maneuver(8.0, altitude=85_000.0, duration=3.0, perturbation={"alpha": np.radians(2.0)})
+    ds = montecarlo(kicked, "none", ["k_aero=0.95:1.05"], runs=2, seed=1, workers=1, chunk=2)
+    assert list(ds.status.values) == ["fail", "fail"]
+    model = build_model(paper_vehicle)
+    for k in range(2):
+        one = simulate(model, None, kicked, params={"k_aero": float(ds.k_aero.values[k])})
+        assert one.attrs["valid"] == "no"
+        assert ds.violation_margin.values[k] == one.attrs["violation_margin"]
+        assert ds.violation_time_s.values[k] == one.attrs["violation_time"]
+        assert ds.failed.values[k].startswith("valid")
+    s = summary(ds)
+    assert s["passed"] == 0 and s["success_rate"] == 0.0 and s["worst_runs"][0]["status"] == "fail"
+
+
+def test_summary_reads_the_runs(reference):
+    s = summary(reference)
+    assert s["computed"] == 4 and s["runs"] == 4 and 0 <= s["passed"] <= 4
+    assert [r["parameter"] for r in s["parameters"]] == ["k_aero", "k_thrust", "Iyy", "omega"]
+    assert s["worst_margin"] == pytest.approx(float(np.nanmin(reference.smallest_margin_value.values)))
+
+
+# --- the command ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, match", [
+    (["--uncertain", "mach=1:2"], "unknown"),
+    (["--uncertain", "k_aero=1.1:0.9"], "is empty"),
+    (["--uncertain", "k_aero=0.9:1.1", "--runs", "-3"], "--runs -3"),
+    (["--uncertain", "k_aero=0.9:1.1", "--seed", "-1"], "--seed"),
+    ([], "--uncertain"),
+])
+def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, argv, match):
+    """Refused before any run: nothing written."""
+    base = ["montecarlo", "--maneuver", "climb_and_accelerate", "--controller", "mpc",
+            "--output", str(tmp_path / "mc.nc")]
+    run = cli(*base, *argv)
+    assert run.code == 2, run.err
+    lines = [line for line in run.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and match in lines[0], run.err
+    assert not (tmp_path / "mc.nc").exists()
+
+
+def test_an_output_it_cannot_write_is_refused_first(cli, tmp_path):
+    run = cli("montecarlo", "--maneuver", "climb_and_accelerate", "--controller", "mpc", "--uncertain",
+              "k_aero=0.9:1.1", "--output", str(tmp_path / "mc.txt"))
+    assert run.code == 2 and "suffix" in run.err and len(run.err.strip().splitlines()) == 1
+
+
+def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
+    maneuver = tmp_path / "short.toml"
+    maneuver.write_text('[start]\ncase = "chavez_schmidt_1994"\nmach = 8.0\naltitude_ft = 85000.0\n'
+                        '[run]\nduration_s = 1.0\ndt_s = 0.02\nsubsteps = 4\n'
+                        '[reference.h]\nshape = "smooth"\nfinal_ft = 85020.0\nstart_s = 0.2\nrate_ft_per_s = 80.0\n'
+                        'time_constant_s = 0.5\n')
+    out = tmp_path / "mc.csv"
+    run = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
+              "k_thrust=0.9:1.1", "--workers", "1", "--output", str(out), "--format", "json")
+    assert run.code == 0, run.err
+    import json
+
+    payload = json.loads(run.out)
+    assert payload["runs"] == payload["computed"] == 3 and payload["output"] == str(out)
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("run,") and len(rows) == 2 + 3  # header, units, one row per run
+    table = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
+                "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"))
+    assert table.code == 0 and "success rate" in table.out and "worst runs:" in table.out
