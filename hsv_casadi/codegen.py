@@ -262,8 +262,9 @@ def _cached(fn: ca.Function, cc: str) -> tuple[Path, bool]:
 
 
 def _build(jobs: list[tuple[ca.Function, Path]], cc: str) -> list[Path | None]:
-    """Compile each (Function, library path) at once, the compilers running in parallel (as many
-    at a time as there are cores); a library that fails to compile is None (the VM is used)."""
+    """Compile each (Function, library path), the compilers running in parallel (as many at a time
+    as there are cores); a library that fails to compile is None (the VM is used). One message
+    says what is compiled and where it is cached."""
     directory = cache_dir()
     directory.mkdir(parents=True, exist_ok=True)
     names = ", ".join(fn.name() for fn, _ in jobs)

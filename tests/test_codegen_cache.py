@@ -185,3 +185,35 @@ def test_sweep_workers_run_under_the_switch_of_the_process_that_starts_them(pape
             assert runner._solve_chunk(not on, spec, 0, 1)["generated_c"] is (not on)
             assert codegen.enabled() is on
     assert codegen.enabled() is before
+
+
+def test_several_functions_compile_at_once_in_parallel(cache, monkeypatch):
+    """compiled_many builds what is not cached in one go (one message naming them all, one
+    compiler per Function, at -O1) and gives each Function's own values."""
+    import io
+
+    x = ca.SX.sym("x", 3)
+    fns = [ca.Function(f"g{k}", [x], [ca.sin(x) * (k + 1) + ca.sumsqr(x) ** k]) for k in range(3)]
+    started = []
+    real = subprocess.Popen
+
+    def counting(*args, **kwargs):
+        started.append(args[0])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(codegen.subprocess, "Popen", counting)
+    said = io.StringIO()
+    with codegen.notices_to(said):
+        out = codegen.compiled_many(fns)
+    assert [f.class_name() for f in out] == ["External"] * 3
+    assert len(started) == 3 and all(cmd[1] == "-O1" for cmd in started)
+    lines = said.getvalue().splitlines()
+    assert len(lines) == 1 and all(f"g{k}" in lines[0] for k in range(3)) and str(cache) in lines[0]
+    v = np.array([0.3, -1.2, 2.0])
+    for fn, c in zip(fns, out, strict=True):
+        np.testing.assert_allclose(np.asarray(c(v)), np.asarray(fn(v)), rtol=1e-14)
+    started.clear()
+    again = io.StringIO()
+    with codegen.notices_to(again):
+        codegen.compiled_many(fns)
+    assert started == [] and again.getvalue() == ""  # all cached: nothing compiled, nothing said

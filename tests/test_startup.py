@@ -87,3 +87,32 @@ def test_every_command_names_a_handler_that_exists():
         name = subparser.get_default("handler")
         assert isinstance(name, str) and ":" in name, command
         assert callable(cli.handler(name)), (command, name)
+
+
+def test_long_commands_say_what_they_compile_and_others_hold_it_back(cli, tmp_path, monkeypatch):
+    """A sweep (or schedule, montecarlo) says on stderr which generated C it compiles and where it
+    is cached, terminal or not; a short command off a terminal keeps stderr for its one line."""
+    import casadi as ca
+
+    import hsv_casadi.cli.sweep as cli_sweep
+    import hsv_casadi.cli.trim as cli_trim
+    from hsv_casadi import codegen
+    from hsv_casadi.output import Report
+
+    if codegen.find_compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("HSV_CASADI_CACHE", str(tmp_path / "cache"))
+    x = ca.SX.sym("x")
+
+    def compiling(name):
+        def handler(args):
+            codegen.compiled(ca.Function(name, [x], [ca.cos(x) + len(name)]))
+            return Report("done", {}), 0
+        return handler
+
+    monkeypatch.setattr(cli_sweep, "cmd_sweep", compiling("swept"))
+    run = cli("sweep", "--mach", "8", "--altitude", "85kft", "--output", str(tmp_path / "s.nc"))
+    assert run.code == 0 and "compiling generated C for swept" in run.err and str(tmp_path / "cache") in run.err
+    monkeypatch.setattr(cli_trim, "cmd_trim", compiling("trimmed"))
+    run = cli("trim", "--mach", "8", "--altitude", "85kft")
+    assert run.code == 0 and run.err == ""

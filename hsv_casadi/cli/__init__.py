@@ -72,6 +72,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+#: Commands that report progress on stderr, terminal or not (and so say what they compile).
+LONG_COMMANDS = ("sweep", "schedule", "montecarlo")
+
+
+def _is_terminal(stream: object) -> bool:
+    try:
+        return bool(stream.isatty())  # type: ignore[attr-defined]
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
 def _say(line: str) -> None:
     print(one_line(line), file=sys.stderr)
 
@@ -116,8 +127,15 @@ def _main(argv: Sequence[str] | None) -> int:
             check_output_path(args.output)  # refused before any work
         # CasADi prints and warns through Python's sys.stdout and sys.stderr: neither is shown
         args.user_stderr = sys.stderr  # for progress a long command shows; everything else is held back
-        with contextlib.redirect_stdout(held_back), contextlib.redirect_stderr(held_back):
-            report, code = handler(args.handler)(args)
+        run = handler(args.handler)  # imports what the command needs
+        from hsv_casadi.codegen import notices_to
+
+        # what is being compiled (once; where it is cached): said on a terminal, and always by the
+        # long commands, whose progress lines go to stderr anyway
+        talk = args.command in LONG_COMMANDS or _is_terminal(sys.stderr)
+        with contextlib.redirect_stdout(held_back), contextlib.redirect_stderr(held_back), \
+                notices_to(args.user_stderr if talk else held_back):
+            report, code = run(args)
         text = report.render("table" if writes_directory else args.format)
         if args.output is not None and code == 0 and not writes_directory:
             report.write(args.output, what="--output")  # atomic; the result is kept if stdout fails below

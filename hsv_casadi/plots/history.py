@@ -5,7 +5,8 @@ Ten panels over time: the altitude and the flight speed with their references; a
 delta, A_D and T0 with their bounds (recovered from the ``margin_<name>_min`` /
 ``margin_<name>_max`` of the Dataset: bound = value -/+ margin); the Mach number and the
 dynamic pressure; the dimensionless validity margins and the angular ones (deg), each against
-its limit, zero. A run that left the valid region has a dashed line at the violation and says
+its limit, zero, on a symmetric-log scale (linear within 0.1 and 1 deg of zero), so that a small
+margin is not flattened by a large one. A run that left the valid region has a dashed line at the violation and says
 where in the title. matplotlib is the optional ``plot`` extra (:func:`~hsv_casadi.plots.figures.new_figure`).
 """
 
@@ -71,7 +72,9 @@ def history_figure(ds: xr.Dataset, title: str | None = None) -> Figure:
             if ds[m].attrs.get("units") == unit:
                 ax.plot(t, ds[m].values * factor, lw=0.9, label=m.removeprefix("margin_"))
         ax.axhline(0.0, color="tab:red", lw=1.0, label="limit")
-        ax.set_ylabel(label)
+        # symmetric log: a margin of 0.02 (the combustor's near Mach 10) stays readable beside one of 30
+        ax.set_yscale("symlog", linthresh=0.1 if unit == "1" else 1.0)
+        ax.set_ylabel(label + " (symlog)")
         ax.legend(fontsize=6, ncol=2, loc="best")
     for ax in axes.flat[:4]:
         ax.legend(fontsize=7, loc="best")
