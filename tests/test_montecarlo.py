@@ -234,5 +234,32 @@ def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
     rows = out.read_text().splitlines()
     assert rows[0].startswith("run,") and len(rows) == 2 + 3  # header, units, one row per run
     table = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
-                "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"))
+                "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"), "--search", "worst",
+                "--search-budget", "2")
     assert table.code == 0 and "success rate" in table.out and "worst runs:" in table.out
+    assert "worst plant found" in table.out and "k_thrust = " in table.out
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "again.nc") as ds:
+        assert json.loads(ds.attrs["worst_case"])["plant"]["k_thrust"] > 0
+
+
+def test_the_worst_case_search_starts_from_the_worst_draw_and_finds_no_better(reference, short, paper_vehicle):
+    """The search flies at most its budget, stays in the box, and its worst plant is at least as
+    bad as the Monte Carlo's worst run (it starts there)."""
+    from hsv_casadi.montecarlo import worst_case
+    from hsv_casadi.montecarlo.search import badness
+
+    spec = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3, case=paper_vehicle, chunk=1)
+    found = worst_case(spec, reference, budget=5)
+    assert 1 <= found["runs"] <= 6  # Nelder-Mead may finish the iteration it is in
+    for u in spec.uncertain:
+        assert u.low <= found["plant"][u.name] <= u.high
+    mc_worst = min(badness({"valid": not f.startswith("valid"), "smallest_margin_value": m, "violation_time_s": t},
+                           short.duration)
+                   for f, m, t in zip(reference.failed.values, reference.smallest_margin_value.values,
+                                      reference.violation_time_s.values, strict=True))
+    assert found["badness"] <= mc_worst + 1e-12
+    assert isinstance(found["survives"], bool)
+    with pytest.raises(InputError, match="budget"):
+        worst_case(spec, reference, budget=0)

@@ -465,6 +465,10 @@ def add_montecarlo_command(sub: Any) -> None:
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
     s.add_argument("--chunk", type=int, default=4, help="runs per chunk (the checkpoint unit; default 4)")
+    s.add_argument("--search", choices=("worst",), default=None,
+                   help="worst: then search the uncertain box for the worst plant (Nelder-Mead from the worst "
+                   "draws on the smallest margin) and say whether the controller survives it")
+    s.add_argument("--search-budget", type=int, default=24, help="runs the --search may fly (default 24)")
     s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     s.set_defaults(handler="montecarlo:cmd_montecarlo", output=None)
 

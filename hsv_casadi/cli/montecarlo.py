@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 from hsv_casadi.cli.options import load_vehicle
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import load_maneuver
-from hsv_casadi.montecarlo import make_spec, montecarlo, summary
+from hsv_casadi.montecarlo import make_spec, montecarlo, summary, worst_case
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, runner
 from hsv_casadi.sweep.store import CheckpointStore
@@ -31,6 +32,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         raise InputError(f"--chunk {args.chunk}: at least 1")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: a whole number >= 0")
+    if args.search_budget < 1:
+        raise InputError(f"--search-budget {args.search_budget}: at least 1")
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.montecarlo_output).suffix.lower())
     dataset.check_output(args.montecarlo_output)
@@ -48,6 +51,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
                         notice=lambda line: print(f"hsv-casadi montecarlo: {line}", file=user_stderr, flush=True))
     finally:
         progress.close()
+    found = None
+    if args.search == "worst":
+        search_progress = runner.LogProgress(args.search_budget, stream=user_stderr, command="montecarlo --search",
+                                             unit="runs")
+        try:
+            found = worst_case(spec, ds, budget=args.search_budget, progress=search_progress)
+        finally:
+            search_progress.close()
+        ds.attrs["worst_case"] = json.dumps(found)
+        dataset.write(ds, args.montecarlo_output)
     s = summary(ds)
     lo, hi = s["success_rate_95"]
     names = list(spec.names)
@@ -75,7 +88,15 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
                        _fmt(r.get("fail_rate_low_third"), "{:.0%}"), _fmt(r.get("fail_rate_high_third"), "{:.0%}")]
                       for r in s["parameters"]]),
     ]
-    return Report("\n".join(lines), {**s, "output": str(args.montecarlo_output)}), 0
+    if found is not None:
+        plant = ", ".join(f"{k} = {v:.6g}" for k, v in found["plant"].items())
+        lines += ["", f"worst plant found ({found['runs']} runs from {found['started_from']}): {plant}",
+                  f"  smallest margin {_fmt(found['smallest_margin_value'])} ({found['smallest_margin']}); "
+                  + ("stays valid" if found["valid"] else
+                     f"leaves the valid region at {found['violation_time_s']:g} s ({found['violation']})")
+                  + f"; the controller {'survives it' if found['survives'] else 'does not survive it'}"
+                  + ("" if found["survives"] else f" (fails {found['failed']})")]
+    return Report("\n".join(lines), {**s, "worst_case": found, "output": str(args.montecarlo_output)}), 0
 
 
 __all__ = ["cmd_montecarlo"]

@@ -1,0 +1,95 @@
+"""The worst plant in the uncertain box: a derivative-free search from the Monte Carlo's worst draws.
+
+Averages hide the plant that breaks a controller. :func:`worst_case` minimises, over the box of
+the uncertain parameters, how close the run comes to breaking (:func:`badness`): the smallest
+dimensionless validity margin of a valid run, and below every valid run a failed one, the
+earlier its violation the worse. It starts from the ``starts`` worst runs of a Monte Carlo
+Dataset (or the box's centre without one) and refines the best of them with scipy's bounded
+Nelder-Mead in the box scaled to [0, 1] per parameter, ``budget`` runs in all; every evaluation
+is one :func:`hsv_casadi.montecarlo.chunk.fly` of that plant. The result says which plant was
+worst, its figures, and whether the controller survives it (valid and every criterion met).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hsv_casadi.errors import InputError
+from hsv_casadi.montecarlo.chunk import fly
+from hsv_casadi.montecarlo.spec import MonteCarloSpec
+
+#: Runs a search flies unless told (the Monte Carlo's own runs not counted).
+DEFAULT_BUDGET = 24
+
+
+def badness(metrics: dict[str, Any], duration: float) -> float:
+    """Lower is worse: the smallest validity margin of a valid run; a failed run below -1, by
+    how early its violation came (-2 at t = 0, -1 at the end)."""
+    if metrics["valid"]:
+        m = float(metrics["smallest_margin_value"])
+        return m if math.isfinite(m) else math.inf
+    return -1.0 - (1.0 - float(metrics["violation_time_s"]) / max(duration, 1e-9))
+
+
+def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BUDGET, starts: int = 3,
+               progress: Any = None) -> dict[str, Any]:
+    """The worst plant found (see the module docstring) as plain JSON-ready values."""
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+        raise InputError(f"budget = {budget!r}: a whole number of runs >= 1", argument="budget")
+    lo = np.array([u.low for u in spec.uncertain])
+    hi = np.array([u.high for u in spec.uncertain])
+    duration = spec.maneuver.duration
+    evaluations: list[tuple[np.ndarray, dict[str, Any], float]] = []
+
+    def evaluate(z: np.ndarray) -> float:
+        z = np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
+        metrics = fly(spec, lo + z * (hi - lo))
+        score = badness(metrics, duration)
+        evaluations.append((z, metrics, score))
+        if progress is not None:
+            progress(1)
+        return score
+
+    seeds: list[np.ndarray] = []
+    if ds is not None:
+        done = ds.status.values.astype(str) != "not-computed"
+        scores: list[tuple[float, int]] = []
+        for i in (int(k) for k in np.flatnonzero(done)):
+            m = {"valid": not str(ds.failed.values[i]).startswith("valid"),
+                 "smallest_margin_value": float(ds.smallest_margin_value.values[i]),
+                 "violation_time_s": float(ds.violation_time_s.values[i])}
+            scores.append((badness(m, duration), i))
+        for _, i in sorted(scores)[:starts]:
+            seeds.append((np.array([float(ds[u.name].values[i]) for u in spec.uncertain]) - lo) / (hi - lo))
+    if not seeds:
+        seeds = [np.full(len(lo), 0.5)]
+    # the seeds' own scores are the Monte Carlo's: refine from the worst with what is left
+    from scipy.optimize import minimize
+
+    start = seeds[0]
+    d = len(lo)
+    simplex = np.vstack([start] + [np.clip(start + 0.25 * np.eye(d)[k] * (1 if start[k] < 0.5 else -1), 0, 1)
+                                   for k in range(d)])
+    minimize(evaluate, start, method="Nelder-Mead", bounds=[(0.0, 1.0)] * d,
+             options={"maxfev": budget, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-4})
+    z, metrics, score = min(evaluations, key=lambda e: e[2])
+    survives = bool(metrics["valid"]) and metrics.get("status", "pass") == "pass"
+    return {"plant": {u.name: float(lo[k] + z[k] * (hi[k] - lo[k])) for k, u in enumerate(spec.uncertain)},
+            "badness": score, "valid": bool(metrics["valid"]), "survives": survives,
+            "failed": metrics.get("failed", ""), "smallest_margin": metrics["smallest_margin"],
+            "smallest_margin_value": _num(metrics["smallest_margin_value"]),
+            "violation": metrics["violation_margin"] or None, "violation_time_s": _num(metrics["violation_time_s"]),
+            "altitude_error_ft": _num(metrics["altitude_error_ft"]),
+            "speed_error_ft_per_s": _num(metrics["speed_error_ft_per_s"]),
+            "runs": len(evaluations), "started_from": "the Monte Carlo's worst run" if ds is not None else "the centre"}
+
+
+def _num(v: Any) -> float | None:
+    v = float(v)
+    return None if math.isnan(v) else v
+
+
+__all__ = ["DEFAULT_BUDGET", "badness", "worst_case"]
