@@ -263,3 +263,52 @@ def test_the_worst_case_search_starts_from_the_worst_draw_and_finds_no_better(re
     assert isinstance(found["survives"], bool)
     with pytest.raises(InputError, match="budget"):
         worst_case(spec, reference, budget=0)
+
+
+def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
+    """SIGKILL of the command after its first checkpoint; the same command again finishes from the
+    checkpoints, and its file holds the uninterrupted runs, bit for bit."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    import xarray as xr
+
+    root = Path(__file__).resolve().parents[1]
+    maneuver = tmp_path / "short.toml"
+    maneuver.write_text('[start]\ncase = "chavez_schmidt_1994"\nmach = 8.0\naltitude_ft = 85000.0\n'
+                        '[run]\nduration_s = 1.2\ndt_s = 0.02\nsubsteps = 4\n'
+                        '[reference.h]\nshape = "smooth"\nfinal_ft = 85030.0\nstart_s = 0.2\nrate_ft_per_s = 80.0\n'
+                        'time_constant_s = 13.0\n')
+    out = tmp_path / "mc.nc"
+    cmd = [sys.executable, "-m", "hsv_casadi", "montecarlo", "--maneuver", str(maneuver), "--controller", "mpc",
+           "--runs", "6", "--chunk", "1", "--workers", "1", "--seed", "3", "--output", str(out),
+           *(a for u in UNCERTAIN for a in ("--uncertain", u))]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if list(tmp_path.glob(".mc.*.sweep/chunk_*.npz")):
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the Monte Carlo finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not out.exists()
+    kept = len(list(tmp_path.glob(".mc.*.sweep/chunk_*.npz")))
+    assert 1 <= kept < 6
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"resumed from {kept} checkpointed chunks" in done.stdout
+    uninterrupted = montecarlo(load_short(maneuver), "mpc", UNCERTAIN, runs=6, seed=3, workers=1, chunk=1)
+    with xr.open_dataset(out) as resumed:
+        _same(uninterrupted, resumed)
+
+
+def load_short(path):
+    from hsv_casadi.maneuver import load_maneuver
+
+    return load_maneuver(str(path))
