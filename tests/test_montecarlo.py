@@ -167,15 +167,24 @@ def test_dask_equals_local(reference, short):
     _same(reference, ds)
 
 
-def test_a_bad_controller_fails_with_the_margin_and_time_of_its_violation(paper_vehicle):
+KICKED = step_maneuver(8.0, altitude=85_000.0, duration=3.0, perturbation={"alpha": np.radians(2.0)})
+
+
+@pytest.fixture(scope="module")
+def failing():
+    """No controller (the trim's inputs held) after a 2-deg alpha kick: 3 runs, all failing."""
+    return montecarlo(KICKED, "none", ["k_aero=0.95:1.05", "k_thrust=0.9:1.1"], runs=3, seed=1, workers=1, chunk=3)
+
+
+def test_a_bad_controller_fails_with_the_margin_and_time_of_its_violation(paper_vehicle, failing):
     """Holding the trim's inputs after a 2-deg alpha kick lets the unstable short period diverge:
     every run fails, and each record names the margin and time simulate() reports."""
-    kicked = step_maneuver(8.0, altitude=85_000.0, duration=3.0, perturbation={"alpha": np.radians(2.0)})
-    ds = montecarlo(kicked, "none", ["k_aero=0.95:1.05"], runs=2, seed=1, workers=1, chunk=2)
-    assert list(ds.status.values) == ["fail", "fail"]
+    kicked, ds = KICKED, failing
+    assert list(ds.status.values) == ["fail"] * 3
     model = build_model(paper_vehicle)
-    for k in range(2):
-        one = simulate(model, None, kicked, params={"k_aero": float(ds.k_aero.values[k])})
+    for k in range(3):
+        one = simulate(model, None, kicked, params={"k_aero": float(ds.k_aero.values[k]),
+                                                     "k_thrust": float(ds.k_thrust.values[k])})
         assert one.attrs["valid"] == "no"
         assert ds.violation_margin.values[k] == one.attrs["violation_margin"]
         assert ds.violation_time_s.values[k] == one.attrs["violation_time"]
@@ -312,3 +321,26 @@ def load_short(path):
     from hsv_casadi.maneuver import load_maneuver
 
     return load_maneuver(str(path))
+
+
+@pytest.mark.parametrize("what", ["success", "margin", "error"])
+def test_plot_draws_the_runs(cli, tmp_path, failing, reference, what):
+    pytest.importorskip("matplotlib")
+    from hsv_casadi.sweep import dataset
+
+    for name, ds in (("failing", failing), ("passing", reference)):
+        src = dataset.write(ds, tmp_path / f"{name}.nc")
+        out = tmp_path / f"{name}_{what}.png"
+        run = cli("plot", str(src), "--what", what, "--output", str(out))
+        assert run.code == 0, run.err
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plot_refuses_parameters_that_were_not_drawn(cli, tmp_path, failing):
+    pytest.importorskip("matplotlib")
+    from hsv_casadi.sweep import dataset
+
+    src = dataset.write(failing, tmp_path / "mc.nc")
+    for value, match in (("k_aero,mach", "'mach' is not a drawn parameter"), ("k_aero", "two drawn parameters")):
+        run = cli("plot", str(src), "--parameters", value, "--output", str(tmp_path / "x.png"))
+        assert run.code == 2 and match in run.err and len(run.err.strip().splitlines()) == 1, run.err

@@ -324,12 +324,17 @@ def add_sweep_commands(sub: Any) -> None:
     s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     s.set_defaults(handler="sweep:cmd_sweep", output=None)
 
-    p = sub.add_parser("plot", help="a map of a sweep over Mach x altitude (PNG, PDF, SVG)",
+    p = sub.add_parser("plot", help="a map of a sweep over Mach x altitude, or a Monte Carlo's runs (PNG, PDF, SVG)",
                        description="Filled map of a sweep's variable over Mach x altitude; untrimmable areas "
-                       "hatched and labelled with their reason. Needs matplotlib (extra hsv-casadi[plot]).")
-    p.add_argument("input", help="a sweep's .nc file")
+                       "hatched and labelled with their reason. Of a Monte Carlo file: its runs over two drawn "
+                       "parameters (pass/fail or the smallest margin) or its error histograms. Needs matplotlib "
+                       "(extra hsv-casadi[plot]).")
+    p.add_argument("input", help="a sweep's or a Monte Carlo's .nc file")
     p.add_argument("--what", default="trimmable",
-                   help="trimmable, alpha, delta, A_D, T0, short-period, elastic, time-to-double or margin:NAME")
+                   help="a sweep: trimmable, alpha, delta, A_D, T0, short-period, elastic, time-to-double or "
+                   "margin:NAME; a Monte Carlo: success (default), margin or error")
+    p.add_argument("--parameters", default=None, metavar="X,Y",
+                   help="a Monte Carlo: the two drawn parameters to plot over (default: the first two)")
     p.add_argument("--output", dest="plot_output", required=True, metavar="PATH", help="image file (.png, .pdf, .svg)")
     p.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     p.set_defaults(handler="sweep:cmd_plot", output=None)

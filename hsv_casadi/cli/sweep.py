@@ -141,10 +141,23 @@ def _write_partial(spec: SweepSpec, store: CheckpointStore, output: str) -> NoRe
 
 
 def cmd_plot(args: argparse.Namespace) -> tuple[Report, int]:
-    from hsv_casadi.plots.envelope import plot_envelope  # the plot extra (see cli.plotting)
+    from hsv_casadi.plots.envelope import plot_envelope, read_netcdf  # the plot extra (see cli.plotting)
+    from hsv_casadi.plots.montecarlo import is_montecarlo, plot_montecarlo
 
     readable(args.input, "sweep file")
-    path = plot_envelope(args.input, args.what, args.plot_output)
+    ds = read_netcdf(args.input)
+    if is_montecarlo(ds):
+        params = None
+        if args.parameters is not None:
+            names = [n.strip() for n in args.parameters.split(",")]
+            if len(names) != 2 or not all(names):
+                raise InputError(f"--parameters {args.parameters!r}: two drawn parameters, e.g. k_aero,k_thrust")
+            params = (names[0], names[1])
+        path = plot_montecarlo(ds, args.what if args.what != "trimmable" else "success", args.plot_output, params)
+    else:
+        if args.parameters is not None:
+            raise InputError("--parameters: only for a Monte Carlo file")
+        path = plot_envelope(ds, args.what, args.plot_output)
     return Report(f"{args.what} map of {args.input} written to {path}", {"output": str(path), "what": args.what}), 0
 
 

@@ -41,25 +41,29 @@ FREQUENCIES = ("short_period_frequency", "elastic_frequency")
 _HATCHES = ("//", "\\\\", "xx", "..", "++", "oo", "--", "||", "**")
 
 
+def read_netcdf(source: str | Path, what: str | None = None) -> xr.Dataset:
+    """A NetCDF file (a sweep's, a Monte Carlo's) read whole; a missing or unreadable file is a
+    one-line InputError that starts with ``what`` (default: the path)."""
+    what = str(source) if what is None else what
+    try:
+        import xarray as xr
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise InputError(f"{what}: reading a NetCDF file needs xarray: pip install 'hsv-casadi[sweep]'") from None
+    if not Path(source).is_file():
+        raise InputError(f"{what}: no such file")
+    try:
+        return xr.open_dataset(source, engine="h5netcdf").load()
+    except (OSError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{what}: not a sweep NetCDF file ({first})") from None
+
+
 def load_sweep(source: str | Path | xr.Dataset, what: str | None = None) -> xr.Dataset:
     """The Dataset of a sweep (a Dataset or the path of its .nc file), checked to have a
     ``status`` over ``mach`` and ``altitude``; every refusal is a one-line InputError that
     starts with ``what`` (default: the path)."""
     what = str(source) if what is None else what
-    if isinstance(source, (str, Path)):
-        try:
-            import xarray as xr
-        except ImportError:  # pragma: no cover - depends on the environment
-            raise InputError(f"{what}: reading a sweep file needs xarray: pip install 'hsv-casadi[sweep]'") from None
-        if not Path(source).is_file():
-            raise InputError(f"{what}: no such file")
-        try:
-            ds = xr.open_dataset(source, engine="h5netcdf").load()
-        except (OSError, ValueError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise InputError(f"{what}: not a sweep NetCDF file ({first})") from None
-    else:
-        ds = source
+    ds = read_netcdf(source, what) if isinstance(source, (str, Path)) else source
     if "status" not in ds or not {"mach", "altitude"} <= set(ds.status.dims):
         raise InputError(f"{what}: not a sweep over mach and altitude")
     return ds
@@ -200,4 +204,4 @@ def plot_envelope(source: str | Path | xr.Dataset, what: str, output: str | Path
     return save_image(envelope_figure(load_sweep(source), what), out, what="--output")
 
 
-__all__ = ["FREQUENCIES", "WHATS", "envelope_figure", "load_sweep", "plot_envelope", "trimmed_mask"]
+__all__ = ["FREQUENCIES", "WHATS", "envelope_figure", "load_sweep", "plot_envelope", "read_netcdf", "trimmed_mask"]
