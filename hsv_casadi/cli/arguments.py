@@ -469,7 +469,7 @@ def add_montecarlo_command(sub: Any) -> None:
     s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
-    s.add_argument("--chunk", type=int, default=4, help="runs per chunk (the checkpoint unit; default 4)")
+    s.add_argument("--chunk", type=int, default=1, help="runs per chunk (the checkpoint unit; default 1)")
     s.add_argument("--search", choices=("worst",), default=None,
                    help="worst: then search the uncertain box for the worst plant (Nelder-Mead from the worst "
                    "draws on the smallest margin) and say whether the controller survives it")

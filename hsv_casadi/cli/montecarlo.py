@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     user_stderr = getattr(args, "user_stderr", sys.stderr)
     resumed = len(CheckpointStore.beside(args.montecarlo_output, spec).done())
     progress = runner.LogProgress(spec.runs, stream=user_stderr, command="montecarlo", unit="runs")
+    workers = "Dask" if scheduler else f"{args.workers or os.cpu_count() or 1} worker(s)"
+    print(f"hsv-casadi montecarlo: {spec.runs} runs of {maneuver.name} ({maneuver.duration:g} s) with "
+          f"{args.controller} on {workers}" + (f", {resumed} chunks already done" if resumed else "")
+          + "; each worker first builds the model, the trim and the controller", file=user_stderr, flush=True)
     try:
         ds = montecarlo(maneuver, args.controller, spec.uncertain, runs=spec.runs, seed=spec.seed,
                         distribution=spec.distribution, case=vehicle, chunk=spec.chunk, workers=args.workers,

@@ -39,8 +39,8 @@ UNCERTAIN_NAMES = (*FORCE_SCALES, *VEHICLE_PARAMETERS)
 #: which must stay non-negative).
 _NON_NEGATIVE = ("zeta",)
 _SIGNED = ("x_cg",)
-#: Runs per chunk (the checkpoint unit) unless given.
-DEFAULT_CHUNK = 4
+#: Runs per chunk (the checkpoint unit and the progress step) unless given: a run is seconds to minutes.
+DEFAULT_CHUNK = 1
 MAX_RUNS = 1_000_000
 
 
