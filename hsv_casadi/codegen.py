@@ -209,7 +209,7 @@ def clear_cache() -> int:
         with contextlib.suppress(OSError):
             _digest_file(lib).unlink()
     if directory.is_dir():
-        for left in directory.glob("*.sha256"):
+        for left in (*directory.glob("*.sha256"), *directory.glob("*.so.lock")):
             with contextlib.suppress(OSError):
                 left.unlink()
         for build in directory.glob(".build_*"):
@@ -269,6 +269,7 @@ def _build(jobs: list[tuple[ca.Function, Path]], cc: str) -> list[Path | None]:
     directory.mkdir(parents=True, exist_ok=True)
     names = ", ".join(fn.name() for fn, _ in jobs)
     _notice(f"compiling generated C for {names} (once; cached in {directory})")
+    started = time.monotonic()
     out: list[Path | None] = [None] * len(jobs)
     with tempfile.TemporaryDirectory(dir=directory, prefix=".build_") as tmp:
         commands = []
@@ -289,7 +290,7 @@ def _build(jobs: list[tuple[ca.Function, Path]], cc: str) -> list[Path | None]:
                     running.append((k, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                                         text=True)))
                 k, proc = running.pop(0)
-                _, err = proc.communicate()
+                err = _wait(proc, names, started)
                 fn, lib = jobs[k]
                 part = commands[k][1]
                 if proc.returncode != 0:
@@ -309,6 +310,41 @@ def _build(jobs: list[tuple[ca.Function, Path]], cc: str) -> list[Path | None]:
     return out
 
 
+#: Seconds between the "still compiling" lines of a long compilation (no silent stretch longer).
+HEARTBEAT_S = 4.0
+
+
+def _wait(proc: subprocess.Popen[str], names: str, started: float) -> str:
+    """The compiler's stderr once it ends; a line every :data:`HEARTBEAT_S` while it runs."""
+    while True:
+        try:
+            return proc.communicate(timeout=HEARTBEAT_S)[1]
+        except subprocess.TimeoutExpired:
+            _notice(f"still compiling {names} ({time.monotonic() - started:.0f} s)")
+
+
+def _lock(lib: Path, block: bool) -> Any:
+    """An exclusive lock on building ``lib`` across processes (``<lib>.lock`` beside it), or None
+    when ``block`` is False and another process holds it. Where file locks do not exist (not
+    POSIX), every caller gets a lock of its own: the atomic rename still keeps the cache whole."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return contextlib.nullcontext()
+    fh = open(lib.with_name(lib.name + ".lock"), "a")  # noqa: SIM115 - held until released
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
+    except BlockingIOError:
+        fh.close()
+        return None
+    return fh
+
+
+def _release(lock: Any) -> None:
+    with contextlib.suppress(Exception):
+        lock.close()
+
+
 def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
     """The compiled shared library of ``fn`` (built now unless cached and intact), or None without
     a compiler. A damaged cached library is named, discarded and compiled again."""
@@ -322,11 +358,36 @@ def libraries_for(fns: list[ca.Function], *, compiler: str | None = None) -> lis
         _say_once("no C compiler found (set CC or install gcc): using CasADi's virtual machine")
         return [None] * len(fns)
     found = [_cached(fn, cc) for fn in fns]
-    todo = [k for k, (_, cached) in enumerate(found) if not cached]
     libs: list[Path | None] = [lib for lib, _ in found]
-    if todo:
-        for k, lib in zip(todo, _build([(fns[k], found[k][0]) for k in todo], cc), strict=True):
-            libs[k] = lib
+    todo = [k for k, (_, cached) in enumerate(found) if not cached]
+    if not todo:
+        return libs
+    cache_dir().mkdir(parents=True, exist_ok=True)
+    # one process compiles a library, the others wait for it (two workers of a sweep used to
+    # compile the same libraries side by side, each at half speed)
+    mine, theirs, held = [], [], []
+    for k in todo:
+        lock = _lock(found[k][0], block=False)
+        if lock is None:
+            theirs.append(k)
+            continue
+        held.append(lock)
+        if _cached(fns[k], cc)[1]:  # finished by another process just now
+            continue
+        mine.append(k)
+    try:
+        if mine:
+            for k, lib in zip(mine, _build([(fns[k], found[k][0]) for k in mine], cc), strict=True):
+                libs[k] = lib
+        for k in theirs:
+            _notice(f"waiting for another process compiling {fns[k].name()}")
+            lock = _lock(found[k][0], block=True)
+            held.append(lock)
+            lib, cached = _cached(fns[k], cc)
+            libs[k] = lib if cached else _build([(fns[k], lib)], cc)[0]
+    finally:
+        for lock in held:
+            _release(lock)
     return libs
 
 

@@ -217,3 +217,28 @@ def test_several_functions_compile_at_once_in_parallel(cache, monkeypatch):
     with codegen.notices_to(again):
         codegen.compiled_many(fns)
     assert started == [] and again.getvalue() == ""  # all cached: nothing compiled, nothing said
+
+
+def test_a_library_another_process_is_compiling_is_waited_for(cache):
+    """Two workers needing the same library: one compiles, the other waits for it (a lock beside
+    the library) and says so, then loads what the first built."""
+    import io
+    import threading
+    import time
+
+    x = ca.SX.sym("x")
+    fn = ca.Function("waited_for", [x], [3 * x + 1])
+    cache.mkdir(parents=True, exist_ok=True)
+    lib = cache / f"{fn.name()}_{codegen.graph_key(fn, codegen.find_compiler())}.so"
+    other = codegen._lock(lib, block=False)  # the other process, building it
+    assert other is not None and codegen._lock(lib, block=False) is None
+    said, result = io.StringIO(), []
+    waiter = threading.Thread(target=lambda: result.append(codegen.compiled_many([fn])[0]))
+    with codegen.notices_to(said):
+        waiter.start()
+        time.sleep(0.5)
+        assert waiter.is_alive() and "waiting for another process compiling waited_for" in said.getvalue()
+        codegen._release(other)
+        waiter.join(60)
+    assert not waiter.is_alive() and result[0].class_name() == "External"
+    assert float(result[0](2.0)) == 7.0

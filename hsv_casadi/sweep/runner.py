@@ -131,17 +131,19 @@ Solve = Callable[[Any, int, int], dict[str, np.ndarray]]
 
 
 def _solve_chunk(generated_c: bool, spec: Any, start: int, stop: int,
-                 solve: Solve = solve_chunk) -> dict[str, np.ndarray]:
+                 solve: Solve | None = None) -> dict[str, np.ndarray]:
     """``solve`` (default :func:`~hsv_casadi.sweep.chunk.solve_chunk`) in a worker, under the
     switch of the process that submitted it (a spawned or Dask worker has its own, from its
     environment)."""
     with codegen.use_generated_c(generated_c):
-        return solve(spec, start, stop)
+        one: Solve = solve or solve_chunk
+        return one(spec, start, stop)
 
 
 def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers: int | None = None,
-                   scheduler: str | None = None, solve: Solve = solve_chunk) -> Chunks:
-    """(start, result) of each chunk as it completes."""
+                   scheduler: str | None = None, solve: Solve | None = None) -> Chunks:
+    """(start, result) of each chunk as it completes; ``solve`` (default: a sweep's chunks,
+    :func:`~hsv_casadi.sweep.chunk.solve_chunk`) computes one."""
     if not chunks:
         return
     if scheduler is not None:
@@ -151,8 +153,9 @@ def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers:
     if n < 1:
         raise InputError(f"--workers {n}: at least 1")
     if n == 1 or len(chunks) == 1:
+        one: Solve = solve or solve_chunk
         for start, stop in chunks:
-            yield start, solve(spec, start, stop)
+            yield start, one(spec, start, stop)
         return
     pool = ProcessPoolExecutor(max_workers=min(n, len(chunks)), mp_context=_pool_context(),
                                initializer=_worker_init, initargs=(os.getpid(),))
@@ -170,7 +173,7 @@ def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers:
 
 
 def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
-          solve: Solve) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+          solve: Solve | None) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -197,7 +200,7 @@ def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
 
 def run(spec: ChunkedSpec, *, workers: int | None = None, scheduler: str | None = None,
         store: CheckpointStore | None = None, progress: Progress | None = None,
-        notice: Callable[[str], None] | None = None, solve: Solve = solve_chunk) -> dict[int, dict[str, np.ndarray]]:
+        notice: Callable[[str], None] | None = None, solve: Solve | None = None) -> dict[int, dict[str, np.ndarray]]:
     """Every chunk's result by start index: those in ``store`` loaded, the rest computed by
     ``solve`` (default: a sweep's chunks) and saved. ``notice`` receives one line per damaged
     checkpoint discarded (default: a ``RuntimeWarning``)."""
