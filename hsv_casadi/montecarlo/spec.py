@@ -104,11 +104,11 @@ def parse_uncertain(text: str, vehicle: Vehicle) -> Uncertain:
     """``NAME=LOW:HIGH`` (each value a number in the internal unit, or with a unit where the
     parameter has a dimension: ``x_cg=90ft:95ft``) or ``NAME=+-P%`` (the case's value +- P %)."""
     if "=" not in text:
-        raise InputError(f"--uncertain {text!r}: expected NAME=LOW:HIGH or NAME=+-P% (names: "
+        raise InputError(f"uncertain {text!r}: expected NAME=LOW:HIGH or NAME=+-P% (names: "
                          f"{', '.join(UNCERTAIN_NAMES)})", argument="uncertain")
     name, _, rng = (s.strip() for s in text.partition("="))
     if name not in UNCERTAIN_NAMES:
-        raise InputError(f"--uncertain {name!r}: unknown; use one of {', '.join(UNCERTAIN_NAMES)}",
+        raise InputError(f"uncertain {name!r}: unknown; use one of {', '.join(UNCERTAIN_NAMES)}",
                          argument="uncertain", key=name)
     rel = _RELATIVE.match(rng)
     if rel:
@@ -117,14 +117,14 @@ def parse_uncertain(text: str, vehicle: Vehicle) -> Uncertain:
         except ValueError:
             pct = math.nan
         if not (math.isfinite(pct) and 0.0 < pct < 100.0):
-            raise InputError(f"--uncertain {name}={rng}: the percentage must be in (0, 100)", argument="uncertain",
+            raise InputError(f"uncertain {name}={rng}: the percentage must be in (0, 100)", argument="uncertain",
                              key=name)
         nom = nominal_value(vehicle, name)
         lo, hi = sorted((nom * (1.0 - pct / 100.0), nom * (1.0 + pct / 100.0)))
         return Uncertain(name, lo, hi)
     parts = rng.split(":")
     if len(parts) != 2:
-        raise InputError(f"--uncertain {name}={rng}: expected LOW:HIGH or +-P%", argument="uncertain", key=name)
+        raise InputError(f"uncertain {name}={rng}: expected LOW:HIGH or +-P%", argument="uncertain", key=name)
     dim = None if name in FORCE_SCALES else VEHICLE_PARAMETERS[name][1]
     unit = "-" if name in FORCE_SCALES else VEHICLE_PARAMETERS[name][2]
     values = []
@@ -133,10 +133,10 @@ def parse_uncertain(text: str, vehicle: Vehicle) -> Uncertain:
             try:
                 v = float(part)
             except ValueError:
-                raise InputError(f"--uncertain {name}={rng}: {part!r} is not a number", argument="uncertain",
+                raise InputError(f"uncertain {name}={rng}: {part!r} is not a number", argument="uncertain",
                                  key=name) from None
         else:
-            v = parse_quantity(part, dim, default_unit=unit, what=f"--uncertain {name}")
+            v = parse_quantity(part, dim, default_unit=unit, what=f"uncertain {name}")
         values.append(v)
     return Uncertain(name, values[0], values[1])
 

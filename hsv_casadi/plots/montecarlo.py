@@ -1,4 +1,4 @@
-"""Figures of a Monte Carlo (``hsv-casadi plot mc.nc --what success|margin|error``).
+"""Figures of a Monte Carlo: its runs by outcome or margin, and its errors (the ``plot`` command).
 
 * ``success``: every run over two of the drawn parameters (the first two unless given), passing
   runs as dots, failing ones as crosses coloured by what failed first (the plant left the valid
