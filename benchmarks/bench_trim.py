@@ -317,9 +317,9 @@ class _EvaluationCounter:
         self.helpers: list[_Counting] = []
         self.derivative_helpers: list[_Counting] = []
         fns = self.trimmer.fns
-        fns.report(np.zeros(fns.report.flat.numel_in(0)), np.zeros(fns.report.flat.numel_in(1)))  # compiles them
         for helper in vars(fns).values():
             if isinstance(helper, FlatFunction):  # every evaluation goes through its compiled buffer
+                helper.compile()
                 counting = _Counting(helper._eval)
                 helper._eval = counting
                 self.helpers.append(counting)

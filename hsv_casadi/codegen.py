@@ -345,6 +345,13 @@ def _release(lock: Any) -> None:
         lock.close()
 
 
+def is_cached(fn: ca.Function, *, compiler: str | None = None) -> bool:
+    """Whether ``fn``'s library is compiled already (cached and intact, or loaded): using it costs
+    no compilation. False without a compiler or with generated C off."""
+    cc = compiler or find_compiler()
+    return enabled() and cc is not None and _cached(fn, cc)[1]
+
+
 def library_for(fn: ca.Function, *, compiler: str | None = None) -> Path | None:
     """The compiled shared library of ``fn`` (built now unless cached and intact), or None without
     a compiler. A damaged cached library is named, discarded and compiled again."""
@@ -441,14 +448,19 @@ class BlockEvaluator:
     Not thread-safe: calls are serialised by a lock.
     """
 
-    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1) -> None:
+    @staticmethod
+    def point_function(fn: ca.Function) -> ca.Function:
+        """The per-point Function an evaluator of ``fn`` compiles: its inputs packed into one
+        vector, its outputs densified into one (compile it ahead with :func:`compiled_many`)."""
         args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
         outs = fn.call(args)
-        self.in_sizes = [a.numel() for a in args]
-        self.out_sizes = [fn.size1_out(i) * fn.size2_out(i) for i in range(fn.n_out())]
-        flat = ca.Function(fn.name() + "_point", [ca.vertcat(*(ca.vec(a) for a in args))],
+        return ca.Function(fn.name() + "_point", [ca.vertcat(*(ca.vec(a) for a in args))],
                            [ca.densify(ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs)))])
-        point = compiled(flat)
+
+    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1) -> None:
+        self.in_sizes = [fn.size1_in(i) * fn.size2_in(i) for i in range(fn.n_in())]
+        self.out_sizes = [fn.size1_out(i) * fn.size2_out(i) for i in range(fn.n_out())]
+        point = compiled(self.point_function(fn))
         self.uses_c = point.class_name() == "External"
         self.block = int(block)
         self.threads = max(1, int(threads))

@@ -15,8 +15,8 @@ from hsv_casadi.analysis import sensitivity
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS, VARIABLE_SCALES, variable_scales
 from hsv_casadi.names import FORCE_SCALES
-from hsv_casadi.sweep import batched
 from hsv_casadi.sweep import grid as sweep_grid
+from hsv_casadi.trim import batched
 from hsv_casadi.trim.nlp import CONTROL_SCALES
 
 

@@ -115,8 +115,8 @@ def test_force_scale_factors_scale_each_part(atm_model):
 
 
 def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_model):
-    """The single trim's Newton and report Functions evaluate through compiled C (one group, on
-    first use) and give the VM's trims: the same point to 1e-12, square and min-control."""
+    """The single trim's Newton and report Functions evaluate through compiled C (each on first
+    use) and give the VM's trims: the same point to 1e-12, square and min-control."""
     from hsv_casadi import codegen
     from hsv_casadi.flight import FlightCondition
     from hsv_casadi.trim import Trimmer, steady_spec
@@ -127,6 +127,8 @@ def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_
     fast = Trimmer(paper_atm_model)
     with codegen.use_generated_c(False):
         slow = Trimmer(paper_atm_model)
+        for t in (fast, slow):  # the Newton path in Python (the compiled unrolled trims are tested elsewhere)
+            t.compiled_form = lambda spec, condition: None  # type: ignore[method-assign]
         on_vm = [slow.trim(condition, spec) for spec in specs]
     compiled = [fast.trim(condition, spec) for spec in specs]
     helpers = (fast.fns.report, fast.fns.newton_system, fast.fns.kkt_gradient, fast.fns.kkt_system)
@@ -137,3 +139,31 @@ def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_
         assert a.converged and b.converged and a.method == b.method == "newton"
         np.testing.assert_allclose(a.w, b.w, rtol=1e-12, atol=1e-12)
         assert a.residual_norm <= 1e-12
+
+
+def test_single_trims_take_the_compiled_path_and_give_the_newton_answer(paper_atm_model):
+    """From a process's second trim on, level and climbing trims, square (T0, A_D or eta fixed) and
+    with either objective, come from the compiled unrolled trims of trim.batched and equal the
+    Python Newton path's (1e-11 scaled); a pull-up or a released condition takes the Python path."""
+    from hsv_casadi.flight import FlightCondition
+    from hsv_casadi.trim import Trimmer, steady_spec
+
+    fast, slow = Trimmer(paper_atm_model), Trimmer(paper_atm_model)
+    slow.compiled_form = lambda spec, condition: None  # type: ignore[method-assign]
+    v = paper_atm_model.vehicle
+    first = fast.trim(FlightCondition.from_mach_altitude(8.0, 85_000.0))  # a process's first trim: compiled only
+    assert first.converged and first.method in ("newton", "newton (compiled)")  # if its library is cached
+    for mach, h in ((8.0, 85_000.0), (6.0, 70_000.0), (10.0, 95_000.0)):
+        c = FlightCondition.from_mach_altitude(mach, h)
+        for spec in (steady_spec(v, c), steady_spec(v, c, objective="min-fuel"), steady_spec(v, c, fix={"T0": 1200.0}),
+                     steady_spec(v, c, fix={"A_D": 0.25}), steady_spec(v, c, fix={"eta": 0.5}),
+                     steady_spec(v, c, flight_path=np.radians(1.0))):
+            a, b = fast.trim(c, spec), slow.trim(c, spec)
+            assert a.converged == b.converged, (mach, h, spec.fixed, a.reason, b.reason)
+            if a.converged:
+                assert a.method == "newton (compiled)", (mach, h, dict(spec.fixed), a.method)
+                np.testing.assert_allclose(np.asarray(a.w) / fast.scales, np.asarray(b.w) / slow.scales, atol=1e-11)
+    c = FlightCondition.from_mach_altitude(8.0, 85_000.0)
+    assert fast.compiled_form(steady_spec(v, c, load_factor=1.5), c) is None
+    assert fast.compiled_form(steady_spec(v, c, free=["u_dot"], fix={"T0": 1500.0}), c) is None
+    assert fast.compiled_form(steady_spec(v, c, fix={"T0": 1500.0, "A_D": 0.3}, free=["u_dot"]), c) is None

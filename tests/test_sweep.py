@@ -28,8 +28,8 @@ from hsv_casadi.analysis import classify_modes
 from hsv_casadi.cli import main
 from hsv_casadi.errors import InputError
 from hsv_casadi.sweep import dataset, make_spec, run_spec, runner
-from hsv_casadi.sweep.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
 from hsv_casadi.sweep.grid import parse_range
+from hsv_casadi.trim.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
 from hsv_casadi.units import UnitError
 
 ROOT = Path(__file__).resolve().parent.parent

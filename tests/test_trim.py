@@ -292,7 +292,7 @@ def test_newton_fast_paths_give_the_ipopt_answer(atm_model, trimmer, paper_vehic
         condition = FlightCondition.from_mach_altitude(mach, h)
         for spec in (None, steady_spec(paper_vehicle, condition, fix={"T0": 1200.0})):
             fast, slow = trimmer.trim(condition, spec), ipopt_only.trim(condition, spec)
-            assert fast.method == "newton" and slow.method == "ipopt"
+            assert fast.method in ("newton", "newton (compiled)") and slow.method == "ipopt"
             _same(fast, slow)
 
 

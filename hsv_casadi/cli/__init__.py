@@ -19,7 +19,9 @@ import importlib
 import io
 import os
 import re
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -66,10 +68,22 @@ INPUT_ERRORS = (InputError,)
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0, 1 no answer, 2 bad input, 130 interrupted)."""
     try:
-        return _main(argv)
+        code = _main(argv)
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted")
-        return 130
+        code = 130
+    if code == 130 and argv is None:  # the command line itself, not a caller in the same process
+        _ignore_further_interrupts()
+    return code
+
+
+def _ignore_further_interrupts() -> None:
+    """After an interrupt has been answered (the partial file written, the line said): a further
+    Ctrl-C while the interpreter shuts down (a second or more of it with CasADi and a pool) would
+    end the process by the signal instead of with exit code 130. Main thread only."""
+    if threading.current_thread() is threading.main_thread():
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 #: Commands that report progress on stderr, terminal or not (and so say what they compile).

@@ -2,7 +2,7 @@
 
 :func:`sweep` is the public entry point (also ``hsv.sweep``); the pieces are
 :mod:`~hsv_casadi.sweep.grid` (ranges and the specification),
-:mod:`~hsv_casadi.sweep.batched` (the batched trim path), :mod:`~hsv_casadi.sweep.evaluate`
+:mod:`~hsv_casadi.trim.batched` (the batched trim path), :mod:`~hsv_casadi.sweep.evaluate`
 (the point Function, acceptance and modes), :mod:`~hsv_casadi.sweep.report` (everything reported
 at a point), :mod:`~hsv_casadi.sweep.layout` (named columns), :mod:`~hsv_casadi.sweep.context`
 (the worker's tools), :mod:`~hsv_casadi.sweep.chunk` (one chunk of points: batched solve,

@@ -1,8 +1,8 @@
 """Active-set rounds of an objective's batched trims: one inequality held active.
 
-Where the KKT Newton of an objective (:func:`hsv_casadi.sweep.batched.kkt_function`) does not
+Where the KKT Newton of an objective (:func:`hsv_casadi.trim.batched.kkt_function`) does not
 settle a point, its optimum may lie on an inequality (a validity limit or a bound). The rounds
-hold one inequality active at a time (:func:`hsv_casadi.sweep.batched.active_function`), and
+hold one inequality active at a time (:func:`hsv_casadi.trim.batched.active_function`), and
 the points one round settles are the neighbours the next continues from.
 """
 
@@ -14,8 +14,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.sweep.batched import UNKNOWNS, continuation, inequality_names
 from hsv_casadi.sweep.context import ChunkPoints
+from hsv_casadi.sweep.continuation import continuation
+from hsv_casadi.trim.batched import UNKNOWNS, inequality_names
 from hsv_casadi.trim.nlp import trim_rows
 
 #: How many inequalities are tried as the active one at a point, at most; rounds of it.
@@ -37,7 +38,7 @@ class KKTIterates:
 class ActiveSet:
     """The trims after the active-set rounds: unknowns (N, 5) in UNKNOWNS order (NaN where none
     was accepted), accepted (N,), and the index of the inequality held active at each point
-    (:func:`~hsv_casadi.sweep.batched.inequality_names`; -1 where none is)."""
+    (:func:`~hsv_casadi.trim.batched.inequality_names`; -1 where none is)."""
 
     unknowns: np.ndarray
     accepted: np.ndarray
@@ -64,7 +65,7 @@ class _ActiveSolve:
 
 def scaled_inequalities(model: VehicleModel, w: np.ndarray, g: np.ndarray) -> np.ndarray:
     """The inequalities of an objective trim at unknowns w (N, 5) with validity margins g, in the
-    order of :func:`~hsv_casadi.sweep.batched.inequality_names`, scaled as the NLP's (validity
+    order of :func:`~hsv_casadi.trim.batched.inequality_names`, scaled as the NLP's (validity
     rows over their scales, bound distances over the variables' scales); inf where not finite."""
     rows, g_scale = trim_rows(model)
     lo = np.array([model.bounds[nm][0] for nm in UNKNOWNS])
@@ -98,7 +99,7 @@ def active_rounds(points: ChunkPoints, unknowns: np.ndarray, accepted: np.ndarra
 def active_round(points: ChunkPoints, current: ActiveSet, last: KKTIterates, seeds: np.ndarray,
                  first: bool = True) -> ActiveSet:
     """The objective's trims with one inequality active at the points not yet accepted
-    (``~current.accepted``; :func:`hsv_casadi.sweep.batched.active_function`).
+    (``~current.accepted``; :func:`hsv_casadi.trim.batched.active_function`).
 
     The inequalities tried at a point, in turn (at most ``ACTIVE_CANDIDATES``): the one its last
     KKT iterate violates most, the one its nearest accepted neighbour holds active

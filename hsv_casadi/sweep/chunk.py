@@ -17,12 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.sweep import diagnosis
 from hsv_casadi.sweep.active import ActiveSet, KKTIterates, active_rounds
-from hsv_casadi.sweep.batched import SEED_T0, SEEDS, UNKNOWNS, continuation, free_unknowns, inequality_names
 from hsv_casadi.sweep.context import ChunkPoints, VehicleTools, WorkerContext, context
+from hsv_casadi.sweep.continuation import continuation
 from hsv_casadi.sweep.diagnosis import Failure
 from hsv_casadi.sweep.evaluate import judge
 from hsv_casadi.sweep.grid import P_PARAMETERS, VEHICLE_PARAMETERS, SweepSpec
@@ -30,14 +29,20 @@ from hsv_casadi.sweep.layout import UNKNOWN, UNKNOWN_CONTROLS
 from hsv_casadi.sweep.report import blank, point_report, states_at
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim import TrimPoint
-from hsv_casadi.trim.nlp import trim_rows
+from hsv_casadi.trim.batched import (
+    KKT_CONDITION_TOLERANCE,
+    KKT_STATIONARITY_TOLERANCE,
+    SEED_T0,
+    SEEDS,
+    SQUARE_TOLERANCE,
+    UNKNOWNS,
+    free_unknowns,
+    full_unknowns,
+    inequality_names,
+    strict_minimum,
+    within_limits,
+)
 from hsv_casadi.trim.status import TrimStatus
-
-#: Accepted: the scaled residual of the square Newton's conditions; of the KKT Newton's
-#: conditions and of its stationarity (in the scaled unknowns).
-SQUARE_TOLERANCE = 1e-11
-KKT_CONDITION_TOLERANCE = 1e-13
-KKT_STATIONARITY_TOLERANCE = 1e-11
 
 
 @serialized
@@ -103,33 +108,10 @@ class BatchedSolve:
     last: KKTIterates
 
 
-def full_unknowns(w: np.ndarray, fixed: str | None, value: np.ndarray) -> np.ndarray:
-    """(N, 5) unknowns in UNKNOWNS order from the solved ones w (:func:`free_unknowns` order)
-    and the fixed unknown's ``value`` (w itself with an objective)."""
-    if fixed is None:
-        return w
-    out = np.empty((len(w), len(UNKNOWNS)))
-    out[:, [UNKNOWN[name] for name in free_unknowns(fixed)]] = w
-    out[:, UNKNOWN[fixed]] = value
-    return out
 
 
-def within_limits(model: VehicleModel, w: np.ndarray, g: np.ndarray, fixed: str | None, strict: bool) -> np.ndarray:
-    """Everything finite, every validity row of the trim and every free unknown's bound held:
-    ``strict`` 1e-6 inside (scaled; a KKT point, whose inequalities must all be inactive), else
-    to -1e-9 (validity rows, scaled) and -1e-12 (bounds, unscaled). w (N, 5) in UNKNOWNS order."""
-    rows, g_scale = trim_rows(model)
-    tol = 1e-6 if strict else -1e-12
-    ok = np.all(np.isfinite(w), axis=1) & np.all(np.isfinite(g), axis=1)
-    ok &= np.all(g[:, rows] / g_scale >= (1e-6 if strict else -1e-9), axis=1)
-    for name in UNKNOWNS:
-        if name == fixed:
-            continue
-        lo, hi = model.bounds[name]
-        s = model.variable_scales[name] if strict else 1.0
-        ok &= (w[:, UNKNOWN[name]] - lo) / s >= tol
-        ok &= (hi - w[:, UNKNOWN[name]]) / s >= tol
-    return ok
+
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +149,7 @@ class _KKTSolve:
 
 
 def batched_solve(points: ChunkPoints) -> BatchedSolve:
-    """The batched Newton path with continuation (:func:`hsv_casadi.sweep.batched.continuation`):
+    """The batched Newton path with continuation (:func:`hsv_casadi.trim.batched.continuation`):
     the square Newton with one unknown fixed, else the KKT Newton of the objective."""
     fixed = points.spec.fixed
     free = [UNKNOWN[name] for name in free_unknowns(fixed)]
@@ -179,24 +161,7 @@ def batched_solve(points: ChunkPoints) -> BatchedSolve:
     return BatchedSolve(full_unknowns(w, fixed, points.fixed_value), accepted, seeds, last)
 
 
-def strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:
-    """The Hessian of the Lagrangian (N, 25, row-major 5 x 5) positive definite on the null space
-    of the condition Jacobian (N, 20, row-major 4 x 5)."""
-    n = len(H)
-    if n == 0:
-        return np.zeros(0, dtype=bool)
-    n_w = len(UNKNOWNS)
-    Hm = H.reshape(n, n_w, n_w)
-    Jm = Jr.reshape(n, -1, n_w)
-    ok = np.all(np.isfinite(Hm.reshape(n, -1)), axis=1) & np.all(np.isfinite(Jm.reshape(n, -1)), axis=1)
-    res = np.zeros(n, dtype=bool)
-    if np.any(ok):
-        _u, sv, vt = np.linalg.svd(Jm[ok])
-        full_rank = sv[:, -1] > 1e-12 * sv[:, 0]
-        z = vt[:, -1, :]  # the one null direction of a rank-4 4x5 Jacobian
-        curvature = np.einsum("ni,nij,nj->n", z, Hm[ok], z)
-        res[ok] = full_rank & (curvature > 0)
-    return res
+
 
 
 # -- step 3: the diagnosis of the points left ------------------------------------------------------
@@ -295,4 +260,4 @@ def assemble(points: ChunkPoints, solved: ActiveSet, found: Diagnosis) -> dict[s
 
 
 __all__ = ["BatchedSolve", "Diagnosis", "Trimmed", "WorkerContext", "assemble", "batched_solve",
-           "context", "diagnose", "full_unknowns", "solve_chunk", "strict_minimum", "within_limits"]
+           "context", "diagnose", "solve_chunk"]

@@ -15,12 +15,12 @@ import numpy as np
 import hsv_casadi.codegen as codegen
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle
-from hsv_casadi.sweep.batched import BatchedTrim
 from hsv_casadi.sweep.evaluate import PointEvaluator
 from hsv_casadi.sweep.feasibility import BatchedFeasibility
 from hsv_casadi.sweep.grid import SweepSpec, case_hash
 from hsv_casadi.sweep.layout import INPUT
 from hsv_casadi.trim import Trimmer, trimmer_for
+from hsv_casadi.trim.batched import BatchedTrim
 
 
 @dataclass

@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hsv_casadi.flight import FlightCondition
-from hsv_casadi.sweep.batched import SEED_T0, SEEDS, UNKNOWNS, continuation
 from hsv_casadi.sweep.context import ChunkPoints
+from hsv_casadi.sweep.continuation import continuation
 from hsv_casadi.sweep.feasibility import classify_points, converged, unknowns
 from hsv_casadi.sweep.layout import INPUT, INPUT_P, STATE
 from hsv_casadi.sweep.report import states_at
+from hsv_casadi.trim.batched import SEED_T0, SEEDS, UNKNOWNS
 from hsv_casadi.trim.spec import TrimSpec, steady_spec
 from hsv_casadi.trim.status import TrimStatus
 from hsv_casadi.trim.validity import STAGES, decide, names_of, no_valid_reason, none_valid, stage_flags

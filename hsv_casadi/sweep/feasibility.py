@@ -2,9 +2,9 @@
 Newton path leaves, by a primal-dual interior-point method unrolled in SX Functions.
 
 The problem is the feasibility NLP of :mod:`hsv_casadi.trim.nlp` (``TrimFunctions.feasibility``)
-in the reduced form of :mod:`hsv_casadi.sweep.batched`: theta = alpha + gamma, q = 0 and
+in the reduced form of :mod:`hsv_casadi.trim.batched`: theta = alpha + gamma, q = 0 and
 u = V cos(alpha) hold the speed and the flight path by construction, leaving the unknowns
-z = the scaled free unknowns of :mod:`hsv_casadi.sweep.batched` (alpha, delta, A_D, T0, eta
+z = the scaled free unknowns of :mod:`hsv_casadi.trim.batched` (alpha, delta, A_D, T0, eta
 without the fixed one, if any) and eta_dot. eta_dot stays an unknown,
 as in the NLP: where eta is at a bound, the least squares trade the elastic rate against the
 modal acceleration, and the single trim's feasibility point has eta_dot != 0,
@@ -40,7 +40,7 @@ from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.flight import FlightCondition
 from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.model.vehicle import CHECKS, VehicleModel
-from hsv_casadi.sweep.batched import (
+from hsv_casadi.trim.batched import (
     BLOCK,
     POINT_INPUTS,
     assemble,
@@ -68,7 +68,7 @@ OBJECTIVE_WEIGHT = 1e-10
 
 def unknowns(fixed: str | None) -> tuple[str, ...]:
     """The unknowns of the reduced feasibility problem, in the order of z and w: the free ones
-    of the batched trim (:func:`hsv_casadi.sweep.batched.free_unknowns`) and eta_dot."""
+    of the batched trim (:func:`hsv_casadi.trim.batched.free_unknowns`) and eta_dot."""
     return (*free_unknowns(fixed), "eta_dot")
 
 
@@ -89,7 +89,7 @@ def feasibility_functions(model: VehicleModel, fixed: str | None,
 
     z0 = scaled start of :func:`unknowns` (``fixed`` held at c[3]; with none fixed, the
     objective ``objective_name`` weighted as in the NLP) (scales of
-    :func:`hsv_casadi.sweep.batched.scales_of`, 1 for eta_dot); c = (Mach, h [ft], gamma [rad],
+    :func:`hsv_casadi.trim.batched.scales_of`, 1 for eta_dot); c = (Mach, h [ft], gamma [rad],
     the fixed value, p...). Out of ``finish``: w unscaled (same order), r the five scaled
     targeted conditions (u_dot, alpha_dot, q_dot, eta_ddot, eta_dot), g the scaled
     inequalities c(z) (validity rows, then bounds), lam their multipliers, kkt the max-norm of

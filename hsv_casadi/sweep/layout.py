@@ -4,17 +4,17 @@ the trim's vectors: no bare ``c[:, 3]`` or ``X[:, 5]`` elsewhere.
 * states X (N, 7) = [h, u, alpha, theta, q, eta, eta_dot] and controls U (N, 3) =
   [delta, A_D, T0], the paper's order: :data:`STATE`, :data:`CONTROL`;
 * the batched Functions' per-point inputs c (N, 4 + n_p) = (Mach, h, gamma, the fixed
-  unknown's value, the model's p) (:data:`hsv_casadi.sweep.batched.POINT_INPUTS`):
+  unknown's value, the model's p) (:data:`hsv_casadi.trim.batched.POINT_INPUTS`):
   :data:`INPUT`, and :data:`INPUT_P` for the model's p;
 * the unknowns of the level trim (N, 5) = (alpha, delta, A_D, T0, eta)
-  (:data:`hsv_casadi.sweep.batched.UNKNOWNS`): :data:`UNKNOWN`, and :data:`UNKNOWN_CONTROLS`
+  (:data:`hsv_casadi.trim.batched.UNKNOWNS`): :data:`UNKNOWN`, and :data:`UNKNOWN_CONTROLS`
   for the controls among them.
 """
 
 from __future__ import annotations
 
 from hsv_casadi.model.vehicle import CONTROLS, STATES
-from hsv_casadi.sweep.batched import POINT_INPUTS, UNKNOWNS
+from hsv_casadi.trim.batched import POINT_INPUTS, UNKNOWN
 
 #: Column of each state in X and of each control in U.
 STATE = {name: i for i, name in enumerate(STATES)}
@@ -23,7 +23,6 @@ CONTROL = {name: i for i, name in enumerate(CONTROLS)}
 INPUT = {name: i for i, name in enumerate(POINT_INPUTS)}
 INPUT_P = slice(len(POINT_INPUTS), None)
 #: Column of each unknown of the level trim, and those of the controls (delta, A_D, T0) in order.
-UNKNOWN = {name: i for i, name in enumerate(UNKNOWNS)}
 UNKNOWN_CONTROLS = [UNKNOWN[name] for name in CONTROLS]
 
 __all__ = ["CONTROL", "INPUT", "INPUT_P", "STATE", "UNKNOWN", "UNKNOWN_CONTROLS"]

@@ -15,13 +15,14 @@ and the model parameters p are NLP parameters: one solver, many solves.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import numpy.typing as npt
 
-from hsv_casadi.codegen import compiled_many
+from hsv_casadi.codegen import compiled_many, enabled, is_cached
 from hsv_casadi.model.limits import FIXED_FREESTREAM_CONSTRAINTS, variable_scales
 from hsv_casadi.model.vehicle import CHECKS, CONTROLS, VehicleModel
 from hsv_casadi.trim.layout import N_W, ParameterLayout, split_w
@@ -54,11 +55,15 @@ class FlatFunction:
     The concatenated output is evaluated through a ``casadi.FunctionBuffer`` over the compiled
     Function (:func:`hsv_casadi.codegen.compiled_many`; the VM where there is no compiler or
     generated C is off): a single trim's Newton steps and report cost a few microseconds each
-    instead of the VM's hundred and more, and no casadi <-> numpy conversion. The Functions of one
-    :class:`TrimFunctions` are compiled together, in parallel, on the first call of any of them.
+    instead of the VM's hundred and more, and no casadi <-> numpy conversion. Compiling is worth it
+    from the second trim of a process on (``worth_compiling``; one trim, the command line's, runs on
+    the VM rather than wait seconds for the compiler) or where the library is cached already; each
+    is compiled on its first call after that. :attr:`group` lists the Functions of one
+    :class:`TrimFunctions`.
     """
 
-    def __init__(self, fn: ca.Function, group: list[FlatFunction] | None = None) -> None:
+    def __init__(self, fn: ca.Function, group: list[FlatFunction] | None = None,
+                 worth_compiling: Callable[[], bool] = lambda: True) -> None:
         args = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
         outs: ca.SX | list[ca.SX] | tuple[ca.SX, ...] = fn(*args)  # a tuple when fn has several outputs
         outs = outs if isinstance(outs, (list, tuple)) else [outs]
@@ -68,11 +73,17 @@ class FlatFunction:
         self.flat = ca.Function(fn.name() + "_flat", args, [ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs))])
         self._group = group if group is not None else []
         self._group.append(self)
+        self._worth_compiling = worth_compiling
         self._ins: list[np.ndarray] = []
         self._out = np.zeros(0)
         self._eval: Any = None
         self.uses_c = False  #: evaluated through compiled C (known after the first call)
         self._lock = threading.Lock()
+
+    @property
+    def group(self) -> tuple[FlatFunction, ...]:
+        """The Functions compiled together with this one."""
+        return tuple(self._group)
 
     def _bind(self, fn: ca.Function) -> None:
         self._ins = [np.zeros(self.flat.numel_in(i)) for i in range(self.flat.n_in())]
@@ -85,19 +96,24 @@ class FlatFunction:
         self._buffer = buffer  # the evaluation needs it alive
         self.uses_c = fn.class_name() == "External"
 
-    def _compile_group(self) -> None:
-        todo = [f for f in self._group if f._eval is None]
-        for f, fn in zip(todo, compiled_many([f.flat for f in todo]), strict=True):
-            f._bind(fn)
+
+    def compile(self) -> None:
+        """Bind the compiled Function now (the VM's where generated C is off or there is no compiler)."""
+        with self._lock:
+            if self._eval is None:
+                self._bind(compiled_many([self.flat])[0])
 
     def __call__(self, *args: npt.ArrayLike) -> list[np.ndarray]:
         with self._lock:
-            if self._eval is None:
-                self._compile_group()
-            for slot, a in zip(self._ins, args, strict=True):
-                slot[:] = np.ravel(np.asarray(a, dtype=float))
-            self._eval()
-            v = self._out.copy()
+            if self._eval is None and (self._worth_compiling() or is_cached(self.flat)):
+                self._bind(compiled_many([self.flat])[0])
+            if self._eval is None:  # on the VM, for now
+                v = np.asarray(self.flat(*args), dtype=float).ravel()
+            else:
+                for slot, a in zip(self._ins, args, strict=True):
+                    slot[:] = np.ravel(np.asarray(a, dtype=float))
+                self._eval()
+                v = self._out.copy()
         out, k = [], 0
         for r, c in self.shapes:
             out.append(v[k:k + r * c].reshape((r, c), order="F"))
@@ -159,24 +175,32 @@ class TrimFunctions:
             {"x": w_hat, "p": ca.vertcat(P, flags), "f": lsq, "g": ca.vertcat(cond[:2], ineq)},
             {**IPOPT_OPTIONS, "ipopt.max_iter": 200})
         # everything a TrimPoint reports, from the model's own f, outputs and constraints, in one call
-        group: list[FlatFunction] = []  # compiled together on first use
+        #: trims done with these Functions (the Trimmer counts them): compiling pays from the second
+        self.trims = 0
+        group: list[FlatFunction] = []
         self.report = FlatFunction(ca.Function(
             "trim_report", [w_hat, P], [*out, xdot, g_all, cond, ineq, J], ["w_hat", "P"],
-            [*names, "xdot", "constraints", "conditions", "inequalities", "objective"]), group)
+            [*names, "xdot", "constraints", "conditions", "inequalities", "objective"]), group, self.worth_compiling)
         self.newton_system = FlatFunction(ca.Function(
             "trim_newton_system", [w_hat, P], [cond, ineq, ca.jacobian(cond, w_hat)],
-            ["w_hat", "P"], ["conditions", "inequalities", "jacobian"]), group)
+            ["w_hat", "P"], ["conditions", "inequalities", "jacobian"]), group, self.worth_compiling)
         lam = ca.SX.sym("lam", len(CONDITIONS))
         lagrangian = J + ca.dot(lam, cond)
         grad_L = ca.gradient(lagrangian, w_hat)
         self.kkt_gradient = FlatFunction(ca.Function(
             "trim_kkt_gradient", [w_hat, lam, P], [grad_L, cond, ineq, ca.jacobian(cond, w_hat)],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"]), group)
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian"]), group, self.worth_compiling)
         self.kkt_system = FlatFunction(ca.Function(
             "trim_kkt_system", [w_hat, lam, P],
             [grad_L, cond, ineq, ca.jacobian(cond, w_hat), ca.hessian(lagrangian, w_hat)[0]],
-            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"]), group)
+            ["w_hat", "lam", "P"], ["grad_L", "conditions", "inequalities", "jacobian", "hess_L"]), group,
+            self.worth_compiling)
         self.constraint_rows = rows
+
+    def worth_compiling(self) -> bool:
+        """Compile the helpers now: generated C is off (the VM's buffer is bound at once), or this
+        is the second trim or later."""
+        return not enabled() or self.trims > 1
 
     def checks(self, model: VehicleModel, w: np.ndarray, P: np.ndarray) -> dict[str, float]:
         """The model's validity checks at an unscaled w (for starting points), from the compiled

@@ -96,7 +96,7 @@ class TrimPoint:
     solver_status: str
     iterations: int
     wall_time: float  #: [s]
-    method: str  #: "newton", "ipopt", "newton (warm)", "ipopt (warm)", "ipopt (feasibility)", ...
+    method: str  #: "newton (compiled)", "newton", "ipopt", "newton (warm)", "ipopt (warm)", "ipopt (feasibility)", ...
     objective_value: float = float("nan")
     notes: tuple[str, ...] = field(default=())
     #: solver state a later warm start reuses (multipliers, Hessian); not part of the result

@@ -21,12 +21,32 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.codegen import BlockEvaluator, compiled_many, enabled, is_cached
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
-from hsv_casadi.names import FORCE_SCALES
+from hsv_casadi.names import FORCE_SCALES, SWEEP_OBJECTIVES
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.threads import serialized
+from hsv_casadi.trim.batched import (
+    KKT_CONDITION_TOLERANCE,
+    KKT_STATIONARITY_TOLERANCE,
+    KKT_STEPS,
+    SEED_T0,
+    SEEDS,
+    SQUARE_STEPS,
+    SQUARE_TOLERANCE,
+    UNKNOWN,
+    UNKNOWNS,
+    BatchedTrim,
+    free_unknowns,
+    full_unknowns,
+    kkt_function,
+    square_function,
+    square_name,
+    strict_minimum,
+    within_limits,
+)
 from hsv_casadi.trim.layout import N_W, W
 from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
@@ -77,6 +97,8 @@ class Trimmer:
         self.use_newton = newton
         self.fns = TrimFunctions(model, self.scales)
         self._checks: dict[bool, ca.Function] = {}
+        self._precompiled: set[tuple[str, str]] = set()
+        self._points: dict[tuple[str, str], ca.Function] = {}
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
@@ -109,6 +131,92 @@ class Trimmer:
         lbg = np.concatenate([[0.0 if c in spec.targets else -np.inf for c in CONDITIONS], np.zeros(n)])
         ubg = np.concatenate([[0.0 if c in spec.targets else np.inf for c in CONDITIONS], np.full(n, np.inf)])
         return lbg, ubg
+
+    # -- the compiled path ------------------------------------------------------------------
+    def compiled_form(self, spec: TrimSpec, condition: FlightCondition) -> str | None:
+        """Which compiled trim of :mod:`hsv_casadi.trim.batched` solves ``spec``: the fixed unknown
+        ("T0", "A_D", ...) of a square level or climbing trim, "" for one with an objective, None
+        where they do not apply (a fixed freestream, a pull-up, a released or targeted condition,
+        two unknowns fixed)."""
+        if self.model.freestream_mode is not FreestreamMode.ATMOSPHERE or condition.source is FreestreamMode.FIXED:
+            return None
+        if spec.fixed.get("q") != 0.0:
+            return None
+        extra = [n for n in spec.fixed if n not in ("h", "q")]
+        if len(extra) > 1 or not set(extra) <= set(UNKNOWNS):
+            return None
+        V, gamma = condition.velocity, spec.flight_path
+        steady = {"speed": V, "h_dot": V * math.sin(gamma), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
+                  "eta_dot": 0.0, "eta_ddot": 0.0}
+        if set(spec.targets) != set(steady) or any(not math.isclose(spec.targets[k], v, rel_tol=1e-12, abs_tol=1e-12)
+                                                   for k, v in steady.items()):
+            return None
+        if extra:
+            return extra[0] if spec.degrees_of_freedom == 0 else None
+        return "" if spec.degrees_of_freedom == 1 and spec.objective in SWEEP_OBJECTIVES else None
+
+    @cached_property
+    def batched(self) -> BatchedTrim:
+        """The sweeps' unrolled, compiled Newton and KKT trims, evaluated on a single trim's starts."""
+        return BatchedTrim(self.model, block=len(SEEDS))
+
+    def _compiled(self, condition: FlightCondition, spec: TrimSpec, P: np.ndarray, t_start: float) -> TrimPoint | None:
+        """The trim by the compiled path from its seeds (the first accepted, as a sweep's first pass):
+        the square Newton's residual, or the KKT conditions, within the tolerances of
+        :mod:`hsv_casadi.trim.batched`, every limit held and, for an objective, a strict minimum;
+        then the TrimPoint from the model itself. None where it does not apply or no seed is accepted
+        (the Newton and IPOPT paths follow)."""
+        form = self.compiled_form(spec, condition)
+        if form is None or not self._precompile(form, spec.objective):
+            return None
+        n = len(SEEDS)
+        value = float(spec.fixed[form]) if form else 0.0
+        c = np.tile(np.concatenate([[condition.mach, condition.altitude, spec.flight_path, value],
+                                    P[self.fns.layout.model]]), (n, 1))
+        seeds = np.array([[a, d, ad, SEED_T0, e] for a, d, ad, e in SEEDS])
+        if form:
+            w, r, g = self.batched.solve_square(seeds[:, [UNKNOWN[v] for v in free_unknowns(form)]], c, False, form)
+            five = full_unknowns(w, form, np.full(n, value))
+            ok = (np.max(np.abs(r), axis=1) <= SQUARE_TOLERANCE) & \
+                within_limits(self.model, five, g, form, strict=False)
+            steps = SQUARE_STEPS
+        else:
+            five, _lam, F, g, H, Jr = self.batched.solve_kkt(seeds, c, spec.objective)
+            k = len(UNKNOWNS)
+            ok = (np.max(np.abs(F[:, k:]), axis=1) <= KKT_CONDITION_TOLERANCE) & \
+                (np.max(np.abs(F[:, :k]), axis=1) <= KKT_STATIONARITY_TOLERANCE) & \
+                within_limits(self.model, five, g, None, strict=True) & strict_minimum(H, Jr)
+            steps = KKT_STEPS
+        if not np.any(ok):
+            return None
+        alpha, delta, A_D, T0, eta = (float(v) for v in five[int(np.argmax(ok))])
+        w_full = np.zeros(N_W)
+        w_full[W["h"]], w_full[W["u"]] = condition.altitude, condition.velocity * math.cos(alpha)
+        w_full[W["alpha"]], w_full[W["theta"]], w_full[W["eta"]] = alpha, alpha + spec.flight_path, eta
+        w_full[W["delta"]], w_full[W["A_D"]], w_full[W["T0"]] = delta, A_D, T0
+        tp = self._result(condition, spec, w_full, P, "Newton converged", steps, t_start, "newton (compiled)")
+        return tp if tp.converged else None
+
+    def _precompile(self, form: str, objective: str) -> bool:
+        """Whether the compiled trim of this form can run now: its library is cached, or this is
+        the process's second trim or later (then it and the report's are compiled together, in
+        parallel, once: a few seconds on a new machine, which one command-line trim does not wait
+        for; it takes the Python Newton path on the VM)."""
+        key = (form, objective)
+        if key in self._precompiled:
+            return True
+        point = self._points.get(key)
+        if point is None:
+            fn = square_function(self.model, form, SQUARE_STEPS, square_name(form)) if form \
+                else kkt_function(self.model, objective)
+            point = self._points[key] = BlockEvaluator.point_function(fn)
+        if not enabled():
+            return False  # the unrolled trims on the VM are slower than the Newton path
+        if not (is_cached(point) or self.fns.trims > 1):
+            return False
+        compiled_many([point, self.fns.report.flat])
+        self._precompiled.add(key)
+        return True
 
     # -- starting points --------------------------------------------------------------------
     def _starts(self, spec: TrimSpec, condition: FlightCondition, P: np.ndarray, lo: np.ndarray,
@@ -151,6 +259,7 @@ class Trimmer:
         """
         spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
         force_scales = force_scale_values(params)
+        self.fns.trims += 1
         t_start = time.perf_counter()
         P = self.parameters(condition, spec, force_scales)
         lo, hi = self.bounds(spec, condition)
@@ -179,6 +288,10 @@ class Trimmer:
             starts: Iterable[np.ndarray] = [w0]
             method = "ipopt (warm)"
         else:
+            if self.use_newton:
+                compiled = self._compiled(condition, spec, P, t_start)
+                if compiled is not None:
+                    return compiled
             starts = self._starts(spec, condition, P, lo, hi)
             method = "ipopt"
         for w0 in starts:

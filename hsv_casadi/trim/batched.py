@@ -19,10 +19,13 @@ eta_ddot/omega1^2) (docs/conventions.md §4) in the five unknowns (alpha, delta,
   manifold (then it is the optimum IPOPT finds, as for :func:`hsv_casadi.trim.newton.kkt_newton`).
 
 Each mapped Function is compiled to C once per graph (:func:`hsv_casadi.codegen.compiled`)
-and called on whole arrays: no Python loop per point. :func:`continuation` runs the
-continuation across a grid: a first pass from a few starts, then passes from the nearest
-converged neighbour until no point is gained. Acceptance is decided outside the graph from
-the model's own f and constraints (:mod:`hsv_casadi.sweep.evaluate`).
+and called on whole arrays: no Python loop per point, or on one point's few starts (the single
+trim's compiled path, :mod:`hsv_casadi.trim.solve`). A result is accepted where its residual is
+below the tolerances here, every limit holds (:func:`within_limits`) and, for an objective, the
+point is a strict minimum (:func:`strict_minimum`). A sweep's continuation across its grid
+(:mod:`hsv_casadi.sweep.continuation`) calls these Functions from seeds and from converged
+neighbours; its final acceptance uses the model's own f and constraints
+(:mod:`hsv_casadi.sweep.evaluate`).
 """
 
 from __future__ import annotations
@@ -33,7 +36,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.spatial import cKDTree
 
 from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
@@ -50,6 +52,8 @@ NEIGHBOUR_STEPS = 5
 #: The unknowns of the level (or climbing) trim, and their scales [rad, rad, -, R, -].
 UNKNOWNS = ("alpha", "delta", "A_D", "T0", "eta")
 UNKNOWN_SCALES = {n: VARIABLE_SCALES[n] for n in UNKNOWNS}
+#: Each unknown's column in the (N, 5) arrays of the batched trims.
+UNKNOWN = {name: i for i, name in enumerate(UNKNOWNS)}
 #: The objectives a batched trim solves (those of the trim NLP, hsv_casadi.trim.nlp).
 OBJECTIVES = SWEEP_OBJECTIVES
 #: Per-point inputs of the batched Functions: Mach [-], h [ft], gamma [rad], the fixed unknown's
@@ -257,12 +261,19 @@ def active_function(model: VehicleModel, objective_name: str = "min-control", st
                        ["w", "r", "g", "mu"])
 
 
+def square_name(fixed: str, near: bool = False) -> str:
+    """The name of the square trim Function with ``fixed`` held (``near``: from a neighbour)."""
+    return ("trim_square" if fixed == "T0" else f"trim_square_{fixed}") + ("_near" if near else "")
+
+
 @dataclass
 class BatchedTrim:
     """The batched trim Functions of one model, built, mapped and compiled on first use (once
     per worker): the square Newton for each fixed unknown, the KKT Newton for each objective."""
 
     model: VehicleModel
+    #: points per compiled call: a sweep's blocks, or a single trim's starts
+    block: int = 0
     _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
 
     @classmethod
@@ -273,7 +284,7 @@ class BatchedTrim:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
-            ev = BlockEvaluator(build(), block=BLOCK, threads=1)
+            ev = BlockEvaluator(build(), block=self.block or BLOCK, threads=1)
             self._mapped[key] = ev
         if n == 0:
             return [np.zeros((0, size)) for size in ev.out_sizes]
@@ -284,7 +295,7 @@ class BatchedTrim:
         other unknowns, :func:`free_unknowns`) at inputs c (N, 4 + n_p); ``near``: fewer steps,
         for starts at a converged neighbour."""
         steps = NEIGHBOUR_STEPS if near else SQUARE_STEPS
-        name = ("trim_square" if fixed == "T0" else f"trim_square_{fixed}") + ("_near" if near else "")
+        name = square_name(fixed, near)
         return self._call(name, lambda: square_function(self.model, fixed, steps, name), len(c),
                           w0 / scales_of(free_unknowns(fixed)), c)
 
@@ -312,68 +323,60 @@ def evaluate_blocks(ev: BlockEvaluator, n: int, args: tuple[np.ndarray, ...]) ->
     return list(ev.split(ev(np.hstack([np.asarray(a, dtype=float).reshape(n, -1) for a in args]))))
 
 
-# -- continuation over a chunk of the grid ------------------------------------------------------
-
+#: Accepted: the scaled residual of the square Newton's conditions; of the KKT Newton's
+#: conditions and of its stationarity (in the scaled unknowns).
+SQUARE_TOLERANCE = 1e-11
+KKT_CONDITION_TOLERANCE = 1e-13
+KKT_STATIONARITY_TOLERANCE = 1e-11
 #: Starting points of the first passes: (alpha [rad], delta [rad], A_D, eta); T0 [R] for the KKT.
 SEEDS = ((-0.12, 0.41, 0.45, 0.9), (-0.035, 0.52, 0.2, 0.5), (0.0, 0.3, 0.7, 0.5))
 SEED_T0 = 1500.0
-#: Continuation passes from the nearest converged neighbour, at most.
-MAX_PASSES = 12
 
 
-#: A continuation's solve: (points, their starts, whether the starts are converged neighbours)
-#: -> (the unknowns there, accepted).
-Solve = Callable[[np.ndarray, np.ndarray, bool], tuple[np.ndarray, np.ndarray]]
+def full_unknowns(w: np.ndarray, fixed: str | None, value: np.ndarray) -> np.ndarray:
+    """(N, 5) unknowns in UNKNOWNS order from the solved ones w (:func:`free_unknowns` order)
+    and the fixed unknown's ``value`` (w itself with an objective)."""
+    if fixed is None:
+        return w
+    out = np.empty((len(w), len(UNKNOWNS)))
+    out[:, [UNKNOWN[name] for name in free_unknowns(fixed)]] = w
+    out[:, UNKNOWN[fixed]] = value
+    return out
 
 
-def continuation(solve: Solve, seeds: np.ndarray, coords: np.ndarray,
-                 start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Solve every point: from each seed in turn, then from the nearest converged neighbour
-    (normalised grid coordinates), repeated while points are gained.
+def within_limits(model: VehicleModel, w: np.ndarray, g: np.ndarray, fixed: str | None, strict: bool) -> np.ndarray:
+    """Everything finite, every validity row of the trim and every free unknown's bound held:
+    ``strict`` 1e-6 inside (scaled; a KKT point, whose inequalities must all be inactive), else
+    to -1e-9 (validity rows, scaled) and -1e-12 (bounds, unscaled). w (N, 5) in UNKNOWNS order."""
+    rows, g_scale = trim_rows(model)
+    tol = 1e-6 if strict else -1e-12
+    ok = np.all(np.isfinite(w), axis=1) & np.all(np.isfinite(g), axis=1)
+    ok &= np.all(g[:, rows] / g_scale >= (1e-6 if strict else -1e-9), axis=1)
+    for name in UNKNOWNS:
+        if name == fixed:
+            continue
+        lo, hi = model.bounds[name]
+        s = model.variable_scales[name] if strict else 1.0
+        ok &= (w[:, UNKNOWN[name]] - lo) / s >= tol
+        ok &= (hi - w[:, UNKNOWN[name]]) / s >= tol
+    return ok
 
-    ``solve(idx, starts, near) -> (w, accepted)`` solves the points ``idx`` from ``starts``
-    (``near``: the starts are converged neighbours). A later seed is tried only while no point
-    has converged (continuation from a converged neighbour is closer than any seed). ``start``
-    (N, k), where finite, is each point's own first start, tried before the seeds.
-    Returns (w (N, k), accepted (N,)); w is NaN where nothing was accepted.
-    """
-    n = len(coords)
-    k = seeds.shape[1]
-    W = np.full((n, k), np.nan)
-    done = np.zeros(n, dtype=bool)
-    last_source = np.full(n, -1)
 
-    def spread() -> None:
-        for _ in range(MAX_PASSES):
-            todo = np.flatnonzero(~done)
-            src = np.flatnonzero(done)
-            if todo.size == 0 or src.size == 0:
-                break
-            nearest = src[cKDTree(coords[src]).query(coords[todo])[1]]
-            fresh = nearest != last_source[todo]
-            if not np.any(fresh):
-                break
-            todo, nearest = todo[fresh], nearest[fresh]
-            last_source[todo] = nearest
-            w, ok = solve(todo, W[nearest], True)
-            if not np.any(ok):
-                continue
-            W[todo[ok]] = w[ok]
-            done[todo[ok]] = True
-
-    if start is not None:
-        todo = np.flatnonzero(np.all(np.isfinite(start), axis=1))
-        if todo.size:
-            w, ok = solve(todo, start[todo], False)
-            W[todo[ok]] = w[ok]
-            done[todo[ok]] = True
-            spread()
-    for seed in seeds:
-        todo = np.flatnonzero(~done)
-        if todo.size == 0 or np.any(done):
-            break
-        w, ok = solve(todo, np.repeat(seed[None, :], todo.size, axis=0), False)
-        W[todo[ok]] = w[ok]
-        done[todo[ok]] = True
-        spread()
-    return W, done
+def strict_minimum(H: np.ndarray, Jr: np.ndarray) -> np.ndarray:
+    """The Hessian of the Lagrangian (N, 25, row-major 5 x 5) positive definite on the null space
+    of the condition Jacobian (N, 20, row-major 4 x 5)."""
+    n = len(H)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    n_w = len(UNKNOWNS)
+    Hm = H.reshape(n, n_w, n_w)
+    Jm = Jr.reshape(n, -1, n_w)
+    ok = np.all(np.isfinite(Hm.reshape(n, -1)), axis=1) & np.all(np.isfinite(Jm.reshape(n, -1)), axis=1)
+    res = np.zeros(n, dtype=bool)
+    if np.any(ok):
+        _u, sv, vt = np.linalg.svd(Jm[ok])
+        full_rank = sv[:, -1] > 1e-12 * sv[:, 0]
+        z = vt[:, -1, :]  # the one null direction of a rank-4 4x5 Jacobian
+        curvature = np.einsum("ni,nij,nj->n", z, Hm[ok], z)
+        res[ok] = full_rank & (curvature > 0)
+    return res
