@@ -9,7 +9,7 @@ For the LPV MPC and the RTI NMPC, in one run of this script:
   draws, from the start: each process builds its model, trim, schedule and controller once.
 
 Reported: wall time and runs per minute of each, and the ratios against the loop (> 1 means
-the Monte Carlo is faster). Target (the issue that asked for it): >= 200 runs per minute with the
+the Monte Carlo is faster). Target: >= 200 runs per minute with the
 LPV MPC on the 2-core machine. ``python benchmarks/bench_montecarlo.py [--repeat N]`` (N runs per
 configuration, default 4; 2 workers fly 2 N). Nothing is asserted.
 """

@@ -53,6 +53,9 @@ CASE = "chavez_schmidt_1994"
 MACH, MACH2, ALTITUDE_FT = 8.0, 8.05, 85000.0
 #: The target for a warm-started trim [s] (benchmarks/README.md, Targets).
 WARM_TARGET_S = 1.5e-3
+#: Cold trims against python-control's find_operating_point at its default tolerance: (name, ratio, at most).
+COLD_RATIO_TARGETS = (("square", "ours_cold_square / A_default", 0.3),
+                      ("min-control", "ours_cold_min_control / A_default", 0.5))
 #: The common start: alpha [rad], delta [rad], A_D [-], eta [-].
 START = np.array([math.radians(-2.0), math.radians(30.02), 0.1482, 0.0])
 UNKNOWNS = ("alpha", "delta", "A_D", "eta")
@@ -279,6 +282,10 @@ def run(repeat: int | None = None) -> dict[str, Any]:
           + ", ".join(f"{k} {fmt_time(timings[k].median)}: {'met' if v else 'NOT met'}" for k, v in warm_met.items()))
     print("our constrained trim at least as fast as their unconstrained one: "
           + ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in fast_met.items()))
+    ratio_met = {name: ratios[key]["median"] <= limit for name, key, limit in COLD_RATIO_TARGETS}
+    print("cold trims against find_operating_point (default tolerance): "
+          + ", ".join(f"{name}: {ratios[key]['median']:.3g} ({'met' if ratio_met[name] else 'NOT met'})"
+                      for name, key, _ in COLD_RATIO_TARGETS))
     cross = max(abs(r["residual_norm"] - r["residual_norm_trimmer"]) for r in rows if "residual_norm_trimmer" in r)
     print(f"our recomputed residual vs TrimPoint.residual_norm (ours rows): max difference {cross:.1e}")
     print("f evals: calls of the model function (ours: IPOPT constraint evaluations plus the Python-level\n"
@@ -299,6 +306,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         "results": [{**{k: v for k, v in r.items() if k != "timing"}, **r["timing"].as_json()} for r in rows],
         "ratios": ratios,
         "targets": {"warm_le_1.5ms": warm_met, "ours_cold_square_at_least_as_fast": fast_met,
+                    "cold_ratios": ratio_met,
                     "warm_target_ms": WARM_TARGET_S * 1e3},
     }
 

@@ -1,7 +1,9 @@
 """Trim: the public functions and the solver sequence (Newton paths, IPOPT, feasibility phase).
 
 A trim at a flight condition tries, in order: the Newton fast paths (a warm start from a
-neighbour, or a cold square solve; :mod:`hsv_casadi.trim.newton`), IPOPT from a few starts
+neighbour; cold, a level or climbing trim by the compiled unrolled trims of
+:mod:`hsv_casadi.trim.batched` from their seeds, else a square solve and Newton on the optimality
+conditions; :mod:`hsv_casadi.trim.newton`), IPOPT from a few starts
 inside the valid region (:mod:`hsv_casadi.trim.nlp`), then a feasibility phase whose point,
 the valid one closest to trim, explains a failure (:mod:`hsv_casadi.trim.diagnosis`). After
 IPOPT a few minimum-norm Gauss-Newton steps polish the point to round-off. Convergence is
