@@ -35,11 +35,12 @@ def reference(short):
     return montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1)
 
 
-def _same(a, b) -> None:
-    for name in (*FIGURES, "k_aero", "Iyy"):
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    assert list(a.status.values) == list(b.status.values)
-    assert list(a.smallest_margin.values) == list(b.smallest_margin.values)
+def differences(a, b) -> list[str]:
+    """The variables in which two Monte Carlo results differ (NaN equal to NaN), bit for bit."""
+    out = [name for name in (*FIGURES, "k_aero", "Iyy")
+           if not np.array_equal(a[name].values, b[name].values, equal_nan=True)]
+    return out + [name for name in ("status", "smallest_margin", "failed")
+                  if list(a[name].values.astype(str)) != list(b[name].values.astype(str))]
 
 
 # --- the draws ------------------------------------------------------------------------------------
@@ -121,7 +122,15 @@ def test_each_run_is_the_plants_own_simulation(reference, short, paper_vehicle):
 
 
 def test_the_same_file_whatever_the_workers_and_chunks(reference, short):
-    _same(reference, montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=2, chunk=3))
+    assert differences(reference, montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=2, chunk=3)) == []
+
+
+def test_differences_sees_a_difference(reference):
+    other = reference.copy(deep=True)
+    other["k_aero"].values[1] *= 1 + 1e-15
+    other["status"].values[0] = "fail" if other["status"].values[0] == "pass" else "pass"
+    assert differences(reference, reference.copy(deep=True)) == []
+    assert differences(reference, other) == ["k_aero", "status"]
 
 
 def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, tmp_path, monkeypatch):
@@ -153,9 +162,9 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, 
     ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out)
     assert sorted(calls) == [1, 2, 3]  # the first chunk came from its checkpoint
     assert ds.attrs["complete"] == "yes"
-    _same(reference, ds)
+    assert differences(reference, ds) == []
     with xr.open_dataset(out) as final:
-        _same(reference, final)
+        assert differences(reference, final) == []
     assert not any(p.name.endswith(".sweep") for p in tmp_path.iterdir())  # the checkpoints are removed
 
 
@@ -164,7 +173,7 @@ def test_dask_equals_local(reference, short):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, chunk=2, scheduler=cluster.scheduler_address)
-    _same(reference, ds)
+    assert differences(reference, ds) == []
 
 
 KICKED = step_maneuver(8.0, altitude=85_000.0, duration=3.0, perturbation={"alpha": np.radians(2.0)})
@@ -314,7 +323,7 @@ def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
     assert f"resumed from {kept} checkpointed chunks" in done.stdout
     uninterrupted = montecarlo(load_short(maneuver), "mpc", UNCERTAIN, runs=6, seed=3, workers=1, chunk=1)
     with xr.open_dataset(out) as resumed:
-        _same(uninterrupted, resumed)
+        assert differences(uninterrupted, resumed) == []
 
 
 def load_short(path):
