@@ -21,13 +21,8 @@ from typing import Any
 
 from _common import bench_main, machine, print_table
 
-from hsv_casadi.case_file import load_case
-from hsv_casadi.maneuver import load_maneuver
-from hsv_casadi.model import build_model
 from hsv_casadi.montecarlo import make_spec, montecarlo
-from hsv_casadi.montecarlo.spec import vehicle_with
-from hsv_casadi.simulate import build_controller, simulate, start_trim
-from hsv_casadi.simulate.controllers import SCHEDULED, schedule_for
+from hsv_casadi.montecarlo.chunk import context, fly
 
 MANEUVER = "climb_and_accelerate"
 UNCERTAIN = ["k_aero=0.9:1.1", "k_thrust=0.9:1.1", "Iyy=+-10%", "omega=+-5%"]
@@ -35,20 +30,13 @@ TARGET_PER_MIN = 200.0
 
 
 def _loop(kind: str, runs: int) -> float:
-    """Wall time [s] of ``runs`` simulate calls (after the controller is built)."""
-    maneuver = load_maneuver(MANEUVER)
-    vehicle = load_case(maneuver.case)
-    model = build_model(vehicle)
-    tp = start_trim(model, maneuver)
-    schedule = schedule_for(model, maneuver, tp) if kind in SCHEDULED else None
-    ctrl = build_controller(kind, model, tp, dt=maneuver.dt, schedule=schedule)
-    spec = make_spec(maneuver, kind, UNCERTAIN, runs=runs, case=vehicle)
+    """Wall time [s] of ``runs`` simulate calls, one after another in this process, after the model,
+    trim, schedule and controller are built (:func:`hsv_casadi.montecarlo.chunk.fly`, one run each)."""
+    spec = make_spec(MANEUVER, kind, UNCERTAIN, runs=runs)
+    context(spec)
     t0 = time.perf_counter()
     for values in spec.draws():
-        drawn = dict(zip(spec.names, values, strict=True))
-        plant = build_model(vehicle_with(vehicle, {k: drawn[k] for k in ("Iyy", "omega")}))
-        simulate(model, ctrl, maneuver, params={k: drawn[k] for k in ("k_aero", "k_thrust")}, trim_point=tp,
-                 plant_model=plant)
+        fly(spec, values)
     return time.perf_counter() - t0
 
 

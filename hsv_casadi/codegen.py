@@ -457,10 +457,12 @@ class BlockEvaluator:
         return ca.Function(fn.name() + "_point", [ca.vertcat(*(ca.vec(a) for a in args))],
                            [ca.densify(ca.vertcat(*(ca.vec(ca.densify(o)) for o in outs)))])
 
-    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1) -> None:
+    def __init__(self, fn: ca.Function, *, block: int = 1024, threads: int = 1,
+                 point: ca.Function | None = None) -> None:
+        """``point``: :meth:`point_function` of ``fn`` if already built (it is traced once)."""
         self.in_sizes = [fn.size1_in(i) * fn.size2_in(i) for i in range(fn.n_in())]
         self.out_sizes = [fn.size1_out(i) * fn.size2_out(i) for i in range(fn.n_out())]
-        point = compiled(self.point_function(fn))
+        point = compiled(self.point_function(fn) if point is None else point)
         self.uses_c = point.class_name() == "External"
         self.block = int(block)
         self.threads = max(1, int(threads))

@@ -12,7 +12,7 @@ from typing import Any
 from hsv_casadi.cli.options import load_vehicle
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import load_maneuver
-from hsv_casadi.montecarlo import make_spec, montecarlo, summary, worst_case
+from hsv_casadi.montecarlo import make_spec, run_spec, summary, worst_case
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, runner
 from hsv_casadi.sweep.store import CheckpointStore
@@ -50,10 +50,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
           f"{args.controller} on {workers}" + (f", {resumed} chunks already done" if resumed else "")
           + "; each worker first builds the model, the trim and the controller", file=user_stderr, flush=True)
     try:
-        ds = montecarlo(maneuver, args.controller, spec.uncertain, runs=spec.runs, seed=spec.seed,
-                        distribution=spec.distribution, case=vehicle, chunk=spec.chunk, workers=args.workers,
-                        scheduler=scheduler, output=args.montecarlo_output, progress=progress,
-                        notice=lambda line: print(f"hsv-casadi montecarlo: {line}", file=user_stderr, flush=True))
+        ds = run_spec(spec, workers=args.workers, scheduler=scheduler, output=args.montecarlo_output,
+                      progress=progress,
+                      notice=lambda line: print(f"hsv-casadi montecarlo: {line}", file=user_stderr, flush=True))
     finally:
         progress.close()
     found = None

@@ -8,9 +8,9 @@
 """
 
 from hsv_casadi.montecarlo.result import summary, wilson
-from hsv_casadi.montecarlo.run import make_spec, montecarlo
+from hsv_casadi.montecarlo.run import make_spec, montecarlo, run_spec
 from hsv_casadi.montecarlo.search import worst_case
 from hsv_casadi.montecarlo.spec import DISTRIBUTIONS, UNCERTAIN_NAMES, MonteCarloSpec, Uncertain, parse_uncertain
 
 __all__ = ["DISTRIBUTIONS", "UNCERTAIN_NAMES", "MonteCarloSpec", "Uncertain", "make_spec", "montecarlo",
-           "parse_uncertain", "summary", "wilson", "worst_case"]
+           "parse_uncertain", "run_spec", "summary", "wilson", "worst_case"]

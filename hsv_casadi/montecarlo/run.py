@@ -63,6 +63,13 @@ def montecarlo(maneuver: Maneuver | str, controller: str,
     .npz, .csv, .mat) when given, its checkpoints then removed."""
     spec = make_spec(maneuver, controller, uncertain, runs=runs, seed=seed, distribution=distribution, case=case,
                      chunk=chunk)
+    return run_spec(spec, workers=workers, scheduler=scheduler, output=output, progress=progress, notice=notice)
+
+
+def run_spec(spec: MonteCarloSpec, *, workers: int | None = None, scheduler: str | None = None,
+             output: str | Path | None = None, progress: Callable[[int], None] | None = None,
+             notice: Callable[[str], None] | None = None) -> xr.Dataset:
+    """:func:`montecarlo` of a specification already made (:func:`make_spec`)."""
     if output is not None:
         dataset.check_output(str(output))
     if scheduler is not None:
@@ -103,4 +110,4 @@ def _write_partial(spec: MonteCarloSpec, store: CheckpointStore, output: str | P
                       f"not-computed); {resume}") from None
 
 
-__all__ = ["make_spec", "montecarlo"]
+__all__ = ["make_spec", "montecarlo", "run_spec"]

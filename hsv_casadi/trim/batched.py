@@ -275,16 +275,35 @@ class BatchedTrim:
     #: points per compiled call: a sweep's blocks, or a single trim's starts
     block: int = 0
     _mapped: dict[str, BlockEvaluator] = field(default_factory=dict)
+    _points: dict[str, tuple[ca.Function, ca.Function]] = field(default_factory=dict)
 
     @classmethod
     def build(cls, model: VehicleModel) -> BatchedTrim:
         return cls(model)
 
+    def point(self, key: str, build: Callable[[], ca.Function]) -> ca.Function:
+        """The per-point Function the evaluator of ``key`` compiles (built and traced once; a
+        single trim compiles it ahead, with the report, :meth:`hsv_casadi.trim.solve.Trimmer`)."""
+        if key not in self._points:
+            fn = build()
+            self._points[key] = (fn, BlockEvaluator.point_function(fn))
+        return self._points[key][1]
+
+    def square_point(self, fixed: str = "T0") -> ca.Function:
+        """:meth:`point` of the square trim with ``fixed`` held, from a cold start."""
+        name = square_name(fixed)
+        return self.point(name, lambda: square_function(self.model, fixed, SQUARE_STEPS, name))
+
+    def kkt_point(self, objective_name: str = "min-control") -> ca.Function:
+        """:meth:`point` of the KKT trim of ``objective_name``."""
+        return self.point(f"kkt {objective_name}", lambda: kkt_function(self.model, objective_name))
+
     def _call(self, key: str, build: Callable[[], ca.Function], n: int, *args: np.ndarray) -> list[np.ndarray]:
         ev = self._mapped.get(key)
         if ev is None:
             # blocks through a FunctionBuffer over the compiled point: no numpy <-> casadi conversions
-            ev = BlockEvaluator(build(), block=self.block or BLOCK, threads=1)
+            point = self.point(key, build)
+            ev = BlockEvaluator(self._points[key][0], block=self.block or BLOCK, threads=1, point=point)
             self._mapped[key] = ev
         if n == 0:
             return [np.zeros((0, size)) for size in ev.out_sizes]

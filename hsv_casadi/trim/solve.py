@@ -23,7 +23,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from hsv_casadi.codegen import BlockEvaluator, compiled_many, enabled, is_cached
+from hsv_casadi.codegen import compiled_many, enabled, is_cached
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
@@ -43,9 +43,6 @@ from hsv_casadi.trim.batched import (
     BatchedTrim,
     free_unknowns,
     full_unknowns,
-    kkt_function,
-    square_function,
-    square_name,
     strict_minimum,
     within_limits,
 )
@@ -53,7 +50,15 @@ from hsv_casadi.trim.layout import N_W, W
 from hsv_casadi.trim.newton import WarmData, cold_newton, kkt_newton, newton
 from hsv_casadi.trim.nlp import TRIM_CONSTRAINTS, TrimFunctions
 from hsv_casadi.trim.result import TrimPoint, assemble, badness
-from hsv_casadi.trim.spec import CONDITIONS, VARIABLES, TrimSpec, steady_spec, validate, variable_ranges
+from hsv_casadi.trim.spec import (
+    CONDITIONS,
+    VARIABLES,
+    TrimSpec,
+    steady_spec,
+    steady_targets,
+    validate,
+    variable_ranges,
+)
 from hsv_casadi.trim.validity import (
     CHECK_STEPS,
     STAGES,
@@ -100,7 +105,6 @@ class Trimmer:
         self.fns = TrimFunctions(model, self.scales)
         self._checks: dict[bool, ca.Function] = {}
         self._precompiled: set[tuple[str, str]] = set()
-        self._points: dict[tuple[str, str], ca.Function] = {}
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
@@ -147,9 +151,7 @@ class Trimmer:
         extra = [n for n in spec.fixed if n not in ("h", "q")]
         if len(extra) > 1 or not set(extra) <= set(UNKNOWNS):
             return None
-        V, gamma = condition.velocity, spec.flight_path
-        steady = {"speed": V, "h_dot": V * math.sin(gamma), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
-                  "eta_dot": 0.0, "eta_ddot": 0.0}
+        steady = steady_targets(condition.velocity, spec.flight_path)
         if set(spec.targets) != set(steady) or any(not math.isclose(spec.targets[k], v, rel_tol=1e-12, abs_tol=1e-12)
                                                    for k, v in steady.items()):
             return None
@@ -207,11 +209,7 @@ class Trimmer:
         key = (form, objective)
         if key in self._precompiled:
             return True
-        point = self._points.get(key)
-        if point is None:
-            fn = square_function(self.model, form, SQUARE_STEPS, square_name(form)) if form \
-                else kkt_function(self.model, objective)
-            point = self._points[key] = BlockEvaluator.point_function(fn)
+        point = self.batched.square_point(form) if form else self.batched.kkt_point(objective)
         if not enabled():
             return False  # the unrolled trims on the VM are slower than the Newton path
         if not (is_cached(point) or self.fns.trims > 1):

@@ -76,6 +76,13 @@ class TrimSpec:
         return len(self.free) - len(self.targets)
 
 
+def steady_targets(speed: float, flight_path: float) -> dict[str, float]:
+    """The condition targets of steady flight at ``speed`` [ft/s] and ``flight_path`` [rad]: the
+    speed, the climb rate V sin(gamma), and every other rate 0."""
+    return {"speed": speed, "h_dot": speed * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0,
+            "q_dot": 0.0, "eta_dot": 0.0, "eta_ddot": 0.0}
+
+
 def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: float = 0.0,
                 load_factor: float | None = None, fix: Mapping[str, float] | None = None,
                 free: Iterable[str] = (), targets: Mapping[str, float] | None = None,
@@ -155,8 +162,7 @@ def steady_spec(vehicle: Vehicle, condition: FlightCondition, *, flight_path: fl
                          "deg/s" + (" (from {0})" if source else ""), *source,
                          argument="load_factor" if source else "fix", key=None if source else "q")
 
-    tg = {"speed": V, "h_dot": V * math.sin(flight_path), "u_dot": 0.0, "alpha_dot": 0.0, "q_dot": 0.0,
-          "eta_dot": 0.0, "eta_ddot": 0.0}
+    tg = steady_targets(V, flight_path)
     for name in free:
         if name not in tg:
             raise InputError(f"{{0}}: this trim does not hold {name}, so there is nothing to release",
