@@ -73,19 +73,19 @@ def scalar_rate(repeat: int) -> float:
     return fn.n_instructions() * n / t
 
 
-def envelope_points(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def envelope_points(model: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(11)
     h = rng.uniform(60e3, 110e3, n)
     V = rng.uniform(5.0, 12.0, n) * np.asarray(hsv.atmosphere.us1976(h)[3])
     a = rng.uniform(-0.12, 0.0, n)
     X = np.column_stack([h, V * np.cos(a), a, a, np.zeros(n), rng.uniform(0, 1.2, n), np.zeros(n)])
     U = np.column_stack([rng.uniform(0.35, 0.5, n), rng.uniform(0.2, 0.6, n), np.full(n, T0)])
-    return X, U, np.array([1.0, 1.0, 1.0])
+    return X, U, model.default_p()
 
 
 def bench_fixed(model: Any, repeat: int, rate: float) -> dict[str, Any]:
     n = 20_000
-    X, U, p = envelope_points(n)
+    X, U, p = envelope_points(model, n)
     fn = jacobian_function(model)
     loop_n = 2000
 
@@ -93,7 +93,7 @@ def bench_fixed(model: Any, repeat: int, rate: float) -> dict[str, Any]:
         for i in range(loop_n):
             fn(X[i], U[i], p)
 
-    P = np.broadcast_to(p, (n, 3))
+    P = np.broadcast_to(p, (n, p.size))
     vm = fn.map(n)
     th = fn.map(n, "thread", 2)
     t_loop = _best(loop, max(1, repeat // 3)) / loop_n

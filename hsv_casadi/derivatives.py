@@ -93,6 +93,6 @@ def stability_derivatives(model: VehicleModel, point: EvaluationPoint, *, check:
     """
     if check:
         model.evaluate(point)
-    J = [np.asarray(v, dtype=float) for v in model.forces_jacobian(*point_args(point))]
+    J = [np.asarray(v, dtype=float) for v in model.forces_jacobian(*point_args(point), model.vehicle.geometry.x_cg)]
     parts = [np.hstack([J[2 * i], J[2 * i + 1]]) for i in range(3)]
     return Derivatives(point, *parts)

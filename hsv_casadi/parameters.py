@@ -15,6 +15,7 @@ import numbers
 from dataclasses import dataclass, field
 
 from hsv_casadi.errors import ParameterError
+from hsv_casadi.names import VEHICLE_PARAMETERS
 
 #: The plausible range of every dimensional parameter whose physical limit alone is open-ended
 #: (positive, say): (low, high) in internal units, both included. A value outside describes no
@@ -339,3 +340,20 @@ def case_hash(vehicle: Vehicle) -> str:
     file's layout: the one provenance key of sweeps, exports and reports."""
 
     return hashlib.sha256(repr(dataclasses.asdict(vehicle)).encode()).hexdigest()[:16]
+
+
+def vehicle_value(vehicle: Vehicle, name: str) -> float:
+    """The vehicle's value of a vehicle parameter (:data:`~hsv_casadi.names.VEHICLE_PARAMETERS`)."""
+    table, attr = VEHICLE_PARAMETERS[name][0].split(".")
+    return float(getattr(getattr(vehicle, table), attr))
+
+
+def vehicle_with(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
+    """The vehicle with the named vehicle parameters set (internal units), validated as any case
+    (a ParameterError names the field and its range); other names (force scales) are ignored."""
+    for name, value in values.items():
+        if name in VEHICLE_PARAMETERS:
+            table, attr = VEHICLE_PARAMETERS[name][0].split(".")
+            vehicle = dataclasses.replace(vehicle, **{table: dataclasses.replace(getattr(vehicle, table),
+                                                                                 **{attr: float(value)})})
+    return vehicle

@@ -45,7 +45,8 @@ def test_load_jacobians_match_central_differences(paper_model, paper_vehicle, in
 
     for i, part in enumerate(("aero", "thrust", "exhaust")):
         def load(y, i=i):
-            return np.asarray(paper_model.forces(y[:5], y[5:], fs)[i], dtype=float).ravel()
+            return np.asarray(paper_model.forces(y[:5], y[5:], fs, paper_model.vehicle.geometry.x_cg)[i],
+                              dtype=float).ravel()
 
         fd = _central(load, y0, steps)
         ad = d.part(part)

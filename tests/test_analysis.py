@@ -225,9 +225,9 @@ def test_scale_jacobian_is_the_derivative_of_A(atm, level):
     fn = scale_jacobian_function(atm)
     dA = np.asarray(fn(level.x, level.u, level.p)[0]).reshape(7, 7, 3, order="F")
     for i in range(3):
-        kp, km = np.ones(3), np.ones(3)
-        kp[i] += 1e-6
-        km[i] -= 1e-6
+        kp, km = np.array(level.p, dtype=float), np.array(level.p, dtype=float)
+        kp[len(kp) - 3 + i] += 1e-6
+        km[len(km) - 3 + i] -= 1e-6
         fd = (hsv.jacobian_model(atm, level.x, level.u, kp).A
               - hsv.jacobian_model(atm, level.x, level.u, km).A) / 2e-6
         np.testing.assert_allclose(dA[:, :, i], fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())

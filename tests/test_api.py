@@ -14,7 +14,7 @@ from hsv_casadi import analytic
 from hsv_casadi.analysis import sensitivity
 from hsv_casadi.linearize import linearize
 from hsv_casadi.model.limits import CONSTRAINTS, FIXED_FREESTREAM_CONSTRAINTS, VARIABLE_SCALES, variable_scales
-from hsv_casadi.names import FORCE_SCALES
+from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
 from hsv_casadi.sweep import grid as sweep_grid
 from hsv_casadi.trim import batched
 from hsv_casadi.trim.nlp import CONTROL_SCALES
@@ -55,7 +55,7 @@ def test_the_obvious_first_call_trims(atm_model, level):
 def test_fixed_freestream_is_one_argument_away(paper_vehicle):
     fixed = hsv.build_model(paper_vehicle, freestream="fixed")
     assert fixed.freestream_mode is hsv.FreestreamMode.FIXED
-    assert fixed.p_names == ("P_inf", "T_inf", "a_inf", *FORCE_SCALES)
+    assert fixed.p_names == ("P_inf", "T_inf", "a_inf", *VEHICLE_PARAMETERS, *FORCE_SCALES)
     assert hsv.build_model(paper_vehicle, freestream=hsv.FreestreamMode.FIXED).p_names == fixed.p_names
 
 
@@ -63,13 +63,15 @@ def test_force_scales_are_named_once(atm_model, paper_vehicle):
     """The force scales end every model's p under one set of names; the sweep and the
     sensitivity analysis use the same tuple."""
     assert FORCE_SCALES == ("k_aero", "k_thrust", "k_exhaust")
-    assert atm_model.p_names == FORCE_SCALES
+    assert atm_model.p_names == (*VEHICLE_PARAMETERS, *FORCE_SCALES)
     assert sweep_grid.P_PARAMETERS is FORCE_SCALES and sensitivity.FORCE_SCALES is FORCE_SCALES
-    np.testing.assert_array_equal(atm_model.default_p(force_scales=(0.9, 1.1, 1.2)), [0.9, 1.1, 1.2])
+    v = paper_vehicle
+    case = [v.mass.mass, v.mass.Iyy, v.geometry.x_cg, v.elastic.omega, v.elastic.zeta, v.elastic.m_bar]
+    np.testing.assert_array_equal(atm_model.default_p(force_scales=(0.9, 1.1, 1.2)), [*case, 0.9, 1.1, 1.2])
     fixed = hsv.build_model(paper_vehicle, freestream="fixed")
     fs = paper_vehicle.nominal.freestream
     np.testing.assert_array_equal(fixed.default_p(force_scales=(0.9, 1.0, 1.0)),
-                                  [fs.pressure, fs.temperature, fs.speed_of_sound, 0.9, 1.0, 1.0])
+                                  [fs.pressure, fs.temperature, fs.speed_of_sound, *case, 0.9, 1.0, 1.0])
     with pytest.raises(TypeError):
         atm_model.default_p(scales=(1.0, 1.0, 1.0))  # the old keyword is gone
 

@@ -626,7 +626,7 @@ def test_one_case_hash_for_sweeps_and_exports(tmp_path, paper_vehicle):
 
 def test_linearize_batch_names_a_wrong_p(paper_vehicle):
     model = hsv.build_model(paper_vehicle, freestream="atmosphere")
-    with pytest.raises(InputError, match=r"P must be \(N, 3\) or \(3,\)"):
+    with pytest.raises(InputError, match=r"P must be \(N, 9\) or \(9,\) \(the model's p: mass, Iyy, x_cg"):
         hsv.linearize_batch(model, np.zeros((2, 7)), np.zeros((2, 3)), [1.0, 1.0])
 
 

@@ -136,7 +136,7 @@ def test_trim_json(level, api_level, paper_atm_model):
     a = math.radians(level["alpha_deg"])
     x = [85000.0, V * math.cos(a), a, math.radians(level["theta_deg"]), 0.0, level["eta"], 0.0]
     xdot = np.asarray(paper_atm_model.f(x, [math.radians(level["delta_deg"]), level["A_D"], level["T0_R"]],
-                                        [1.0, 1.0, 1.0])).ravel()
+                                        paper_atm_model.default_p())).ravel()
     mp, v = paper_atm_model.vehicle.mass, paper_atm_model.vehicle
     scaled = [xdot[1] / mp.g, V * xdot[2] / mp.g, xdot[4] * mp.Iyy / (mp.mass * mp.g * v.geometry.length),
               xdot[6] / v.elastic.omega**2]

@@ -31,7 +31,7 @@ def test_generated_c_equals_the_graph(atm_model, tmp_path):
     gcc = shutil.which("gcc") or shutil.which("cc")
     if gcc is None:
         pytest.fail("a C compiler is needed for the code-generation test (gcc is on the CI machine)")
-    x, u, p = (ca.SX.sym(n, k) for n, k in (("x", 7), ("u", 3), ("p", 3)))
+    x, u, p = (ca.SX.sym(n, k) for n, k in (("x", 7), ("u", 3), ("p", atm_model.f.size1_in(2))))
     jac = ca.Function("f_jac", [x, u, p], [ca.jacobian(atm_model.f(x, u, p), ca.vertcat(x, u))])
     cg = ca.CodeGenerator("hsv_model.c")
     cg.add(atm_model.f)
@@ -42,7 +42,7 @@ def test_generated_c_equals_the_graph(atm_model, tmp_path):
                    check=True, capture_output=True)
     f_c, jac_c = ca.external("f", str(lib)), ca.external("f_jac", str(lib))
     X, U = _points(20)
-    P = np.ones(3)
+    P = atm_model.default_p()
     for i in range(X.shape[1]):
         np.testing.assert_allclose(np.asarray(f_c(X[:, i], U[:, i], P)), np.asarray(atm_model.f(X[:, i], U[:, i], P)),
                                    rtol=1e-12, atol=1e-12)
@@ -52,7 +52,7 @@ def test_generated_c_equals_the_graph(atm_model, tmp_path):
 
 def test_batched_equals_looped(atm_model):
     X, U = _points(50)
-    P = np.ones((3, 50))
+    P = np.tile(atm_model.default_p()[:, None], (1, 50))
     batched = np.asarray(atm_model.f.map(50)(X, U, P))
     looped = np.column_stack([np.asarray(atm_model.f(X[:, i], U[:, i], P[:, i])).ravel() for i in range(50)])
     np.testing.assert_array_equal(batched, looped)
@@ -65,7 +65,7 @@ def _xdot_by_hand(model, x, u, k):
     h, ub, alpha, theta, q, eta, eta_dot = x
     T_inf, P_inf, _rho, a_inf = (float(s) for s in us1976(h))
     V = ub / np.cos(alpha)
-    parts = model.forces([V / a_inf, alpha, q, eta, eta_dot], u, [P_inf, T_inf, a_inf])[:3]
+    parts = model.forces([V / a_inf, alpha, q, eta, eta_dot], u, [P_inf, T_inf, a_inf], v.geometry.x_cg)[:3]
     aero, thrust, exhaust = (np.asarray(a).ravel() for a in parts)
     X, Z, M, Q = k[0] * aero + k[1] * thrust + k[2] * exhaust
     w = ub * np.tan(alpha)
@@ -81,7 +81,8 @@ def test_f_scales_each_part_of_the_loads(atm_model, k):
     X, U = _points(5)
     for i in range(X.shape[1]):
         x, u = X[:, i], U[:, i]
-        np.testing.assert_allclose(np.asarray(atm_model.f(x, u, k)).ravel(), _xdot_by_hand(atm_model, x, u, k),
+        p = [*atm_model.default_p()[:-3], *k]
+        np.testing.assert_allclose(np.asarray(atm_model.f(x, u, p)).ravel(), _xdot_by_hand(atm_model, x, u, k),
                                    rtol=1e-11, atol=1e-11)
 
 
@@ -89,12 +90,13 @@ def test_each_scale_factor_moves_f(atm_model):
     """A 10 % change of each factor moves u_dot by 0.1 X_part/m exactly (Eq. 64): f does use it."""
     X, U = _points(1)
     x, u = X[:, 0], U[:, 0]
-    base = np.asarray(atm_model.f(x, u, [1.0, 1.0, 1.0])).ravel()
-    parts = atm_model.outputs(x, u, [1.0, 1.0, 1.0])[4:7]
+    p0 = atm_model.default_p()
+    base = np.asarray(atm_model.f(x, u, p0)).ravel()
+    parts = atm_model.outputs(x, u, p0)[4:7]
     m = atm_model.vehicle.mass.mass
     for j in range(3):
-        k = [1.0, 1.0, 1.0]
-        k[j] = 0.9
+        k = p0.copy()
+        k[len(k) - 3 + j] = 0.9
         X_part = float(np.asarray(parts[j]).ravel()[0])
         assert abs(X_part) > 10.0
         moved = np.asarray(atm_model.f(x, u, k)).ravel()
@@ -106,8 +108,9 @@ def test_force_scale_factors_scale_each_part(atm_model):
     X, U = _points(1)
     x, u = X[:, 0], U[:, 0]
     names = atm_model.outputs.name_out()
-    base = dict(zip(names, atm_model.outputs(x, u, [1, 1, 1]), strict=True))
-    scaled = dict(zip(names, atm_model.outputs(x, u, [0.9, 1.1, 1.3]), strict=True))
+    base = dict(zip(names, atm_model.outputs(x, u, atm_model.default_p()), strict=True))
+    scaled = dict(zip(names, atm_model.outputs(x, u, atm_model.default_p(force_scales=(0.9, 1.1, 1.3))),
+                      strict=True))
     for part, k in (("aero", 0.9), ("thrust", 1.1), ("exhaust", 1.3)):
         np.testing.assert_allclose(np.asarray(scaled[part]), k * np.asarray(base[part]), rtol=1e-14)
     np.testing.assert_allclose(np.asarray(scaled["total"]),

@@ -167,7 +167,7 @@ def test_the_switch_turns_generated_c_off_and_on_for_the_sweeps_evaluator(paper_
     assert c.model is vm.model and c is not vm
     assert not vm.evaluator.evaluator.uses_c and c.evaluator.evaluator.uses_c
     X = np.array([[85e3, 7800.0, 0.01, 0.01, 0.0, 0.0, 0.0]])
-    U, P = np.array([[0.3, 0.2, 1000.0]]), np.ones((1, 3))
+    U, P = np.array([[0.3, 0.2, 1000.0]]), vm.model.default_p()[None, :]
     for name, value in vm.evaluator(X, U, P).items():
         np.testing.assert_allclose(c.evaluator(X, U, P)[name], value, rtol=1e-12, atol=1e-12, err_msg=name)
 
@@ -242,3 +242,24 @@ def test_a_library_another_process_is_compiling_is_waited_for(cache):
         waiter.join(60)
     assert not waiter.is_alive() and result[0].class_name() == "External"
     assert float(result[0](2.0)) == 7.0
+
+
+def test_a_vehicle_differing_only_in_its_parameters_has_the_same_graph(paper_vehicle, atm):
+    """mass, Iyy, x_cg, omega, zeta and m_bar are entries of p, not constants of the graph: the
+    varied vehicle's Functions serialise as the case's (one cache key, one library), and the
+    case's graph at the varied vehicle's p is the varied vehicle's model, bit for bit."""
+    from hsv_casadi.parameters import vehicle_with
+
+    model, tp = atm
+    other = vehicle_with(paper_vehicle, {"mass": 450.0, "Iyy": 1.1e6, "x_cg": 88.0, "omega": 19.0, "zeta": 0.03,
+                                         "m_bar": 42.0})
+    varied = hsv.build_model(other, freestream="atmosphere")
+    for name in ("f", "constraints", "outputs", "forces", "forces_jacobian"):
+        assert getattr(varied, name).serialize() == getattr(model, name).serialize(), name
+    assert jacobian_function(varied).serialize() == jacobian_function(model).serialize()
+    p = varied.default_p()
+    assert not np.array_equal(p, model.default_p())
+    for a, b in zip(model.outputs(tp.x, tp.u, p), varied.outputs(tp.x, tp.u, p), strict=True):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert np.array_equal(np.asarray(model.f(tp.x, tp.u, p)), np.asarray(varied.f(tp.x, tp.u, p)))
+    assert not np.allclose(np.asarray(model.f(tp.x, tp.u, p)), np.asarray(model.f(tp.x, tp.u, tp.p)))

@@ -74,7 +74,7 @@ def test_a_pickled_and_loaded_model_works_and_rebuilds(paper_vehicle):
 def test_nothing_outside_the_model_keeps_it_alive(paper_vehicle):
     model = _model(paper_vehicle)
     hsv.trim(model, CONDITION)
-    hsv.jacobian_model(model, [85e3, 7800.0, 0.01, 0.01, 0.0, 0.0, 0.0], [0.3, 0.2, 1000.0], [1.0, 1.0, 1.0])
+    hsv.jacobian_model(model, [85e3, 7800.0, 0.01, 0.01, 0.0, 0.0, 0.0], [0.3, 0.2, 1000.0], model.default_p())
     step_function(model, 0.02)
     scale_jacobian_function(model)
     ref = weakref.ref(model)

@@ -58,7 +58,8 @@ def test_casadi_files_load_without_hsv_casadi(setup, tmp_path):
         "import sys; sys.modules['hsv_casadi'] = None\n"
         "import casadi, numpy as np, json\n"
         f"d = {str(tmp_path)!r}\n"
-        "x, u = np.load(d + '/x.npy'), np.load(d + '/u.npy'); p = np.ones(3)\n"
+        "x, u = np.load(d + '/x.npy'), np.load(d + '/u.npy')\n"
+        "p = np.array(json.load(open(d + '/manifest.json'))['operating_point']['p'])\n"
         "out = {}\n"
         f"for n in {FUNCTIONS!r}:\n"
         "    F = casadi.Function.load(d + '/' + n + '.casadi').map(x.shape[1])\n"
@@ -68,7 +69,7 @@ def test_casadi_files_load_without_hsv_casadi(setup, tmp_path):
     loaded = json.loads(run.stdout)
     fns = model_functions(model, 0.02)
     for n in FUNCTIONS:
-        ref = fns[n].map(x.shape[1]).call([x, u, np.ones(3)])
+        ref = fns[n].map(x.shape[1]).call([x, u, tp.p])
         for a, b in zip(loaded[n], ref, strict=True):
             assert _relative(a, b) <= 1e-12, n
 

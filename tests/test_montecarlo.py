@@ -15,7 +15,7 @@ from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.maneuver import step_maneuver
 from hsv_casadi.model import build_model
 from hsv_casadi.montecarlo import MonteCarloSpec, Uncertain, make_spec, montecarlo, parse_uncertain, summary, wilson
-from hsv_casadi.montecarlo.spec import vehicle_with
+from hsv_casadi.parameters import vehicle_with
 from hsv_casadi.simulate import simulate
 from hsv_casadi.simulate.controllers import build_controller
 from hsv_casadi.simulate.run import start_trim
@@ -102,20 +102,24 @@ def test_wilson_interval():
 # --- the runs -------------------------------------------------------------------------------------
 
 def test_each_run_is_the_plants_own_simulation(reference, short, paper_vehicle):
-    """A run's record is what simulate() of that plant (its force scales in p, its Iyy and omega
-    in its own model) reports, to the last bit."""
+    """A run's record is what simulate() of that plant (its force scales, Iyy and omega in p)
+    reports, to the last bit; and that plant flies as the vehicle rebuilt with that Iyy and
+    omega does (its own graph, on the VM)."""
     spec = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3, case=paper_vehicle, chunk=1)
     model = build_model(paper_vehicle)
     tp = start_trim(model, short)
     ctrl = build_controller("mpc", model, tp, dt=short.dt)
     k = 2
     drawn = dict(zip(spec.names, spec.draws()[k], strict=True))
-    plant = build_model(vehicle_with(paper_vehicle, {n: drawn[n] for n in ("Iyy", "omega")}))
-    ds = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp,
-                  plant_model=plant)
+    ds = simulate(model, ctrl, short, params=drawn, trim_point=tp)
     h_err = float(np.nanmax(np.abs(ds.h.values - ds.h_ref.values)))
     assert reference.altitude_error_ft.values[k] == h_err
     assert reference.Iyy.values[k] == drawn["Iyy"]
+    plant = build_model(vehicle_with(paper_vehicle, {n: drawn[n] for n in ("Iyy", "omega")}))
+    rebuilt = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp,
+                       plant_model=plant)
+    for name in ("h", "V", "alpha", "eta", "T0"):
+        np.testing.assert_allclose(rebuilt[name].values, ds[name].values, rtol=1e-9, atol=1e-9, err_msg=name)
     # the plant's vehicle matters: the same run with the nominal Iyy and omega differs
     nominal = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp)
     assert float(np.nanmax(np.abs(nominal.h.values - nominal.h_ref.values))) != h_err

@@ -259,13 +259,14 @@ def test_plant_parameters_by_name(setup, paper_vehicle):
     c = mpc.ocp(model, tp, horizon=10, method="linear")
     x = _perturbed(tp)
     run = mpc.closed_loop(model, c, x, 0.1, params={"k_aero": 0.9})
-    assert run.params == {"k_aero": 0.9, "k_thrust": 1.0, "k_exhaust": 1.0} and run.p_names == model.p_names
+    case = dict(zip(model.p_names[:-3], model.default_p()[:-3], strict=True))
+    assert run.params == {**case, "k_aero": 0.9, "k_thrust": 1.0, "k_exhaust": 1.0} and run.p_names == model.p_names
     c.reset()
     nominal = mpc.closed_loop(model, c, x, 0.1)
-    assert nominal.params == {"k_aero": 1.0, "k_thrust": 1.0, "k_exhaust": 1.0}
+    assert nominal.params == {**case, "k_aero": 1.0, "k_thrust": 1.0, "k_exhaust": 1.0}
     assert not np.allclose(run.x[-1], nominal.x[-1], rtol=1e-9, atol=0)
     ol = mpc.open_loop(model, x, tp.u, 0.1, 0.02, params={"k_thrust": 1.1})
-    p = np.array([1.0, 1.1, 1.0])
+    p = model.default_p(force_scales=(1.0, 1.1, 1.0))
     F = mpc.discretize(model, 0.005, substeps=1).F
     x_ref = np.asarray(x, dtype=float)
     for _ in range(4):
@@ -276,7 +277,8 @@ def test_plant_parameters_by_name(setup, paper_vehicle):
     given = [fixed.p_names.index("P_inf"), fixed.p_names.index("k_exhaust")]
     assert list(pv[given]) == [500.0, 0.8]
     assert np.array_equal(np.delete(pv, given), np.delete(fixed.default_p(), given))
-    for bad in ({"k_aero": 0.0}, {"k_aero": math.nan}, {"k_aero": "0.9"}, {"P_inf": 500.0}):
+    for bad in ({"k_aero": 0.0}, {"k_aero": math.nan}, {"k_aero": "0.9"}, {"P_inf": 500.0}, {"Iyy": -1e6},
+                {"x_cg": 151.0}, {"zeta": math.inf}):
         with pytest.raises(hsv.InputError, match=re.escape(f"params[{next(iter(bad))!r}]")) as err:
             mpc.closed_loop(model, c, x, 0.1, params=bad)  # type: ignore[arg-type]
         assert err.value.argument == "params"

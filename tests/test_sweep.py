@@ -24,9 +24,11 @@ from scipy.io import loadmat
 from scipy.linalg import null_space
 
 import hsv_casadi as hsv
+from hsv_casadi import codegen
 from hsv_casadi.analysis import classify_modes
 from hsv_casadi.cli import main
 from hsv_casadi.errors import InputError
+from hsv_casadi.parameters import vehicle_with
 from hsv_casadi.sweep import dataset, make_spec, run_spec, runner
 from hsv_casadi.sweep.grid import parse_range
 from hsv_casadi.trim.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
@@ -157,7 +159,7 @@ def test_an_active_inequality_trim_is_the_single_trim_and_its_multiplier_the_slo
     names = inequality_names(atm_model)
     e = np.zeros((2, len(names)))
     e[:, names.index("combustor_unchoked")] = 1.0
-    c = np.tile([5.0, 75e3, 0.0, 0.0, 1.0, 1.0, 1.0], (2, 1))
+    c = np.tile([5.0, 75e3, 0.0, 0.0, *atm_model.default_p()], (2, 1))
     w_tp = np.array([tp.alpha, tp.delta, tp.A_D, tp.T0, tp.eta])
     starts = np.array([w_tp * 1.02, [-0.09, 0.47, 0.34, 1400.0, 1.1]])
     w, r, g, mu = BatchedTrim.build(atm_model).solve_active(starts, c, e, objective_name="min-fuel")
@@ -211,7 +213,7 @@ def test_fixed_mode_equals_a_loop_of_jacobians_and_derivatives(paper_vehicle, at
                 _T, _P, _rho, sound = hsv.atmosphere.us1976(float(h))
                 V = M * sound
                 x = [h, V * math.cos(a), a, a, 0.0, nom.eta, 0.0]
-                lin = hsv.jacobian_model(atm_model, x, u, [1.0, 1.0, 1.0])
+                lin = hsv.jacobian_model(atm_model, x, u, atm_model.default_p())
                 pt = ds.isel(mach=i, altitude=j, alpha=k)
                 np.testing.assert_allclose(pt.A.values, lin.A, rtol=1e-10, atol=1e-12)
                 np.testing.assert_allclose(pt.B.values, lin.B, rtol=1e-10, atol=1e-12)
@@ -230,11 +232,11 @@ def test_linearize_batch_equals_a_loop(atm_model):
     X = np.column_stack([rng.uniform(7e4, 9e4, n), rng.uniform(7000, 8000, n), rng.uniform(-0.1, 0.0, n),
                          rng.uniform(-0.1, 0.0, n), np.zeros(n), rng.uniform(0, 1, n), np.zeros(n)])
     U = np.column_stack([rng.uniform(0.3, 0.5, n), rng.uniform(0.2, 0.5, n), rng.uniform(500, 2000, n)])
-    A, B = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0])
+    A, B = hsv.linearize_batch(atm_model, X, U, atm_model.default_p())
     with hsv.use_generated_c(False):
-        A_vm, B_vm = hsv.linearize_batch(atm_model, X, U, [1.0, 1.0, 1.0])
+        A_vm, B_vm = hsv.linearize_batch(atm_model, X, U, atm_model.default_p())
     for i in range(n):
-        lin = hsv.jacobian_model(atm_model, X[i], U[i], [1.0, 1.0, 1.0])
+        lin = hsv.jacobian_model(atm_model, X[i], U[i], atm_model.default_p())
         np.testing.assert_allclose(A[i], lin.A, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(B[i], lin.B, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(A, A_vm, rtol=1e-12, atol=1e-12)
@@ -477,14 +479,25 @@ def test_spec_key_changes_with_the_sweep(paper_vehicle):
 
 
 def test_vehicle_parameters_are_swept(paper_vehicle):
-    ds = hsv.sweep(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0}, params={"Iyy": [0.8e6, 1.2e6]},
-                   workers=1)
-    assert ds.status.dims == ("Iyy", "mach", "altitude")
+    """Swept vehicle parameters are entries of the model's p: each value is its own vehicle's
+    trim, and the sweep compiles no library the nominal vehicle's sweep did not."""
+    nominal = hsv.sweep(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0}, workers=1)
+    before = sorted(p.name for p in codegen.cache_dir().glob("*.so"))
+    ds = hsv.sweep(paper_vehicle, mach=[8.0], altitude=[85e3], fix={"T0": 2000.0},
+                   params={"Iyy": [0.8e6, 1.2e6], "x_cg": [88.0, 92.0]}, workers=1)
+    assert sorted(p.name for p in codegen.cache_dir().glob("*.so")) == before
+    assert ds.status.dims == ("Iyy", "x_cg", "mach", "altitude")
     assert np.all(ds.status.values == "converged")
     # Iyy does not enter the trim; it scales the pitch row of A
     np.testing.assert_allclose(ds.alpha.values[0], ds.alpha.values[1], rtol=1e-10)
     qa = ds.A.sel(state="q", state_in="alpha").values
-    assert qa[0, 0, 0] / qa[1, 0, 0] == pytest.approx(1.5, rel=1e-9)
+    assert qa[0, 0, 0, 0] / qa[1, 0, 0, 0] == pytest.approx(1.5, rel=1e-9)
+    # the mass centre (the case's 90 ft) moves the trim, as the vehicle rebuilt with it trims
+    d = ds.delta.values[0, :, 0, 0]
+    assert d[0] != d[1] and nominal.delta.values[0, 0] not in d
+    single = hsv.trim(hsv.build_model(vehicle_with(paper_vehicle, {"x_cg": 88.0})),
+                      hsv.FlightCondition.from_mach_altitude(8.0, 85e3), fix={"T0": 2000.0})
+    assert single.delta == pytest.approx(d[0], rel=1e-8)
 
 
 def test_run_spec_refuses_a_bad_output_before_work(paper_vehicle, tmp_path):

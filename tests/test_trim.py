@@ -472,13 +472,13 @@ def test_force_scales_change_the_trim(atm_model):
     nominal = trim(atm_model, c)
     weak = trim(atm_model, c, params={"k_thrust": 0.9})
     assert nominal.converged and weak.converged
-    np.testing.assert_array_equal(weak.p, [1.0, 0.9, 1.0])
+    np.testing.assert_array_equal(weak.p, atm_model.default_p(force_scales=(1.0, 0.9, 1.0)))
     assert weak.T0 > nominal.T0
     # an equilibrium of f with k_thrust = 0.9 (residual recomputed from f) ...
     assert np.max(np.abs(conventions_residual(atm_model, weak))) <= RESIDUAL_TOLERANCE
     # ... and not with the full thrust: the same state accelerates by exactly 0.1 X_T / m (Eq. 64)
-    full = np.asarray(atm_model.f(weak.x, weak.u, [1.0, 1.0, 1.0])).ravel()
-    X_T = float(np.asarray(atm_model.outputs(weak.x, weak.u, [1.0, 1.0, 1.0])[5]).ravel()[0])
+    full = np.asarray(atm_model.f(weak.x, weak.u, atm_model.default_p())).ravel()
+    X_T = float(np.asarray(atm_model.outputs(weak.x, weak.u, atm_model.default_p())[5]).ravel()[0])
     assert X_T > 1e3
     m = atm_model.vehicle.mass.mass
     assert full[1] - weak.xdot[1] == pytest.approx(0.1 * X_T / m, rel=1e-9)

@@ -15,8 +15,6 @@ from typing import Any
 
 import casadi as ca
 
-from hsv_casadi.parameters import MassProperties
-
 
 def speed_from_state(u: Any, alpha: Any) -> Any:
     """Airspeed V = u / cos(alpha) [ft/s] (no wind)."""
@@ -24,7 +22,7 @@ def speed_from_state(u: Any, alpha: Any) -> Any:
 
 
 def rigid_body_rates(u: Any, alpha: Any, theta: Any, q: Any, X: Any, Z: Any, M: Any,
-                     mp: MassProperties) -> tuple[Any, Any, Any, Any, Any]:
+                     mass: Any, Iyy: Any, g: float) -> tuple[Any, Any, Any, Any, Any]:
     """(h_dot, u_dot, alpha_dot, theta_dot, q_dot) from Eqs. (63)-(66).
 
     h_dot = V sin(theta - alpha)                        (63)
@@ -32,13 +30,14 @@ def rigid_body_rates(u: Any, alpha: Any, theta: Any, q: Any, X: Any, Z: Any, M: 
     m (w_dot - u q) = Z + m g cos(theta)                (65)
     Iyy q_dot = M                                       (66)
     alpha = atan(w/u)  =>  alpha_dot = (u w_dot - w u_dot) / (u^2 + w^2).
-    X, Z [lb/ft], M [ft*lb/ft], m [slug/ft], Iyy [slug*ft^2/ft].
+    X, Z [lb/ft], M [ft*lb/ft], m [slug/ft], Iyy [slug*ft^2/ft], g [ft/s^2]; m and Iyy are
+    entries of the model's p (graph symbols), g a constant.
     """
-    m, g = mp.mass, mp.g
+    m = mass
     w = u * ca.tan(alpha)
     V = speed_from_state(u, alpha)
     h_dot = V * ca.sin(theta - alpha)
     u_dot = X / m - g * ca.sin(theta) - w * q
     w_dot = Z / m + g * ca.cos(theta) + u * q
     alpha_dot = (u * w_dot - w * u_dot) / (u**2 + w**2)
-    return h_dot, u_dot, alpha_dot, q, M / mp.Iyy
+    return h_dot, u_dot, alpha_dot, q, M / Iyy

@@ -45,17 +45,19 @@ def plume_functions(P: Any) -> tuple[Any, Any]:
     return ca.if_else(near, F_series, F_direct), ca.if_else(near, J_series, J_direct)
 
 
-def exhaust_loads(Pe: Any, P_inf: Any, eta: Any, geo: Geometry, el: ElasticMode) -> tuple[Any, Any, Any, Any]:
+def exhaust_loads(Pe: Any, P_inf: Any, eta: Any, geo: Geometry, el: ElasticMode, *,
+                  x_cg: Any = None) -> tuple[Any, Any, Any, Any]:
     """Exhaust X_E, Z_E, M_E, Q_E (Eqs. 54-57) [lb/ft, lb/ft, ft*lb/ft, ft*lb/ft].
 
     X_E = P_inf l2 F sin tau2',  Z_E = -P_inf l2 F cos tau2',
     M_E = P_inf [l2 r2 F - l2^2 J],  r2 = (h - zbar) sin tau2' - (L1 - xbar) cos tau2',
     Q_E = dtau2 P_inf l2^2 J,  with tau2' = tau2 + dtau2 eta (the elastic rotation enters r2).
+    ``x_cg``: xbar [ft], default the geometry's (it may be a graph symbol, the model's p).
     """
     F, J = plume_functions(Pe / P_inf)
     l2 = geo.l2
     tau2 = geo.tau2 + el.dtau2 * eta
-    r2 = (geo.height - geo.z_cg) * ca.sin(tau2) - (geo.L1 - geo.x_cg) * ca.cos(tau2)
+    r2 = (geo.height - geo.z_cg) * ca.sin(tau2) - (geo.L1 - (geo.x_cg if x_cg is None else x_cg)) * ca.cos(tau2)
     X_E = P_inf * l2 * F * ca.sin(tau2)
     Z_E = -P_inf * l2 * F * ca.cos(tau2)
     M_E = P_inf * (l2 * r2 * F - l2**2 * J)

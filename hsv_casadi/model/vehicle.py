@@ -3,10 +3,11 @@
 ``build_model(vehicle)`` (atmosphere freestream; ``freestream="fixed"`` for the paper's)
 returns a :class:`VehicleModel` holding
 
-* ``forces(z, u, fs) -> aero, thrust, exhaust, total, stations, thrust_lbf_per_ft, checks``:
+* ``forces(z, u, fs, x_cg) -> aero, thrust, exhaust, total, stations, thrust_lbf_per_ft, checks``:
   the loads (X, Z, M, Q) split into aerodynamic, engine-thrust and exhaust-gas parts at
-  z = [M_inf, alpha, q, eta, eta_dot], u = [delta, A_D, T0], fs = [P_inf, T_inf, a_inf];
-* ``forces_jacobian(z, u, fs)``: the algorithmic Jacobians of each part w.r.t. z and u,
+  z = [M_inf, alpha, q, eta, eta_dot], u = [delta, A_D, T0], fs = [P_inf, T_inf, a_inf]
+  about the mass centre x_cg [ft aft of the nose] (the case's is ``vehicle.geometry.x_cg``);
+* ``forces_jacobian(z, u, fs, x_cg)``: the algorithmic Jacobians of each part w.r.t. z and u,
   the paper's stability and control derivatives (Eqs. 14-16, 50-52, 58-62);
 * ``f(x, u, p) -> xdot``: the nonlinear equations (63)-(66) and (72),
   x = [h, u, alpha, theta, q, eta, eta_dot];
@@ -24,8 +25,12 @@ bounds (``bounds``) and variable scales (``variable_scales``) as data.
 Freestream modes (:class:`~hsv_casadi.flight.FreestreamMode`, docs/conventions.md §2):
 ``FIXED`` takes P_inf, T_inf, a_inf in p (the paper's way; altitude does not enter f),
 ``ATMOSPHERE`` takes them from the US 1976 standard atmosphere at the altitude state h
-inside the graph. In both, p ends with the force scales :data:`FORCE_SCALES` (k_aero,
-k_thrust, k_exhaust: uncertainty factors on the loads), default 1.
+inside the graph. In both, p goes on with the vehicle parameters :data:`VEHICLE_P` (mass,
+Iyy, x_cg, omega, zeta, m_bar: what a sweep or a Monte Carlo varies, the case's values by
+default) and ends with the force scales :data:`FORCE_SCALES` (k_aero, k_thrust, k_exhaust:
+uncertainty factors on the loads), default 1. The graph holds no value of these: two vehicles
+that differ only in them have the same graph, and so share one compiled library
+(docs/conventions.md §2).
 """
 
 from __future__ import annotations
@@ -55,8 +60,8 @@ from hsv_casadi.model.limits import (
 )
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
-from hsv_casadi.names import FORCE_SCALES
-from hsv_casadi.parameters import EvaluationPoint, Vehicle
+from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
+from hsv_casadi.parameters import EvaluationPoint, Vehicle, vehicle_value
 from hsv_casadi.threads import LOCK, serialized
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
@@ -70,8 +75,9 @@ LOADS = ("X", "Z", "M", "Q")
 LOAD_UNITS = ("lb/ft", "lb/ft", "ft*lb/ft", "ft*lb/ft")
 PARTS = ("aero", "thrust", "exhaust")
 FREESTREAM = ("P_inf", "T_inf", "a_inf")
-#: The force scales: uncertainty factors on the aerodynamic, engine-thrust and exhaust-gas loads
-#: (default 1), the last three entries of every model's p.
+#: The vehicle parameters in every model's p, after the freestream (fixed mode) and before the
+#: force scales: inputs of the graph, not constants compiled into it.
+VEHICLE_P = tuple(VEHICLE_PARAMETERS)
 STATIONS = ("M1", "P1", "T1", "M2", "P2", "T2", "M3", "P3", "T3", "Me", "Pe", "Te")
 CHECKS = (
     "theta_L",  # inlet flow deflection [rad], > 0 for Newtonian compression
@@ -91,8 +97,9 @@ INVERSION_TOLERANCE = 1e-12
 _D = TypeVar("_D")
 
 
-def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Symbolic loads, stations and checks at z, u, fs.
+def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, x_cg: ca.SX, vehicle: Vehicle
+           ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Symbolic loads, stations and checks at z, u, fs about the mass centre x_cg.
 
     The physics of docs/model/01-geometry-aero.md to docs/model/03-external-nozzle.md.
     """
@@ -102,11 +109,11 @@ def _loads(z: ca.SX, u: ca.SX, fs: ca.SX, vehicle: Vehicle) -> tuple[ca.SX, ca.S
     P_inf, T_inf, a_inf = fs[0], fs[1], fs[2]
     V = mach * a_inf
 
-    aero = region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo, el, gas)
-    theta_L, M1, P1, T1 = inlet_conditions(mach, V, alpha, q, eta, P_inf, T_inf, geo, el, gas)
+    aero = region1_loads(mach, V, alpha, q, eta, eta_dot, delta, P_inf, geo, el, gas, x_cg=x_cg)
+    theta_L, M1, P1, T1 = inlet_conditions(mach, V, alpha, q, eta, P_inf, T_inf, geo, el, gas, x_cg=x_cg)
     e = engine_chain(M1, P1, T1, A_D, T0, P_inf, eng, gas)
     thrust = thrust_loads(e.thrust, geo.height - geo.z_cg)
-    exhaust = exhaust_loads(e.Pe, P_inf, eta, geo, el)
+    exhaust = exhaust_loads(e.Pe, P_inf, eta, geo, el, x_cg=x_cg)
 
     g = gas.gamma
     c2 = 1.0 + g * e.M2**2
@@ -156,8 +163,8 @@ class VehicleModel:
     def default_p(self, P_inf: float | None = None, T_inf: float | None = None,
                   a_inf: float | None = None, force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)
                   ) -> np.ndarray:
-        """The parameter vector p: freestream (fixed mode) then the force scales (k_aero, k_thrust,
-        k_exhaust)."""
+        """The parameter vector p: freestream (fixed mode), the case's vehicle parameters
+        (:data:`VEHICLE_P`), then the force scales (k_aero, k_thrust, k_exhaust)."""
         if self.freestream_mode is FreestreamMode.FIXED:
             fs = self.vehicle.nominal.freestream
             head = [fs.pressure if P_inf is None else P_inf,
@@ -168,13 +175,21 @@ class VehicleModel:
                 raise FreestreamModeError("default_p: an atmosphere model takes P_inf, T_inf, a_inf from the "
                                           "altitude state; build_model(vehicle, freestream='fixed') takes them as p")
             head = []
-        return np.array([*head, *force_scales], dtype=float)
+        return np.array([*head, *vehicle_values(self.vehicle), *force_scales], dtype=float)
+
+    def p_index(self, name: str) -> int:
+        """Where ``name`` (a freestream value, a vehicle parameter or a force scale) sits in p."""
+        try:
+            return self.p_names.index(name)
+        except ValueError:
+            raise InputError(f"p: this model has no {name!r}; its p holds {', '.join(self.p_names)}",
+                             argument="p") from None
 
     def evaluate(self, point: EvaluationPoint) -> Loads:
         """Loads, stations and checks at an evaluation point; raises PhysicsError where invalid."""
         z, u, fs = point_args(point)
         aero, thrust, exhaust, total, stations, th, checks = (
-            np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs))
+            np.asarray(v, dtype=float).ravel() for v in self.forces(z, u, fs, self.vehicle.geometry.x_cg))
         checks_d = dict(zip(CHECKS, checks, strict=True))
         check_validity(checks_d, point=point)
         return Loads(point, aero, thrust, exhaust, total, dict(zip(STATIONS, stations, strict=True)), float(th[0]),
@@ -223,6 +238,11 @@ class Loads:
     stations: dict[str, float]
     thrust_force: float  #: engine thrust Th [lb/ft]
     checks: dict[str, float]
+
+
+def vehicle_values(vehicle: Vehicle) -> list[float]:
+    """The vehicle's values of :data:`VEHICLE_P`, in that order (internal units)."""
+    return [vehicle_value(vehicle, name) for name in VEHICLE_P]
 
 
 def point_args(point: EvaluationPoint) -> tuple[list[float], list[float], list[float]]:
@@ -293,37 +313,39 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     z = ca.SX.sym("z", 5)
     u = ca.SX.sym("u", 3)
     fs = ca.SX.sym("fs", 3)
-    aero, thrust, exhaust, stations, th, checks = _loads(z, u, fs, vehicle)
+    xc = ca.SX.sym("x_cg")
+    aero, thrust, exhaust, stations, th, checks = _loads(z, u, fs, xc, vehicle)
     total = aero + thrust + exhaust
     # ca.cse shares common subexpressions (benchmarks/bench_graph.py counts what it saves)
     forces = ca.Function(
-        "forces", [z, u, fs], ca.cse([aero, thrust, exhaust, total, stations, th, checks]),
-        ["z", "u", "fs"], ["aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft", "checks"])
+        "forces", [z, u, fs, xc], ca.cse([aero, thrust, exhaust, total, stations, th, checks]),
+        ["z", "u", "fs", "x_cg"], ["aero", "thrust", "exhaust", "total", "stations", "thrust_lbf_per_ft", "checks"])
     jac_outputs = ca.cse([ca.jacobian(part, var) for part in (aero, thrust, exhaust) for var in (z, u)])
     forces_jacobian = ca.Function(
-        "forces_jacobian", [z, u, fs], jac_outputs, ["z", "u", "fs"],
+        "forces_jacobian", [z, u, fs, xc], jac_outputs, ["z", "u", "fs", "x_cg"],
         ["aero_z", "aero_u", "thrust_z", "thrust_u", "exhaust_z", "exhaust_u"])
 
     x = ca.SX.sym("x", 7)
     h, u_b, alpha, theta, q, eta, eta_dot = (x[i] for i in range(7))
     atmosphere = mode is FreestreamMode.ATMOSPHERE
-    if not atmosphere:
-        p = ca.SX.sym("p", 6)
-        P_inf, T_inf, a_inf = p[0], p[1], p[2]
-        p_names: tuple[str, ...] = (*FREESTREAM, *FORCE_SCALES)
-    else:
-        p = ca.SX.sym("p", 3)
+    head: tuple[str, ...] = () if atmosphere else FREESTREAM
+    p_names = (*head, *VEHICLE_P, *FORCE_SCALES)
+    p = ca.SX.sym("p", len(p_names))
+    named = dict(zip(p_names, ca.vertsplit(p), strict=True))
+    if atmosphere:
         T_inf, P_inf, _rho, a_inf = us1976(h)
-        p_names = FORCE_SCALES
+    else:
+        P_inf, T_inf, a_inf = named["P_inf"], named["T_inf"], named["a_inf"]
     k = p[p.numel() - 3:]
     V = speed_from_state(u_b, alpha)
     mach = V / a_inf
     zx = ca.vertcat(mach, alpha, q, eta, eta_dot)
     fsx = ca.vertcat(P_inf, T_inf, a_inf)
-    aero_x, thrust_x, exhaust_x, _total, stations_x, th_x, checks_x = forces(zx, u, fsx)
+    aero_x, thrust_x, exhaust_x, _total, stations_x, th_x, checks_x = forces(zx, u, fsx, named["x_cg"])
     loads = k[0] * aero_x + k[1] * thrust_x + k[2] * exhaust_x
-    rb = rigid_body_rates(u_b, alpha, theta, q, loads[0], loads[1], loads[2], vehicle.mass)
-    eta_ddot = elastic_acceleration(eta, eta_dot, loads[3], vehicle.elastic)
+    rb = rigid_body_rates(u_b, alpha, theta, q, loads[0], loads[1], loads[2], named["mass"], named["Iyy"],
+                          vehicle.mass.g)
+    eta_ddot = elastic_acceleration(eta, eta_dot, loads[3], named["omega"], named["zeta"], named["m_bar"])
     xdot = ca.vertcat(*rb, eta_dot, eta_ddot)
     f = ca.Function("f", [x, u, p], [ca.cse(xdot)], ["x", "u", "p"], ["xdot"])
     q_inf = 0.5 * vehicle.gas.gamma * mach**2 * P_inf

@@ -16,8 +16,7 @@ from typing import Any
 import numpy as np
 
 from hsv_casadi.model.vehicle import VehicleModel, build_model
-from hsv_casadi.montecarlo.spec import MonteCarloSpec, vehicle_with
-from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
+from hsv_casadi.montecarlo.spec import MonteCarloSpec
 from hsv_casadi.simulate.controllers import SCHEDULED, build_controller, schedule_for
 from hsv_casadi.simulate.metrics import failures, run_metrics
 from hsv_casadi.simulate.run import simulate, start_trim
@@ -63,11 +62,7 @@ def fly(spec: MonteCarloSpec, values: np.ndarray) -> dict[str, Any]:
     of (:func:`~hsv_casadi.simulate.metrics.failures`, comma-separated)."""
     ctx = context(spec)
     drawn = dict(zip(spec.names, (float(v) for v in values), strict=True))
-    scales = {n: v for n, v in drawn.items() if n in FORCE_SCALES}
-    constants = {n: v for n, v in drawn.items() if n in VEHICLE_PARAMETERS}
-    plant = build_model(vehicle_with(spec.vehicle, constants)) if constants else None
-    ds = simulate(ctx.model, ctx.controller, spec.maneuver, params=scales, trim_point=ctx.trim_point,
-                  plant_model=plant)
+    ds = simulate(ctx.model, ctx.controller, spec.maneuver, params=drawn, trim_point=ctx.trim_point)
     metrics = run_metrics(ds, spec.maneuver.settle_time)
     failed = failures(metrics)
     metrics["status"] = "fail" if failed else "pass"

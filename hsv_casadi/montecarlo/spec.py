@@ -17,7 +17,6 @@ a Latin hypercube over the whole set of runs (scipy's ``qmc.LatinHypercube``, se
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -30,7 +29,7 @@ import numpy as np
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.names import DISTRIBUTIONS, FORCE_SCALES, SIMULATION_KINDS, VEHICLE_PARAMETERS
-from hsv_casadi.parameters import Vehicle, case_hash
+from hsv_casadi.parameters import Vehicle, case_hash, vehicle_value
 from hsv_casadi.units import parse_quantity
 
 #: Every name a Monte Carlo can draw.
@@ -81,20 +80,7 @@ class Uncertain:
 
 def nominal_value(vehicle: Vehicle, name: str) -> float:
     """The case's value of a drawable parameter (1 for a force scale)."""
-    if name in FORCE_SCALES:
-        return 1.0
-    table, attr = VEHICLE_PARAMETERS[name][0].split(".")
-    return float(getattr(getattr(vehicle, table), attr))
-
-
-def vehicle_with(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
-    """The vehicle with the drawn vehicle constants set (the force scales are p, not the vehicle)."""
-    for name, value in values.items():
-        if name in VEHICLE_PARAMETERS:
-            table, attr = VEHICLE_PARAMETERS[name][0].split(".")
-            vehicle = dataclasses.replace(vehicle, **{table: dataclasses.replace(getattr(vehicle, table),
-                                                                                 **{attr: float(value)})})
-    return vehicle
+    return 1.0 if name in FORCE_SCALES else vehicle_value(vehicle, name)
 
 
 _RELATIVE = re.compile(r"^\s*(?:\+-|±)\s*([0-9.eE+-]+)\s*%\s*$")
@@ -228,4 +214,4 @@ class MonteCarloSpec:
 
 
 __all__ = ["DEFAULT_CHUNK", "DISTRIBUTIONS", "UNCERTAIN_NAMES", "MonteCarloSpec", "Uncertain", "nominal_value",
-           "parse_uncertain", "vehicle_with"]
+           "parse_uncertain"]

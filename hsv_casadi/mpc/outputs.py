@@ -45,10 +45,10 @@ def output_functions(model: VehicleModel, station_ft: float = 0.0) -> dict[str, 
     u = ca.SX.sym("u", f.size1_in(1))
     p = ca.SX.sym("p", f.size1_in(2))
     out = model.outputs(x=x, u=u, p=p)
-    mass = model.vehicle.mass
+    m, Iyy = p[model.p_index("mass")], p[model.p_index("Iyy")]  # the plant's, entries of p
     total = out["total"]
-    q_dot = total[2] / mass.Iyy
-    n = (-total[1] / mass.mass + q_dot * float(station_ft)) / mass.g
+    q_dot = total[2] / Iyy
+    n = (-total[1] / m + q_dot * float(station_ft)) / model.vehicle.mass.g
     exprs = {
         "alpha": x[2], "q": x[4], "load_factor": n, "thrust": out["thrust_lbf_per_ft"],
         "dynamic_pressure": out["q_inf"], "mach": out["mach"], "margins": model.constraints(x, u, p),

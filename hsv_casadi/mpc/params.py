@@ -1,8 +1,9 @@
 """The model's parameter vector p from parameters given by name (``params={"k_aero": 0.9}``).
 
-The names are the model's own, ``model.p_names``: the force scales (k_aero, k_thrust,
-k_exhaust) and, for a fixed-freestream model, P_inf, T_inf and a_inf before them
-(docs/conventions.md). A name not in the model is bad input, named in the error.
+The names are the model's own, ``model.p_names``: the vehicle parameters (mass, Iyy, x_cg,
+omega, zeta, m_bar), the force scales (k_aero, k_thrust, k_exhaust) and, for a fixed-freestream
+model, P_inf, T_inf and a_inf first (docs/conventions.md). A name not in the model is bad input,
+named in the error; so is a vehicle parameter outside the range a case file allows.
 """
 
 from __future__ import annotations
@@ -14,16 +15,20 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
-from hsv_casadi.errors import InputError
+from hsv_casadi.errors import InputError, ParameterError
 from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.names import VEHICLE_PARAMETERS
+from hsv_casadi.parameters import vehicle_with
 
 
 def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = None,
                      base: npt.ArrayLike | None = None) -> np.ndarray:
     """``p`` of ``model`` with the entries named in ``params`` set, the others from ``base``.
 
-    ``base`` defaults to ``model.default_p()``: 1 for the force scales and the case's nominal
-    freestream (fixed mode). Each value given must be a positive finite number.
+    ``base`` defaults to ``model.default_p()``: the case's vehicle parameters, 1 for the force
+    scales and the case's nominal freestream (fixed mode). A vehicle parameter must lie where a
+    case file may put it (:mod:`hsv_casadi.parameters`); every other value must be a positive
+    finite number.
     """
     p = np.array(model.default_p() if base is None else base, dtype=float).ravel()
     if p.size != len(model.p_names):
@@ -34,7 +39,12 @@ def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = N
             raise InputError(f"params[{name!r}]: unknown parameter; this model's are {', '.join(model.p_names)}",
                              argument="params")
         v = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
-        if not (math.isfinite(v) and v > 0.0):
+        if name in VEHICLE_PARAMETERS and math.isfinite(v):
+            try:
+                vehicle_with(model.vehicle, {name: v})
+            except ParameterError as e:
+                raise InputError(f"params[{name!r}] = {value!r}: {e.reason}", argument="params") from None
+        elif not (math.isfinite(v) and v > 0.0):
             raise InputError(f"params[{name!r}] = {value!r}: must be a positive finite number", argument="params")
         p[model.p_names.index(name)] = v
     return p

@@ -68,9 +68,10 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     ``params``: the plant's parameters by name (``model.p_names``, e.g. ``{"k_aero": 0.9}``), the
     others the start trim's; ``progress``: :data:`Progress`; ``trim_point``: the start trim, if
     already computed (else it is trimmed here); ``plant_model``: the plant's own model where its
-    vehicle differs from the controller's (mass, inertia, structure: a Monte Carlo's draw), built
-    with the same freestream mode; it starts from the same state and its graph runs on CasADi's
-    virtual machine (a graph per drawn vehicle is not worth compiling).
+    vehicle differs from the controller's in what p does not hold (its geometry, its engine: the
+    vehicle parameters mass, Iyy, x_cg, omega, zeta and m_bar are entries of p, given in
+    ``params``), built with the same freestream mode; it starts from the same state and its graph
+    runs on CasADi's virtual machine (a graph per vehicle is not worth compiling).
     """
     if not isinstance(maneuver, Maneuver):
         raise InputError(f"maneuver = {maneuver!r}: a Maneuver (hsv.load_maneuver)", argument="maneuver")
@@ -80,7 +81,10 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     if own is not None:
         plant_functions(own, dt, maneuver.substeps, generated=False)
     tp = start_trim(model, maneuver) if trim_point is None else trim_point
-    p = parameter_vector(model, params, base=tp.p)
+    # the plant's p: its own vehicle's parameters (those of its own model, if given), the start
+    # trim's force scales, then what ``params`` names
+    base = np.asarray(tp.p, dtype=float) if own is None else np.concatenate([own.default_p()[:-3], tp.p[-3:]])
+    p = parameter_vector(own or model, params, base=base)
     check_sample_time(linearize(model, tp), dt, maneuver.substeps)
     plant = plant_functions(own or model, dt, maneuver.substeps, generated=own is None)
     if controller is not None:

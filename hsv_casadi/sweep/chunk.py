@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.names import FORCE_SCALES
 from hsv_casadi.sweep import diagnosis
 from hsv_casadi.sweep.active import ActiveSet, KKTIterates, active_rounds
@@ -53,10 +54,11 @@ def solve_chunk(spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]
     vehicle = spec.vehicle_at({k: cols[k][0] for k in VEHICLE_PARAMETERS if k in cols})
     tools = context().for_vehicle(vehicle)
     k = np.column_stack([cols[name] if name in cols else np.ones(len(index)) for name in P_PARAMETERS])
+    P = model_p(tools.model, k)
     if spec.mode == "fixed":
-        out = _fixed(tools, cols, k)
+        out = _fixed(tools, cols, P)
     else:
-        points = ChunkPoints(spec, tools, cols, k, _inputs(spec, cols, k), spec.grid_coordinates(index))
+        points = ChunkPoints(spec, tools, cols, k, P, _inputs(spec, cols, P), spec.grid_coordinates(index))
         solved = batched_solve(points)
         active = active_rounds(points, solved.unknowns, solved.accepted, solved.last, solved.seeds) \
             if spec.fixed is None else ActiveSet(solved.unknowns, solved.accepted, np.full(points.n, -1))
@@ -65,19 +67,27 @@ def solve_chunk(spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]
     return out
 
 
-def _inputs(spec: SweepSpec, cols: dict[str, np.ndarray], k: np.ndarray) -> np.ndarray:
+def model_p(model: VehicleModel, k: np.ndarray) -> np.ndarray:
+    """The model's p at each point (N, n_p): its vehicle's parameters (a swept one is the
+    vehicle's, :meth:`SweepSpec.vehicle_at`) and the force scales k (N, 3) at the end."""
+    P = np.tile(model.default_p(), (len(k), 1))
+    P[:, P.shape[1] - k.shape[1]:] = k
+    return P
+
+
+def _inputs(spec: SweepSpec, cols: dict[str, np.ndarray], P: np.ndarray) -> np.ndarray:
     """The batched Functions' per-point inputs c = (Mach, h, gamma, the fixed value, p...)
     (:data:`hsv_casadi.sweep.layout.INPUT`)."""
-    fixed = cols[spec.fixed] if spec.fixed is not None else np.zeros(len(k))
-    return np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"], fixed, k])
+    fixed = cols[spec.fixed] if spec.fixed is not None else np.zeros(len(P))
+    return np.column_stack([cols["mach"], cols["altitude"], cols["flight_path"], fixed, P])
 
 
-def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], k: np.ndarray) -> dict[str, np.ndarray]:
+def _fixed(tools: VehicleTools, cols: dict[str, np.ndarray], P: np.ndarray) -> dict[str, np.ndarray]:
     """--mode fixed: A, B and the split derivatives at the given alpha, delta, A_D, T0, eta."""
     model = tools.model
     X, V = states_at(cols, cols["alpha"], cols["eta"])
     U = np.column_stack([cols["delta"], cols["A_D"], cols["T0"]])
-    rep = point_report(model, tools.evaluator, X, U, k, V, cols["flight_path"])
+    rep = point_report(model, tools.evaluator, X, U, P, V, cols["flight_path"])
     out = dict(rep.variables)
     names = model.constraint_names
     violated = rep.g < 0
@@ -244,7 +254,7 @@ def assemble(points: ChunkPoints, solved: ActiveSet, found: Diagnosis) -> dict[s
     if ok.size:
         X, V_target = states_at(points.columns_at(ok), W5[ok, UNKNOWN["alpha"]], W5[ok, UNKNOWN["eta"]])
         U = W5[ok][:, UNKNOWN_CONTROLS]
-        rep = point_report(model, points.tools.evaluator, X, U, points.k[ok], V_target, points.cols["flight_path"][ok])
+        rep = point_report(model, points.tools.evaluator, X, U, points.p[ok], V_target, points.cols["flight_path"][ok])
         verified = judge(model, rep.residual, rep.g, rep.bounds, (fixed,) if fixed else ())
         for key, v in rep.variables.items():
             out[key][ok] = v

@@ -84,7 +84,7 @@ def context() -> WorkerContext:
 class ChunkPoints:
     """The points of a chunk as every phase of its trims reads them: the specification, the
     worker's tools, the grid's columns at the points (``mach``, ``altitude``, ``flight_path``,
-    any swept value), the force scales k (N, 3), the batched Functions' per-point inputs c
+    any swept value), the force scales k (N, 3), the model's p (N, n_p), the batched Functions' per-point inputs c
     (:data:`hsv_casadi.sweep.layout.INPUT`) and the normalised grid coordinates (N, d) that
     neighbours are found in."""
 
@@ -92,6 +92,7 @@ class ChunkPoints:
     tools: VehicleTools
     cols: dict[str, np.ndarray]
     k: np.ndarray
+    p: np.ndarray
     c: np.ndarray
     coords: np.ndarray
 

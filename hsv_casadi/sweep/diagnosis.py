@@ -152,7 +152,7 @@ def point_problems(points: ChunkPoints, idx: np.ndarray) -> tuple[list[FlightCon
         cond, tspec = point_spec(points, int(i))
         conds.append(cond)
         specs.append(tspec)
-        P.append(points.tools.trimmer.parameters(cond, tspec, tuple(points.c[i, INPUT_P])))
+        P.append(points.tools.trimmer.parameters(cond, tspec, p=points.c[i, INPUT_P]))
     return conds, specs, np.array(P)
 
 

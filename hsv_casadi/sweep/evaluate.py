@@ -63,7 +63,7 @@ def point_function(model: VehicleModel) -> ca.Function:
     out = dict(zip(model.outputs.name_out(), model.outputs(x, u, p), strict=True))
     mach, fs = out["mach"], out["fs"]
     z = ca.vertcat(mach, x[2], x[4], x[5], x[6])
-    jac = model.forces_jacobian(z, u, fs)
+    jac = model.forces_jacobian(z, u, fs, p[model.p_index("x_cg")])
     k = p[p.numel() - 3:]
     parts = []
     rows = row_order()
@@ -104,20 +104,21 @@ class PointEvaluator:
 
 
 def scaled_residual(model: VehicleModel, xdot: np.ndarray, V: np.ndarray, V_target: np.ndarray,
-                    gamma: np.ndarray) -> np.ndarray:
+                    gamma: np.ndarray, P: np.ndarray) -> np.ndarray:
     """The scaled residual of every condition of the steady trim (docs/conventions.md §4), (N, 7):
-    speed, h_dot, u_dot, alpha_dot, q_dot, eta_dot, eta_ddot, in the order of the trim NLP."""
+    speed, h_dot, u_dot, alpha_dot, q_dot, eta_dot, eta_ddot, in the order of the trim NLP
+    (m, Iyy, omega1 of each point's p, P (N, n_p))."""
     v = model.vehicle
-    mp, el = v.mass, v.elastic
-    g = mp.g
+    g = v.mass.g
+    mass, Iyy, omega = (P[:, model.p_index(n)] for n in ("mass", "Iyy", "omega"))
     return np.column_stack([
         (V - V_target) / V_target,
         (xdot[:, 0] - V_target * np.sin(gamma)) / V_target,
         xdot[:, 1] / g,
         V_target * xdot[:, 2] / g,
-        xdot[:, 4] * mp.Iyy / (mp.mass * g * v.geometry.length),
-        xdot[:, 5] / el.omega,
-        xdot[:, 6] / el.omega**2,
+        xdot[:, 4] * Iyy / (mass * g * v.geometry.length),
+        xdot[:, 5] / omega,
+        xdot[:, 6] / omega**2,
     ])
 
 

@@ -121,7 +121,7 @@ def feasibility_functions(model: VehicleModel, fixed: str | None,
     J = ca.SX(0.0) if fixed is not None else objective(model, objective_name, u)
     xdot = model.f(x, u, p)
     # the targeted force rows of the NLP's least squares, with eta_dot's (d(eta)/dt / omega1)
-    r = ca.vertcat(scaled_conditions(model, x, u, p, V), xdot[5] / v.elastic.omega)
+    r = ca.vertcat(scaled_conditions(model, x, u, p, V), xdot[5] / p[model.p_index("omega")])
     g_valid = model.constraints(x, u, p)[rows] / g_scales
     g = ca.vertcat(g_valid, (zs - ca.DM(lo)) / ca.DM(bscale), (ca.DM(hi) - zs) / ca.DM(bscale))
     m = g.numel()

@@ -11,7 +11,6 @@ checkpoints. The grid's points are enumerated in C order over :meth:`SweepSpec.d
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -25,7 +24,7 @@ from hsv_casadi.atmosphere import check_altitude
 from hsv_casadi.errors import Arg, InputError
 from hsv_casadi.model.limits import variable_bounds
 from hsv_casadi.names import FORCE_SCALES, SWEEP_OBJECTIVES, VEHICLE_PARAMETERS
-from hsv_casadi.parameters import Vehicle, case_hash
+from hsv_casadi.parameters import Vehicle, case_hash, vehicle_with
 from hsv_casadi.units import parse_quantity
 
 #: Parameters that enter the model's p (no rebuild of the graph).
@@ -281,13 +280,7 @@ class SweepSpec:
 
     def vehicle_at(self, values: Mapping[str, float]) -> Vehicle:
         """The case's vehicle with the swept vehicle parameters set (internal units)."""
-        v = self.vehicle
-        for name, value in values.items():
-            if name not in VEHICLE_PARAMETERS:
-                continue
-            table, attr = VEHICLE_PARAMETERS[name][0].split(".")
-            v = dataclasses.replace(v, **{table: dataclasses.replace(getattr(v, table), **{attr: float(value)})})
-        return v
+        return vehicle_with(self.vehicle, dict(values))
 
     # -- identity -----------------------------------------------------------------------
     def description(self) -> dict[str, Any]:

@@ -54,12 +54,12 @@ class PointReport:
     bounds: dict[str, np.ndarray]
 
 
-def point_report(model: VehicleModel, evaluator: PointEvaluator, X: np.ndarray, U: np.ndarray, k: np.ndarray,
+def point_report(model: VehicleModel, evaluator: PointEvaluator, X: np.ndarray, U: np.ndarray, P: np.ndarray,
                  V_target: np.ndarray, gamma: np.ndarray) -> PointReport:
-    """Everything the Dataset holds at the points (X, U) with force scales k, from the model's
-    own Functions; the residual is that of level or climbing flight at V_target and gamma."""
-    ev = evaluator(X, U, k)
-    residual = scaled_residual(model, ev["xdot"], ev["V"], V_target, gamma)
+    """Everything the Dataset holds at the points (X, U) with parameters P (N, n_p), from the
+    model's own Functions; the residual is that of level or climbing flight at V_target and gamma."""
+    ev = evaluator(X, U, P)
+    residual = scaled_residual(model, ev["xdot"], ev["V"], V_target, gamma, P)
     bounds = bound_margins(model.bounds, np.hstack([X, U]))
     eig = eigenvalues(ev["A"])
     variables: dict[str, np.ndarray] = {name: X[:, STATE[name]] for name in STATE_VARIABLES}

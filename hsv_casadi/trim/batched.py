@@ -104,12 +104,14 @@ def state_of(model: VehicleModel, mach: Any, h: Any, gamma: Any, alpha: Any, eta
 
 
 def scaled_conditions(model: VehicleModel, x: Any, u: Any, p: Any, V: Any) -> Any:
-    """(u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2): the force rows of the trim NLP."""
+    """(u_dot/g, V alpha_dot/g, q_dot Iyy/(m g L), eta_ddot/omega1^2): the force rows of the trim NLP
+    (m, Iyy and omega1 those of p, entries of the graph)."""
     v = model.vehicle
-    mp = v.mass
+    g = v.mass.g
+    mass, Iyy, omega = (p[model.p_index(n)] for n in ("mass", "Iyy", "omega"))
     xdot = model.f(x, u, p)
-    return ca.vertcat(xdot[1] / mp.g, V * xdot[2] / mp.g, xdot[4] * mp.Iyy / (mp.mass * mp.g * v.geometry.length),
-                      xdot[6] / v.elastic.omega**2)
+    return ca.vertcat(xdot[1] / g, V * xdot[2] / g, xdot[4] * Iyy / (mass * g * v.geometry.length),
+                      xdot[6] / omega**2)
 
 
 def _clipped(step: Any, limit: float = 1.0) -> Any:

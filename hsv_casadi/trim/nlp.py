@@ -130,7 +130,6 @@ class TrimFunctions:
 
     def __init__(self, model: VehicleModel, scales: np.ndarray) -> None:
         v = model.vehicle
-        mp, el = v.mass, v.elastic
         self.layout = ParameterLayout(model.f.size1_in(2))
         self.scales = scales
         rows, scales_g = trim_rows(model)
@@ -146,7 +145,8 @@ class TrimFunctions:
         names = model.outputs.name_out()
         o = dict(zip(names, out, strict=True))
         g_all = model.constraints(x, u, p)
-        g_acc, L = mp.g, v.geometry.length
+        g_acc, L = v.mass.g, v.geometry.length
+        mass, Iyy, omega = (p[model.p_index(n)] for n in ("mass", "Iyy", "omega"))
         target = dict(zip(CONDITIONS, ca.vertsplit(tgt), strict=True))
         rates = {
             "speed": (o["V"] - target["speed"]) / V_c,
@@ -154,9 +154,9 @@ class TrimFunctions:
             "u_dot": (xdot[1] - target["u_dot"]) / g_acc,
             "alpha_dot": V_c * (xdot[2] - target["alpha_dot"]) / g_acc,
             "theta_dot": V_c * (xdot[3] - target["theta_dot"]) / g_acc,
-            "q_dot": (xdot[4] - target["q_dot"]) * mp.Iyy / (mp.mass * g_acc * L),
-            "eta_dot": (xdot[5] - target["eta_dot"]) / el.omega,
-            "eta_ddot": (xdot[6] - target["eta_ddot"]) / el.omega**2,
+            "q_dot": (xdot[4] - target["q_dot"]) * Iyy / (mass * g_acc * L),
+            "eta_dot": (xdot[5] - target["eta_dot"]) / omega,
+            "eta_ddot": (xdot[6] - target["eta_ddot"]) / omega**2,
         }
         cond = ca.vertcat(*(rates[c] for c in CONDITIONS))
         ineq = g_all[rows] / g_scales

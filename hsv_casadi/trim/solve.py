@@ -108,12 +108,17 @@ class Trimmer:
 
     # -- parameters and bounds --------------------------------------------------------------
     def parameters(self, condition: FlightCondition, spec: TrimSpec,
-                   force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
-        """The NLP parameter vector P at a condition (:class:`~hsv_casadi.trim.layout.ParameterLayout`)."""
+                   force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0), *,
+                   p: np.ndarray | None = None) -> np.ndarray:
+        """The NLP parameter vector P at a condition (:class:`~hsv_casadi.trim.layout.ParameterLayout`):
+        the model's p from ``force_scales`` and the case's vehicle parameters, or ``p`` itself
+        (an atmosphere model's whole p, as a sweep's point carries it)."""
         check_freestream_mode(self.model, condition)
         targets = [spec.targets.get(c, 0.0) for c in CONDITIONS]
         weights = _OBJECTIVE_WEIGHTS[spec.objective] if spec.degrees_of_freedom > 0 else (0.0, 0.0)
-        if self.model.freestream_mode is FreestreamMode.FIXED:
+        if p is not None:
+            p_model = np.asarray(p, dtype=float)
+        elif self.model.freestream_mode is FreestreamMode.FIXED:
             p_model = self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound,
                                            force_scales)
         else:
