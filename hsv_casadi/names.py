@@ -13,7 +13,8 @@ from typing import Literal
 #: The force scales at the end of the model's p (k_aero, k_thrust, k_exhaust): factors on the
 #: aerodynamic, engine-thrust and exhaust-gas parts of every load.
 FORCE_SCALES = ("k_aero", "k_thrust", "k_exhaust")
-#: Vehicle parameters a sweep may vary: name -> (dataclass field path, dimension, default unit).
+#: Vehicle parameters a sweep or a Monte Carlo may vary, entries of every model's p in this order:
+#: name -> (dataclass field path, dimension, default unit).
 VEHICLE_PARAMETERS: dict[str, tuple[str, str | None, str]] = {
     "mass": ("mass.mass", None, "slug/ft"),
     "Iyy": ("mass.Iyy", None, "slug*ft^2/ft"),

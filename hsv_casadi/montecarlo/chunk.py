@@ -3,9 +3,9 @@
 A process builds what every run shares once per specification (:func:`context`): the nominal
 model, the start trim, the schedule of a scheduled controller (trimmed in this process, one
 worker) and the controller. Each run then draws its plant (:meth:`MonteCarloSpec.draws`): the
-force scales go into the plant's p, the vehicle constants into a plant model of their own
-(:func:`hsv_casadi.simulate.simulate`'s ``plant_model``, on CasADi's virtual machine), and the
-run's figures are those of :func:`hsv_casadi.simulate.metrics.run_metrics`.
+force scales and the vehicle parameters alike go into the plant's p, so every run flies on the
+one compiled plant, and the run's figures are those of
+:func:`hsv_casadi.simulate.metrics.run_metrics`.
 """
 
 from __future__ import annotations

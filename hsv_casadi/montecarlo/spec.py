@@ -1,7 +1,7 @@
 """What a Monte Carlo flies: the maneuver, the controller, the uncertain parameters and the draws.
 
-An :class:`Uncertain` parameter is a force scale of the plant's p (``k_aero``, ``k_thrust``,
-``k_exhaust``; :data:`hsv_casadi.names.FORCE_SCALES`) or a vehicle constant of the plant
+An :class:`Uncertain` parameter is an entry of the plant's p: a force scale (``k_aero``,
+``k_thrust``, ``k_exhaust``; :data:`hsv_casadi.names.FORCE_SCALES`) or a vehicle parameter
 (``mass``, ``Iyy``, ``x_cg``, ``omega``, ``zeta``, ``m_bar``;
 :data:`hsv_casadi.names.VEHICLE_PARAMETERS`), over a range ``[low, high]`` in internal units.
 The controller always has the nominal model; only the plant is drawn.
