@@ -172,6 +172,45 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, 
     assert not any(p.name.endswith(".sweep") for p in tmp_path.iterdir())  # the checkpoints are removed
 
 
+def test_kept_histories_are_each_runs_own_history(reference, short):
+    """With keep_histories every run's time history is in the result over (run, time): that run's
+    own simulate() history, bit for bit, whatever the workers and chunks; the figures are those
+    of a run without; a run not computed is NaN throughout."""
+    ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=2, chunk=3, keep_histories=True)
+    assert differences(reference, ds) == [] and "time" not in reference.dims
+    assert ds.sizes["time"] == short.samples + 1 and ds.attrs["key"] != reference.attrs["key"]
+    np.testing.assert_array_equal(ds.time.values, short.times())
+    spec = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3)
+    model = build_model(spec.vehicle)
+    tp = start_trim(model, short)
+    ctrl = build_controller("mpc", model, tp, dt=short.dt)
+    k = 1
+    own = simulate(model, ctrl, short, params=dict(zip(spec.names, spec.draws()[k], strict=True)), trim_point=tp)
+    kept = [n for n in ds.data_vars if n.startswith("history_")]
+    assert {"history_h", "history_T0", "history_V", "history_h_ref", "history_margin_combustor_unchoked",
+            "history_step_time"} <= set(kept)
+    for name in kept:
+        series = name.removeprefix("history_")
+        assert ds[name].dims == ("run", "time") and ds[name].attrs["units"] == own[series].attrs["units"], name
+        if series != "step_time":  # a wall time, not a result
+            np.testing.assert_array_equal(ds[name].values[k], own[series].values, err_msg=name)
+    from hsv_casadi.montecarlo.chunk import run_chunk
+    from hsv_casadi.montecarlo.result import build, merge
+
+    histories = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3, chunk=1, keep_histories=True)
+    partial = build(histories, merge(histories, {2: run_chunk(histories, 2, 3)}), complete=False)
+    assert np.isnan(partial.history_h.values[[0, 1, 3]]).all() and np.isfinite(partial.history_h.values[2]).all()
+
+
+def test_histories_are_not_written_to_a_csv(cli, tmp_path, short):
+    with pytest.raises(InputError, match="a CSV holds one row per run"):
+        montecarlo(short, "mpc", UNCERTAIN, runs=2, keep_histories=True, output=tmp_path / "mc.csv")
+    run = cli("montecarlo", "--maneuver", "climb_and_accelerate", "--controller", "mpc", "--uncertain",
+              "k_aero=0.9:1.1", "--keep-histories", "--output", str(tmp_path / "mc.csv"))
+    assert run.code == 2 and len(run.err.strip().splitlines()) == 1 and "--output" in run.err, run.err
+    assert not list(tmp_path.iterdir())
+
+
 def test_dask_equals_local(reference, short):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -257,13 +296,15 @@ def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
     assert rows[0].startswith("run,") and len(rows) == 2 + 3  # header, units, one row per run
     table = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
                 "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"), "--search", "worst",
-                "--search-budget", "2")
+                "--search-budget", "2", "--keep-histories")
     assert table.code == 0 and "success rate" in table.out and "worst runs:" in table.out
     assert "worst plant found" in table.out and "k_thrust = " in table.out
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "again.nc") as ds:
         assert json.loads(ds.attrs["worst_case"])["plant"]["k_thrust"] > 0
+        assert ds.history_h.dims == ("run", "time") and ds.history_h.shape == (3, 51)
+        assert np.isfinite(ds.history_margin_combustor_unchoked.values).all()
 
 
 def test_the_worst_case_search_starts_from_the_worst_draw_and_finds_no_better(reference, short, paper_vehicle):

@@ -470,6 +470,9 @@ def add_montecarlo_command(sub: Any) -> None:
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (extra hsv-casadi[distributed])")
     s.add_argument("--chunk", type=int, default=1, help="runs per chunk (the checkpoint unit; default 1)")
+    s.add_argument("--keep-histories", action="store_true",
+                   help="also keep every run's time history in the file, over (run, time): states, inputs, "
+                   "references, outputs, margins (about 1 MB per run of a 60-s maneuver)")
     s.add_argument("--search", choices=("worst",), default=None,
                    help="worst: then search the uncertain box for the worst plant (Nelder-Mead from the worst "
                    "draws on the smallest margin) and say whether the controller survives it")

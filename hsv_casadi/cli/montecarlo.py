@@ -13,6 +13,7 @@ from hsv_casadi.cli.options import load_vehicle
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.montecarlo import make_spec, run_spec, summary, worst_case
+from hsv_casadi.montecarlo.run import check_history_output
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, runner
 from hsv_casadi.sweep.store import CheckpointStore
@@ -38,10 +39,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.montecarlo_output).suffix.lower())
     dataset.check_output(args.montecarlo_output)
+    check_history_output(args.keep_histories, args.montecarlo_output, "--output")
     maneuver = load_maneuver(args.maneuver)
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
     spec = make_spec(maneuver, args.controller, args.uncertain, runs=args.runs, seed=args.seed,
-                     distribution=args.distribution, case=vehicle, chunk=args.chunk)
+                     distribution=args.distribution, case=vehicle, chunk=args.chunk,
+                     keep_histories=args.keep_histories)
     user_stderr = getattr(args, "user_stderr", sys.stderr)
     resumed = len(CheckpointStore.beside(args.montecarlo_output, spec).done())
     progress = runner.LogProgress(spec.runs, stream=user_stderr, command="montecarlo", unit="runs")

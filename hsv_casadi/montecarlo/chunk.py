@@ -27,6 +27,10 @@ FIGURES = ("violation_time_s", "violation_value", "altitude_error_ft", "speed_er
            "late_altitude_error_ft", "late_speed_error_ft_per_s", "smallest_margin_value", "step_time_median_s",
            "step_time_p95_s", "step_time_max_s", "wall_time_s")
 TEXT = ("status", "failed", "violation_margin", "smallest_margin")
+#: What a chunk of a Monte Carlo that keeps its histories returns besides: ``history`` (runs,
+#: variables, samples), every numeric time series of the run's Dataset
+#: (:mod:`hsv_casadi.simulate.history`), with their names and units.
+HISTORY = ("history", "history_names", "history_units")
 
 
 @dataclass
@@ -59,7 +63,8 @@ def context(spec: MonteCarloSpec) -> Context:
 def fly(spec: MonteCarloSpec, values: np.ndarray) -> dict[str, Any]:
     """One run: the plant of the drawn ``values`` (in :attr:`MonteCarloSpec.names` order) flies
     the maneuver; its figures, with ``status`` "pass" or "fail" and ``failed``, what it failed
-    of (:func:`~hsv_casadi.simulate.metrics.failures`, comma-separated)."""
+    of (:func:`~hsv_casadi.simulate.metrics.failures`, comma-separated); with the specification's
+    ``keep_histories``, also ``history`` (variables, samples), ``history_names`` and ``history_units``."""
     ctx = context(spec)
     drawn = dict(zip(spec.names, (float(v) for v in values), strict=True))
     ds = simulate(ctx.model, ctx.controller, spec.maneuver, params=drawn, trim_point=ctx.trim_point)
@@ -67,6 +72,11 @@ def fly(spec: MonteCarloSpec, values: np.ndarray) -> dict[str, Any]:
     failed = failures(metrics)
     metrics["status"] = "fail" if failed else "pass"
     metrics["failed"] = ",".join(failed)
+    if spec.keep_histories:
+        names = [n for n, v in ds.data_vars.items() if v.dims == ("time",) and v.dtype.kind == "f"]
+        metrics["history"] = np.stack([ds[n].values for n in names])
+        metrics["history_names"] = np.array(names, dtype=str)
+        metrics["history_units"] = np.array([str(ds[n].attrs.get("units", "")) for n in names], dtype=str)
     return metrics
 
 
@@ -79,7 +89,10 @@ def run_chunk(spec: MonteCarloSpec, start: int, stop: int) -> dict[str, np.ndarr
         out[name] = np.array([float(r[name]) for r in rows])
     for name in TEXT:
         out[name] = np.array([str(r[name]) for r in rows], dtype=object)
+    if spec.keep_histories:
+        out["history"] = np.stack([r["history"] for r in rows])
+        out["history_names"], out["history_units"] = rows[0]["history_names"], rows[0]["history_units"]
     return out
 
 
-__all__ = ["FIGURES", "TEXT", "Context", "context", "fly", "run_chunk"]
+__all__ = ["FIGURES", "HISTORY", "TEXT", "Context", "context", "fly", "run_chunk"]

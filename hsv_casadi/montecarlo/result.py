@@ -4,8 +4,12 @@ Variables (dimension ``run``): each drawn parameter (internal units), ``status``
 "fail", or "not-computed" in a partial file), ``failed`` (what a failing run failed of: "valid"
 and the criteria of :data:`hsv_casadi.simulate.metrics.CRITERIA`), the worst tracking errors throughout and after
 settling, the first violation (time, margin, value; NaN and "" for a valid run), the smallest
-dimensionless validity margin and which, and the controller's step-time statistics. The
-attributes hold the specification (``spec``, JSON), the criteria, ``complete`` and the version.
+dimensionless validity margin and which, and the controller's step-time statistics. With
+``keep_histories``, every numeric time series of each run's history
+(:mod:`hsv_casadi.simulate.history`: states, inputs, references, outputs, every margin, the
+step time) as ``history_<name>`` over (``run``, ``time`` [s]), NaN after a run stopped and for
+runs not computed. The attributes hold the specification (``spec``, JSON), the criteria,
+``complete`` and the version.
 
 :func:`summary`: the success rate with its Wilson 95 % interval, the worst runs with their
 parameters, and how each parameter goes with failing and with the smallest margin (Spearman rank
@@ -43,6 +47,12 @@ def merge(spec: MonteCarloSpec, results: dict[int, dict[str, np.ndarray]]) -> di
         idx = np.asarray(r["index"], dtype=int)
         for name in (*FIGURES, *TEXT):
             out[name][idx] = r[name]
+    if spec.keep_histories and results:
+        first = next(iter(results.values()))
+        out["history"] = np.full((n, *np.shape(first["history"])[1:]), np.nan)
+        out["history_names"], out["history_units"] = first["history_names"], first["history_units"]
+        for r in results.values():
+            out["history"][np.asarray(r["index"], dtype=int)] = r["history"]
     return out
 
 
@@ -57,7 +67,13 @@ def build(spec: MonteCarloSpec, data: dict[str, np.ndarray], *, complete: bool =
         variables[name] = ("run", np.asarray(data[name], dtype=float), {"units": UNITS[name]})
     for name in TEXT:
         variables[name] = ("run", np.asarray(data[name]).astype(str))
-    ds = xr.Dataset(variables, coords={"run": np.arange(spec.runs)})
+    coords: dict[str, Any] = {"run": np.arange(spec.runs)}
+    if "history" in data:
+        coords["time"] = ("time", spec.maneuver.times(), {"units": "s"})
+        for j, (name, unit) in enumerate(zip(data["history_names"], data["history_units"], strict=True)):
+            variables[f"history_{name}"] = (("run", "time"), data["history"][:, j, :],
+                                            {"units": str(unit), "long_name": f"{name} over time, each run"})
+    ds = xr.Dataset(variables, coords=coords)
     ds.attrs.update({
         "title": f"Monte Carlo of {spec.maneuver.name} with {spec.controller}", "spec": json.dumps(spec.description()),
         "key": spec.key(), "maneuver": spec.maneuver.name, "controller": spec.controller, "case": spec.vehicle.name,

@@ -31,7 +31,7 @@ UncertainLike = Uncertain | str | tuple[str, float, float]
 
 def make_spec(maneuver: Maneuver | str, controller: str, uncertain: Iterable[UncertainLike] | Mapping[str, tuple],
               *, runs: int, seed: int = 1, distribution: str = "uniform", case: str | Vehicle | None = None,
-              chunk: int = DEFAULT_CHUNK) -> MonteCarloSpec:
+              chunk: int = DEFAULT_CHUNK, keep_histories: bool = False) -> MonteCarloSpec:
     """The specification from a maneuver (object, shipped name or file), a controller kind and the
     uncertain parameters: :class:`Uncertain`\\ s, ``"NAME=LOW:HIGH"`` / ``"NAME=+-P%"`` strings,
     (name, low, high) tuples or a mapping name -> (low, high)."""
@@ -49,20 +49,22 @@ def make_spec(maneuver: Maneuver | str, controller: str, uncertain: Iterable[Unc
         else:
             raise InputError(f"uncertain: {item!r} is not NAME=LOW:HIGH, (name, low, high) or an Uncertain",
                              argument="uncertain")
-    return MonteCarloSpec(m, controller, vehicle, tuple(parsed), runs, seed, distribution, chunk)
+    return MonteCarloSpec(m, controller, vehicle, tuple(parsed), runs, seed, distribution, chunk, keep_histories)
 
 
 def montecarlo(maneuver: Maneuver | str, controller: str,
                uncertain: Iterable[UncertainLike] | Mapping[str, tuple], *, runs: int = 100, seed: int = 1,
                distribution: str = "uniform", case: str | Vehicle | None = None, chunk: int = DEFAULT_CHUNK,
-               workers: int | None = None, scheduler: str | None = None, output: str | Path | None = None,
+               keep_histories: bool = False, workers: int | None = None, scheduler: str | None = None,
+               output: str | Path | None = None,
                progress: Callable[[int], None] | None = None,
                notice: Callable[[str], None] | None = None) -> xr.Dataset:
     """Fly ``runs`` drawn plants through ``maneuver`` with ``controller`` (its nominal model);
     returns the Dataset of :mod:`hsv_casadi.montecarlo.result`, written to ``output`` (.nc,
-    .npz, .csv, .mat) when given, its checkpoints then removed."""
+    .npz, .csv, .mat) when given, its checkpoints then removed. ``keep_histories``: every run's
+    time history too, over (run, time) (about 1 MB per run of a 60-s maneuver)."""
     spec = make_spec(maneuver, controller, uncertain, runs=runs, seed=seed, distribution=distribution, case=case,
-                     chunk=chunk)
+                     chunk=chunk, keep_histories=keep_histories)
     return run_spec(spec, workers=workers, scheduler=scheduler, output=output, progress=progress, notice=notice)
 
 
@@ -72,6 +74,7 @@ def run_spec(spec: MonteCarloSpec, *, workers: int | None = None, scheduler: str
     """:func:`montecarlo` of a specification already made (:func:`make_spec`)."""
     if output is not None:
         dataset.check_output(str(output))
+        check_history_output(spec.keep_histories, output)
     if scheduler is not None:
         check_scheduler(scheduler)
     if output is None:
@@ -96,6 +99,14 @@ def run_spec(spec: MonteCarloSpec, *, workers: int | None = None, scheduler: str
     return ds
 
 
+def check_history_output(keep_histories: bool, output: str | Path, name: str = "output") -> None:
+    """Histories over (run, time) go to .nc, .npz or .mat: a CSV holds one row per run (``name``:
+    what the error calls the output, the command line's flag)."""
+    if keep_histories and Path(output).suffix.lower() == ".csv":
+        raise InputError(f"{name} {output}: a CSV holds one row per run, not the histories over (run, time); "
+                         "keep them in .nc, .npz or .mat", argument="output")
+
+
 def _write_partial(spec: MonteCarloSpec, store: CheckpointStore, output: str | Path) -> NoReturn:
     """After Ctrl-C: the finished runs as a partial file (``complete = no``), and how to resume."""
     resume = f"rerun the same command to resume (finished runs are kept in {store.directory})"
@@ -110,4 +121,4 @@ def _write_partial(spec: MonteCarloSpec, store: CheckpointStore, output: str | P
                       f"not-computed); {resume}") from None
 
 
-__all__ = ["make_spec", "montecarlo", "run_spec"]
+__all__ = ["check_history_output", "make_spec", "montecarlo", "run_spec"]

@@ -131,7 +131,7 @@ def parse_uncertain(text: str, vehicle: Vehicle) -> Uncertain:
 class MonteCarloSpec:
     """A Monte Carlo: ``runs`` plants drawn from ``uncertain`` (``distribution``, ``seed``), each
     flying ``maneuver`` with a ``controller`` of the nominal ``vehicle``; ``chunk`` runs per
-    checkpoint."""
+    checkpoint; ``keep_histories``: every run's time history in the result too."""
 
     maneuver: Maneuver
     controller: str
@@ -141,6 +141,7 @@ class MonteCarloSpec:
     seed: int = 1
     distribution: str = "uniform"
     chunk: int = DEFAULT_CHUNK
+    keep_histories: bool = False
     _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -156,6 +157,8 @@ class MonteCarloSpec:
                              argument="distribution")
         if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
             raise InputError(f"chunk = {self.chunk!r}: a whole number >= 1", argument="chunk")
+        if not isinstance(self.keep_histories, bool):
+            raise InputError(f"keep_histories = {self.keep_histories!r}: True or False", argument="keep_histories")
         if not self.uncertain:
             raise InputError("no uncertain parameter: give at least one (e.g. k_aero=0.9:1.1)", argument="uncertain")
         names = [u.name for u in self.uncertain]
@@ -204,6 +207,7 @@ class MonteCarloSpec:
             "maneuver": self.maneuver.name, "maneuver_definition": repr(self.maneuver), "controller": self.controller,
             "case": self.vehicle.name, "runs": self.runs, "seed": self.seed, "distribution": self.distribution,
             "uncertain": [[u.name, u.low, u.high] for u in self.uncertain], "chunk": self.chunk,
+            "keep_histories": self.keep_histories,
         }
 
     def key(self) -> str:
