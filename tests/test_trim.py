@@ -450,7 +450,8 @@ def test_python_control_export_keeps_names(level, atm_model):
 
 
 @pytest.mark.parametrize(("params", "words"), [
-    ({"k_lift": 0.9}, ["params['k_lift']", "not a force scale", "k_aero, k_thrust, k_exhaust"]),
+    ({"k_lift": 0.9}, ["params['k_lift']", "unknown parameter", "mass, Iyy, x_cg, omega, zeta, m_bar, k_aero"]),
+    ({"x_cg": 200.0}, ["params['x_cg'] = 200.0", "outside the allowed range (0, 150) ft"]),
     ({"k_aero": 0.0}, ["params['k_aero'] = 0.0", "positive finite"]),
     ({"k_thrust": float("nan")}, ["params['k_thrust']", "positive finite"]),
     ({"k_exhaust": "x"}, ["params['k_exhaust']", "positive finite"]),
@@ -464,6 +465,25 @@ def test_force_scales_are_passed_by_name(atm_model, params, words):
     assert info.value.argument == "params" and info.value.key == next(iter(params))
     for word in words:
         assert word in str(info.value)
+
+
+def test_vehicle_parameters_by_name_trim_the_vehicle_rebuilt_with_them(atm_model, paper_vehicle, paper_model):
+    """params={"x_cg": 88, "mass": 450} trims the case's graph at that p: the trim of the vehicle
+    rebuilt with them, to round-off; its p says so, and linearising it uses them."""
+    from hsv_casadi.parameters import vehicle_with
+
+    c = FlightCondition.from_mach_altitude(8.0, 85000.0)
+    given = {"x_cg": 88.0, "mass": 450.0}
+    tp = trim(atm_model, c, params=given)
+    other = build_model(vehicle_with(paper_vehicle, given))
+    rebuilt = trim(other, c)
+    assert tp.converged and rebuilt.converged
+    np.testing.assert_allclose(tp.w, rebuilt.w, rtol=1e-9, atol=1e-12)
+    assert [tp.p[atm_model.p_index(n)] for n in given] == list(given.values())
+    assert not np.allclose(tp.w, trim(atm_model, c).w, rtol=1e-6, atol=0)
+    np.testing.assert_allclose(linearize(atm_model, tp).A, linearize(other, rebuilt).A, rtol=1e-7, atol=1e-9)
+    with pytest.raises(InputError, match=r"params\['P_inf'\]: the trim's freestream is its flight condition's"):
+        trim(paper_model, FlightCondition.from_freestream(paper_vehicle.nominal.freestream), params={"P_inf": 500.0})
 
 
 def test_force_scales_change_the_trim(atm_model):

@@ -4,7 +4,7 @@
   ``discretize_linear(lin, dt)`` (exact zero-order hold), ``check_sample_time(lin, dt)``;
 * :mod:`~hsv_casadi.mpc.forms`: the model for acados, do-mpc, rockit/Opti;
 * :mod:`~hsv_casadi.mpc.outputs`: named output Functions y(x, u, p) for path constraints;
-* :mod:`~hsv_casadi.mpc.params`: ``parameter_vector(model, params)``, p from parameters by name;
+* ``parameter_vector(model, params)`` (:mod:`hsv_casadi.model.params`), p from parameters by name;
 * :mod:`~hsv_casadi.mpc.scaling`: scaled variables about a trim;
 * :mod:`~hsv_casadi.mpc.settings`: ``MPCSettings`` (horizon, dt, weights, terminal cost, constraints);
 * :mod:`~hsv_casadi.mpc.condense`: the multiple-shooting QP condensed in the inputs;
@@ -19,6 +19,7 @@
 User documentation: docs/mpc.md.
 """
 
+from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.mpc.controllers import TrackingController, controller
 from hsv_casadi.mpc.discretize import (
     DiscreteLinearModel,
@@ -30,7 +31,6 @@ from hsv_casadi.mpc.discretize import (
 from hsv_casadi.mpc.forms import AcadosFields, acados_model, dompc_model, dompc_rhs, rhs_function, symbols
 from hsv_casadi.mpc.ocp import Controller, IpoptMPC, LinearMPC, MPCStep, NonlinearMPC, ocp
 from hsv_casadi.mpc.outputs import OUTPUT_UNITS, output_function, output_functions
-from hsv_casadi.mpc.params import parameter_vector
 from hsv_casadi.mpc.scaling import Scaling, scaling
 from hsv_casadi.mpc.settings import MPCSettings, TrackingSettings
 from hsv_casadi.mpc.simulate import Trajectory, closed_loop, open_loop

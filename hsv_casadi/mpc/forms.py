@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 
+from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROL_UNITS, CONTROLS, STATE_UNITS, STATES, VehicleModel
-from hsv_casadi.mpc.params import parameter_vector
 
 if TYPE_CHECKING:
     import do_mpc

@@ -3,7 +3,7 @@
 The plant is ``model.f`` integrated by RK4 at a finer step than the controller's
 (``substeps`` RK4 steps per sample, :func:`~hsv_casadi.mpc.discretize.step_function`), with
 its own parameters, given by name (``params={"k_aero": 0.9}`` while the controller assumes 1;
-:func:`~hsv_casadi.mpc.params.parameter_vector`). The controller sees the full state at each
+:func:`~hsv_casadi.model.params.parameter_vector`). The controller sees the full state at each
 sample and holds its input over the sample (zero-order hold). Every validity margin of
 ``model.constraints`` is evaluated at every sample (state and the input applied from it), in
 one mapped call.
@@ -19,9 +19,9 @@ import numpy as np
 import numpy.typing as npt
 
 from hsv_casadi.frozen import frozen_array
+from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.discretize import step_function
-from hsv_casadi.mpc.params import parameter_vector
 from hsv_casadi.trim.result import TrimPoint
 
 

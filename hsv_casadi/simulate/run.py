@@ -34,9 +34,9 @@ import numpy as np
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import linearize
 from hsv_casadi.maneuver import Maneuver
+from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.discretize import check_sample_time
-from hsv_casadi.mpc.params import parameter_vector
 from hsv_casadi.simulate.controllers import SimulatedController
 from hsv_casadi.simulate.history import NOT_SIMULATED, Run, history
 from hsv_casadi.simulate.plant import plant_functions

@@ -26,8 +26,9 @@ import numpy as np
 from hsv_casadi.codegen import compiled_many, enabled, is_cached
 from hsv_casadi.errors import FreestreamModeError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition, FreestreamMode
-from hsv_casadi.model.vehicle import VehicleModel, build_model
-from hsv_casadi.names import FORCE_SCALES, SWEEP_OBJECTIVES
+from hsv_casadi.model.params import parameter_vector
+from hsv_casadi.model.vehicle import FREESTREAM, VehicleModel, build_model
+from hsv_casadi.names import SWEEP_OBJECTIVES
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.batched import (
@@ -107,22 +108,30 @@ class Trimmer:
         self._precompiled: set[tuple[str, str]] = set()
 
     # -- parameters and bounds --------------------------------------------------------------
-    def parameters(self, condition: FlightCondition, spec: TrimSpec,
-                   force_scales: tuple[float, float, float] = (1.0, 1.0, 1.0), *,
-                   p: np.ndarray | None = None) -> np.ndarray:
-        """The NLP parameter vector P at a condition (:class:`~hsv_casadi.trim.layout.ParameterLayout`):
-        the model's p from ``force_scales`` and the case's vehicle parameters, or ``p`` itself
-        (an atmosphere model's whole p, as a sweep's point carries it)."""
+    def model_p(self, condition: FlightCondition, params: Mapping[str, float] | None = None) -> np.ndarray:
+        """The model's p of a trim at ``condition``: the condition's freestream (fixed mode), the
+        case's vehicle parameters and force scales 1, with what ``params`` names set (vehicle
+        parameters and force scales, :func:`~hsv_casadi.model.params.parameter_vector`; the
+        freestream is the condition's, not a parameter)."""
+        model = self.model
+        for name in params or {}:
+            if name in FREESTREAM:
+                takes = ", ".join(n for n in model.p_names if n not in FREESTREAM)
+                raise InputError(f"params[{name!r}]: the trim's freestream is its flight condition's, not a "
+                                 f"parameter; the trim takes {takes}", argument="params", key=str(name))
+        if model.freestream_mode is FreestreamMode.FIXED:
+            base = model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound)
+        else:
+            base = model.default_p()
+        return parameter_vector(model, params, base=base)
+
+    def parameters(self, condition: FlightCondition, spec: TrimSpec, p: np.ndarray | None = None) -> np.ndarray:
+        """The NLP parameter vector P at a condition (:class:`~hsv_casadi.trim.layout.ParameterLayout`)
+        with the model's ``p`` (default :meth:`model_p`: the case's vehicle, force scales 1)."""
         check_freestream_mode(self.model, condition)
         targets = [spec.targets.get(c, 0.0) for c in CONDITIONS]
         weights = _OBJECTIVE_WEIGHTS[spec.objective] if spec.degrees_of_freedom > 0 else (0.0, 0.0)
-        if p is not None:
-            p_model = np.asarray(p, dtype=float)
-        elif self.model.freestream_mode is FreestreamMode.FIXED:
-            p_model = self.model.default_p(condition.pressure, condition.temperature, condition.speed_of_sound,
-                                           force_scales)
-        else:
-            p_model = self.model.default_p(force_scales=force_scales)
+        p_model = self.model_p(condition) if p is None else np.asarray(p, dtype=float)
         nominal = self.vehicle.nominal.controls.as_list()
         return self.fns.layout.pack(condition.velocity, targets, nominal, weights, p_model)
 
@@ -259,14 +268,15 @@ class Trimmer:
              params: Mapping[str, float] | None = None) -> TrimPoint:
         """Trim at ``condition``; ``spec`` defaults to level flight with the min-control objective.
 
-        ``params``: force scales by name (``{"k_thrust": 0.9}``; the others 1), the uncertainty
-        factors of the model's p (:data:`~hsv_casadi.model.vehicle.FORCE_SCALES`).
+        ``params``: entries of the model's p by name, the others the case's: force scales
+        (``{"k_thrust": 0.9}``; :data:`~hsv_casadi.names.FORCE_SCALES`, default 1) and vehicle
+        parameters (``{"x_cg": 88.0}``; :data:`~hsv_casadi.names.VEHICLE_PARAMETERS`).
         """
         spec = validate(self.vehicle, condition, spec) if spec is not None else steady_spec(self.vehicle, condition)
-        force_scales = force_scale_values(params)
+        p_model = self.model_p(condition, params)
         self.fns.trims += 1
         t_start = time.perf_counter()
-        P = self.parameters(condition, spec, force_scales)
+        P = self.parameters(condition, spec, p_model)
         lo, hi = self.bounds(spec, condition)
         lbg, ubg = self.g_bounds(spec)
         s = self.scales
@@ -394,32 +404,14 @@ def trimmer_for(model: VehicleModel) -> Trimmer:
     return model.derived("trimmer", lambda: Trimmer(model))
 
 
-def force_scale_values(params: Mapping[str, float] | None) -> tuple[float, float, float]:
-    """(k_aero, k_thrust, k_exhaust) from force scales given by name (each positive and finite;
-    those not given are 1); an unknown name is bad input naming it."""
-    given = dict(params or {})
-    for name, value in given.items():
-        if name not in FORCE_SCALES:
-            raise InputError(f"params[{name!r}]: not a force scale; the trim takes {', '.join(FORCE_SCALES)}",
-                             argument="params", key=str(name))
-        try:
-            ok = math.isfinite(float(value)) and float(value) > 0.0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise InputError(f"params[{name!r}] = {value!r}: a force scale is a positive finite factor",
-                             argument="params", key=str(name))
-    k_aero, k_thrust, k_exhaust = (float(given.get(name, 1.0)) for name in FORCE_SCALES)
-    return k_aero, k_thrust, k_exhaust
-
-
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
          warm_start: TrimPoint | None = None, params: Mapping[str, float] | None = None,
          **spec_options: Any) -> TrimPoint:
     """Trim ``model`` at ``condition``: ``spec`` or the options of :func:`steady_spec`.
 
-    ``params`` scales the load parts by name (uncertainty studies): ``{"k_aero": 0.9}``; the
-    force scales not given are 1.
+    ``params``: the model's parameters by name (:meth:`Trimmer.trim`): force scales
+    (uncertainty studies, ``{"k_aero": 0.9}``) and vehicle parameters (``{"x_cg": 88.0}``); those
+    not given are 1 and the case's.
     """
     if spec is None:
         spec = steady_spec(model.vehicle, condition, **spec_options)

@@ -37,14 +37,16 @@ def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = N
     for name, value in (params or {}).items():
         if name not in model.p_names:
             raise InputError(f"params[{name!r}]: unknown parameter; this model's are {', '.join(model.p_names)}",
-                             argument="params")
+                             argument="params", key=str(name))
         v = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
         if name in VEHICLE_PARAMETERS and math.isfinite(v):
             try:
                 vehicle_with(model.vehicle, {name: v})
             except ParameterError as e:
-                raise InputError(f"params[{name!r}] = {value!r}: {e.reason}", argument="params") from None
+                raise InputError(f"params[{name!r}] = {value!r}: {e.reason}", argument="params",
+                                 key=str(name)) from None
         elif not (math.isfinite(v) and v > 0.0):
-            raise InputError(f"params[{name!r}] = {value!r}: must be a positive finite number", argument="params")
+            raise InputError(f"params[{name!r}] = {value!r}: must be a positive finite number", argument="params",
+                             key=str(name))
         p[model.p_names.index(name)] = v
     return p
