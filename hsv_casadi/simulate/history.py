@@ -14,7 +14,8 @@ attribute (internal units; ``1`` for dimensionless):
   the solver's failure words, ``held`` at the last sample, ``not-simulated`` after a stop).
 
 Global attributes: the case, the controller's name, the maneuver (``maneuver`` its name,
-``maneuver_spec`` as JSON), the plant's parameters by name (``k_aero``, ``k_thrust``,
+``maneuver_spec`` as JSON), the plant's parameters by name (``model.p_names``: its
+vehicle parameters ``mass`` ... ``m_bar`` and force scales ``k_aero``, ``k_thrust``,
 ``k_exhaust``), ``dt``, ``substeps``, ``valid`` ("yes" or "no"), the first violation
 (``violation_time`` [s], ``violation_margin``, ``violation_value``; NaN and "" for a valid
 run), the wall time and the package versions. Files: :func:`write` (``.nc``, ``.csv``,
