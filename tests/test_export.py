@@ -99,6 +99,7 @@ def test_acados_files(setup, tmp_path):
     out = export(model, tp, tmp_path, "acados")
     info = json.loads((tmp_path / "acados.json").read_text())
     assert info["x"] == list(hsv.STATES) and info["con_h"] == list(model.constraint_names)
+    assert info["p"] == list(model.p_names) and info["parameter_values"] == list(tp.p)
     assert "acados.json" in out.files
     f_expl = ca.Function.load(str(tmp_path / "f_expl.casadi"))
     f_impl = ca.Function.load(str(tmp_path / "f_impl.casadi"))

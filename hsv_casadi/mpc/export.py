@@ -147,7 +147,7 @@ def _write_c(tmp: Path, fns: dict[str, ca.Function]) -> list[str]:
     return [f"{C_NAME}.c", f"{C_NAME}.h", "Makefile"]
 
 
-def _write_acados(tmp: Path, model: VehicleModel) -> tuple[list[str], dict[str, ca.Function]]:
+def _write_acados(tmp: Path, model: VehicleModel, point: TrimPoint) -> tuple[list[str], dict[str, ca.Function]]:
     a = acados_model(model)
     fns = {
         "f_expl": ca.Function("f_expl", [a.x, a.u, a.p], [a.f_expl_expr], ["x", "u", "p"], ["f_expl"]),
@@ -158,7 +158,9 @@ def _write_acados(tmp: Path, model: VehicleModel) -> tuple[list[str], dict[str, 
     names = _write_casadi(tmp, fns)
     info = {
         "name": a.name, "x": list(a.state_names), "x_units": list(a.state_units), "u": list(a.input_names),
-        "u_units": list(a.input_units), "p": list(a.p_names), "con_h": list(a.constraint_names),
+        "u_units": list(a.input_units), "p": list(a.p_names),
+        "parameter_values": np.asarray(point.p, dtype=float).tolist(),  # ocp.parameter_values: the trim's p
+        "con_h": list(a.constraint_names),
         "con_h_units": list(model.constraint_units), "lh": [0.0] * len(a.constraint_names),
         "lbu": [model.bounds[n][0] for n in CONTROLS], "ubu": [model.bounds[n][1] for n in CONTROLS],
         "usage": "f = casadi.Function.load('f_expl.casadi'); model.f_expl_expr = f(model.x, model.u, model.p)",
@@ -231,7 +233,7 @@ def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[s
         tmp = Path(tmp_name)
         try:
             if fmt == "acados":
-                files, manifest_fns = _write_acados(tmp, model)
+                files, manifest_fns = _write_acados(tmp, model, point)
             else:
                 files = writers[fmt](tmp)
             manifest = _manifest(model, point, dt, fmt, manifest_fns, substeps)
