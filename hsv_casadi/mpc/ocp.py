@@ -52,7 +52,16 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.condense import Prediction, hessian, node_rows, on_nodes, predict, state_rows
+from hsv_casadi.mpc.condense import (
+    Prediction,
+    gradient,
+    hessian,
+    node_rows,
+    on_nodes,
+    predict,
+    state_rows,
+    weighted,
+)
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
@@ -238,11 +247,12 @@ class LinearMPC(_Controller):
         d = np.zeros(N_AUG)
         d[-1] = -self.dt  # a unit scaled alpha reference enters through the integral only
         # x_k = Phi_k x_0 + Gam_k U + phi_k ref, k = 0..N (ref: the scaled alpha reference)
-        pred = predict(np.broadcast_to(self.A_trim, (N, N_AUG, N_AUG)), np.broadcast_to(self.B_trim, (N, N_AUG, N_U)),
-                       np.broadcast_to(d, (N, N_AUG)))
+        A_k, B_k = np.broadcast_to(self.A_trim, (N, N_AUG, N_AUG)), np.broadcast_to(self.B_trim, (N, N_AUG, N_U))
+        pred = predict(A_k, B_k, np.broadcast_to(d, (N, N_AUG)))
         assert pred.Phi is not None
         Phi = pred.Phi
-        H, W = hessian(pred.Gam, np.diag(self.Q), self.Q_terminal, np.diag(self.R))
+        H = hessian(pred.Gam, A_k, B_k, self.Q, self.Q_terminal, np.diag(self.R))
+        W = weighted(pred.Gam, self.Q, self.Q_terminal)
         ref_unit = np.zeros((N, N_AUG))
         ref_unit[:, ALPHA] = 1.0
         self._g_x = W.T @ Phi[1:].reshape(N * N_AUG, N_AUG)
@@ -363,10 +373,10 @@ class NonlinearMPC(_Controller):
         # condense: dx_k = phi_k + Gam_k dU
         pred = predict(A, B, defect, initial_state=False)
         r_diag = np.diag(self.R)
-        H, W = hessian(pred.Gam, np.diag(self.Q), self.Q_terminal, r_diag)
+        H = hessian(pred.Gam, A, B, self.Q, self.Q_terminal, r_diag)
         e = xbar[1:] + pred.phi[1:]
         e[:, ALPHA] -= ref
-        g = W.T @ e.reshape(-1) + np.tile(r_diag, N) * ubar.reshape(-1)
+        g = gradient(pred.Gam, self.Q, self.Q_terminal, e) + np.tile(r_diag, N) * ubar.reshape(-1)
         # constraints
         rows, lo, hi = [], [], []
         nm = len(self.margin_names)

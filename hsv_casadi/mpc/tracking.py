@@ -53,7 +53,7 @@ from hsv_casadi.codegen import compiled
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.condense import node_rows, on_nodes, predict, state_rows
+from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows, weighted
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
 from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, single_threaded_blas, stage_function
 from hsv_casadi.mpc.qp import DenseQP, QPResult
@@ -69,20 +69,6 @@ H, U_B, ALPHA, THETA = (STATES.index(n) for n in ("h", "u", "alpha", "theta"))
 N_X, N_U = len(STATES), len(CONTROLS)
 #: the prediction's state: the model's seven, then the integrals of the h and V errors
 N_A = N_X + 2
-
-
-def _condensed_cost(Gs: np.ndarray, Q: np.ndarray, Q_N: np.ndarray, r: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The condensed quadratic cost of a prediction a_k = ... + Gs[k-1] U (k = 1..N): the stacked
-    weighted sensitivities Q Gs (Q_N on the last node) as one (N n_a, N n_u) matrix, the Hessian
-    Gs' Q Gs + diag(r, ..., r), and r (the input weights)."""
-    N = len(Gs)
-    QG = np.empty_like(Gs)
-    QG[:-1] = np.matmul(Q, Gs[:-1])
-    QG[-1] = Q_N @ Gs[-1]
-    QGf = QG.reshape(N * Gs.shape[1], -1)
-    Hm = Gs.reshape(N * Gs.shape[1], -1).T @ QGf + np.diag(np.tile(r, N))
-    return QGf, Hm, r
 
 
 class ScheduledPointLike(Protocol):
@@ -375,9 +361,9 @@ class _Tracking(SampledBySettings):
         pred = predict(A, B, d)
         assert pred.Phi is not None
         free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
-        Gs = pred.Gam[1:]
-        QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
-        g = QGf.T @ (free[1:] - a_t).reshape(-1) - np.tile(r * u_t, N)
+        r = np.diag(self.R)
+        Hm = hessian(pred.Gam, A, B, Q, Q_N, r)
+        g = gradient(pred.Gam, Q, Q_N, free[1:] - a_t) - np.tile(r * u_t, N)
         rows, lo, hi = [], [], []
         nm = c0.shape[1]
         if nm:
@@ -474,15 +460,17 @@ class LinearTrackingMPC(_Tracking):
         # a_k = Phi_k a_0 + Gam_k U + Psi_k w with w = (the offset of the integrals' rows) / dt
         E = np.zeros((N_A, 2))
         E[N_X:] = self.dt * np.eye(2)
-        pred = predict(np.broadcast_to(A, (N, N_A, N_A)), np.broadcast_to(B, (N, N_A, N_U)), np.zeros((N, N_A)))
+        A_k, B_k = np.broadcast_to(A, (N, N_A, N_A)), np.broadcast_to(B, (N, N_A, N_U))
+        pred = predict(A_k, B_k, np.zeros((N, N_A)))
         assert pred.Phi is not None
         # and + Psi_v v for the reference's rates: the offset on node k is w + k dt v
         Psi, Psi_v = np.zeros((N + 1, N_A, 2)), np.zeros((N + 1, N_A, 2))
         for k in range(N):
             Psi[k + 1] = A @ Psi[k] + E
             Psi_v[k + 1] = A @ Psi_v[k] + k * self.dt * E
-        Gs = pred.Gam[1:]
-        QGf, Hm, r = _condensed_cost(Gs, Q, Q_N, np.diag(self.R))
+        r = np.diag(self.R)
+        Hm = hessian(pred.Gam, A_k, B_k, Q, Q_N, r)
+        QGf = weighted(pred.Gam, Q, Q_N)
         # g = QG' (Phi a0 + Psi w + Psi_v v - a_t - k dt a_t_dot) - Rbar u_t
         QGk = QGf.reshape(N, N_A, -1)
         self._g_a0 = QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A)
