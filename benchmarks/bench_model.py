@@ -77,7 +77,8 @@ def _as_parts(values) -> np.ndarray:
     return np.stack([np.hstack([J[2 * i], J[2 * i + 1]]) for i in range(3)])
 
 
-def fd_jacobian(forces, z: np.ndarray, u: np.ndarray, fs: np.ndarray, *, central: bool = True) -> np.ndarray:
+def fd_jacobian(forces, z: np.ndarray, u: np.ndarray, fs: np.ndarray, x_cg: float, *,
+                central: bool = True) -> np.ndarray:
     """Finite-difference Jacobian of the aero, thrust and exhaust loads w.r.t. (z, u): (3, 4, 8).
 
     Central: 16 evaluations, step cbrt(eps) max(1, |x_j|). Forward (one-sided, as
@@ -86,19 +87,19 @@ def fd_jacobian(forces, z: np.ndarray, u: np.ndarray, fs: np.ndarray, *, central
     base = np.concatenate([z, u])
     J = np.empty((3, 4, base.size))
     if not central:
-        f0 = forces(z, u, fs)
+        f0 = forces(z, u, fs, x_cg)
         y0 = np.stack([np.asarray(f0[k], dtype=float).ravel() for k in range(3)])
     for j in range(base.size):
         h = (EPS ** (1 / 3) if central else EPS**0.5) * max(1.0, abs(base[j]))
         xp = base.copy()
         xp[j] += h
         h_p = xp[j] - base[j]  # the step actually taken (exact in binary)
-        op = forces(xp[:5], xp[5:], fs)
+        op = forces(xp[:5], xp[5:], fs, x_cg)
         yp = np.stack([np.asarray(op[k], dtype=float).ravel() for k in range(3)])
         if central:
             xm = base.copy()
             xm[j] -= h
-            om = forces(xm[:5], xm[5:], fs)
+            om = forces(xm[:5], xm[5:], fs, x_cg)
             ym = np.stack([np.asarray(om[k], dtype=float).ravel() for k in range(3)])
             J[:, :, j] = (yp - ym) / (h_p + (base[j] - xm[j]))
         else:
@@ -141,11 +142,12 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     model = build_model(vehicle, freestream="fixed")
     model_atm = build_model(vehicle, freestream="atmosphere")
     forces, jac = model.forces, model.forces_jacobian
+    xc = vehicle.geometry.x_cg  # the mass centre, an input of forces
 
-    t_forces = add(measure("forces (1 eval)", lambda: forces(z, u, fs), repeat=n(21), number=100))
-    t_jac = add(measure("forces_jacobian (1 eval)", lambda: jac(z, u, fs), repeat=n(21), number=100))
-    t_ad = add(measure("AD Jacobian -> numpy (3x4x8)", lambda: _as_parts(jac(z, u, fs)), repeat=n(21), number=50))
-    t_fd = add(measure("FD central Jacobian -> numpy (16 forces evals)", lambda: fd_jacobian(forces, z, u, fs),
+    t_forces = add(measure("forces (1 eval)", lambda: forces(z, u, fs, xc), repeat=n(21), number=100))
+    t_jac = add(measure("forces_jacobian (1 eval)", lambda: jac(z, u, fs, xc), repeat=n(21), number=100))
+    t_ad = add(measure("AD Jacobian -> numpy (3x4x8)", lambda: _as_parts(jac(z, u, fs, xc)), repeat=n(21), number=50))
+    t_fd = add(measure("FD central Jacobian -> numpy (16 forces evals)", lambda: fd_jacobian(forces, z, u, fs, xc),
                        repeat=n(21), number=10))
     x_fixed = np.array([0.0, fsm.velocity * math.cos(point.alpha), point.alpha, point.alpha,
                         point.q, point.eta, point.eta_dot])
@@ -163,16 +165,17 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     Z[1] = np.radians(np.linspace(-4.0, 0.0, N_BATCH))
     U = np.tile(u[:, None], (1, N_BATCH))
     FS = np.tile(fs[:, None], (1, N_BATCH))
-    cols = [(np.ascontiguousarray(Z[:, i]), np.ascontiguousarray(U[:, i]), np.ascontiguousarray(FS[:, i]))
+    XC = np.full((1, N_BATCH), xc)
+    cols = [(np.ascontiguousarray(Z[:, i]), np.ascontiguousarray(U[:, i]), np.ascontiguousarray(FS[:, i]), xc)
             for i in range(N_BATCH)]
     t_map_build = add(measure(f"forces.map({N_BATCH}) construction", lambda: forces.map(N_BATCH), repeat=n(7)))
     fmap = forces.map(N_BATCH)
     fmap2 = forces.map(N_BATCH, "thread", 2)
-    t_map = add(measure(f"forces.map({N_BATCH}) (1 call)", lambda: fmap(Z, U, FS), repeat=n(21)))
-    t_map2 = add(measure(f"forces.map({N_BATCH}, 'thread', 2) (1 call)", lambda: fmap2(Z, U, FS), repeat=n(21)))
+    t_map = add(measure(f"forces.map({N_BATCH}) (1 call)", lambda: fmap(Z, U, FS, XC), repeat=n(21)))
+    t_map2 = add(measure(f"forces.map({N_BATCH}, 'thread', 2) (1 call)", lambda: fmap2(Z, U, FS, XC), repeat=n(21)))
     t_loop = add(measure(f"Python loop of {N_BATCH} forces calls", lambda: [forces(*c) for c in cols],
                          repeat=n(7)))
-    batched = [np.asarray(v, dtype=float) for v in fmap(Z, U, FS)]
+    batched = [np.asarray(v, dtype=float) for v in fmap(Z, U, FS, XC)]
     looped = [forces(*c) for c in cols]
     batch_dev = max(float(np.max(np.abs(batched[k][:, i] - np.asarray(looped[i][k], dtype=float).ravel())
                                  / np.maximum(np.abs(batched[k][:, i]), 1e-300)))
@@ -199,9 +202,9 @@ def run(repeat: int | None = None) -> dict[str, Any]:
                         lambda: _run([*cli[:-1], "trim", "--mach"]), repeat=n(7)))
 
     # accuracy: what exactness buys
-    ad = _as_parts(jac(z, u, fs))
-    acc_central = deviation(fd_jacobian(forces, z, u, fs), ad)
-    acc_forward = deviation(fd_jacobian(forces, z, u, fs, central=False), ad)
+    ad = _as_parts(jac(z, u, fs, xc))
+    acc_central = deviation(fd_jacobian(forces, z, u, fs, xc), ad)
+    acc_forward = deviation(fd_jacobian(forces, z, u, fs, xc, central=False), ad)
     sd = stability_derivatives(model, point)
     sd_dev = float(np.max(np.abs(np.stack([sd.aero, sd.thrust, sd.exhaust]) - ad)))
 

@@ -167,6 +167,12 @@ def jacobian_model(model: VehicleModel, x: ArrayLike, u: ArrayLike, p: ArrayLike
 
     Any point will do (no trim needed); ``xdot0`` records f there.
     """
+    sizes = {"x": (np.size(x), len(STATES)), "u": (np.size(u), len(CONTROLS)), "p": (np.size(p), len(model.p_names))}
+    for name, (got, want) in sizes.items():
+        if got != want:
+            what = f" (the model's p: {', '.join(model.p_names)}; model.default_p() gives the case's)" \
+                if name == "p" else ""
+            raise InputError(f"jacobian_model: {name} must have {want} entries{what}; got {got}", argument=name)
     ev = _batch_evaluator(model, 1, block=1)
     w = np.concatenate([np.ravel(x), np.ravel(u), np.ravel(p)])[None, :]
     A, B, xdot = ev.split(ev(w))

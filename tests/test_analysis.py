@@ -268,6 +268,19 @@ def test_retrim_moves_the_operating_point(atm, level):
     assert moved.row(q).first_order_percent == pytest.approx(held.row(q).first_order_percent, rel=1e-12)
 
 
+def test_a_retrim_keeps_the_trims_own_vehicle_parameters(atm, level):
+    """A trim whose p moves the mass centre re-trims with it: a hair away from k = 1 the re-trimmed
+    model is the trim's own (not the case's mass centre's); the paper's model (the case's vehicle)
+    refuses it."""
+    tp = hsv.require_converged(hsv.trim(atm, level.condition, params={"x_cg": 88.0}))
+    fam = family_at_trim(atm, tp, kind="nonlinear", retrim=True)
+    own = fam.linear(np.ones(3)).A
+    np.testing.assert_allclose(fam.linear(np.array([1.0 + 1e-9, 1.0, 1.0])).A, own, rtol=1e-6, atol=1e-8)
+    assert not np.allclose(own, family_at_trim(atm, level).linear(np.ones(3)).A, rtol=1e-4)
+    with pytest.raises(InputError, match="the paper's linear model is the case's vehicle"):
+        family_at_trim(atm, tp, kind="paper")
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.dictionaries(st.sampled_from(["aero", "thrust", "exhaust", "wing"]),
                        st.floats(allow_nan=True, allow_infinity=True), max_size=3))

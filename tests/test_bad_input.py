@@ -628,6 +628,12 @@ def test_linearize_batch_names_a_wrong_p(paper_vehicle):
     model = hsv.build_model(paper_vehicle, freestream="atmosphere")
     with pytest.raises(InputError, match=r"P must be \(N, 9\) or \(9,\) \(the model's p: mass, Iyy, x_cg"):
         hsv.linearize_batch(model, np.zeros((2, 7)), np.zeros((2, 3)), [1.0, 1.0])
+    x, u = np.zeros(7), np.zeros(3)
+    for args, name in (((x, u, [1.0, 1.0, 1.0]), "p"), ((x[:6], u, model.default_p()), "x"),
+                       ((x, u[:2], model.default_p()), "u")):
+        with pytest.raises(InputError, match=rf"jacobian_model: {name} must have") as err:
+            hsv.jacobian_model(model, *args)
+        assert err.value.argument == name
 
 
 def test_export_refuses_a_sample_time_rk4_cannot_follow(tmp_path):

@@ -7,6 +7,8 @@ tested do not depend on the maneuver's length.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -35,10 +37,18 @@ def reference(short):
     return montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1)
 
 
+@pytest.fixture(scope="module")
+def kept(short):
+    """The runs of ``reference`` with their histories."""
+    return montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, keep_histories=True)
+
+
 def differences(a, b) -> list[str]:
-    """The variables in which two Monte Carlo results differ (NaN equal to NaN), bit for bit."""
-    out = [name for name in (*FIGURES, "k_aero", "Iyy")
-           if not np.array_equal(a[name].values, b[name].values, equal_nan=True)]
+    """The variables in which two Monte Carlo results differ (NaN equal to NaN), bit for bit; the
+    kept histories too (all but the step's wall time)."""
+    histories = [n for n in a.data_vars if n.startswith("history_") and n != "history_step_time"]
+    out = [name for name in (*FIGURES, "k_aero", "Iyy", *histories)
+           if name not in b or not np.array_equal(a[name].values, b[name].values, equal_nan=True)]
     return out + [name for name in ("status", "smallest_margin", "failed")
                   if list(a[name].values.astype(str)) != list(b[name].values.astype(str))]
 
@@ -91,6 +101,11 @@ def test_a_specification_refuses_what_it_cannot_run(paper_vehicle, short):
         MonteCarloSpec(short, "mpc", paper_vehicle, ok * 2, 3)
     with pytest.raises(InputError, match="no uncertain"):
         MonteCarloSpec(short, "mpc", paper_vehicle, (), 3)
+    # a vehicle parameter's range stays where a case file may put it, at both ends
+    for item, words in ((Uncertain("mass", 0.5, 600.0), "mass: the range [0.5, 600] leaves the vehicle's limits: 0.5"),
+                        (Uncertain("x_cg", 2.0, 95.0), "at 2 the case's geometry.z_cg = 11.25 ft is outside")):
+        with pytest.raises(InputError, match=re.escape(words)):
+            MonteCarloSpec(short, "mpc", paper_vehicle, (item,), 3)
 
 
 def test_wilson_interval():
@@ -137,8 +152,11 @@ def test_differences_sees_a_difference(reference):
     assert differences(reference, other) == ["k_aero", "status"]
 
 
-def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, tmp_path, monkeypatch):
+@pytest.mark.parametrize("histories", [False, True])
+def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, kept, short, tmp_path, monkeypatch,
+                                                               histories):
     out = tmp_path / "mc.nc"
+    expected = kept if histories else reference
     real = mc_run.run_chunk
     calls = []
 
@@ -150,12 +168,15 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, 
 
     monkeypatch.setattr(mc_run, "run_chunk", second_interrupts)
     with pytest.raises(Interrupted, match=r"1 of 4 runs written to .*mc\.nc.*rerun the same command"):
-        montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out)
+        montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out,
+                   keep_histories=histories)
     import xarray as xr
 
     with xr.open_dataset(out) as partial:
         assert partial.attrs["complete"] == "no"
         assert list(partial.status.values).count("not-computed") == 3
+        if histories:  # the finished run's history is in the partial file, the others NaN
+            assert np.isfinite(partial.history_h.values[0]).all() and np.isnan(partial.history_h.values[1:]).all()
     calls.clear()
 
     def counted(spec, start, stop):
@@ -163,21 +184,22 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, short, 
         return real(spec, start, stop)
 
     monkeypatch.setattr(mc_run, "run_chunk", counted)
-    ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out)
+    ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=1, chunk=1, output=out,
+                    keep_histories=histories)
     assert sorted(calls) == [1, 2, 3]  # the first chunk came from its checkpoint
     assert ds.attrs["complete"] == "yes"
-    assert differences(reference, ds) == []
+    assert differences(expected, ds) == []
     with xr.open_dataset(out) as final:
-        assert differences(reference, final) == []
+        assert differences(expected, final) == []
     assert not any(p.name.endswith(".sweep") for p in tmp_path.iterdir())  # the checkpoints are removed
 
 
-def test_kept_histories_are_each_runs_own_history(reference, short):
+def test_kept_histories_are_each_runs_own_history(reference, kept, short):
     """With keep_histories every run's time history is in the result over (run, time): that run's
     own simulate() history, bit for bit, whatever the workers and chunks; the figures are those
     of a run without; a run not computed is NaN throughout."""
     ds = montecarlo(short, "mpc", UNCERTAIN, runs=4, seed=3, workers=2, chunk=3, keep_histories=True)
-    assert differences(reference, ds) == [] and "time" not in reference.dims
+    assert differences(kept, ds) == [] and differences(reference, ds) == [] and "time" not in reference.dims
     assert ds.sizes["time"] == short.samples + 1 and ds.attrs["key"] != reference.attrs["key"]
     np.testing.assert_array_equal(ds.time.values, short.times())
     spec = make_spec(short, "mpc", UNCERTAIN, runs=4, seed=3)
@@ -203,11 +225,12 @@ def test_kept_histories_are_each_runs_own_history(reference, short):
 
 
 def test_histories_are_not_written_to_a_csv(cli, tmp_path, short):
-    with pytest.raises(InputError, match="a CSV holds one row per run"):
+    with pytest.raises(InputError, match=r"keep_histories keeps the histories over \(run, time\), which a CSV"):
         montecarlo(short, "mpc", UNCERTAIN, runs=2, keep_histories=True, output=tmp_path / "mc.csv")
     run = cli("montecarlo", "--maneuver", "climb_and_accelerate", "--controller", "mpc", "--uncertain",
               "k_aero=0.9:1.1", "--keep-histories", "--output", str(tmp_path / "mc.csv"))
-    assert run.code == 2 and len(run.err.strip().splitlines()) == 1 and "--output" in run.err, run.err
+    assert run.code == 2 and len(run.err.strip().splitlines()) == 1, run.err
+    assert "--output" in run.err and "--keep-histories keeps" in run.err, run.err
     assert not list(tmp_path.iterdir())
 
 

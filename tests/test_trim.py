@@ -452,6 +452,7 @@ def test_python_control_export_keeps_names(level, atm_model):
 @pytest.mark.parametrize(("params", "words"), [
     ({"k_lift": 0.9}, ["params['k_lift']", "unknown parameter", "mass, Iyy, x_cg, omega, zeta, m_bar, k_aero"]),
     ({"x_cg": 200.0}, ["params['x_cg'] = 200.0", "outside the allowed range (0, 150) ft"]),
+    ({"x_cg": 2.0}, ["params['x_cg'] = 2.0", "with it the case's geometry.z_cg = 11.25 ft is outside"]),
     ({"k_aero": 0.0}, ["params['k_aero'] = 0.0", "positive finite"]),
     ({"k_thrust": float("nan")}, ["params['k_thrust']", "positive finite"]),
     ({"k_exhaust": "x"}, ["params['k_exhaust']", "positive finite"]),

@@ -41,8 +41,8 @@ from hsv_casadi.analysis.zeros import Zeros, output_matrices, pencil_zeros, syst
 from hsv_casadi.derivatives import Derivatives, stability_derivatives
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
-from hsv_casadi.model.vehicle import VehicleModel
-from hsv_casadi.names import FORCE_SCALES
+from hsv_casadi.model.vehicle import VehicleModel, vehicle_values
+from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
 from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.trim import TrimPoint, require_converged, trim
@@ -341,9 +341,12 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     at the scaled forces (same condition and specification), else the point is held."""
     require_converged(tp)
     dtau1 = model.vehicle.elastic.dtau1
+    # the trim's own vehicle parameters (its p may set them: hsv.trim(params={"x_cg": ...}))
+    vehicle = {n: float(tp.p[model.p_index(n)]) for n in VEHICLE_PARAMETERS}
 
     def retrimmed(k: np.ndarray) -> TrimPoint:
-        new = trim(model, tp.condition, tp.spec, params=dict(zip(FORCE_SCALES, map(float, k), strict=True)))
+        new = trim(model, tp.condition, tp.spec,
+                   params={**vehicle, **dict(zip(FORCE_SCALES, map(float, k), strict=True))})
         if not new.converged:
             raise PhysicsError(f"no trim at the scaled forces k = ({k[0]:g}, {k[1]:g}, {k[2]:g}): {new.reason}",
                                limit=new.status)
@@ -352,6 +355,10 @@ def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear
     where = f"at the trim M = {tp.mach:.4g}, h = {tp.condition.altitude:,.0f} ft"
     held_or_re = "re-trimmed at the scaled forces" if retrim else "operating point held"
     if kind == "paper":
+        if vehicle != dict(zip(VEHICLE_PARAMETERS, vehicle_values(model.vehicle), strict=True)):
+            raise InputError("model 'paper': the paper's linear model is the case's vehicle; this trim's p sets "
+                             "vehicle parameters of its own (use the nonlinear model, or a case with them)",
+                             argument="kind")
         d = stability_derivatives(model, trim_operating_point(tp))
         fam = paper_family(model.vehicle, d, retrim=(lambda k: stability_derivatives(
             model, trim_operating_point(retrimmed(k)))) if retrim else None)

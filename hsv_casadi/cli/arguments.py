@@ -447,7 +447,7 @@ def add_simulate_command(sub: Any) -> None:
 def add_montecarlo_command(sub: Any) -> None:
     s = sub.add_parser("montecarlo", help="many drawn plants fly a maneuver: success rate, worst margins, to .nc",
                        description="Monte Carlo of a maneuver: --runs plants drawn from the --uncertain parameters "
-                       "(force scales k_aero, k_thrust, k_exhaust; vehicle constants " + ", ".join(VEHICLE_PARAMETERS)
+                       "(force scales k_aero, k_thrust, k_exhaust; vehicle parameters " + ", ".join(VEHICLE_PARAMETERS)
                        + ") fly it with the controller on the nominal model. Writes one row per run (drawn values, "
                        "pass/fail, worst errors, first violation, smallest margin, step times) and prints the "
                        "success rate with its 95 % interval, the worst runs and what the failures go with. "

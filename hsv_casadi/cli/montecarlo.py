@@ -39,7 +39,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.montecarlo_output).suffix.lower())
     dataset.check_output(args.montecarlo_output)
-    check_history_output(args.keep_histories, args.montecarlo_output, "--output")
+    check_history_output(args.keep_histories, args.montecarlo_output, ("--output", "--keep-histories"))
     maneuver = load_maneuver(args.maneuver)
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
     spec = make_spec(maneuver, args.controller, args.uncertain, runs=args.runs, seed=args.seed,

@@ -42,8 +42,10 @@ def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = N
         if name in VEHICLE_PARAMETERS and math.isfinite(v):
             try:
                 vehicle_with(model.vehicle, {name: v})
-            except ParameterError as e:
-                raise InputError(f"params[{name!r}] = {value!r}: {e.reason}", argument="params",
+            except ParameterError as e:  # its own range, or another field's that depends on it
+                why = e.reason if e.argument == VEHICLE_PARAMETERS[name][0] else \
+                    f"with it the case's {e.argument} = {e.reason}"
+                raise InputError(f"params[{name!r}] = {value!r}: {why}", argument="params",
                                  key=str(name)) from None
         elif not (math.isfinite(v) and v > 0.0):
             raise InputError(f"params[{name!r}] = {value!r}: must be a positive finite number", argument="params",

@@ -29,7 +29,8 @@ FIGURES = ("violation_time_s", "violation_value", "altitude_error_ft", "speed_er
 TEXT = ("status", "failed", "violation_margin", "smallest_margin")
 #: What a chunk of a Monte Carlo that keeps its histories returns besides: ``history`` (runs,
 #: variables, samples), every numeric time series of the run's Dataset
-#: (:mod:`hsv_casadi.simulate.history`), with their names and units.
+#: (:mod:`hsv_casadi.simulate.history`), with their names and units (runs, variables; the same
+#: in every row).
 HISTORY = ("history", "history_names", "history_units")
 
 
@@ -89,9 +90,9 @@ def run_chunk(spec: MonteCarloSpec, start: int, stop: int) -> dict[str, np.ndarr
         out[name] = np.array([float(r[name]) for r in rows])
     for name in TEXT:
         out[name] = np.array([str(r[name]) for r in rows], dtype=object)
-    if spec.keep_histories:
-        out["history"] = np.stack([r["history"] for r in rows])
-        out["history_names"], out["history_units"] = rows[0]["history_names"], rows[0]["history_units"]
+    if spec.keep_histories:  # every array a row per run, as a checkpoint holds them
+        for name in HISTORY:
+            out[name] = np.stack([r[name] for r in rows])
     return out
 
 

@@ -50,7 +50,7 @@ def merge(spec: MonteCarloSpec, results: dict[int, dict[str, np.ndarray]]) -> di
     if spec.keep_histories and results:
         first = next(iter(results.values()))
         out["history"] = np.full((n, *np.shape(first["history"])[1:]), np.nan)
-        out["history_names"], out["history_units"] = first["history_names"], first["history_units"]
+        out["history_names"], out["history_units"] = first["history_names"][0], first["history_units"][0]
         for r in results.values():
             out["history"][np.asarray(r["index"], dtype=int)] = r["history"]
     return out

@@ -99,12 +99,13 @@ def run_spec(spec: MonteCarloSpec, *, workers: int | None = None, scheduler: str
     return ds
 
 
-def check_history_output(keep_histories: bool, output: str | Path, name: str = "output") -> None:
-    """Histories over (run, time) go to .nc, .npz or .mat: a CSV holds one row per run (``name``:
-    what the error calls the output, the command line's flag)."""
+def check_history_output(keep_histories: bool, output: str | Path,
+                         names: tuple[str, str] = ("output", "keep_histories")) -> None:
+    """Histories over (run, time) go to .nc, .npz or .mat: a CSV holds one row per run (``names``:
+    what the error calls the output and the histories, the command line's flags)."""
     if keep_histories and Path(output).suffix.lower() == ".csv":
-        raise InputError(f"{name} {output}: a CSV holds one row per run, not the histories over (run, time); "
-                         "keep them in .nc, .npz or .mat", argument="output")
+        raise InputError(f"{names[0]} {output}: {names[1]} keeps the histories over (run, time), which a CSV (one "
+                         "row per run) cannot hold; write .nc, .npz or .mat", argument="output")
 
 
 def _write_partial(spec: MonteCarloSpec, store: CheckpointStore, output: str | Path) -> NoReturn:

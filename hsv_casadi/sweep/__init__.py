@@ -135,7 +135,8 @@ def sweep(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iterable
     of alpha, delta, A_D, T0, eta; several values make it a dimension, e.g.
     ``fix={"T0": [1800.0, 2000.0]}``); otherwise ``objective`` (``"min-control"``, the default,
     or ``"min-fuel"``) chooses the trim. ``params`` sweeps ``k_aero``, ``k_thrust``, ``k_exhaust`` (in p)
-    or vehicle parameters (``Iyy``, ``mass``, ``x_cg``, ...; one model per value). ``point``
+    or vehicle parameters (``Iyy``, ``mass``, ``x_cg``, ...; entries of p too: one model per value
+    with the case's graph, its compiled libraries shared). ``point``
     (fixed mode) sets alpha, delta, A_D, T0, eta (default: the case's nominal point).
     ``workers`` local processes (default: all cores), or ``scheduler`` a Dask address.
     ``output`` (``.nc``, ``.npz``, ``.mat``, ``.csv``) checkpoints as chunks finish, resumes a

@@ -27,7 +27,7 @@ from hsv_casadi.names import FORCE_SCALES, SWEEP_OBJECTIVES, VEHICLE_PARAMETERS
 from hsv_casadi.parameters import Vehicle, case_hash, vehicle_with
 from hsv_casadi.units import parse_quantity
 
-#: Parameters that enter the model's p (no rebuild of the graph).
+#: The force scales a sweep may vary (the end of the model's p; the vehicle parameters are in p too).
 P_PARAMETERS = FORCE_SCALES
 #: Vehicle parameters a sweep may vary: name -> (dataclass field path, dimension, default unit).
 #: Fixed-mode operating-point axes: name -> (dimension, default unit).
