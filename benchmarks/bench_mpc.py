@@ -16,6 +16,11 @@ Two parts, one run (benchmarks/README.md):
   perturbation and on the 1 deg command step (k_aero = 1); IPOPT and do-mpc over the first
   second only (they are slow).
 
+* **condensing** (horizon 50, the tracking controllers' 9 states and 3 inputs, a time-varying
+  model): the Hessian ``mpc.condense.hessian`` (the cost-to-go recursion) against the whole
+  product ``Gam' (Qbar Gam) + Rbar`` in NumPy, as the controllers formed it before (the baseline,
+  in the same run), their ratio and largest difference;
+
 * **tracking step** (horizon 50, dt 0.02 s): every controller of ``mpc.controller(kind, ...)``
   (``"lqr"``, ``"mpc"``, ``"lpv-mpc"``, ``"nmpc"``) on the first 2 s of a climb and acceleration
   (+2,000 ft, +200 ft/s shaped over 60 s) on the nonlinear plant, k_aero = 0.9, in the same run
@@ -116,6 +121,33 @@ def _tracking_times(s: Any, medians: dict[str, float]) -> tuple[list[list[Any]],
     return rows, out
 
 
+def _condensing(repeat: int) -> tuple[list[list[Any]], dict[str, float]]:
+    """The Hessian by the recursion against the whole product (the baseline), N = 50, n = 9, m = 3."""
+    from hsv_casadi.mpc.condense import hessian, predict
+
+    N, n, m = HORIZON, 9, 3
+    rng = np.random.default_rng(1)
+    A = np.eye(n) + 0.05 * rng.standard_normal((N, n, n))
+    B = rng.standard_normal((N, n, m))
+    M = rng.standard_normal((n, n))
+    Q, Q_N, r = M @ M.T + np.eye(n), 3.0 * np.eye(n), np.ones(m)
+    Gam = predict(A, B, np.zeros((N, n))).Gam
+    Gs = Gam[1:]
+
+    def whole() -> np.ndarray:  # the controllers' former way: Qbar Gam node by node, then one product
+        QG = np.matmul(Q, Gs)
+        QG[-1] = Q_N @ Gs[-1]
+        return Gs.reshape(N * n, N * m).T @ QG.reshape(N * n, N * m) + np.diag(np.tile(r, N))
+
+    t_whole = measure("whole product", whole, repeat=repeat, number=20)
+    t_rec = measure("cost-to-go recursion", lambda: hessian(Gam, A, B, Q, Q_N, r), repeat=repeat, number=20)
+    ref = whole()
+    dev = float(np.max(np.abs(hessian(Gam, A, B, Q, Q_N, r) - ref)) / np.max(np.abs(ref)))
+    rows = [[t.name, fmt_time(t.median), f"{t.median / t_whole.median:.2f}"] for t in (t_whole, t_rec)]
+    return rows, {"whole_ms": t_whole.median * 1e3, "recursion_ms": t_rec.median * 1e3,
+                  "ratio": t_rec.median / t_whole.median, "max_relative_difference": dev}
+
+
 def run(repeat: int | None = None) -> dict[str, Any]:
     repeat = repeat or 15
     sys.path.insert(0, str(EXAMPLES))
@@ -166,10 +198,14 @@ def run(repeat: int | None = None) -> dict[str, Any]:
         "NMPC worst <= 20 ms": bool(max(v["worst_ms"] for v in rti.values()) <= 20.0),
     }
     print_table("Targets", ["target", "met"], [[k, v] for k, v in targets.items()])
+    cond_rows, condensing = _condensing(repeat)
+    print_table(f"Condensed Hessian, horizon {HORIZON}, 9 states, 3 inputs (largest relative difference "
+                f"{condensing['max_relative_difference']:.1e})", ["how", "median", "ratio"], cond_rows)
     track_rows, tracking = _tracking_times(s, medians)
     print_table(f"Tracking step, horizon {HORIZON}, dt {DT} s, climb and acceleration (k_aero = 0.9)",
                 ["controller", "samples", "median", "worst", "median / old path's"], track_rows)
     return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps, "tracking_step": tracking,
+            "condensing": condensing,
             "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
 
 
