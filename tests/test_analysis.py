@@ -188,7 +188,11 @@ def test_zeros_bad_channels(paper_lin, inputs, outputs):
 
 # --- sensitivity ------------------------------------------------------------------------------
 
-def _fd_eigs(family, i, h=1e-6):
+def _fd_eigs(family, i, h=1e-4):
+    """Central differences of the eigenvalues in k_i. A is affine in k, so the truncation error is
+    small even at h = 1e-4, and the round-off, about eps |A| / h (|A| ~ 1e4 at the Mach 8 trim), is
+    1e-8 there: at h = 1e-6 it reached the tests' 1e-8 tolerance on the phugoid pair (0.57 of it
+    with one trim's round-off, over it with another's)."""
     base = classify_modes(family.linear(np.ones(3))).eigenvalues
     kp, km = np.ones(3), np.ones(3)
     kp[i] += h

@@ -118,8 +118,9 @@ def test_force_scale_factors_scale_each_part(atm_model):
 
 
 def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_model):
-    """The single trim's Newton and report Functions evaluate through compiled C (each on first
-    use) and give the VM's trims: the same point to 1e-12, square and min-control."""
+    """The single trim's Newton and report Functions evaluate through compiled C (from a Trimmer's
+    second trim on, or at once when their library is cached) and give the VM's trims: the same
+    point to 1e-12, square and min-control."""
     from hsv_casadi import codegen
     from hsv_casadi.flight import FlightCondition
     from hsv_casadi.trim import Trimmer, steady_spec
@@ -133,7 +134,8 @@ def test_single_trim_helpers_run_on_generated_c_and_agree_with_the_vm(paper_atm_
         for t in (fast, slow):  # the Newton path in Python (the compiled unrolled trims are tested elsewhere)
             t.compiled_form = lambda spec, condition: None  # type: ignore[method-assign]
         on_vm = [slow.trim(condition, spec) for spec in specs]
-    compiled = [fast.trim(condition, spec) for spec in specs]
+    for _ in range(2):  # each helper is called again after the first trim, whatever the cache holds
+        compiled = [fast.trim(condition, spec) for spec in specs]
     helpers = (fast.fns.report, fast.fns.newton_system, fast.fns.kkt_gradient, fast.fns.kkt_system)
     if codegen.find_compiler() is not None:
         assert all(h.uses_c for h in helpers)
