@@ -348,6 +348,16 @@ def vehicle_value(vehicle: Vehicle, name: str) -> float:
     return float(getattr(getattr(vehicle, table), attr))
 
 
+def vehicle_parameter_problem(vehicle: Vehicle, name: str, value: float) -> tuple[str | None, str] | None:
+    """None where the vehicle with the vehicle parameter ``name`` = ``value`` is valid; else (the
+    other field it puts out of its range, None for its own range; the reason)."""
+    try:
+        vehicle_with(vehicle, {name: value})
+    except ParameterError as e:
+        return (None if e.argument == VEHICLE_PARAMETERS[name][0] else e.argument), e.reason
+    return None
+
+
 def vehicle_with(vehicle: Vehicle, values: dict[str, float]) -> Vehicle:
     """The vehicle with the named vehicle parameters set (internal units), validated as any case
     (a ParameterError names the field and its range); other names (force scales) are ignored."""

@@ -15,10 +15,10 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
-from hsv_casadi.errors import InputError, ParameterError
+from hsv_casadi.errors import InputError
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.names import VEHICLE_PARAMETERS
-from hsv_casadi.parameters import vehicle_with
+from hsv_casadi.parameters import vehicle_parameter_problem
 
 
 def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = None,
@@ -40,13 +40,11 @@ def parameter_vector(model: VehicleModel, params: Mapping[str, float] | None = N
                              argument="params", key=str(name))
         v = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
         if name in VEHICLE_PARAMETERS and math.isfinite(v):
-            try:
-                vehicle_with(model.vehicle, {name: v})
-            except ParameterError as e:  # its own range, or another field's that depends on it
-                why = e.reason if e.argument == VEHICLE_PARAMETERS[name][0] else \
-                    f"with it the case's {e.argument} = {e.reason}"
-                raise InputError(f"params[{name!r}] = {value!r}: {why}", argument="params",
-                                 key=str(name)) from None
+            problem = vehicle_parameter_problem(model.vehicle, name, v)
+            if problem is not None:  # its own range, or another field's that depends on it
+                other, reason = problem
+                why = reason if other is None else f"with it the case's {other} = {reason}"
+                raise InputError(f"params[{name!r}] = {value!r}: {why}", argument="params", key=str(name))
         elif not (math.isfinite(v) and v > 0.0):
             raise InputError(f"params[{name!r}] = {value!r}: must be a positive finite number", argument="params",
                              key=str(name))

@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from hsv_casadi.errors import InputError, ParameterError
+from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.names import DISTRIBUTIONS, FORCE_SCALES, SIMULATION_KINDS, VEHICLE_PARAMETERS
-from hsv_casadi.parameters import Vehicle, case_hash, vehicle_value, vehicle_with
+from hsv_casadi.parameters import Vehicle, case_hash, vehicle_parameter_problem, vehicle_value
 from hsv_casadi.units import parse_quantity
 
 #: Every name a Monte Carlo can draw.
@@ -164,13 +164,12 @@ class MonteCarloSpec:
         for u in self.uncertain:  # both ends a vehicle a case file could describe
             if u.name in VEHICLE_PARAMETERS:
                 for end in (u.low, u.high):
-                    try:
-                        vehicle_with(self.vehicle, {u.name: end})
-                    except ParameterError as e:
-                        where = e.reason if e.argument == VEHICLE_PARAMETERS[u.name][0] else \
-                            f"at {end:g} the case's {e.argument} = {e.reason}"
+                    problem = vehicle_parameter_problem(self.vehicle, u.name, end)
+                    if problem is not None:
+                        other, reason = problem
+                        where = reason if other is None else f"at {end:g} the case's {other} = {reason}"
                         raise InputError(f"uncertain {u.name}: the range [{u.low:g}, {u.high:g}] leaves the "
-                                         f"vehicle's limits: {where}", argument="uncertain", key=u.name) from None
+                                         f"vehicle's limits: {where}", argument="uncertain", key=u.name)
         names = [u.name for u in self.uncertain]
         if len(set(names)) != len(names):
             raise InputError(f"uncertain: {', '.join(sorted({n for n in names if names.count(n) > 1}))} given twice",
