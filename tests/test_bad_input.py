@@ -29,6 +29,7 @@ from hsv_casadi.flight import FlightCondition
 from hsv_casadi.linearize import sorted_eigenvalues
 from hsv_casadi.output import report as report_module
 from hsv_casadi.output.atomic import write_atomic
+from hsv_casadi.sweep import runner
 from hsv_casadi.trim import trim as api_trim  # hsv.trim; the attribute is the subpackage once that is imported
 
 BASE = ("--mach", "8", "--altitude", "85000ft")
@@ -691,6 +692,28 @@ def test_a_huge_range_count_is_short_and_a_bad_scheduler_is_refused_at_once(tmp_
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize(("address", "says"), [
+    ("tcp://no-such-host.invalid:8786", "the host 'no-such-host.invalid' is not known"),
+    ("tcp://127.0.0.1:{port}", "nothing listens on port {port} of 127.0.0.1"),
+])
+def test_an_unknown_scheduler_host_or_a_closed_port_is_refused_without_dask_s_timeout(tmp_path, monkeypatch,
+                                                                                      address, says):
+    import socket
+    import time
+
+    pytest.importorskip("distributed")
+    with socket.socket() as free:  # a port nothing listens on once this socket is closed
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    monkeypatch.chdir(tmp_path)
+    started = time.monotonic()
+    run = invoke("sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", "o.nc",
+                 "--scheduler", address.format(port=port))
+    assert_one_line_failure(run, 2, says.format(port=port))
+    assert time.monotonic() - started < 5.0  # Dask's client alone waits 10 s
+    assert not list(tmp_path.iterdir())
+
+
 def test_write_errors_name_the_flag(tmp_path):
     out = tmp_path / "z.npz"
     assert_one_line_failure(invoke("zeros", "--output", str(out)), 2, f"--output {out}: this output has no arrays")
@@ -719,6 +742,7 @@ def test_a_scheduler_that_goes_away_says_so_and_how_to_resume(tmp_path, monkeypa
 
     monkeypatch.setattr(distributed, "Client", Client)
     monkeypatch.setattr(distributed, "as_completed", lambda futures: iter(futures))
+    monkeypatch.setattr(runner, "_probe", lambda scheduler: None)  # no scheduler listens: the stand-in Client is it
     out = tmp_path / "o.nc"
     run = invoke("sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
                  "--scheduler", "tcp://127.0.0.1:8786")

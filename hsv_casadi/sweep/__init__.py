@@ -14,6 +14,7 @@ the failures, report),
 
 from __future__ import annotations
 
+import socket
 import urllib.parse
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -76,7 +77,9 @@ def make_spec(case: str | Vehicle = "chavez_schmidt_1994", *, mach: float | Iter
 
 def check_scheduler(address: str) -> str:
     """A Dask scheduler address the sweep can use, refused (bad input) at once otherwise:
-    ``tcp://HOST:PORT`` or ``HOST:PORT`` with the port in 1-65535. ``tls://`` needs security
+    ``tcp://HOST:PORT`` or ``HOST:PORT`` with the port in 1-65535 and a host name that resolves
+    (``socket.getaddrinfo``; an unknown host is refused here, not after Dask's 10-s connection
+    timeout). ``tls://`` needs security
     settings the sweep does not take, and an ``inproc://`` scheduler lives in another process."""
     name = Arg("scheduler", value=address, shown=repr(address))
     form = "give the Dask scheduler's address as tcp://HOST:PORT"
@@ -94,6 +97,10 @@ def check_scheduler(address: str) -> str:
         raise InputError(f"{{0}}: not an address ({literal(str(exc))}); {form}", name) from None
     if not host or port is None or port == 0 or parts.path or parts.query or parts.fragment:
         raise InputError(f"{{0}}: {form}", name)
+    try:  # a name that does not resolve is a typo, not a scheduler to wait 10 s for
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise InputError(f"{{0}}: the host {host!r} is not known ({literal(str(exc))}); {form}", name) from None
     return f"tcp://{rest}"
 
 

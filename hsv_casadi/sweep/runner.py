@@ -25,6 +25,7 @@ import multiprocessing
 import multiprocessing.context
 import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -172,6 +173,20 @@ def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers:
     pool.shutdown(wait=True)
 
 
+def _probe(scheduler: str) -> None:
+    """Refuse at once a scheduler address where nothing listens (the connection refused):
+    Dask's client retries such an address for its whole timeout (10 s) before it says so."""
+    host, _, port = scheduler.partition("://")[2].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=10):
+            pass
+    except ConnectionRefusedError:
+        raise InputError(f"--scheduler {scheduler}: cannot connect (nothing listens on port {port} "
+                         f"of {host}; is the Dask scheduler running?)") from None
+    except (OSError, ValueError):  # unreachable or slow: Client says what happens
+        pass
+
+
 def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
           solve: Solve | None) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     try:
@@ -180,6 +195,7 @@ def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
         raise InputError("--scheduler needs Dask: pip install 'hsv-casadi[distributed]'") from None
     from distributed.client import FutureCancelledError
 
+    _probe(scheduler)
     try:
         client = Client(scheduler, timeout=10)
     except (OSError, TimeoutError, ValueError) as exc:
