@@ -28,6 +28,11 @@ Two parts, one run (benchmarks/README.md):
   their medians. The LQR and the LPV MPC take a schedule from ``hsv.schedule`` over Mach 7.75-8.5
   and 84,000-88,000 ft; without it the LPV row is skipped and the LQR has the trim's gain.
 
+* **QP backends** (``_qp_backends.py``): the NMPC's QPs of the first 0.5 s of that climb, recorded,
+  through the controllers' own path (NumPy condensing and the dense dual active set) and through
+  what CasADi ships: HPIPM on the OCP-structured QP, DAQP on the condensed one, and the condensing
+  as one compiled MX Function; median per QP, ratio to the controllers' path, largest difference.
+
 Targets (benchmarks/README.md): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
 Targets (faster real-time steps): the RTI step <= 1/4 of the old RTI path's, the linear MPC step
 <= 1/2 of the old linear path's, in the same run.
@@ -148,6 +153,21 @@ def _condensing(repeat: int) -> tuple[list[list[Any]], dict[str, float]]:
                   "ratio": t_rec.median / t_whole.median, "max_relative_difference": dev}
 
 
+def _qp_backend_times(s: Any) -> tuple[list[list[Any]], dict[str, Any]]:
+    """The NMPC's QPs of the first 0.5 s of the climb through HPIPM, DAQP and generated-C condensing."""
+    import _qp_backends
+
+    tp = s.trim
+    h0, V0 = float(tp.x[0]), float(tp.x[1] / math.cos(tp.x[2]))
+
+    def reference(t: float) -> dict[str, float]:
+        shape = 0.5 - 0.5 * math.cos(math.pi * min(t / 60.0, 1.0))
+        return {"h": h0 + 2000.0 * shape, "V": V0 + 200.0 * shape}
+
+    ctrl, qps = _qp_backends.record(s.model, tp, mpc.TrackingSettings(horizon=HORIZON, dt=DT), reference, 0.5)
+    return _qp_backends.compare(ctrl, qps)
+
+
 def run(repeat: int | None = None) -> dict[str, Any]:
     repeat = repeat or 15
     sys.path.insert(0, str(EXAMPLES))
@@ -204,8 +224,11 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     track_rows, tracking = _tracking_times(s, medians)
     print_table(f"Tracking step, horizon {HORIZON}, dt {DT} s, climb and acceleration (k_aero = 0.9)",
                 ["controller", "samples", "median", "worst", "median / old path's"], track_rows)
+    qp_rows, qp_backends = _qp_backend_times(s)
+    print_table(f"The NMPC's QPs through other backends ({qp_backends['qps']} QPs of the climb, horizon {HORIZON})",
+                ["how", "median per QP", "ratio", "largest input difference"], qp_rows)
     return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps, "tracking_step": tracking,
-            "condensing": condensing,
+            "condensing": condensing, "qp_backends": qp_backends,
             "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
 
 
