@@ -499,3 +499,54 @@ class BlockEvaluator:
             out.append(res[:, k:k + size])
             k += size
         return out
+
+
+class BufferedCall:
+    """One call of a Function through a ``casadi.FunctionBuffer``: the arguments copied into, the
+    results read from NumPy arrays CasADi shares, so a call costs no DM conversions.
+
+    Converting a casadi result to NumPy goes through a Python list of its elements (about 0.1 us an
+    element): the RTI's 50 stage Jacobians (about 10,000 numbers) cost more to convert than the
+    compiled C takes to evaluate them. ``call(*args)`` takes each argument as an array of the
+    input's shape (size1 x size2; a column as 1-D; a column for a matrix input is repeated, as a
+    mapped Function takes a shared argument) and returns copies of the outputs, each of the
+    output's shape (a column as 1-D), dense. Sparse inputs or outputs go through a dense MX wrapper.
+    Calls are serialised by a lock (one buffer per instance).
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        dense = all(fn.sparsity_in(i).is_dense() for i in range(fn.n_in())) and all(
+            fn.sparsity_out(i).is_dense() for i in range(fn.n_out()))
+        if not dense:
+            args = [ca.MX.sym(fn.name_in(i), fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
+            fn = ca.Function(fn.name() + "_dense", args, [ca.densify(o) for o in fn.call(args)],
+                             fn.name_in(), fn.name_out())
+        self.function = fn
+        self._shapes_in = [(fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
+        self._shapes_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+        # a C-ordered (size2, size1) array is the column-major (size1, size2) matrix CasADi reads
+        self._in = [np.zeros((s2, s1)) for s1, s2 in self._shapes_in]
+        self._out = [np.zeros((s2, s1)) for s1, s2 in self._shapes_out]
+        self._buffer, self._eval = fn.buffer()
+        for i, a in enumerate(self._in):
+            self._buffer.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        for i, a in enumerate(self._out):
+            self._buffer.set_res(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        self._lock = threading.Lock()
+
+    def __call__(self, *args: Any) -> list[np.ndarray]:
+        if len(args) != len(self._in):
+            raise TypeError(f"{self.function.name()}: {len(self._in)} arguments, got {len(args)}")
+        with self._lock:
+            for i, (a, (s1, s2), v) in enumerate(zip(self._in, self._shapes_in, args, strict=True)):
+                v = np.asarray(v, dtype=float)
+                if v.size == s1 * s2:
+                    a.T[...] = np.reshape(v, (s1, s2), order="F")
+                elif v.size == s1:  # a column for every column, as a mapped Function takes it
+                    a.T[...] = np.reshape(v, (s1, 1))
+                else:
+                    raise ValueError(f"{self.function.name()}: input {self.function.name_in(i)!r} is "
+                                     f"{s1} x {s2}, got {v.size} numbers")
+            self._eval()
+            return [a[0].copy() if s2 == 1 else a.T.copy() for a, (_s1, s2) in zip(self._out, self._shapes_out,
+                                                                                   strict=True)]

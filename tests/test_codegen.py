@@ -172,3 +172,34 @@ def test_single_trims_take_the_compiled_path_and_give_the_newton_answer(paper_at
     assert fast.compiled_form(steady_spec(v, c, load_factor=1.5), c) is None
     assert fast.compiled_form(steady_spec(v, c, free=["u_dot"], fix={"T0": 1500.0}), c) is None
     assert fast.compiled_form(steady_spec(v, c, fix={"T0": 1500.0, "A_D": 0.3}, free=["u_dot"]), c) is None
+
+
+def test_a_buffered_call_equals_the_plain_call(atm_model):
+    """codegen.BufferedCall: the same numbers as calling the Function, for the model's f (compiled),
+    a sparse Jacobian (through the dense wrapper), a mapped Function given one shared column, and
+    an empty output; its results are copies; a wrong-sized argument names the input."""
+    from hsv_casadi.codegen import BufferedCall, compiled
+
+    rng = np.random.default_rng(3)
+    X, U = _points(4)
+    x0, u0, p0 = X[:, 0], U[:, 0], atm_model.default_p()
+    f = compiled(atm_model.f)
+    call = BufferedCall(f)
+    first = call(x0, u0, p0)[0]
+    np.testing.assert_array_equal(first, np.asarray(f(x0, u0, p0)).ravel())
+    x1 = np.asarray(x0) * (1.0 + 1e-3 * rng.standard_normal(len(x0)))
+    second = call(x1, u0, p0)[0]
+    np.testing.assert_array_equal(second, np.asarray(f(x1, u0, p0)).ravel())
+    assert not np.array_equal(first, second)  # the first result was a copy, not the buffer
+
+    x = ca.SX.sym("x", 3)
+    sparse = ca.Function("sparse", [x], [ca.jacobian(ca.sin(x), x), ca.SX(0, 4), x.T])
+    assert not sparse.sparsity_out(0).is_dense()
+    J, empty, row = BufferedCall(sparse)([0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(J, np.diag(np.cos([0.1, 0.2, 0.3])))
+    assert empty.shape == (0, 4) and row.shape == (1, 3)
+
+    mapped = atm_model.f.map(4)
+    np.testing.assert_array_equal(BufferedCall(mapped)(X, U, p0)[0], np.asarray(mapped(X, U, p0)))
+    with pytest.raises(ValueError, match="input 'u' is 3 x 4, got 2 numbers"):
+        BufferedCall(mapped)(X, [1.0, 2.0], p0)

@@ -18,6 +18,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
+from hsv_casadi.codegen import BufferedCall
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
@@ -103,7 +104,7 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
     dt = controller.dt
     K = round(duration / dt)
     p = parameter_vector(model, params, base=controller.p)
-    F = step_function(model, dt, substeps)
+    F = BufferedCall(step_function(model, dt, substeps))  # every sample: no DM conversions
     X = np.zeros((K + 1, len(STATES)))
     U = np.zeros((K, len(CONTROLS)))
     X[0] = np.asarray(x0, dtype=float)
@@ -116,7 +117,7 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
         step = controller.step(X[k], ref)
         U[k] = step.u
         times.append(step.solve_time)
-        X[k + 1] = np.asarray(F(X[k], U[k], p), dtype=float).ravel()
+        X[k + 1] = F(X[k], U[k], p)[0]
     aref[K] = aref[K - 1]
     return _finish(model, np.arange(K + 1) * dt, X, U, times, p, aref)
 

@@ -49,7 +49,7 @@ import numpy.typing as npt
 from scipy.linalg import expm, solve_discrete_are
 
 from hsv_casadi.atmosphere import us1976
-from hsv_casadi.codegen import compiled
+from hsv_casadi.codegen import BufferedCall, compiled
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
@@ -164,7 +164,7 @@ class _Tracking(SampledBySettings):
         self._target_map = _target_map(Ac, Bc, self.C_trim, settings.input_weights)
         self.u_last = np.array(trim_point.u, dtype=float)
         self.last: MPCStep | None = None
-        self._margins = compiled(model.constraints)
+        self._margins = BufferedCall(compiled(model.constraints))
         self._guards = [(model.constraint_names.index(n), CONTROLS.index(c), d) for n, (c, d) in GUARDED.items()
                         if n in self.margin_names]
         single_threaded_blas()
@@ -308,7 +308,7 @@ class _Tracking(SampledBySettings):
             def margin(v: float, j: int = j, row: int = row, base: np.ndarray = u) -> float:
                 w = base.copy()
                 w[j] = v
-                return float(np.asarray(self._margins(x, w, self.p)).ravel()[row]) - GUARD_CUSHION
+                return float(self._margins(x, w, self.p)[0][row]) - GUARD_CUSHION
             bad, m_bad = float(u[j]), margin(float(u[j]))
             if not m_bad < 0.0:
                 continue
@@ -569,12 +569,12 @@ class TrackingMPC(_Tracking):
         sc = self.scaling
         if nonlinear:
             check_sample_time(self.linear_model, self.dt)
-            self.stages = compiled(stage_function(sc, self.margins_hat, self.dt).map(self.horizon))
+            self.stages = BufferedCall(compiled(stage_function(sc, self.margins_hat, self.dt).map(self.horizon)))
         else:
             xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
             c = self.margins_hat(xh, uh, ca.DM(self.p))
-            self._margin_jac = compiled(ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh),
-                                                                                    ca.jacobian(c, uh)])))
+            jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
+            self._margin_jac = BufferedCall(compiled(jac))
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
         self._qp: DenseQP | None = None
@@ -592,7 +592,7 @@ class TrackingMPC(_Tracking):
         if self.nonlinear:
             xbar, ubar = self._xbar, self._ubar
             xbar[0] = x_hat
-            A_s, B_s, xn, c, Cx, Cu = (np.asarray(v, dtype=float) for v in self.stages(xbar[:N].T, ubar.T, self.p))
+            A_s, B_s, xn, c, Cx, Cu = self.stages(xbar[:N].T, ubar.T, self.p)
             A = A_s.reshape(N_X, N, N_X).transpose(1, 0, 2)
             B = B_s.reshape(N_X, N, N_U).transpose(1, 0, 2)
             d = xn.T - np.matmul(A, xbar[:N, :, None])[..., 0] - np.matmul(B, ubar[:, :, None])[..., 0]
@@ -606,7 +606,7 @@ class TrackingMPC(_Tracking):
         xs, us = sc.scale_x(pt.x), sc.scale_u(pt.u)
         d1 = xs - A1 @ xs - B1 @ us
         u_hat = sc.scale_u(self.u_last)
-        cv, Cx1, Cu1 = (np.asarray(v, dtype=float) for v in self._margin_jac(x_hat, u_hat))
+        cv, Cx1, Cu1 = self._margin_jac(x_hat, u_hat)
         c01 = cv.ravel() - Cx1 @ x_hat - Cu1 @ u_hat
         return (np.broadcast_to(A1, (N, N_X, N_X)), np.broadcast_to(B1, (N, N_X, N_U)), np.tile(d1, (N, 1)),
                 np.tile(c01, (N, 1)), np.broadcast_to(Cx1, (N, nm, N_X)), np.broadcast_to(Cu1, (N, nm, N_U)))

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from hsv_casadi.codegen import BufferedCall
 from hsv_casadi.errors import InputError
 from hsv_casadi.frozen import FrozenDict, frozen_array
 from hsv_casadi.model.vehicle import CONTROLS, STATES
@@ -69,6 +70,11 @@ class Schedule:
     mask: np.ndarray  #: (n1, n2) True where the node's trim converged
     data: xr.Dataset = field(repr=False)  #: the sweep's Dataset over the two variables
     function: ca.Function = field(repr=False)
+    #: ``function`` through a FunctionBuffer, made on first use (:meth:`at`; not pickled)
+    _call: BufferedCall | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_call"}
 
     @classmethod
     def from_dataset(cls, ds: xr.Dataset, variables: tuple[str, str], method: str = "linear") -> Schedule:
@@ -106,14 +112,15 @@ class Schedule:
                 raise InputError(f"{_show(name, v)} is outside the schedule's grid "
                                  f"[{nodes[0]:,.6g}, {nodes[-1]:,.6g}]{_SHOWN[name][2]}", argument=name)
             s.append(v)
-        out = self.function(ca.DM(s))
-        if float(out[5]) < 0.5:
+        if self._call is None:
+            object.__setattr__(self, "_call", BufferedCall(self.function))
+        assert self._call is not None
+        x, u, A, B, margins, valid = self._call(s)
+        if float(valid[0]) < 0.5:
             raise InputError(self._untrimmed_cell(s), argument=self.variables[0])
-        margins = np.asarray(out[4].full(), dtype=float).ravel()
-        return ScheduledPoint(self.variables, frozen_array(s), frozen_array(np.asarray(out[0].full()).ravel()),
-                              frozen_array(np.asarray(out[1].full()).ravel()), frozen_array(out[2].full()),
-                              frozen_array(out[3].full()),
-                              FrozenDict(zip(self.margin_names, (float(m) for m in margins), strict=True)))
+        return ScheduledPoint(self.variables, frozen_array(s), frozen_array(x), frozen_array(u), frozen_array(A),
+                              frozen_array(B), FrozenDict(zip(self.margin_names, (float(m) for m in margins),
+                                                              strict=True)))
 
     def _untrimmed_cell(self, s: list[float]) -> str:
         """Which node of the cell around s did not trim, and why (from the sweep)."""

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hsv_casadi.codegen import BufferedCall
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import linearize
 from hsv_casadi.maneuver import Maneuver
@@ -105,6 +106,7 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     X[0] = maneuver.initial_state(tp.x)
     u_prev = np.asarray(tp.u, dtype=float)
     violation: tuple[float, str, float] | None = None
+    sample = BufferedCall(plant.sample)  # called every sample: its results without DM conversions
     wall = time.perf_counter()
     last = 0
     for k in range(K + 1):
@@ -125,7 +127,7 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
         U[k] = u
         x_next = np.full(len(STATES), np.nan)
         if np.all(np.isfinite(x)) and np.all(np.isfinite(u)):
-            g, x_next = (np.asarray(v, dtype=float).ravel() for v in plant.sample(x, u, p))
+            g, x_next = sample(x, u, p)
             G[k] = g
         broken = ~(G[k] >= 0.0)
         if not np.all(np.isfinite(x)):
