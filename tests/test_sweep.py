@@ -542,3 +542,19 @@ def test_the_sweeps_mode_frequencies_are_those_of_the_mode_classification(paper_
         real_pitch_pairs += classification.mode("pitch").is_real_pair
         assert math.isfinite(float(point.short_period_frequency))
     assert real_pitch_pairs > 0  # the case the magnitude-sorted grouping reported as NaN
+
+
+def test_progress_of_a_resumed_run_rates_only_what_it_computes(monkeypatch):
+    """Off a terminal: the runs loaded from checkpoints count as done, but the rate and the time
+    left come from the runs this invocation computes (a resumed run said '1 runs/s, ETA 881 s'
+    for a job of 10 s a run)."""
+    import io
+
+    clock = [100.0]
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: clock[0])
+    stream = io.StringIO()
+    progress = runner.LogProgress(100, every=0.0, stream=stream, command="montecarlo", unit="runs")
+    progress.resumed(60)
+    clock[0] += 10.0
+    progress(4)
+    assert stream.getvalue().strip() == "hsv-casadi montecarlo: 64/100 runs, 0.4 runs/s, ETA 90 s"

@@ -224,8 +224,8 @@ def run(spec: ChunkedSpec, *, workers: int | None = None, scheduler: str | None 
     chunks = spec.chunks()
     if store is not None:
         results = load_checkpoints(store, chunks, notice)
-    if progress is not None and results:
-        progress(sum(len(r["index"]) for r in results.values()))
+    if progress is not None and results:  # counted as done, not in the rate (LogProgress.resumed)
+        getattr(progress, "resumed", progress)(sum(len(r["index"]) for r in results.values()))
     todo = [(a, b) for a, b in chunks if a not in results]
     # closed at once on any exit, so an interrupted sweep stops its pool before anything else
     with contextlib.closing(iterate_chunks(spec, todo, workers=workers, scheduler=scheduler, solve=solve)) as it:
@@ -289,6 +289,7 @@ class LogProgress:
     def __init__(self, total: int, *, every: float = 5.0, stream: TextIO | None = None, command: str = "sweep",
                  unit: str = "points") -> None:
         self.total, self.done, self.every = total, 0, every
+        self.skipped = 0  #: done before this run (resumed from checkpoints): not in the rate
         self.command, self.unit = command, unit
         self.stream = stream or sys.stderr
         self.t0 = self.last = time.perf_counter()
@@ -301,6 +302,16 @@ class LogProgress:
             except ImportError:  # pragma: no cover - tqdm is in the sweep extra
                 self.bar = None
 
+    def resumed(self, n: int) -> None:
+        """``n`` done by an earlier run (loaded from checkpoints): counted as done, while the rate
+        and the time left come from what this run computes."""
+        self.done += n
+        self.skipped += n
+        self.t0 = self.last = time.perf_counter()
+        if self.bar is not None:
+            self.bar.n = self.bar.initial = self.bar.last_print_n = self.done
+            self.bar.refresh()
+
     def __call__(self, n: int) -> None:
         self.done += n
         if self.bar is not None:
@@ -309,7 +320,7 @@ class LogProgress:
         now = time.perf_counter()
         if now - self.last >= self.every or self.done >= self.total:
             self.last = now
-            rate = self.done / max(now - self.t0, 1e-9)
+            rate = (self.done - self.skipped) / max(now - self.t0, 1e-9)
             eta = (self.total - self.done) / rate if rate > 0 else float("inf")
             shown = f"{rate:.0f}" if rate >= 10 else f"{rate:.2g}"
             print(f"hsv-casadi {self.command}: {self.done}/{self.total} {self.unit}, {shown} {self.unit}/s, "
