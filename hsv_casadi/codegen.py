@@ -508,8 +508,9 @@ class BufferedCall:
     Converting a casadi result to NumPy goes through a Python list of its elements (about 0.1 us an
     element): the RTI's 50 stage Jacobians (about 10,000 numbers) cost more to convert than the
     compiled C takes to evaluate them. ``call(*args)`` takes each argument as an array of the
-    input's shape (size1 x size2; a column as 1-D; a column for a matrix input is repeated, as a
-    mapped Function takes a shared argument) and returns copies of the outputs, each of the
+    input's shape (size1 x size2; a vector as 1-D, a row or a column; a column for a matrix input is
+    repeated, as a mapped Function takes a shared argument; any other shape is refused, not
+    reordered) and returns copies of the outputs, each of the
     output's shape (a column as 1-D), dense. Sparse inputs or outputs go through a dense MX wrapper.
     Calls are serialised by a lock (one buffer per instance).
     """
@@ -540,13 +541,14 @@ class BufferedCall:
         with self._lock:
             for i, (a, (s1, s2), v) in enumerate(zip(self._in, self._shapes_in, args, strict=True)):
                 v = np.asarray(v, dtype=float)
-                if v.size == s1 * s2:
-                    a.T[...] = np.reshape(v, (s1, s2), order="F")
-                elif v.size == s1:  # a column for every column, as a mapped Function takes it
+                vector = v.ndim <= 1 or min(v.shape) == 1
+                if v.shape == (s1, s2) or (vector and 1 in (s1, s2) and v.size == s1 * s2):
+                    a.T[...] = np.reshape(v, (s1, s2))
+                elif vector and s2 > 1 and v.size == s1:  # a column for every column, as a mapped Function takes it
                     a.T[...] = np.reshape(v, (s1, 1))
                 else:
                     raise ValueError(f"{self.function.name()}: input {self.function.name_in(i)!r} is "
-                                     f"{s1} x {s2}, got {v.size} numbers")
+                                     f"{s1} x {s2}, got an array of shape {v.shape}")
             self._eval()
             return [a[0].copy() if s2 == 1 else a.T.copy() for a, (_s1, s2) in zip(self._out, self._shapes_out,
                                                                                    strict=True)]

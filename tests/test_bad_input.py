@@ -701,7 +701,16 @@ def test_an_unknown_scheduler_host_or_a_closed_port_is_refused_without_dask_s_ti
     import socket
     import time
 
-    pytest.importorskip("distributed")
+    if "{port}" in address:
+        pytest.importorskip("distributed")  # the port is probed where the Dask run would start
+    real = socket.getaddrinfo
+
+    def resolver(host, *args, **kwargs):  # the unknown name answered at once, not by a name server
+        if host == "no-such-host.invalid":
+            raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
+        return real(host, *args, **kwargs)
+
+    monkeypatch.setattr(socket, "getaddrinfo", resolver)
     with socket.socket() as free:  # a port nothing listens on once this socket is closed
         free.bind(("127.0.0.1", 0))
         port = free.getsockname()[1]

@@ -201,5 +201,8 @@ def test_a_buffered_call_equals_the_plain_call(atm_model):
 
     mapped = atm_model.f.map(4)
     np.testing.assert_array_equal(BufferedCall(mapped)(X, U, p0)[0], np.asarray(mapped(X, U, p0)))
-    with pytest.raises(ValueError, match="input 'u' is 3 x 4, got 2 numbers"):
+    with pytest.raises(ValueError, match=r"input 'u' is 3 x 4, got an array of shape \(2,\)"):
         BufferedCall(mapped)(X, [1.0, 2.0], p0)
+    with pytest.raises(ValueError, match=r"input 'x' is 7 x 4, got an array of shape \(4, 7\)"):
+        BufferedCall(mapped)(X.T, U, p0)  # as many numbers, transposed: refused, not reordered
+    np.testing.assert_array_equal(BufferedCall(f)(x0[None, :], u0[:, None], p0)[0], first)  # a row or a column

@@ -242,6 +242,19 @@ def test_dask_equals_local(reference, short):
     assert differences(reference, ds) == []
 
 
+def test_a_host_port_scheduler_is_probed_as_tcp(short):
+    """The API takes HOST:PORT as the command does (tcp:// added), so a closed port is refused
+    naming it, not handed to Dask unprobed."""
+    import socket
+
+    pytest.importorskip("distributed")
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    with pytest.raises(InputError, match=f"nothing listens on port {port} of 127.0.0.1"):
+        montecarlo(short, "mpc", UNCERTAIN, runs=2, seed=3, scheduler=f"127.0.0.1:{port}")
+
+
 KICKED = step_maneuver(8.0, altitude=85_000.0, duration=3.0, perturbation={"alpha": np.radians(2.0)})
 
 

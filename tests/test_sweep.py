@@ -558,3 +558,27 @@ def test_progress_of_a_resumed_run_rates_only_what_it_computes(monkeypatch):
     clock[0] += 10.0
     progress(4)
     assert stream.getvalue().strip() == "hsv-casadi montecarlo: 64/100 runs, 0.4 runs/s, ETA 90 s"
+
+
+def test_progress_bar_of_a_resumed_run_rates_only_what_it_computes():
+    """On a terminal (tqdm): 60 runs resumed, then 4 computed in 0.3 s or more: the bar says at
+    most 4 / 0.3 runs/s, not 64 / 0.3."""
+    import io
+    import re
+    import time
+
+    pytest.importorskip("tqdm")
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    stream = Terminal()
+    progress = runner.LogProgress(100, stream=stream, command="montecarlo", unit="runs")
+    progress.resumed(60)
+    time.sleep(0.3)
+    progress(4)
+    progress.close()
+    rates = [float(r) for r in re.findall(r"([\d.]+)runs/s", stream.getvalue())]
+    assert rates and max(rates) <= 4 / 0.3 + 1e-9, stream.getvalue()[-300:]
+    assert "64/100" in stream.getvalue()

@@ -76,7 +76,7 @@ def run_spec(spec: MonteCarloSpec, *, workers: int | None = None, scheduler: str
         dataset.check_output(str(output))
         check_history_output(spec.keep_histories, output)
     if scheduler is not None:
-        check_scheduler(scheduler)
+        scheduler = check_scheduler(scheduler)  # HOST:PORT becomes tcp://HOST:PORT
     if output is None:
         results = runner.run(spec, workers=workers, scheduler=scheduler, progress=progress, notice=notice,
                              solve=run_chunk)

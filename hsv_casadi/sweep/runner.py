@@ -173,18 +173,27 @@ def iterate_chunks(spec: ChunkedSpec, chunks: list[tuple[int, int]], *, workers:
     pool.shutdown(wait=True)
 
 
+#: how long a refused scheduler port is tried again (a scheduler just started) before it is refused [s]
+PROBE_SECONDS = 2.0
+
+
 def _probe(scheduler: str) -> None:
-    """Refuse at once a scheduler address where nothing listens (the connection refused):
-    Dask's client retries such an address for its whole timeout (10 s) before it says so."""
+    """Refuse a scheduler address where nothing listens (the connection refused for
+    :data:`PROBE_SECONDS`): Dask's client retries such an address for its whole timeout (10 s)
+    before it says so. A host that does not answer at all is left to the client's timeout."""
     host, _, port = scheduler.partition("://")[2].rpartition(":")
-    try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=10):
-            pass
-    except ConnectionRefusedError:
-        raise InputError(f"--scheduler {scheduler}: cannot connect (nothing listens on port {port} "
-                         f"of {host}; is the Dask scheduler running?)") from None
-    except (OSError, ValueError):  # unreachable or slow: Client says what happens
-        pass
+    deadline = time.monotonic() + PROBE_SECONDS
+    while True:
+        try:
+            with socket.create_connection((host.strip("[]"), int(port)), timeout=PROBE_SECONDS):
+                return
+        except ConnectionRefusedError:
+            if time.monotonic() >= deadline:
+                raise InputError(f"--scheduler {scheduler}: cannot connect (nothing listens on port {port} "
+                                 f"of {host}; is the Dask scheduler running?)") from None
+            time.sleep(0.2)
+        except (OSError, ValueError):  # unreachable or slow: the client says what happens
+            return
 
 
 def _dask(spec: ChunkedSpec, chunks: list[tuple[int, int]], scheduler: str,
@@ -310,6 +319,7 @@ class LogProgress:
         self.t0 = self.last = time.perf_counter()
         if self.bar is not None:
             self.bar.n = self.bar.initial = self.bar.last_print_n = self.done
+            self.bar.start_t = self.bar.last_print_t = self.bar._time()  # the rate from now on
             self.bar.refresh()
 
     def __call__(self, n: int) -> None:
