@@ -186,7 +186,7 @@ def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict
     dims = {"N": N, "nx": [n] * (N + 1), "nu": [m] * N + [0], "ng": [nc] * N + [0]}
     Hs, _, As, *_ = _structured(ctrl, qps[0])
     S = ca.conic("hpipm", "hpipm", {"h": Hs.sparsity(), "a": As.sparsity()},
-                 dims | {"error_on_fail": False, "hpipm": {"mode": "speed"}})
+                 dims | {"error_on_fail": False, "hpipm": {"mode": "speed_abs"}})
     t_hp, dev_hp, iters = [], 0.0, []
     for q in qps:
         Hs, gs, As, lba, uba, lbx, ubx = _structured(ctrl, q)
