@@ -218,3 +218,39 @@ def test_the_input_guard_restores_a_short_margin_exactly_and_no_further(setup, m
 
 def exact_margin(model, x, u, p, name):
     return float(np.asarray(model.constraints(x, u, p)).ravel()[model.constraint_names.index(name)])
+
+
+@pytest.mark.parametrize("kind", ["lpv-mpc", "nmpc"])
+def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constraint(setup, kind):
+    """The MPCs whose model changes every sample solve their QP's unconstrained problem by the
+    Riccati recursion (hsv_casadi.mpc.riccati) and keep it where it breaks no constraint: there it
+    equals the condensed QP's solution by the dense dual active set (to 1e-9 in the scaled inputs
+    and states), and it is taken exactly where that solution has an empty working set; elsewhere the
+    dense solver holds the constraints the unconstrained minimiser breaks."""
+    model, tp, schedule = setup
+    c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen = []
+    solve = c.solve_affine
+
+    def recording(*args):
+        seen.append(args)
+        return solve(*args)
+
+    c.solve_affine = recording
+    mpc.closed_loop(model, c, tp.x, 0.5, params={"k_aero": 0.9}, reference=_maneuver(tp, 200.0, 20.0, T=2.0))
+    assert len(seen) == 25
+    riccati = c._riccati
+    fast_steps = 0
+    for args in seen:
+        c._riccati = riccati
+        fast = c._unconstrained(*args[:-1])
+        c._riccati = None  # the condensed QP, as without the fast path
+        U, X, _qp, res = solve(*args[:-1], None)
+        assert (fast is None) == bool(res.active), res.active  # the fast path exactly where nothing is active
+        assert res.max_violation <= 1e-6  # the dense solver holds them (G z recomputed at its solution)
+        if fast is not None:
+            fast_steps += 1
+            assert fast[3].iterations == 0
+            np.testing.assert_allclose(fast[0], U, rtol=0.0, atol=1e-9)
+            np.testing.assert_allclose(fast[1], X, rtol=0.0, atol=1e-9)
+    assert 0 < fast_steps < len(seen)  # 200 ft in 2 s: both paths are taken

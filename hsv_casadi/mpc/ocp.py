@@ -86,7 +86,9 @@ class MPCStep:
 
     u: np.ndarray  #: the input to apply now [delta rad, A_D -, T0 R]
     solve_time: float  #: wall time of the step [s], linearisation and QP included
-    iterations: int  #: QP active-set iterations (IPOPT iterations for method "ipopt")
+    #: QP active-set iterations (IPOPT iterations for method "ipopt"; 0 where the tracking MPCs'
+    #: unconstrained Riccati solution met every constraint, :mod:`hsv_casadi.mpc.riccati`)
+    iterations: int
     active: int  #: constraints active in the QP (nodes x rows)
     predicted_x: np.ndarray  #: predicted states over the horizon, (horizon + 1) x 7
     predicted_u: np.ndarray  #: planned inputs, horizon x 3

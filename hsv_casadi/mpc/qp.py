@@ -22,6 +22,9 @@ from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
 from hsv_casadi.errors import PhysicsError
 
+#: the largest violation of a constraint the solver accepts (scaled units of the rows)
+TOLERANCE = 1e-9
+
 
 @dataclass(frozen=True)
 class QPResult:
@@ -38,7 +41,7 @@ class DenseQP:
     at construction (constant constraints), otherwise per solve for the working set only.
     """
 
-    def __init__(self, H: np.ndarray, G: np.ndarray | None = None, *, tol: float = 1e-9,
+    def __init__(self, H: np.ndarray, G: np.ndarray | None = None, *, tol: float = TOLERANCE,
                  max_iter: int | None = None) -> None:
         H = np.asarray(H, dtype=float)
         self.n = H.shape[0]

@@ -56,7 +56,8 @@ from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows, weighted
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
 from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, single_threaded_blas, stage_function
-from hsv_casadi.mpc.qp import DenseQP, QPResult
+from hsv_casadi.mpc.qp import TOLERANCE, DenseQP, QPResult
+from hsv_casadi.mpc.riccati import riccati_function
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, SampledBySettings, TrackingSettings
 from hsv_casadi.threads import serialized
@@ -167,6 +168,8 @@ class _Tracking(SampledBySettings):
         self._margins = BufferedCall(compiled(model.constraints))
         self._guards = [(model.constraint_names.index(n), CONTROLS.index(c), d) for n, (c, d) in GUARDED.items()
                         if n in self.margin_names]
+        #: the unconstrained solution of :meth:`solve_affine`'s QP (the MPCs that change their model)
+        self._riccati: BufferedCall | None = None
         single_threaded_blas()
 
     name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
@@ -352,12 +355,16 @@ class _Tracking(SampledBySettings):
     # the condensed QP of an affine (time-varying) model, in absolute scaled inputs --------------
     def solve_affine(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                      Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
-                     Cu: np.ndarray, qp: DenseQP | None) -> tuple[np.ndarray, np.ndarray, DenseQP, QPResult]:
+                     Cu: np.ndarray, qp: DenseQP | None) -> tuple[np.ndarray, np.ndarray, DenseQP | None, QPResult]:
         """min sum (a_k - a_t,k)' Q (a_k - a_t,k) (Q_N last) + (u_k - u_t)' R (u_k - u_t) (``a_t``:
         (N, n_a), the targets of the nodes k = 1..N) subject to
         a_{k+1} = A_k a_k + B_k u_k + d_k, c0_k + Cx_k x_k + Cu_k u_k >= 0, the state and input
-        bounds; returns (U, predicted a), the QP and its result."""
+        bounds; returns (U, predicted a), the QP and its result (no QP where the unconstrained
+        solution, by the Riccati recursion, meets every constraint: :mod:`hsv_casadi.mpc.riccati`)."""
         N = self.horizon
+        fast = self._unconstrained(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
+        if fast is not None:
+            return fast
         pred = predict(A, B, d)
         assert pred.Phi is not None
         free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
@@ -383,6 +390,24 @@ class _Tracking(SampledBySettings):
         qp.active = active
         res = qp.solve(g, np.concatenate(lo), np.concatenate(hi), G=np.vstack(rows))
         return res.z.reshape(N, N_U), free + pred.Gam @ res.z, qp, res
+
+
+    def _unconstrained(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
+                       Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
+                       Cu: np.ndarray) -> tuple[np.ndarray, np.ndarray, None, QPResult] | None:
+        """:meth:`solve_affine`'s result where the QP's unconstrained minimiser (the Riccati
+        recursion in generated C) breaks no constraint by more than the QP's tolerance, else None."""
+        if self._riccati is None:
+            return None
+        N, n_a = self.horizon, A.shape[1]
+        U, X, violation = self._riccati(A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), np.diag(self.R),
+                                        a_t.ravel(), u_t, c0.ravel(), Cx.ravel(), Cu.ravel(),
+                                        self.settings.margin_backoff, self.x_lo, self.x_hi, self.u_lo, self.u_hi)
+        worst = float(violation[0])
+        if not worst <= TOLERANCE:  # NaN too: the QP says what is wrong
+            return None
+        U = U.reshape(N, N_U)
+        return U, X.reshape(N + 1, n_a), None, QPResult(U.ravel(), (), 0, max(worst, 0.0))
 
 
 class ScheduledLQR(_Tracking):
@@ -575,6 +600,8 @@ class TrackingMPC(_Tracking):
             c = self.margins_hat(xh, uh, ca.DM(self.p))
             jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
             self._margin_jac = BufferedCall(compiled(jac))
+        self._riccati = BufferedCall(compiled(riccati_function(self.horizon, N_A, N_U, len(self.margin_names), N_X,
+                                                               self.bounded_state_indices)))
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
         self._qp: DenseQP | None = None
