@@ -1,8 +1,10 @@
 """The tracking MPCs' QPs through other backends than the controllers' own (bench_mpc.py).
 
-The controllers condense their multiple-shooting QP in NumPy (:mod:`hsv_casadi.mpc.condense`) and
-solve it with the dense dual active set of :mod:`hsv_casadi.mpc.qp`. Here the same QPs, recorded
-from a closed loop, go through what CasADi ships instead:
+The controllers solve their QP's unconstrained problem by the Riccati recursion in generated C
+(:mod:`hsv_casadi.mpc.riccati`) and, where that breaks a constraint, condense the QP in NumPy
+(:mod:`hsv_casadi.mpc.condense`) and solve it with the dense dual active set of
+:mod:`hsv_casadi.mpc.qp`. Here the same QPs, recorded from a closed loop, go through that
+condensed path (the baseline), the controllers' own, and what CasADi ships instead:
 
 * **HPIPM** (``casadi.conic("hpipm")``) on the uncondensed, OCP-structured QP (variables
   [x0 u0 x1 u1 ...], dynamics and margins per stage, the horizon's dimensions given as options):
@@ -162,26 +164,36 @@ def _median_ms(samples: list[float]) -> float:
 
 
 def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict[str, Any]]:
-    """Per-QP times of the controllers' path and of each backend, in one run."""
+    """Per-QP times of the condensed path (the baseline), the controllers' and each backend, in one run."""
     N, n, _ = qps[0]["A"].shape
     m, nc = qps[0]["B"].shape[2], qps[0]["c0"].shape[1]
     out: dict[str, Any] = {"qps": len(qps)}
-    t_own, t_cond, t_dqp = [], [], []
+    t_own, t_dense, t_cond, t_dqp = [], [], [], []
+    riccati = ctrl._riccati
     for q in qps:
+        args = (q["a0"], q["A"], q["B"], q["d"], q["Q"], q["Q_N"], q["a_t"], q["u_t"], q["c0"], q["Cx"], q["Cu"], None)
         t0 = time.perf_counter()
-        ctrl.solve_affine(q["a0"], q["A"], q["B"], q["d"], q["Q"], q["Q_N"], q["a_t"], q["u_t"], q["c0"], q["Cx"],
-                          q["Cu"], None)
+        ctrl.solve_affine(*args)
         t_own.append(time.perf_counter() - t0)
+        ctrl._riccati = None  # the condensed QP alone
+        t0 = time.perf_counter()
+        ctrl.solve_affine(*args)
+        t_dense.append(time.perf_counter() - t0)
+        ctrl._riccati = riccati
         t0 = time.perf_counter()
         H, g, G, lb, ub = _condensed_numpy(ctrl, q)
         t_cond.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         DenseQP(H).solve(g, lb, ub, G=G)
         t_dqp.append(time.perf_counter() - t0)
-    rows = [["controllers' (NumPy condensing + dense dual active set)", fmt(t_own), "1", "0"],
-            ["  of which NumPy condensing", fmt(t_cond), f"{np.median(t_cond) / np.median(t_own):.2f}", ""],
-            ["  of which the dense dual active set", fmt(t_dqp), f"{np.median(t_dqp) / np.median(t_own):.2f}", ""]]
-    out["controllers_ms"], out["numpy_condensing_ms"], out["dense_qp_ms"] = map(_median_ms, (t_own, t_cond, t_dqp))
+    base = float(np.median(t_dense))
+    rows = [["condensed: NumPy condensing + dense dual active set (the baseline)", fmt(t_dense), "1", "0"],
+            ["  of which NumPy condensing", fmt(t_cond), f"{np.median(t_cond) / base:.2f}", ""],
+            ["  of which the dense dual active set", fmt(t_dqp), f"{np.median(t_dqp) / base:.2f}", ""],
+            ["controllers' (Riccati in generated C where no constraint is active, else the above)", fmt(t_own),
+             f"{np.median(t_own) / base:.2f}", "0"]]
+    out["condensed_ms"], out["numpy_condensing_ms"], out["dense_qp_ms"], out["controllers_ms"] = map(
+        _median_ms, (t_dense, t_cond, t_dqp, t_own))
 
     dims = {"N": N, "nx": [n] * (N + 1), "nu": [m] * N + [0], "ng": [nc] * N + [0]}
     Hs, _, As, *_ = _structured(ctrl, qps[0])
@@ -198,7 +210,7 @@ def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict
         U = np.array([z[k * (n + m) + n:k * (n + m) + n + m] for k in range(N)])
         dev_hp = max(dev_hp, float(np.max(np.abs(U - q["U"]))))
     rows.append([f"HPIPM, OCP structure (casadi.conic; {np.median(iters):.0f} iterations)", fmt(t_hp),
-                 f"{np.median(t_hp) / np.median(t_own):.2f}", f"{dev_hp:.1e}"])
+                 f"{np.median(t_hp) / base:.2f}", f"{dev_hp:.1e}"])
     out["hpipm_ms"], out["hpipm_max_input_difference"] = _median_ms(t_hp), dev_hp
 
     H, g, G, lb, ub = _condensed_numpy(ctrl, qps[0])
@@ -213,7 +225,7 @@ def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict
         sol = S(h=Hd, g=g, a=Gd, lba=lb[:k], uba=np.minimum(ub[:k], BIG), lbx=lb[k:], ubx=ub[k:])
         t_da.append(time.perf_counter() - t0)
         dev_da = max(dev_da, float(np.max(np.abs(np.asarray(sol["x"]).ravel() - q["U"].ravel()))))
-    rows.append(["DAQP, condensed (casadi.conic; the QP only)", fmt(t_da), f"{np.median(t_da) / np.median(t_own):.2f}",
+    rows.append(["DAQP, condensed (casadi.conic; the QP only)", fmt(t_da), f"{np.median(t_da) / base:.2f}",
                  f"{dev_da:.1e}"])
     out["daqp_ms"], out["daqp_max_input_difference"] = _median_ms(t_da), dev_da
 
@@ -238,7 +250,7 @@ def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict
         H = _condensed_numpy(ctrl, q)[0]
         dev_c = max(dev_c, float(np.max(np.abs(outs[0].T - H)) / np.max(np.abs(H))))
     rows.append([f"condensing in generated C ({F.n_instructions()} MX instructions; not the QP)", fmt(t_c),
-                 f"{np.median(t_c) / np.median(t_own):.2f}", f"{dev_c:.1e} (H, relative)"])
+                 f"{np.median(t_c) / base:.2f}", f"{dev_c:.1e} (H, relative)"])
     out["generated_c_condensing_ms"], out["generated_c_condensing_max_relative_difference"] = _median_ms(t_c), dev_c
     return rows, out
 
