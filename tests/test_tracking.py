@@ -254,3 +254,25 @@ def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constr
             np.testing.assert_allclose(fast[0], U, rtol=0.0, atol=1e-9)
             np.testing.assert_allclose(fast[1], X, rtol=0.0, atol=1e-9)
     assert 0 < fast_steps < len(seen)  # 200 ft in 2 s: both paths are taken
+
+
+def test_a_qp_without_a_solution_says_so_instead_of_returning_a_plan_that_breaks_it(setup):
+    """Every margin of the nodes 0.05 short of its back-off at the current state, which the inputs
+    cannot make up at node 0: the dense solver raises (the step would hold and say why) rather than
+    return a plan whose rows are broken (it returned one broken by 0.13 before)."""
+    model, tp, schedule = setup
+    c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen = []
+    solve = c.solve_affine
+
+    def recording(*args):
+        seen.append(args)
+        return solve(*args)
+
+    c.solve_affine = recording
+    mpc.closed_loop(model, c, tp.x, 0.5, params={"k_aero": 0.9}, reference=_maneuver(tp, 200.0, 20.0, T=2.0))
+    a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, _ = seen[-1]
+    squeezed = c0 - (c0 + np.einsum("kij,j->ki", Cx, a0[:7])) + c.settings.margin_backoff + 0.05
+    c._riccati = None
+    with pytest.raises(hsv.PhysicsError, match="no solution within its constraints"):
+        c.solve_affine(a0, A, B, d, Q, Q_N, a_t, u_t, squeezed, Cx, Cu, None)

@@ -24,6 +24,10 @@ from hsv_casadi.errors import PhysicsError
 
 #: the largest violation of a constraint the solver accepts (scaled units of the rows)
 TOLERANCE = 1e-9
+#: the largest violation of a row recomputed at the returned solution (its round-off against the
+#: working set's systems reaches about 3e-7 on a steep climb's QPs); beyond it the QP has no solution
+#: the solver could find, and it says so (PhysicsError) instead of returning a plan that breaks a row
+ACCEPTED_VIOLATION = 1e-5
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,10 @@ class DenseQP:
         z = z0 if not signed else z0 - self._hinv_gt(G, signed, lam)
         Gz = G @ z
         violation = float(max(np.max(Gz - ub, initial=0.0), np.max(lb - Gz, initial=0.0)))
+        if not violation <= ACCEPTED_VIOLATION:  # an infeasible QP: the working set's systems broke down
+            self.active = ()
+            raise PhysicsError(f"the MPC's QP has no solution within its constraints (a row broken by "
+                               f"{violation:.3g} after {it} active-set iterations)", limit="qp feasibility")
         return QPResult(z, self.active, it, violation)
 
     def _rhs(self, Gz0: np.ndarray, lb: np.ndarray, ub: np.ndarray, signed: list[int]) -> np.ndarray:
