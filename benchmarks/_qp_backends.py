@@ -30,7 +30,6 @@ import scipy.sparse as sp
 
 from hsv_casadi import mpc
 from hsv_casadi.codegen import compiled
-from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows
 from hsv_casadi.mpc.qp import DenseQP
 
 N_X = 7  # the model's states (the margins' rows act on them); the prediction adds two integrals
@@ -57,20 +56,10 @@ def record(model: Any, tp: Any, settings: Any, reference: Any, duration: float, 
 
 
 def _condensed_numpy(ctrl: Any, q: dict[str, Any]) -> tuple[np.ndarray, ...]:
-    """H, g, G (margins, states, inputs), lb, ub as ``solve_affine`` forms them."""
-    N, m = q["B"].shape[0], q["B"].shape[2]
-    pred = predict(q["A"], q["B"], q["d"])
-    free = pred.Phi @ q["a0"] + pred.phi
-    r = np.diag(ctrl.R)
-    H = hessian(pred.Gam, q["A"], q["B"], q["Q"], q["Q_N"], r)
-    g = gradient(pred.Gam, q["Q"], q["Q_N"], free[1:] - q["a_t"]) - np.tile(r * q["u_t"], N)
-    sel = ctrl.bounded_state_indices
-    G = np.vstack([node_rows(q["Cx"], q["Cu"], pred.Gam), state_rows(pred.Gam, sel), np.eye(N * m)])
-    lb = np.concatenate([ctrl.settings.margin_backoff - (q["c0"] + on_nodes(q["Cx"], free)).reshape(-1),
-                         (ctrl.x_lo[None, :] - free[1:, sel]).reshape(-1), np.tile(ctrl.u_lo, N)])
-    ub = np.concatenate([np.full(q["c0"].size, np.inf), (ctrl.x_hi[None, :] - free[1:, sel]).reshape(-1),
-                         np.tile(ctrl.u_hi, N)])
-    return H, g, G, lb, ub
+    """H, g, G (margins, states, inputs), lb, ub as ``solve_affine`` forms them (``condensed_qp``)."""
+    cq = ctrl.condensed_qp(q["a0"], q["A"], q["B"], q["d"], q["Q"], q["Q_N"], q["a_t"], q["u_t"], q["c0"], q["Cx"],
+                           q["Cu"])
+    return cq.H, cq.g, cq.G, cq.lb, cq.ub
 
 
 def _structured(ctrl: Any, q: dict[str, Any]) -> tuple[Any, ...]:

@@ -220,15 +220,9 @@ def exact_margin(model, x, u, p, name):
     return float(np.asarray(model.constraints(x, u, p)).ravel()[model.constraint_names.index(name)])
 
 
-@pytest.mark.parametrize("kind", ["lpv-mpc", "nmpc"])
-def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constraint(setup, kind):
-    """The MPCs whose model changes every sample solve their QP's unconstrained problem by the
-    Riccati recursion (hsv_casadi.mpc.riccati) and keep it where it breaks no constraint: there it
-    equals the condensed QP's solution by the dense dual active set (to 1e-9 in the scaled inputs
-    and states), and it is taken exactly where that solution has an empty working set; elsewhere the
-    dense solver holds the constraints the unconstrained minimiser breaks."""
-    model, tp, schedule = setup
-    c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+def _recorded_qps(c, model, tp):
+    """The arguments of every ``solve_affine`` of c over 0.5 s of a steep climb (200 ft in 2 s,
+    k_aero = 0.9 in the plant), and the controller's own ``solve_affine``."""
     seen = []
     solve = c.solve_affine
 
@@ -238,6 +232,19 @@ def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constr
 
     c.solve_affine = recording
     mpc.closed_loop(model, c, tp.x, 0.5, params={"k_aero": 0.9}, reference=_maneuver(tp, 200.0, 20.0, T=2.0))
+    return seen, solve
+
+
+@pytest.mark.parametrize("kind", ["lpv-mpc", "nmpc"])
+def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constraint(setup, kind):
+    """The MPCs whose model changes every sample solve their QP's unconstrained problem by the
+    Riccati recursion (hsv_casadi.mpc.riccati) and keep it where it breaks no constraint: there it
+    equals the condensed QP's solution by the dense dual active set (to 1e-9 in the scaled inputs
+    and states), and it is taken exactly where that solution has an empty working set; elsewhere the
+    dense solver holds the constraints the unconstrained minimiser breaks."""
+    model, tp, schedule = setup
+    c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen, solve = _recorded_qps(c, model, tp)
     assert len(seen) == 25
     riccati = c._riccati
     fast_steps = 0
@@ -262,15 +269,7 @@ def test_a_qp_without_a_solution_says_so_instead_of_returning_a_plan_that_breaks
     return a plan whose rows are broken (it returned one broken by 0.13 before)."""
     model, tp, schedule = setup
     c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
-    seen = []
-    solve = c.solve_affine
-
-    def recording(*args):
-        seen.append(args)
-        return solve(*args)
-
-    c.solve_affine = recording
-    mpc.closed_loop(model, c, tp.x, 0.5, params={"k_aero": 0.9}, reference=_maneuver(tp, 200.0, 20.0, T=2.0))
+    seen, _ = _recorded_qps(c, model, tp)
     a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, _ = seen[-1]
     squeezed = c0 - (c0 + np.einsum("kij,j->ki", Cx, a0[:7])) + c.settings.margin_backoff + 0.05
     c._riccati = None

@@ -25,6 +25,8 @@ from MX), compiled once (:func:`hsv_casadi.codegen.compiled`).
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 
 
@@ -59,7 +61,8 @@ def _row_major(v: ca.MX, rows: int, cols: int) -> ca.MX:
     return ca.reshape(v, cols, rows).T
 
 
-def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bounded: list[int]) -> ca.Function:
+@functools.lru_cache(maxsize=16)  # one graph per dimensions, not one per controller built
+def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bounded: tuple[int, ...]) -> ca.Function:
     """The unconstrained minimiser of the QP of the module docstring and its largest violation.
 
     Inputs, NumPy's C order flattened: ``A`` (N, n, n), ``B`` (N, n, m), ``d`` (N, n), ``a0`` (n),
@@ -98,7 +101,7 @@ def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bound
             violations.append(ca.mmax(backoff - c))
         violations += [ca.mmax(u_lo - u), ca.mmax(u - u_hi)]
         if bounded:
-            violations += [ca.mmax(x_lo - a_next[bounded]), ca.mmax(a_next[bounded] - x_hi)]
+            violations += [ca.mmax(x_lo - a_next[list(bounded)]), ca.mmax(a_next[list(bounded)] - x_hi)]
         U.append(u)
         X.append(a_next)
         a = a_next

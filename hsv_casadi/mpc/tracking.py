@@ -41,7 +41,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import casadi as ca
 import numpy as np
@@ -121,6 +121,18 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 GUARDED: dict[str, tuple[str, float]] = {"diffuser_started": ("A_D", 1.0), "combustor_unchoked": ("T0", -1.0)}
 #: What the guard leaves of a guarded margin at the applied input (its units, dimensionless).
 GUARD_CUSHION = 0.01
+
+
+class CondensedQP(NamedTuple):
+    """min 1/2 U' H U + g' U s.t. lb <= G U <= ub; the predicted states a = free + Gam U."""
+
+    H: np.ndarray
+    g: np.ndarray
+    G: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    free: np.ndarray  #: (N + 1, n_a), the states at U = 0
+    Gam: np.ndarray  #: (N + 1, n_a, N m)
 
 
 class _Tracking(SampledBySettings):
@@ -365,6 +377,19 @@ class _Tracking(SampledBySettings):
         fast = self._unconstrained(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
         if fast is not None:
             return fast
+        cq = self.condensed_qp(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
+        active = qp.active if qp is not None else ()
+        qp = DenseQP(cq.H)
+        qp.active = active
+        res = qp.solve(cq.g, cq.lb, cq.ub, G=cq.G)
+        return res.z.reshape(N, N_U), cq.free + cq.Gam @ res.z, qp, res
+
+    def condensed_qp(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
+                     Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
+                     Cu: np.ndarray) -> CondensedQP:
+        """The QP of :meth:`solve_affine` condensed into the stacked inputs (:mod:`~hsv_casadi.mpc.condense`):
+        rows G of the margins on the nodes 0..N-1, the bounded states on 1..N, then the inputs."""
+        N = self.horizon
         pred = predict(A, B, d)
         assert pred.Phi is not None
         free = pred.Phi @ a0 + pred.phi  # a_k at U = 0
@@ -385,12 +410,7 @@ class _Tracking(SampledBySettings):
         rows.append(np.eye(N * N_U))
         lo.append(np.tile(self.u_lo, N))
         hi.append(np.tile(self.u_hi, N))
-        active = qp.active if qp is not None else ()
-        qp = DenseQP(Hm)
-        qp.active = active
-        res = qp.solve(g, np.concatenate(lo), np.concatenate(hi), G=np.vstack(rows))
-        return res.z.reshape(N, N_U), free + pred.Gam @ res.z, qp, res
-
+        return CondensedQP(Hm, g, np.vstack(rows), np.concatenate(lo), np.concatenate(hi), free, pred.Gam)
 
     def _unconstrained(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                        Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
@@ -601,7 +621,7 @@ class TrackingMPC(_Tracking):
             jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
             self._margin_jac = BufferedCall(compiled(jac))
         self._riccati = BufferedCall(compiled(riccati_function(self.horizon, N_A, N_U, len(self.margin_names), N_X,
-                                                               self.bounded_state_indices)))
+                                                               tuple(self.bounded_state_indices))))
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
         self._qp: DenseQP | None = None

@@ -112,10 +112,11 @@ class Schedule:
                 raise InputError(f"{_show(name, v)} is outside the schedule's grid "
                                  f"[{nodes[0]:,.6g}, {nodes[-1]:,.6g}]{_SHOWN[name][2]}", argument=name)
             s.append(v)
-        if self._call is None:
-            object.__setattr__(self, "_call", BufferedCall(self.function))
-        assert self._call is not None
-        x, u, A, B, margins, valid = self._call(s)
+        call = self._call
+        if call is None:
+            call = BufferedCall(self.function)
+            object.__setattr__(self, "_call", call)
+        x, u, A, B, margins, valid = call(s)
         if float(valid[0]) < 0.5:
             raise InputError(self._untrimmed_cell(s), argument=self.variables[0])
         return ScheduledPoint(self.variables, frozen_array(s), frozen_array(x), frozen_array(u), frozen_array(A),
