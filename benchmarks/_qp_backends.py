@@ -1,10 +1,13 @@
 """The tracking MPCs' QPs through other backends than the controllers' own (bench_mpc.py).
 
-The controllers solve their QP's unconstrained problem by the Riccati recursion in generated C
-(:mod:`hsv_casadi.mpc.riccati`) and, where that breaks a constraint, condense the QP in NumPy
-(:mod:`hsv_casadi.mpc.condense`) and solve it with the dense dual active set of
-:mod:`hsv_casadi.mpc.qp`. Here the same QPs, recorded from a closed loop, go through that
-condensed path (the baseline), the controllers' own, and what CasADi ships instead:
+The controllers solve their QP by the dual active set of :mod:`hsv_casadi.mpc.qp` on the Riccati
+recursion in generated C, each working set held as equalities of the stages
+(:mod:`hsv_casadi.mpc.riccati`), and condense the QP in NumPy (:mod:`hsv_casadi.mpc.condense`)
+for the dense dual active set only where a working set crowds a node. Here the same QPs, recorded
+from a closed loop, go through that condensed path (the baseline), the controllers' own, and what
+CasADi ships instead (:func:`compare`); and the QPs with active rows of the envelope transit, where
+the combustor's margin is held along the horizon, through the controllers' path and the condensed
+one (:func:`riccati_against_condensed`):
 
 * **HPIPM** (``casadi.conic("hpipm")``) on the uncondensed, OCP-structured QP (variables
   [x0 u0 x1 u1 ...], dynamics and margins per stage, the horizon's dimensions given as options):
@@ -53,6 +56,68 @@ def record(model: Any, tp: Any, settings: Any, reference: Any, duration: float, 
     mpc.closed_loop(model, ctrl, tp.x, duration, params={"k_aero": 0.9}, reference=reference)
     ctrl.solve_affine = own
     return ctrl, qps
+
+
+def record_maneuver(maneuver_name: str, duration: float, params: dict[str, float]) -> tuple[Any, list[dict[str, Any]]]:
+    """The LPV MPC of a shipped maneuver (its schedule built as ``simulate`` builds it) and the
+    arguments of every ``solve_affine`` over its first ``duration`` s on a plant of ``params``,
+    with the working set the controller started each QP from (``warm``) and the one it ended with."""
+    from dataclasses import replace
+
+    import hsv_casadi as hsv
+    from hsv_casadi.simulate.controllers import build_controller
+    from hsv_casadi.simulate.run import simulate, start_trim
+
+    maneuver = hsv.load_maneuver(maneuver_name)
+    model = hsv.build_model(hsv.load_case(maneuver.case))
+    tp = start_trim(model, maneuver)
+    ctrl = build_controller("lpv-mpc", model, tp, dt=maneuver.dt, maneuver=maneuver)
+    qps: list[dict[str, Any]] = []
+    own = ctrl.solve_affine
+
+    def solve_affine(*args: Any) -> Any:
+        warm = tuple(args[-1].active) if args[-1] is not None else ()
+        out = own(*args)
+        names = ("a0", "A", "B", "d", "Q", "Q_N", "a_t", "u_t", "c0", "Cx", "Cu")
+        qps.append({n: np.array(v) for n, v in zip(names, args[:11], strict=True)}
+                   | {"U": out[0], "warm": warm, "active": tuple(out[3].active)})
+        return out
+
+    ctrl.solve_affine = solve_affine
+    simulate(model, ctrl, replace(maneuver, duration=duration), params=params, trim_point=tp)
+    ctrl.solve_affine = own
+    return ctrl, qps
+
+
+def riccati_against_condensed(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict[str, Any]]:
+    """Per-QP times of the QPs with active rows, each warm-started from the working set the
+    controller had: the controllers' path (the dual active set on the Riccati recursion,
+    ``mpc.riccati.RiccatiQP``) against condensing and the dense dual active set (the baseline)."""
+    t_own, t_dense, dev, sizes, iters = [], [], 0.0, [], []
+    riccati = ctrl._riccati
+    for q in (q for q in qps if q["active"]):
+        args = [q[n] for n in ("a0", "A", "B", "d", "Q", "Q_N", "a_t", "u_t", "c0", "Cx", "Cu")]
+        riccati.active = q["warm"]
+        t0 = time.perf_counter()
+        U1, _, _, res = ctrl.solve_affine(*args, riccati)
+        t_own.append(time.perf_counter() - t0)
+        ctrl._riccati, warm = None, DenseQP(np.eye(1))
+        warm.active = q["warm"]
+        t0 = time.perf_counter()
+        U2, *_ = ctrl.solve_affine(*args, warm)
+        t_dense.append(time.perf_counter() - t0)
+        ctrl._riccati = riccati
+        dev = max(dev, float(np.max(np.abs(U1 - U2))))
+        sizes.append(len(res.active))
+        iters.append(res.iterations)
+    base = float(np.median(t_dense))
+    rows = [["condensed: NumPy condensing + dense dual active set (the baseline)", fmt(t_dense), "1", "0"],
+            ["dual active set on the Riccati recursion (the controllers')", fmt(t_own),
+             f"{np.median(t_own) / base:.2f}", f"{dev:.1e}"]]
+    out = {"qps": len(t_own), "active_rows_median": float(np.median(sizes)), "active_rows_max": int(max(sizes)),
+           "iterations_median": float(np.median(iters)), "condensed_ms": _median_ms(t_dense),
+           "riccati_ms": _median_ms(t_own), "ratio": float(np.median(t_own)) / base, "max_input_difference": dev}
+    return rows, out
 
 
 def _condensed_numpy(ctrl: Any, q: dict[str, Any]) -> tuple[np.ndarray, ...]:
@@ -179,7 +244,7 @@ def compare(ctrl: Any, qps: list[dict[str, Any]]) -> tuple[list[list[Any]], dict
     rows = [["condensed: NumPy condensing + dense dual active set (the baseline)", fmt(t_dense), "1", "0"],
             ["  of which NumPy condensing", fmt(t_cond), f"{np.median(t_cond) / base:.2f}", ""],
             ["  of which the dense dual active set", fmt(t_dqp), f"{np.median(t_dqp) / base:.2f}", ""],
-            ["controllers' (Riccati in generated C where no constraint is active, else the above)", fmt(t_own),
+            ["controllers' (the dual active set on the Riccati recursion, mpc.riccati)", fmt(t_own),
              f"{np.median(t_own) / base:.2f}", "0"]]
     out["condensed_ms"], out["numpy_condensing_ms"], out["dense_qp_ms"], out["controllers_ms"] = map(
         _median_ms, (t_dense, t_cond, t_dqp, t_own))

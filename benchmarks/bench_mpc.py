@@ -33,6 +33,11 @@ Two parts, one run (benchmarks/README.md):
   what CasADi ships: HPIPM on the OCP-structured QP, DAQP on the condensed one, and the condensing
   as one compiled MX Function; median per QP, ratio to the controllers' path, largest difference.
 
+* **QPs with active rows** (``_qp_backends.py``): the LPV MPC's over the first 30 s of the envelope
+  transit, where the combustor's margin is held along the horizon, each warm-started from the
+  working set the controller had: the controllers' dual active set on the Riccati recursion
+  (``mpc.riccati.RiccatiQP``) against condensing and the dense dual active set, in the same run.
+
 Targets (benchmarks/README.md): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
 Targets (faster real-time steps): the RTI step <= 1/4 of the old RTI path's, the linear MPC step
 <= 1/2 of the old linear path's, in the same run.
@@ -58,6 +63,7 @@ from hsv_casadi.linearize import jacobian_function
 
 MACH, ALTITUDE_FT = 8.0, 85000.0
 HORIZON, DT = 50, 0.02
+TRANSIT_SECONDS = 30.0  # of the envelope transit, for its QPs with active rows
 LINEAR_TARGET_S, NMPC_MEDIAN_TARGET_S, NMPC_WORST_TARGET_S = 1e-3, 5e-3, 20e-3
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -168,6 +174,15 @@ def _qp_backend_times(s: Any) -> tuple[list[list[Any]], dict[str, Any]]:
     return _qp_backends.compare(ctrl, qps)
 
 
+def _constrained_qp_times() -> tuple[list[list[Any]], dict[str, Any]]:
+    """The LPV MPC's QPs with active rows over the first 30 s of the envelope transit (plant
+    k_aero 1.066, k_thrust 0.913: the transit Monte Carlo's least margin): Riccati against condensed."""
+    import _qp_backends
+
+    ctrl, qps = _qp_backends.record_maneuver("envelope_transit", TRANSIT_SECONDS, {"k_aero": 1.066, "k_thrust": 0.913})
+    return _qp_backends.riccati_against_condensed(ctrl, qps)
+
+
 def run(repeat: int | None = None) -> dict[str, Any]:
     repeat = repeat or 15
     sys.path.insert(0, str(EXAMPLES))
@@ -227,8 +242,13 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     qp_rows, qp_backends = _qp_backend_times(s)
     print_table(f"The NMPC's QPs through other backends ({qp_backends['qps']} QPs of the climb, horizon {HORIZON})",
                 ["how", "median per QP", "ratio", "largest input difference"], qp_rows)
+    con_rows, constrained = _constrained_qp_times()
+    print_table(f"The LPV MPC's QPs with active rows ({constrained['qps']} QPs of the first {TRANSIT_SECONDS:g} s "
+                f"of the envelope transit; {constrained['active_rows_median']:.0f} active rows median, "
+                f"{constrained['active_rows_max']} most; warm-started)",
+                ["how", "median per QP", "ratio", "largest input difference"], con_rows)
     return {"machine": machine(), "evaluations_ms": evals, "mpc_step": steps, "tracking_step": tracking,
-            "condensing": condensing, "qp_backends": qp_backends,
+            "condensing": condensing, "qp_backends": qp_backends, "constrained_qps": constrained,
             "median_ratio_to_ipopt": {n: m / base for n, m in medians.items()}, "targets_met": targets}
 
 

@@ -512,7 +512,9 @@ class BufferedCall:
     repeated, as a mapped Function takes a shared argument; any other shape is refused, not
     reordered) and returns copies of the outputs, each of the
     output's shape (a column as 1-D), dense. Sparse inputs or outputs go through a dense MX wrapper.
-    Calls are serialised by a lock (one buffer per instance).
+    ``load(start, *args)`` writes some inputs to stay and ``evaluate()`` runs at the inputs last
+    written. Calls are serialised by a lock (one buffer per instance); a load and the evaluations
+    that rely on it are the caller's to keep together.
     """
 
     def __init__(self, fn: ca.Function) -> None:
@@ -527,6 +529,7 @@ class BufferedCall:
         self._shapes_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
         # a C-ordered (size2, size1) array is the column-major (size1, size2) matrix CasADi reads
         self._in = [np.zeros((s2, s1)) for s1, s2 in self._shapes_in]
+        self._flat = [a.reshape(-1) for a in self._in]  # views
         self._out = [np.zeros((s2, s1)) for s1, s2 in self._shapes_out]
         self._buffer, self._eval = fn.buffer()
         for i, a in enumerate(self._in):
@@ -539,16 +542,40 @@ class BufferedCall:
         if len(args) != len(self._in):
             raise TypeError(f"{self.function.name()}: {len(self._in)} arguments, got {len(args)}")
         with self._lock:
-            for i, (a, (s1, s2), v) in enumerate(zip(self._in, self._shapes_in, args, strict=True)):
-                v = np.asarray(v, dtype=float)
-                vector = v.ndim <= 1 or min(v.shape) == 1
-                if v.shape == (s1, s2) or (vector and 1 in (s1, s2) and v.size == s1 * s2):
-                    a.T[...] = np.reshape(v, (s1, s2))
-                elif vector and s2 > 1 and v.size == s1:  # a column for every column, as a mapped Function takes it
-                    a.T[...] = np.reshape(v, (s1, 1))
-                else:
-                    raise ValueError(f"{self.function.name()}: input {self.function.name_in(i)!r} is "
-                                     f"{s1} x {s2}, got an array of shape {v.shape}")
-            self._eval()
-            return [a[0].copy() if s2 == 1 else a.T.copy() for a, (_s1, s2) in zip(self._out, self._shapes_out,
-                                                                                   strict=True)]
+            for i, v in enumerate(args):
+                self._write(i, v)
+            return self._evaluate()
+
+    def load(self, start: int, *args: Any) -> None:
+        """Write the inputs ``start``, ``start + 1``, ... and keep them for :meth:`evaluate`
+        (inputs that stay while others change: a QP's stages over its active-set iterations)."""
+        if start < 0 or start + len(args) > len(self._in):
+            raise TypeError(f"{self.function.name()}: inputs {start}..{start + len(args) - 1} of {len(self._in)}")
+        with self._lock:
+            for i, v in enumerate(args, start):
+                self._write(i, v)
+
+    def evaluate(self) -> list[np.ndarray]:
+        """The outputs at the inputs last written (:meth:`load`, or a call)."""
+        with self._lock:
+            return self._evaluate()
+
+    def _write(self, i: int, value: Any) -> None:
+        a, (s1, s2) = self._in[i], self._shapes_in[i]
+        if type(value) is np.ndarray and value.ndim == 1 and value.size == s1 * s2 and 1 in (s1, s2):
+            self._flat[i][...] = value  # a vector for a vector: the common case, without reshaping
+            return
+        v = np.asarray(value, dtype=float)
+        vector = v.ndim <= 1 or min(v.shape) == 1
+        if v.shape == (s1, s2) or (vector and 1 in (s1, s2) and v.size == s1 * s2):
+            a.T[...] = np.reshape(v, (s1, s2))
+        elif vector and s2 > 1 and v.size == s1:  # a column for every column, as a mapped Function takes it
+            a.T[...] = np.reshape(v, (s1, 1))
+        else:
+            raise ValueError(f"{self.function.name()}: input {self.function.name_in(i)!r} is "
+                             f"{s1} x {s2}, got an array of shape {v.shape}")
+
+    def _evaluate(self) -> list[np.ndarray]:
+        self._eval()
+        return [a[0].copy() if s2 == 1 else a.T.copy() for a, (_s1, s2) in zip(self._out, self._shapes_out,
+                                                                               strict=True)]

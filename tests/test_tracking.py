@@ -11,6 +11,8 @@ import pytest
 
 import hsv_casadi as hsv
 from hsv_casadi import mpc
+from hsv_casadi.mpc.qp import DenseQP
+from hsv_casadi.mpc.riccati import SLOTS, RiccatiQP
 from hsv_casadi.mpc.tracking import flight_speed
 
 
@@ -235,43 +237,121 @@ def _recorded_qps(c, model, tp):
     return seen, solve
 
 
+def _dense(c, solve, args, active=()):
+    """``solve`` (solve_affine)'s QP condensed and solved by the dense dual active set, warm from ``active``."""
+    riccati, c._riccati = c._riccati, None
+    try:
+        warm = DenseQP(np.eye(1))
+        warm.active = tuple(active)
+        return solve(*args[:-1], warm)
+    finally:
+        c._riccati = riccati
+
+
 @pytest.mark.parametrize("kind", ["lpv-mpc", "nmpc"])
-def test_the_unconstrained_riccati_solution_is_the_qps_where_it_breaks_no_constraint(setup, kind):
-    """The MPCs whose model changes every sample solve their QP's unconstrained problem by the
-    Riccati recursion (hsv_casadi.mpc.riccati) and keep it where it breaks no constraint: there it
-    equals the condensed QP's solution by the dense dual active set (to 1e-9 in the scaled inputs
-    and states), and it is taken exactly where that solution has an empty working set; elsewhere the
-    dense solver holds the constraints the unconstrained minimiser breaks."""
+def test_the_riccati_qp_is_the_condensed_qp(setup, kind):
+    """The MPCs whose model changes every sample solve their QP by the dual active set on the
+    Riccati recursion, each working set held as equalities of the stages
+    (hsv_casadi.mpc.riccati.RiccatiQP): on the QPs of a steep climb, with and without active rows,
+    from a cold start and warm from the last working set, it has the dense condensed QP's working
+    set and solution: 1e-7 in the scaled inputs and states (1e-9 where nothing is active; where rows
+    are nearly dependent, a margin only A_D sets and A_D's bound on one node, both solvers'
+    regularisation of 1e-12 moves the solution by up to about 1e-8)."""
     model, tp, schedule = setup
     c = mpc.controller(kind, model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
     seen, solve = _recorded_qps(c, model, tp)
     assert len(seen) == 25
-    riccati = c._riccati
-    fast_steps = 0
+    constrained = free = condensed = 0
+    last: tuple[int, ...] = ()
+    rq = c._riccati
     for args in seen:
-        c._riccati = riccati
-        fast = c._unconstrained(*args[:-1])
-        c._riccati = None  # the condensed QP, as without the fast path
-        U, X, _qp, res = solve(*args[:-1], None)
-        assert (fast is None) == bool(res.active), res.active  # the fast path exactly where nothing is active
+        U, X, _, res = _dense(c, solve, args)
         assert res.max_violation <= 1e-6  # the dense solver holds them (G z recomputed at its solution)
-        if fast is not None:
-            fast_steps += 1
-            assert fast[3].iterations == 0
-            np.testing.assert_allclose(fast[0], U, rtol=0.0, atol=1e-9)
-            np.testing.assert_allclose(fast[1], X, rtol=0.0, atol=1e-9)
-    assert 0 < fast_steps < len(seen)  # 200 ft in 2 s: both paths are taken
+        crowded = res.active and np.bincount(rq.stage[np.abs(res.active) - 1]).max() > SLOTS
+        for warm in ((), last):
+            rq.active = warm
+            U1, X1, qp1, res1 = solve(*args[:-1], rq)
+            # the Riccati QP where the working sets on its way fit the stages, else the condensed QP
+            assert isinstance(qp1, DenseQP) if crowded else isinstance(qp1, (RiccatiQP, DenseQP))
+            assert sorted(res1.active) == sorted(res.active)
+            tol = 1e-7 if res.active else 1e-9
+            np.testing.assert_allclose(U1, U, rtol=0.0, atol=tol)
+            np.testing.assert_allclose(X1, X, rtol=0.0, atol=tol)
+            constrained += bool(res.active) and isinstance(qp1, RiccatiQP)
+            free += not res.active and isinstance(qp1, RiccatiQP)
+        condensed += bool(crowded)
+        last = res.active
+    assert constrained >= 16 and free >= 8 and condensed == 0  # 200 ft in 2 s: active rows and none,
+    # on the Riccati path (a working set crowding a node: the next test)
 
 
-def test_a_qp_without_a_solution_says_so_instead_of_returning_a_plan_that_breaks_it(setup):
+@pytest.mark.parametrize("tightened", ["alpha", "T0"])
+def test_the_riccati_qp_holds_state_and_input_bounds_as_the_condensed_qp(setup, tightened):
+    """A state bound (held on the node before through the model) and an input bound in the working
+    set: alpha's upper bound, or T0's, moved to just below the climb's own, so that they are active
+    along the horizon; the Riccati QP's solution is the condensed QP's (1e-7, as above)."""
+    model, tp, schedule = setup
+    c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen, solve = _recorded_qps(c, model, tp)
+    args = seen[-1]
+    U, X, _, _ = _dense(c, solve, args)
+    N, nm = c.horizon, len(c.margin_names)
+    if tightened == "alpha":
+        j = c.bounded_state_indices.index(mpc.tracking.STATES.index("alpha"))
+        c.x_hi = c.x_hi.copy()
+        c.x_hi[j] = float(np.max(X[1:, mpc.tracking.STATES.index("alpha")])) - 0.02
+    else:
+        c.u_hi = c.u_hi.copy()
+        c.u_hi[2] = float(np.max(U[:, 2])) - 0.02
+    lb = np.concatenate([np.full(N * nm, c.settings.margin_backoff), np.tile(c.x_lo, N), np.tile(c.u_lo, N)])
+    ub = np.concatenate([np.full(N * nm, np.inf), np.tile(c.x_hi, N), np.tile(c.u_hi, N)])
+    c._riccati = RiccatiQP(N, mpc.tracking.N_A, mpc.tracking.N_U, nm, mpc.tracking.N_X,
+                           tuple(c.bounded_state_indices), lb, ub)
+    U2, X2, _, res2 = _dense(c, solve, args)
+    kinds = {("state" if N * nm <= abs(a) - 1 < N * (nm + len(c.x_lo)) else "other") for a in res2.active}
+    assert ("state" in kinds) == (tightened == "alpha")
+    assert len(res2.active) >= 3
+    U1, X1, qp1, res1 = solve(*args[:-1], None)
+    assert isinstance(qp1, RiccatiQP) and sorted(res1.active) == sorted(res2.active)
+    np.testing.assert_allclose(U1, U2, rtol=0.0, atol=1e-7)
+    np.testing.assert_allclose(X1, X2, rtol=0.0, atol=1e-7)
+
+
+def test_a_working_set_the_riccati_recursion_cannot_hold_goes_to_the_condensed_qp(setup):
+    """More active rows on one node than it holds (SLOTS, one per input): the recursion says so
+    (LinAlgError) and the step condenses its QP and solves it densely. The NMPC's last QP of the
+    steep climb (without a schedule: its targets about the design trim) passes through a working
+    set with four on a node on its way from a cold start (delta's and A_D's bounds, the
+    combustor's and the plume's margins), though its solution has three at most."""
+    model, tp, _ = setup
+    c = mpc.controller("nmpc", model, tp, settings=mpc.TrackingSettings(horizon=25))
+    seen, solve = _recorded_qps(c, model, tp)
+    args = seen[-1]
+    U, X, _, res = _dense(c, solve, args)
+    rq = c._riccati
+    assert np.bincount(rq.stage[np.abs(res.active) - 1]).max() == SLOTS
+    rq.active = ()
+    U1, X1, qp1, res1 = solve(*args[:-1], rq)
+    assert isinstance(qp1, DenseQP) and sorted(res1.active) == sorted(res.active)
+    np.testing.assert_allclose(U1, U, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(X1, X, rtol=0.0, atol=1e-9)
+    four = [-(j + 1) for j in range(SLOTS + 1)]  # margins 0..SLOTS on node 0
+    with pytest.raises(np.linalg.LinAlgError, match=f"more than {SLOTS} rows of the working set on one node"):
+        rq._multipliers(four)
+
+
+@pytest.mark.parametrize("solver", ["riccati", "dense"])
+def test_a_qp_without_a_solution_says_so_instead_of_returning_a_plan_that_breaks_it(setup, solver):
     """Every margin of the nodes 0.05 short of its back-off at the current state, which the inputs
-    cannot make up at node 0: the dense solver raises (the step would hold and say why) rather than
-    return a plan whose rows are broken (it returned one broken by 0.13 before)."""
+    cannot make up at node 0: the Riccati and the dense solver raise (the step would hold and say
+    why) rather than return a plan whose rows are broken (the dense one returned one broken by
+    0.13 before)."""
     model, tp, schedule = setup
     c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
     seen, _ = _recorded_qps(c, model, tp)
     a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, _ = seen[-1]
     squeezed = c0 - (c0 + np.einsum("kij,j->ki", Cx, a0[:7])) + c.settings.margin_backoff + 0.05
-    c._riccati = None
+    if solver == "dense":
+        c._riccati = None
     with pytest.raises(hsv.PhysicsError, match="no solution within its constraints"):
         c.solve_affine(a0, A, B, d, Q, Q_N, a_t, u_t, squeezed, Cx, Cu, None)

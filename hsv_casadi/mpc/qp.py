@@ -38,58 +38,52 @@ class QPResult:
     max_violation: float  #: largest violation of lb <= G z <= ub at z
 
 
-class DenseQP:
-    """The QP of one Hessian; ``solve(g, lb, ub, G)`` for any gradient and bounds.
+class DualActiveSet:
+    """The dual active-set iteration of the module docstring.
 
-    ``H`` is factored once here (``L L' = H``); ``V = L^-1 G'`` too when ``G`` is given
-    at construction (constant constraints), otherwise per solve for the working set only.
+    A subclass solves a working set's equality-constrained QP: its multipliers
+    (:meth:`_multipliers`, >= 0 at the optimum) and every row there (:meth:`_rows_at`, called
+    for the working set whose multipliers were computed last, or an empty one: the unconstrained
+    minimiser's rows). The iteration, the warm start and the final check are here, shared by the
+    dense Cholesky factor of a condensed QP (:class:`DenseQP`) and the Riccati recursion over an
+    MPC's stages (:class:`hsv_casadi.mpc.riccati.RiccatiQP`).
     """
 
-    def __init__(self, H: np.ndarray, G: np.ndarray | None = None, *, tol: float = TOLERANCE,
-                 max_iter: int | None = None) -> None:
-        H = np.asarray(H, dtype=float)
-        self.n = H.shape[0]
-        self.L = np.linalg.cholesky(0.5 * (H + H.T))
-        self.G = None if G is None else np.asarray(G, dtype=float)
-        self.V = None if self.G is None else solve_triangular(self.L, self.G.T, lower=True)
-        #: G H^-1 G' for constant constraints: the working set's systems and G z without products by G
-        self.M = None if self.V is None else self.V.T @ self.V
+    def __init__(self, n: int, *, tol: float = TOLERANCE, max_iter: int | None = None) -> None:
+        self.n = n
         self.tol = tol
         self.max_iter = max_iter
         self.active: tuple[int, ...] = ()
 
-    def _v(self, G: np.ndarray, rows: list[int]) -> np.ndarray:
-        if self.V is not None and G is self.G:
-            return self.V[:, rows]
-        return solve_triangular(self.L, G[rows].T, lower=True)
+    def _multipliers(self, signed: list[int]) -> np.ndarray:
+        raise NotImplementedError
 
-    def solve(self, g: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray | None = None,
-              warm: bool = True) -> QPResult:
-        G = self.G if G is None else G
-        if G is None:
-            raise ValueError("DenseQP.solve: no constraint matrix")
-        L = self.L
-        # unconstrained minimiser
-        w0 = solve_triangular(L, -np.asarray(g, dtype=float), lower=True)  # L w0 = -g
-        z0 = solve_triangular(L.T, w0, lower=False)
-        Gz0 = G @ z0
-        signed: list[int] = [a for a in self.active if _admissible(a, lb, ub)] if warm else []
+    def _rows_at(self, signed: list[int], lam: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _warm_start(self, lb: np.ndarray, ub: np.ndarray) -> list[int]:
+        """The rows of the last working set that this QP has (a finite bound on that side)."""
+        return [a for a in self.active if _admissible(a, lb, ub)]
+
+    def _working_set(self, lb: np.ndarray, ub: np.ndarray, warm: bool) -> tuple[list[int], np.ndarray, int]:
+        """The optimal working set (signed), its multipliers and the iterations taken."""
+        signed = self._warm_start(lb, ub) if warm else []
         lam = np.zeros(0)
-        max_iter = self.max_iter or 4 * (self.n + G.shape[0])
+        max_iter = self.max_iter or 4 * (self.n + lb.size)
         it = 0
         if signed:
-            lam, signed = self._warm_multipliers(G, Gz0, lb, ub, signed)
+            lam, signed = self._warm_multipliers(signed)
         while True:
             it += 1
             if it > max_iter:
                 raise PhysicsError(f"the MPC's QP did not converge in {max_iter} active-set iterations",
                                    limit="qp iterations")
-            Gz = self._gz(G, Gz0, signed, lam)
+            Gz = self._rows_at(signed, lam)
             viol_up = Gz - ub
             viol_lo = lb - Gz
-            for a in signed:  # the working set holds as equalities
-                i = abs(a) - 1
-                viol_up[i] = viol_lo[i] = -np.inf
+            if signed:  # the working set holds as equalities
+                held = np.abs(np.array(signed)) - 1
+                viol_up[held] = viol_lo[held] = -np.inf
             iu, il = int(np.argmax(viol_up)), int(np.argmax(viol_lo))
             worst = max(viol_up[iu], viol_lo[il])
             if not worst > self.tol:
@@ -102,7 +96,7 @@ class DenseQP:
                 if it > max_iter:
                     raise PhysicsError(f"the MPC's QP did not converge in {max_iter} active-set iterations",
                                        limit="qp iterations")
-                target = self._multipliers(G, Gz0, lb, ub, signed)
+                target = self._multipliers(signed)
                 if np.all(target >= 0.0):
                     lam = target
                     break
@@ -116,69 +110,112 @@ class DenseQP:
                 if not signed:
                     break
         self.active = tuple(signed)
-        z = z0 if not signed else z0 - self._hinv_gt(G, signed, lam)
-        Gz = G @ z
+        return signed, lam, it
+
+    def _checked(self, Gz: np.ndarray, lb: np.ndarray, ub: np.ndarray, it: int) -> float:
+        """The largest violation of the rows ``Gz`` at the solution; raises beyond :data:`ACCEPTED_VIOLATION`."""
         violation = float(max(np.max(Gz - ub, initial=0.0), np.max(lb - Gz, initial=0.0)))
         if not violation <= ACCEPTED_VIOLATION:  # an infeasible QP: the working set's systems broke down
             self.active = ()
             raise PhysicsError(f"the MPC's QP has no solution within its constraints (a row broken by "
                                f"{violation:.3g} after {it} active-set iterations)", limit="qp feasibility")
-        return QPResult(z, self.active, it, violation)
+        return violation
 
-    def _rhs(self, Gz0: np.ndarray, lb: np.ndarray, ub: np.ndarray, signed: list[int]) -> np.ndarray:
-        # for an active upper row: G_i z = ub_i; lower: G_i z = lb_i, with its sign flipped so that
-        # every multiplier of the working set is >= 0 at the optimum
-        out = np.empty(len(signed))
-        for k, a in enumerate(signed):
-            i = abs(a) - 1
-            out[k] = (Gz0[i] - ub[i]) if a > 0 else (lb[i] - Gz0[i])
-        return out
-
-    def _signed_v(self, G: np.ndarray, signed: list[int]) -> np.ndarray:
-        V = self._v(G, [abs(a) - 1 for a in signed])
-        return V * np.array([1.0 if a > 0 else -1.0 for a in signed])[None, :]
-
-    def _constant(self, G: np.ndarray) -> bool:
-        return self.M is not None and G is self.G
-
-    def _gz(self, G: np.ndarray, Gz0: np.ndarray, signed: list[int], lam: np.ndarray) -> np.ndarray:
-        """G z at z = z0 - H^-1 G_W' (sigma lam)."""
-        if not signed:
-            return Gz0.copy()
-        if self._constant(G):
-            assert self.M is not None
-            rows = [abs(a) - 1 for a in signed]
-            sigma = np.array([1.0 if a > 0 else -1.0 for a in signed])
-            return Gz0 - self.M[:, rows] @ (sigma * lam)
-        return G @ (-self._hinv_gt(G, signed, lam)) + Gz0
-
-    def _multipliers(self, G: np.ndarray, Gz0: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                     signed: list[int]) -> np.ndarray:
-        if self._constant(G):
-            assert self.M is not None
-            rows = [abs(a) - 1 for a in signed]
-            sigma = np.array([1.0 if a > 0 else -1.0 for a in signed])
-            M = self.M[np.ix_(rows, rows)] * np.outer(sigma, sigma)
-        else:
-            V = self._signed_v(G, signed)
-            M = V.T @ V
-        M[np.diag_indices_from(M)] += 1e-12 * max(1.0, float(np.trace(M)) / len(signed))
-        return cho_solve(cho_factor(M), self._rhs(Gz0, lb, ub, signed))
-
-    def _warm_multipliers(self, G: np.ndarray, Gz0: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                          signed: list[int]) -> tuple[np.ndarray, list[int]]:
+    def _warm_multipliers(self, signed: list[int]) -> tuple[np.ndarray, list[int]]:
         """Multipliers of the previous working set, dropping rows until all are >= 0 (dual feasible)."""
         while signed:
-            lam = self._multipliers(G, Gz0, lb, ub, signed)
+            lam = self._multipliers(signed)
             if np.all(lam >= 0.0):
                 return lam, signed
             signed = [a for a, v in zip(signed, lam, strict=True) if v >= 0.0]
         return np.zeros(0), []
 
-    def _hinv_gt(self, G: np.ndarray, signed: list[int], lam: np.ndarray) -> np.ndarray:
+
+def _signs(signed: list[int]) -> np.ndarray:
+    return np.array([1.0 if a > 0 else -1.0 for a in signed])
+
+
+class DenseQP(DualActiveSet):
+    """The QP of one Hessian; ``solve(g, lb, ub, G)`` for any gradient and bounds.
+
+    ``H`` is factored once here (``L L' = H``); ``V = L^-1 G'`` too when ``G`` is given
+    at construction (constant constraints), otherwise per solve for the working set only.
+    """
+
+    def __init__(self, H: np.ndarray, G: np.ndarray | None = None, *, tol: float = TOLERANCE,
+                 max_iter: int | None = None) -> None:
+        H = np.asarray(H, dtype=float)
+        super().__init__(H.shape[0], tol=tol, max_iter=max_iter)
+        self.L = np.linalg.cholesky(0.5 * (H + H.T))
+        self.G = None if G is None else np.asarray(G, dtype=float)
+        self.V = None if self.G is None else solve_triangular(self.L, self.G.T, lower=True)
+        #: G H^-1 G' for constant constraints: the working set's systems and G z without products by G
+        self.M = None if self.V is None else self.V.T @ self.V
+        # the constraint matrix, the rows at the unconstrained minimiser and the bounds of the solve under way
+        self._rows: np.ndarray | None = None
+        self._Gz0 = self._lb = self._ub = np.zeros(0)
+
+    def solve(self, g: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray | None = None,
+              warm: bool = True) -> QPResult:
+        G = self.G if G is None else G
+        if G is None:
+            raise ValueError("DenseQP.solve: no constraint matrix")
+        self._rows = G
+        L = self.L
+        # unconstrained minimiser
+        w0 = solve_triangular(L, -np.asarray(g, dtype=float), lower=True)  # L w0 = -g
+        z0 = solve_triangular(L.T, w0, lower=False)
+        self._Gz0, self._lb, self._ub = G @ z0, lb, ub
+        signed, lam, it = self._working_set(lb, ub, warm)
+        z = z0 if not signed else z0 - self._hinv_gt(signed, lam)
+        return QPResult(z, self.active, it, self._checked(G @ z, lb, ub, it))
+
+    def _constant(self) -> bool:
+        return self.M is not None and self._rows is self.G
+
+    def _signed_v(self, signed: list[int]) -> np.ndarray:
+        rows = [abs(a) - 1 for a in signed]
+        assert self._rows is not None
+        if self._constant():
+            assert self.V is not None
+            V = self.V[:, rows]
+        else:
+            V = solve_triangular(self.L, self._rows[rows].T, lower=True)
+        return V * _signs(signed)[None, :]
+
+    def _rows_at(self, signed: list[int], lam: np.ndarray) -> np.ndarray:
+        """G z at z = z0 - H^-1 G_W' (sigma lam)."""
+        if not signed:
+            return self._Gz0.copy()
+        if self._constant():
+            assert self.M is not None
+            return self._Gz0 - self.M[:, [abs(a) - 1 for a in signed]] @ (_signs(signed) * lam)
+        assert self._rows is not None
+        return self._Gz0 - self._rows @ self._hinv_gt(signed, lam)
+
+    def _multipliers(self, signed: list[int]) -> np.ndarray:
+        M = self._gram(signed)
+        M[np.diag_indices_from(M)] += 1e-12 * max(1.0, float(np.trace(M)) / len(signed))
+        return cho_solve(cho_factor(M), self._rhs(signed))
+
+    def _rhs(self, signed: list[int]) -> np.ndarray:
+        # for an active upper row: G_i z = ub_i; lower: G_i z = lb_i, with its sign flipped so that
+        # every multiplier of the working set is >= 0 at the optimum
+        rows = np.abs(np.array(signed)) - 1
+        return np.where(np.array(signed) > 0, self._Gz0[rows] - self._ub[rows], self._lb[rows] - self._Gz0[rows])
+
+    def _gram(self, signed: list[int]) -> np.ndarray:
+        """``sigma G_W H^-1 G_W' sigma``, the working set's system (a fresh array)."""
+        if not self._constant():
+            V = self._signed_v(signed)
+            return V.T @ V
+        assert self.M is not None
+        rows, sigma = [abs(a) - 1 for a in signed], _signs(signed)
+        return self.M[np.ix_(rows, rows)] * np.outer(sigma, sigma)
+
+    def _hinv_gt(self, signed: list[int], lam: np.ndarray) -> np.ndarray:
         """H^-1 G_W' lam (signed rows), by the Cholesky factor."""
-        V = self._signed_v(G, signed)
-        return solve_triangular(self.L.T, V @ lam, lower=False)
+        return solve_triangular(self.L.T, self._signed_v(signed) @ lam, lower=False)
 
 
 def _admissible(a: int, lb: np.ndarray, ub: np.ndarray) -> bool:

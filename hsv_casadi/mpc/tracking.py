@@ -56,8 +56,8 @@ from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows, weighted
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
 from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, single_threaded_blas, stage_function
-from hsv_casadi.mpc.qp import TOLERANCE, DenseQP, QPResult
-from hsv_casadi.mpc.riccati import riccati_function
+from hsv_casadi.mpc.qp import DenseQP, DualActiveSet, QPResult
+from hsv_casadi.mpc.riccati import RiccatiQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, SampledBySettings, TrackingSettings
 from hsv_casadi.threads import serialized
@@ -180,8 +180,8 @@ class _Tracking(SampledBySettings):
         self._margins = BufferedCall(compiled(model.constraints))
         self._guards = [(model.constraint_names.index(n), CONTROLS.index(c), d) for n, (c, d) in GUARDED.items()
                         if n in self.margin_names]
-        #: the unconstrained solution of :meth:`solve_affine`'s QP (the MPCs that change their model)
-        self._riccati: BufferedCall | None = None
+        #: :meth:`solve_affine`'s QP by the Riccati recursion (the MPCs that change their model)
+        self._riccati: RiccatiQP | None = None
         single_threaded_blas()
 
     name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
@@ -367,22 +367,37 @@ class _Tracking(SampledBySettings):
     # the condensed QP of an affine (time-varying) model, in absolute scaled inputs --------------
     def solve_affine(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                      Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
-                     Cu: np.ndarray, qp: DenseQP | None) -> tuple[np.ndarray, np.ndarray, DenseQP | None, QPResult]:
+                     Cu: np.ndarray, qp: DualActiveSet | None
+                     ) -> tuple[np.ndarray, np.ndarray, DualActiveSet, QPResult]:
         """min sum (a_k - a_t,k)' Q (a_k - a_t,k) (Q_N last) + (u_k - u_t)' R (u_k - u_t) (``a_t``:
         (N, n_a), the targets of the nodes k = 1..N) subject to
         a_{k+1} = A_k a_k + B_k u_k + d_k, c0_k + Cx_k x_k + Cu_k u_k >= 0, the state and input
-        bounds; returns (U, predicted a), the QP and its result (no QP where the unconstrained
-        solution, by the Riccati recursion, meets every constraint: :mod:`hsv_casadi.mpc.riccati`)."""
+        bounds; returns (U, predicted a), the QP solver (its working set starts the next QP) and
+        its result. By the Riccati recursion over the stages (:mod:`hsv_casadi.mpc.riccati`) where
+        the controller has it and the working set fits it, else condensed and solved densely."""
         N = self.horizon
-        fast = self._unconstrained(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
-        if fast is not None:
-            return fast
-        cq = self.condensed_qp(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
         active = qp.active if qp is not None else ()
-        qp = DenseQP(cq.H)
-        qp.active = active
-        res = qp.solve(cq.g, cq.lb, cq.ub, G=cq.G)
-        return res.z.reshape(N, N_U), cq.free + cq.Gam @ res.z, qp, res
+        if self._riccati is not None:
+            rq = self._riccati
+            rq.active = active
+            try:
+                U, X, res = rq.solve(*self.riccati_inputs(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu))
+                return U, X, rq, res
+            except np.linalg.LinAlgError:  # a working set the recursion cannot hold: the dense QP
+                active = rq.active
+        cq = self.condensed_qp(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
+        dense = DenseQP(cq.H)
+        dense.active = active
+        res = dense.solve(cq.g, cq.lb, cq.ub, G=cq.G)
+        return res.z.reshape(N, N_U), cq.free + cq.Gam @ res.z, dense, res
+
+    def riccati_inputs(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
+                       Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
+                       Cu: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`solve_affine`'s QP as the inputs of :meth:`hsv_casadi.mpc.riccati.RiccatiQP.solve`."""
+        return (A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), np.diag(self.R), a_t.ravel(), u_t,
+                c0.ravel(), Cx.ravel(), Cu.ravel(), np.array([self.settings.margin_backoff]), self.x_lo, self.x_hi,
+                self.u_lo, self.u_hi)
 
     def condensed_qp(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                      Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
@@ -411,23 +426,6 @@ class _Tracking(SampledBySettings):
         lo.append(np.tile(self.u_lo, N))
         hi.append(np.tile(self.u_hi, N))
         return CondensedQP(Hm, g, np.vstack(rows), np.concatenate(lo), np.concatenate(hi), free, pred.Gam)
-
-    def _unconstrained(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
-                       Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
-                       Cu: np.ndarray) -> tuple[np.ndarray, np.ndarray, None, QPResult] | None:
-        """:meth:`solve_affine`'s result where the QP's unconstrained minimiser (the Riccati
-        recursion in generated C) breaks no constraint by more than the QP's tolerance, else None."""
-        if self._riccati is None:
-            return None
-        N, n_a = self.horizon, A.shape[1]
-        U, X, violation = self._riccati(A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), np.diag(self.R),
-                                        a_t.ravel(), u_t, c0.ravel(), Cx.ravel(), Cu.ravel(),
-                                        self.settings.margin_backoff, self.x_lo, self.x_hi, self.u_lo, self.u_hi)
-        worst = float(violation[0])
-        if not worst <= TOLERANCE:  # NaN too: the QP says what is wrong
-            return None
-        U = U.reshape(N, N_U)
-        return U, X.reshape(N + 1, n_a), None, QPResult(U.ravel(), (), 0, max(worst, 0.0))
 
 
 class ScheduledLQR(_Tracking):
@@ -620,11 +618,13 @@ class TrackingMPC(_Tracking):
             c = self.margins_hat(xh, uh, ca.DM(self.p))
             jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
             self._margin_jac = BufferedCall(compiled(jac))
-        self._riccati = BufferedCall(compiled(riccati_function(self.horizon, N_A, N_U, len(self.margin_names), N_X,
-                                                               tuple(self.bounded_state_indices))))
+        N, nm = self.horizon, len(self.margin_names)
+        lb = np.concatenate([np.full(N * nm, settings.margin_backoff), np.tile(self.x_lo, N), np.tile(self.u_lo, N)])
+        ub = np.concatenate([np.full(N * nm, np.inf), np.tile(self.x_hi, N), np.tile(self.u_hi, N)])
+        self._riccati = RiccatiQP(N, N_A, N_U, nm, N_X, tuple(self.bounded_state_indices), lb, ub)
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
-        self._qp: DenseQP | None = None
+        self._qp: DualActiveSet | None = None
 
     def reset(self) -> None:
         super().reset()
