@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
@@ -271,25 +272,27 @@ def test_the_riccati_qp_is_the_condensed_qp(setup, kind):
         for warm in ((), last):
             rq.active = warm
             U1, X1, qp1, res1 = solve(*args[:-1], rq)
-            # the Riccati QP where the working sets on its way fit the stages, else the condensed QP
-            assert isinstance(qp1, DenseQP) if crowded else isinstance(qp1, (RiccatiQP, DenseQP))
+            # the Riccati QP, or the condensed one where a working set on the way crowds a node (the
+            # NMPC's last QPs: delta's and A_D's bounds, the combustor's and the plume's margins)
+            assert isinstance(qp1, DenseQP if crowded else (RiccatiQP, DenseQP))
+            condensed += isinstance(qp1, DenseQP)
             assert sorted(res1.active) == sorted(res.active)
             tol = 1e-7 if res.active else 1e-9
             np.testing.assert_allclose(U1, U, rtol=0.0, atol=tol)
             np.testing.assert_allclose(X1, X, rtol=0.0, atol=tol)
             constrained += bool(res.active) and isinstance(qp1, RiccatiQP)
             free += not res.active and isinstance(qp1, RiccatiQP)
-        condensed += bool(crowded)
         last = res.active
-    assert constrained >= 16 and free >= 8 and condensed == 0  # 200 ft in 2 s: active rows and none,
-    # on the Riccati path (a working set crowding a node: the next test)
+    # 200 ft in 2 s: active rows and none, on the Riccati path; the LPV MPC's QPs all on it
+    assert constrained >= 20 and free >= 8 and (condensed == 0 if kind == "lpv-mpc" else condensed <= 20)
 
 
 @pytest.mark.parametrize("tightened", ["alpha", "T0"])
 def test_the_riccati_qp_holds_state_and_input_bounds_as_the_condensed_qp(setup, tightened):
     """A state bound (held on the node before through the model) and an input bound in the working
-    set: alpha's upper bound, or T0's, moved to just below the climb's own, so that they are active
-    along the horizon; the Riccati QP's solution is the condensed QP's (1e-7, as above)."""
+    set: alpha's upper bound, or T0's, moved to just below the climb's own; the Riccati QP's
+    solution is the condensed QP's (1e-6: alpha's row on the last node is held through delta's
+    small effect on it in one sample, the least well conditioned row there is)."""
     model, tp, schedule = setup
     c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
     seen, solve = _recorded_qps(c, model, tp)
@@ -303,18 +306,53 @@ def test_the_riccati_qp_holds_state_and_input_bounds_as_the_condensed_qp(setup, 
     else:
         c.u_hi = c.u_hi.copy()
         c.u_hi[2] = float(np.max(U[:, 2])) - 0.02
-    lb = np.concatenate([np.full(N * nm, c.settings.margin_backoff), np.tile(c.x_lo, N), np.tile(c.u_lo, N)])
-    ub = np.concatenate([np.full(N * nm, np.inf), np.tile(c.x_hi, N), np.tile(c.u_hi, N)])
-    c._riccati = RiccatiQP(N, mpc.tracking.N_A, mpc.tracking.N_U, nm, mpc.tracking.N_X,
-                           tuple(c.bounded_state_indices), lb, ub)
+    c._riccati = _riccati_qp(c)
     U2, X2, _, res2 = _dense(c, solve, args)
-    kinds = {("state" if N * nm <= abs(a) - 1 < N * (nm + len(c.x_lo)) else "other") for a in res2.active}
-    assert ("state" in kinds) == (tightened == "alpha")
+    states = [a for a in res2.active if N * nm <= abs(a) - 1 < N * (nm + len(c.x_lo))]
+    assert bool(states) == (tightened == "alpha")
     assert len(res2.active) >= 3
     U1, X1, qp1, res1 = solve(*args[:-1], None)
     assert isinstance(qp1, RiccatiQP) and sorted(res1.active) == sorted(res2.active)
-    np.testing.assert_allclose(U1, U2, rtol=0.0, atol=1e-7)
-    np.testing.assert_allclose(X1, X2, rtol=0.0, atol=1e-7)
+    np.testing.assert_allclose(U1, U2, rtol=0.0, atol=1e-6)
+    np.testing.assert_allclose(X1, X2, rtol=0.0, atol=1e-6)
+
+
+def _riccati_qp(c):
+    """A RiccatiQP of the controller's rows and bounds as they are now."""
+    N, nm = c.horizon, len(c.margin_names)
+    lb = np.concatenate([np.full(N * nm, c.settings.margin_backoff), np.tile(c.x_lo, N), np.tile(c.u_lo, N)])
+    ub = np.concatenate([np.full(N * nm, np.inf), np.tile(c.x_hi, N), np.tile(c.u_hi, N)])
+    return RiccatiQP(N, mpc.tracking.N_A, mpc.tracking.N_U, nm, mpc.tracking.N_X, tuple(c.bounded_state_indices),
+                     lb, ub)
+
+
+def test_a_working_set_of_several_state_rows_has_the_condensed_qps_multipliers(setup):
+    """The working set of the climb's last QP with the bounds of alpha and q held on several nodes
+    (each through the model on the node before) and T0's: the QP the stages solve has the
+    multipliers of the condensed QP's for the same working set (1e-6 relative), its rows on their
+    bounds (1e-7), whatever the set's optimality."""
+    model, tp, schedule = setup
+    c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen, solve = _recorded_qps(c, model, tp)
+    args = seen[-1]
+    N, nm, ns = c.horizon, len(c.margin_names), len(c.bounded_state_indices)
+    _, X, _, _ = _dense(c, solve, args)
+    ia, iq = (mpc.tracking.STATES.index(n) for n in ("alpha", "q"))
+    c.x_hi, c.x_lo = c.x_hi.copy(), c.x_lo.copy()
+    c.x_hi[c.bounded_state_indices.index(ia)] = float(X[8, ia])  # alpha's upper bound
+    c.x_lo[c.bounded_state_indices.index(iq)] = float(X[15, iq]) - 1.0  # q's lower bound
+    signed = [N * nm + (k - 1) * ns + c.bounded_state_indices.index(ia) + 1 for k in (9, 12, 20)]
+    signed += [-(N * nm + (k - 1) * ns + c.bounded_state_indices.index(iq) + 1) for k in (5, 16)]
+    signed += [N * (nm + ns) + 3 * 10 + 2 + 1]  # T0's upper bound on node 10
+    rq = _riccati_qp(c)
+    rq.load(*c.riccati_inputs(*args[:-1]))  # the stages of this QP
+    lam = rq._multipliers(signed)
+    rq._check_held(signed, rq._rows_at(signed, lam))
+    cq = c.condensed_qp(*args[:-1])
+    dense = DenseQP(cq.H)
+    with contextlib.suppress(hsv.PhysicsError):  # its unconstrained minimiser and bounds, solved or not
+        dense.solve(cq.g, cq.lb, cq.ub, G=cq.G)
+    np.testing.assert_allclose(lam, dense._multipliers(signed), rtol=1e-6, atol=1e-9)
 
 
 def test_a_working_set_the_riccati_recursion_cannot_hold_goes_to_the_condensed_qp(setup):
@@ -335,9 +373,31 @@ def test_a_working_set_the_riccati_recursion_cannot_hold_goes_to_the_condensed_q
     assert isinstance(qp1, DenseQP) and sorted(res1.active) == sorted(res.active)
     np.testing.assert_allclose(U1, U, rtol=0.0, atol=1e-9)
     np.testing.assert_allclose(X1, X, rtol=0.0, atol=1e-9)
+    assert len(c.margin_names) > SLOTS
     four = [-(j + 1) for j in range(SLOTS + 1)]  # margins 0..SLOTS on node 0
     with pytest.raises(np.linalg.LinAlgError, match=f"more than {SLOTS} rows of the working set on one node"):
         rq._multipliers(four)
+
+
+def test_rows_dependent_on_their_node_only_go_to_the_condensed_qp(setup):
+    """A margin that only A_D sets on node 3 (but that the state there moves too) with A_D's bound
+    on that node: dependent in u_3, though earlier inputs can hold both. The stages cannot (their
+    regularised system holds a compromise); the recursion says so (LinAlgError, a held row off its
+    bound) instead of returning it, and the step goes to the condensed QP."""
+    model, tp, schedule = setup
+    c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen, _ = _recorded_qps(c, model, tp)
+    a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, _ = seen[-1]
+    Cu = Cu.copy()
+    Cu[3, 0] = [0.0, 1.0, 0.0]
+    rq = c._riccati
+    nm, n_states = len(c.margin_names), len(c.bounded_state_indices)
+    input_row = c.horizon * (nm + n_states) + 3 * 3 + 1  # A_D on node 3
+    pair = [-(3 * nm + 1), -(input_row + 1)]
+    rq.load(*c.riccati_inputs(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu))  # the stages of this QP
+    rq._multipliers(pair)  # the pair's QP on the stages
+    with pytest.raises(np.linalg.LinAlgError, match="hold the working set's rows only to"):
+        rq._check_held(pair, rq._rows_at(pair, np.zeros(2)))
 
 
 @pytest.mark.parametrize("solver", ["riccati", "dense"])
@@ -351,7 +411,23 @@ def test_a_qp_without_a_solution_says_so_instead_of_returning_a_plan_that_breaks
     seen, _ = _recorded_qps(c, model, tp)
     a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, _ = seen[-1]
     squeezed = c0 - (c0 + np.einsum("kij,j->ki", Cx, a0[:7])) + c.settings.margin_backoff + 0.05
-    if solver == "dense":
+    if solver == "riccati":  # no plan from the stages either: no solution, or a working set they cannot hold
+        with pytest.raises((hsv.PhysicsError, np.linalg.LinAlgError), match=r"no solution|singular|hold"):
+            c._riccati.solve(*c.riccati_inputs(a0, A, B, d, Q, Q_N, a_t, u_t, squeezed, Cx, Cu))
+    else:
         c._riccati = None
-    with pytest.raises(hsv.PhysicsError, match="no solution within its constraints"):
+    with pytest.raises(hsv.PhysicsError, match="no solution within its constraints"):  # the condensed QP too
         c.solve_affine(a0, A, B, d, Q, Q_N, a_t, u_t, squeezed, Cx, Cu, None)
+
+
+def test_a_qp_of_a_state_that_is_not_finite_says_so(setup):
+    """A NaN in the measured state (a plant that left the model's domain): the step holds and says
+    why (PhysicsError, "not finite") instead of a NumPy error or a plan of NaNs."""
+    model, tp, schedule = setup
+    c = mpc.controller("lpv-mpc", model, tp, schedule=schedule, settings=mpc.TrackingSettings(horizon=25))
+    seen, solve = _recorded_qps(c, model, tp)
+    a0, *rest = seen[-1]
+    bad = a0.copy()
+    bad[2] = np.nan
+    with pytest.raises(hsv.PhysicsError, match="state is not finite"):
+        solve(bad, *rest)

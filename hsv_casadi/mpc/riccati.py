@@ -31,8 +31,10 @@ outputs are the inputs, the states, every row of the QP and the multipliers. Mos
 maneuver have no active row, and then the first call, the unconstrained minimiser, is the
 solution; on the envelope transit the combustor's margin is held at up to every node of the
 horizon, which the dense solver paid for by condensing at every sample. A working set the
-recursion cannot hold (more active rows on a node than ``SLOTS``, or rows whose D_k are dependent:
-a singular stage system) raises :class:`numpy.linalg.LinAlgError`, and the controller condenses
+recursion cannot hold (more active rows on a node than ``SLOTS``, rows with D_k = 0, or rows
+dependent on their node though not over the horizon, which the regularised stage system holds only
+approximately: a held row off its bound by more than ``HELD``) raises
+:class:`numpy.linalg.LinAlgError`, and the controller condenses
 (:mod:`hsv_casadi.mpc.condense`) and solves that QP densely. One Function per horizon and
 dimensions (SX stages of the backward and forward pass, called N times from MX), compiled once
 (:func:`hsv_casadi.codegen.compiled`).
@@ -50,6 +52,8 @@ from hsv_casadi.mpc.qp import DualActiveSet, QPResult
 
 #: the equalities a node holds at most (m = 3 inputs: at most three independent rows in u_k)
 SLOTS = 3
+#: how closely a working set's QP holds its rows (scaled units) for the stages to have held them
+HELD = 1e-7
 #: relative regularisation of the stage's Schur complement's diagonal (:class:`~hsv_casadi.mpc.qp.DenseQP`'s is
 #: relative to its mean)
 REGULARISATION = 1e-12
@@ -230,11 +234,10 @@ class RiccatiQP(DualActiveSet):
 
     def solve(self, *args: np.ndarray, warm: bool = True) -> tuple[np.ndarray, np.ndarray, QPResult]:
         N, n, m = self.dims[:3]
-        self._args = [np.asarray(a, dtype=float) for a in args]
-        self._eqp = self._free = None
-        self._loaded = False  # the stages in self.call, which stay over the working sets' QPs
+        self.load(*args)
         signed, _lam, it = self._working_set(self.lb, self.ub, warm)
         U, X, rows = self._solution(signed)
+        self._check_held(signed, rows)
         return U.reshape(N, m), X.reshape(N + 1, n), QPResult(U, self.active, it,
                                                              self._checked(rows, self.lb, self.ub, it))
 
@@ -249,11 +252,33 @@ class RiccatiQP(DualActiveSet):
                 count[k] += 1
         return kept
 
+    def load(self, *args: np.ndarray) -> None:
+        """Take the QP's stages (:meth:`solve`'s inputs) for the working sets' QPs that follow."""
+        self._args = [np.asarray(a, dtype=float) for a in args]
+        self._eqp = self._free = None
+        self._loaded = False  # the stages in self.call, which stay over the working sets' QPs
+
+    def _check_held(self, signed: list[int], rows: np.ndarray) -> None:
+        """LinAlgError where a row of the (final) working set is off its bound by more than :data:`HELD`.
+
+        Rows dependent on their node but not over the horizon (a margin that only u_j sets and
+        u_j's bound on one node, held through the earlier nodes): the regularised stage system
+        holds a compromise that breaks one. On the iteration's way that only steers it to drop a
+        row, as the dense solver's large multipliers do; in its answer only the condensed QP holds them."""
+        if not signed:
+            return
+        held = np.abs(np.array(signed)) - 1
+        bound = np.where(np.array(signed) > 0, self.ub[held], self.lb[held])
+        off = float(np.max(np.abs(rows[held] - bound)))
+        if not off <= HELD:
+            raise np.linalg.LinAlgError(f"the stages hold the working set's rows only to {off:.2g}")
+
     def _solution(self, signed: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """U, X and the rows of the working set's QP (the last one solved, or the unconstrained)."""
         if not signed:
             return self._unconstrained()
-        assert self._eqp is not None and self._eqp[0] == tuple(signed)
+        if self._eqp is None or self._eqp[0] != tuple(signed):
+            raise RuntimeError("RiccatiQP: the rows of a working set whose QP was not the last solved")
         return self._eqp[1:]
 
     def _unconstrained(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -268,7 +293,7 @@ class RiccatiQP(DualActiveSet):
     def _multipliers(self, signed: list[int]) -> np.ndarray:
         """The working set's multipliers (>= 0 at the optimum), solving its equality-constrained QP."""
         N, n, m, _nm, n_model, bounded = self.dims
-        A, B, d = (a.reshape(N, n, -1) for a in self._args[:3])
+        A, B, d = self._args[0].reshape(N, n, n), self._args[1].reshape(N, n, m), self._args[2].reshape(N, n)
         c0, Cx, Cu = self._args[9].reshape(N, -1), self._args[10].reshape(N, -1, n_model), self._args[11]
         rows = np.array([abs(a) - 1 for a in signed], dtype=int)
         sigma = np.where(np.array(signed) > 0, 1.0, -1.0)

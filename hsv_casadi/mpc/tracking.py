@@ -376,6 +376,10 @@ class _Tracking(SampledBySettings):
         its result. By the Riccati recursion over the stages (:mod:`hsv_casadi.mpc.riccati`) where
         the controller has it and the working set fits it, else condensed and solved densely."""
         N = self.horizon
+        for name, value in (("state", a0), ("model", A), ("model", B), ("model", d), ("margins", c0),
+                            ("margins", Cx), ("margins", Cu)):
+            if not np.all(np.isfinite(value)):
+                raise PhysicsError(f"the MPC's QP: its {name} is not finite (NaN or inf)", limit="finite")
         active = qp.active if qp is not None else ()
         if self._riccati is not None:
             rq = self._riccati
@@ -385,6 +389,8 @@ class _Tracking(SampledBySettings):
                 return U, X, rq, res
             except np.linalg.LinAlgError:  # a working set the recursion cannot hold: the dense QP
                 active = rq.active
+            except PhysicsError:  # no solution found on the stages: the condensed QP says so, or finds one
+                active = ()
         cq = self.condensed_qp(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
         dense = DenseQP(cq.H)
         dense.active = active
