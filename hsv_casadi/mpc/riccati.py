@@ -143,22 +143,19 @@ def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bound
     Inputs, NumPy's C order flattened: ``A`` (N, n, n), ``B`` (N, n, m), ``d`` (N, n), ``a0`` (n),
     ``Q``, ``Q_N`` (n, n), ``r`` (m), ``a_t`` (N, n) (nodes 1..N), ``u_t`` (m), the margins
     ``c0`` (N, n_margins), ``Cx`` (N, n_margins, n_model) on the first ``n_model`` states, ``Cu``
-    (N, n_margins, m), held >= ``backoff``; ``x_lo``, ``x_hi`` the bounds of the states ``bounded``
-    on the nodes 1..N; ``u_lo``, ``u_hi``; the equalities ``C`` (N, slots, n), ``D`` (N, slots, m),
+    (N, n_margins, m) (their bounds, and those of the states ``bounded`` and the inputs, are
+    :class:`RiccatiQP`'s); the equalities ``C`` (N, slots, n), ``D`` (N, slots, m),
     ``e`` and the mask ``s`` (N, slots) (all zero: the unconstrained minimiser; ``slots=0``: the
     unconstrained minimiser's Function, without these inputs and ``mu``, 20 % cheaper). Outputs: ``U``
-    (N, m), ``X`` (N + 1, n), ``violation``, the largest amount by which any inequality is broken
-    (0 when none is), ``rows``, every row of the QP (the condensed QP's order: the margins on the
+    (N, m), ``X`` (N + 1, n), ``rows``, every row of the QP (the condensed QP's order: the margins on the
     nodes 0..N-1, the bounded states on 1..N, the inputs on 0..N-1) and ``mu`` (N, slots), the
     equalities' multipliers (the gradient of the cost is -D' mu in u_k).
     """
-    names = ("A", "B", "d", "a0", "Q", "Q_N", "r", "a_t", "u_t", "c0", "Cx", "Cu", "backoff", "x_lo", "x_hi",
-             "u_lo", "u_hi", "C", "D", "e", "s")
+    names = ("A", "B", "d", "a0", "Q", "Q_N", "r", "a_t", "u_t", "c0", "Cx", "Cu", "C", "D", "e", "s")
     sizes = (N * n * n, N * n * m, N * n, n, n * n, n * n, m, N * n, m, N * n_margins, N * n_margins * n_model,
-             N * n_margins * m, 1, len(bounded), len(bounded), m, m, N * slots * n, N * slots * m, N * slots,
-             N * slots)
+             N * n_margins * m, N * slots * n, N * slots * m, N * slots, N * slots)
     args = [ca.MX.sym(name, size) for name, size in zip(names, sizes, strict=True)]
-    A, B, d, a0, Q, QN, r, at, ut, c0, Cx, Cu, backoff, x_lo, x_hi, u_lo, u_hi, Ce, De, ee, se = args
+    A, B, d, a0, Q, QN, r, at, ut, c0, Cx, Cu, Ce, De, ee, se = args
     Ak = [_row_major(A[k * n * n:(k + 1) * n * n], n, n) for k in range(N)]
     Bk = [_row_major(B[k * n * m:(k + 1) * n * m], n, m) for k in range(N)]
     dk = [d[k * n:(k + 1) * n] for k in range(N)]
@@ -175,7 +172,7 @@ def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bound
                       ee[k * slots:(k + 1) * slots], se[k * slots:(k + 1) * slots]) if slots else ()
         P, p, *gain = back(P, p, Ak[k], Bk[k], dk[k], Qk, qk, r, ut, *equalities)
         gains[k] = gain
-    a, U, X, MU, C, violations = a0, [], [a0], [], [], [ca.MX(0.0)]
+    a, U, X, MU, C = a0, [], [a0], [], []
     for k in range(N):
         u, a_next, *mu = fwd(a, Ak[k], Bk[k], dk[k], *gains[k])
         if n_margins:
@@ -183,21 +180,16 @@ def riccati_function(N: int, n: int, m: int, n_margins: int, n_model: int, bound
             Cu_k = _row_major(Cu[k * n_margins * m:(k + 1) * n_margins * m], n_margins, m)
             c = c0[k * n_margins:(k + 1) * n_margins] + Cx_k @ a[:n_model] + Cu_k @ u
             C.append(c)
-            violations.append(ca.mmax(backoff - c))
-        violations += [ca.mmax(u_lo - u), ca.mmax(u - u_hi)]
-        if bounded:
-            violations += [ca.mmax(x_lo - a_next[list(bounded)]), ca.mmax(a_next[list(bounded)] - x_hi)]
         U.append(u)
         X.append(a_next)
         MU += mu
         a = a_next
-    violation = ca.mmax(ca.vertcat(*violations))
     states = [x[list(bounded)] for x in X[1:]] if bounded else []
-    outputs = [ca.vec(ca.horzcat(*U)), ca.vec(ca.horzcat(*X)), violation, ca.vertcat(*C, *states, *U)]
+    outputs = [ca.vec(ca.horzcat(*U)), ca.vec(ca.horzcat(*X)), ca.vertcat(*C, *states, *U)]
     n_in = len(names) if slots else len(names) - 4
     return ca.Function(f"riccati_N{N}_n{n}_m{m}_c{n_margins}_s{slots}", args[:n_in],
                        outputs + ([ca.vertcat(*MU)] if slots else []), list(names[:n_in]),
-                       ["U", "X", "violation", "rows", "mu"][:len(outputs) + bool(slots)])
+                       ["U", "X", "rows", "mu"][:len(outputs) + bool(slots)])
 
 
 class RiccatiQP(DualActiveSet):
@@ -207,7 +199,7 @@ class RiccatiQP(DualActiveSet):
     Rows, bounds and the signed working set are the condensed QP's
     (:meth:`hsv_casadi.mpc.tracking._Tracking.condensed_qp`), in absolute values of the rows, so
     the working set carries over between this and :class:`~hsv_casadi.mpc.qp.DenseQP` (warm start).
-    ``solve(...)`` takes :func:`riccati_function`'s first 17 inputs (the stages, weights, targets
+    ``solve(...)`` takes :func:`riccati_function`'s first 12 inputs (the stages, weights, targets
     and margins) and returns the inputs (N, m), states (N + 1, n) and the :class:`QPResult`.
     """
 
@@ -283,7 +275,7 @@ class RiccatiQP(DualActiveSet):
 
     def _unconstrained(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._free is None:
-            U, X, _viol, rows = self.free(*self._args)
+            U, X, rows = self.free(*self._args)
             self._free = (U, X, rows)
         return self._free
 
@@ -325,7 +317,7 @@ class RiccatiQP(DualActiveSet):
             self.call.load(0, *self._args)
             self._loaded = True
         self.call.load(len(self._args), Ce.ravel(), De.ravel(), ee.ravel(), se.ravel())
-        U, X, _viol, out_rows, mu = self.call.evaluate()
+        U, X, out_rows, mu = self.call.evaluate()
         lam = sigma * mu.reshape(N, SLOTS)[stage, slot]
         if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(U))):
             raise np.linalg.LinAlgError("a singular stage system: the working set's rows are dependent in u")

@@ -402,8 +402,7 @@ class _Tracking(SampledBySettings):
                        Cu: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`solve_affine`'s QP as the inputs of :meth:`hsv_casadi.mpc.riccati.RiccatiQP.solve`."""
         return (A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), np.diag(self.R), a_t.ravel(), u_t,
-                c0.ravel(), Cx.ravel(), Cu.ravel(), np.array([self.settings.margin_backoff]), self.x_lo, self.x_hi,
-                self.u_lo, self.u_hi)
+                c0.ravel(), Cx.ravel(), Cu.ravel())
 
     def condensed_qp(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                      Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
