@@ -377,6 +377,17 @@ def test_a_working_set_the_riccati_recursion_cannot_hold_goes_to_the_condensed_q
     four = [-(j + 1) for j in range(SLOTS + 1)]  # margins 0..SLOTS on node 0
     with pytest.raises(np.linalg.LinAlgError, match=f"more than {SLOTS} rows of the working set on one node"):
         rq._multipliers(four)
+    # after a dense QP whose working set crowds a node, the next goes dense without trying the stages
+    assert rq.crowded(tuple(four)) and not rq.crowded(res.active)
+    tried = []
+    rq_solve, rq.solve = rq.solve, lambda *a, **k: tried.append(1) or rq_solve(*a, **k)
+    last = DenseQP(np.eye(1))
+    last.active = tuple(four)
+    U2, _, qp2, _ = solve(*args[:-1], last)
+    assert not tried and isinstance(qp2, DenseQP)
+    np.testing.assert_allclose(U2, U, rtol=0.0, atol=1e-9)
+    solve(*args[:-1], qp2)  # its working set fits the stages again: they are tried
+    assert tried
 
 
 def test_rows_dependent_on_their_node_only_go_to_the_condensed_qp(setup):

@@ -205,7 +205,9 @@ class RiccatiQP(DualActiveSet):
 
     def __init__(self, N: int, n: int, m: int, n_margins: int, n_model: int, bounded: tuple[int, ...],
                  lb: np.ndarray, ub: np.ndarray) -> None:
-        super().__init__(N * m)
+        # an iteration cap of its own: a QP that cycles here (the stages' regularised systems) goes to
+        # the condensed QP after 4 N m iterations (600 at horizon 50; a cold start takes up to about 240)
+        super().__init__(N * m, max_iter=4 * N * m)
         self.dims = (N, n, m, n_margins, n_model, bounded)
         #: the unconstrained minimiser, and the QP of a working set held as equalities
         self.free = BufferedCall(compiled(riccati_function(N, n, m, n_margins, n_model, bounded, 0)))
@@ -243,6 +245,10 @@ class RiccatiQP(DualActiveSet):
                 kept.append(a)
                 count[k] += 1
         return kept
+
+    def crowded(self, signed: tuple[int, ...]) -> bool:
+        """Whether a working set has more rows on a node than the stages hold (:data:`SLOTS`)."""
+        return bool(signed) and int(np.bincount(self.stage[np.abs(np.array(signed)) - 1]).max()) > SLOTS
 
     def load(self, *args: np.ndarray) -> None:
         """Take the QP's stages (:meth:`solve`'s inputs) for the working sets' QPs that follow."""

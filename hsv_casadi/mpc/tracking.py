@@ -381,15 +381,17 @@ class _Tracking(SampledBySettings):
             if not np.all(np.isfinite(value)):
                 raise PhysicsError(f"the MPC's QP: its {name} is not finite (NaN or inf)", limit="finite")
         active = qp.active if qp is not None else ()
-        if self._riccati is not None:
-            rq = self._riccati
+        rq = self._riccati
+        # the stages, unless the last QP went dense with a working set they cannot hold (it would
+        # again, after as many iterations: on a stretch of such samples the dense QP alone)
+        if rq is not None and not (isinstance(qp, DenseQP) and rq.crowded(active)):
             rq.active = active
             try:
                 U, X, res = rq.solve(*self.riccati_inputs(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu))
                 return U, X, rq, res
             except np.linalg.LinAlgError:  # a working set the recursion cannot hold: the dense QP
                 active = rq.active
-            except PhysicsError:  # no solution found on the stages: the condensed QP says so, or finds one
+            except PhysicsError:  # the stages' iteration cycled (or found no solution): the condensed QP
                 active = ()
         cq = self.condensed_qp(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu)
         dense = DenseQP(cq.H)
