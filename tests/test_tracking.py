@@ -306,7 +306,7 @@ def test_the_riccati_qp_holds_state_and_input_bounds_as_the_condensed_qp(setup, 
     else:
         c.u_hi = c.u_hi.copy()
         c.u_hi[2] = float(np.max(U[:, 2])) - 0.02
-    c._riccati = _riccati_qp(c)
+    c._riccati = c.riccati_qp()
     U2, X2, _, res2 = _dense(c, solve, args)
     states = [a for a in res2.active if N * nm <= abs(a) - 1 < N * (nm + len(c.x_lo))]
     assert bool(states) == (tightened == "alpha")
@@ -315,15 +315,6 @@ def test_the_riccati_qp_holds_state_and_input_bounds_as_the_condensed_qp(setup, 
     assert isinstance(qp1, RiccatiQP) and sorted(res1.active) == sorted(res2.active)
     np.testing.assert_allclose(U1, U2, rtol=0.0, atol=1e-6)
     np.testing.assert_allclose(X1, X2, rtol=0.0, atol=1e-6)
-
-
-def _riccati_qp(c):
-    """A RiccatiQP of the controller's rows and bounds as they are now."""
-    N, nm = c.horizon, len(c.margin_names)
-    lb = np.concatenate([np.full(N * nm, c.settings.margin_backoff), np.tile(c.x_lo, N), np.tile(c.u_lo, N)])
-    ub = np.concatenate([np.full(N * nm, np.inf), np.tile(c.x_hi, N), np.tile(c.u_hi, N)])
-    return RiccatiQP(N, mpc.tracking.N_A, mpc.tracking.N_U, nm, mpc.tracking.N_X, tuple(c.bounded_state_indices),
-                     lb, ub)
 
 
 def test_a_working_set_of_several_state_rows_has_the_condensed_qps_multipliers(setup):
@@ -344,7 +335,7 @@ def test_a_working_set_of_several_state_rows_has_the_condensed_qps_multipliers(s
     signed = [N * nm + (k - 1) * ns + c.bounded_state_indices.index(ia) + 1 for k in (9, 12, 20)]
     signed += [-(N * nm + (k - 1) * ns + c.bounded_state_indices.index(iq) + 1) for k in (5, 16)]
     signed += [N * (nm + ns) + 3 * 10 + 2 + 1]  # T0's upper bound on node 10
-    rq = _riccati_qp(c)
+    rq = c.riccati_qp()
     rq.load(*c.riccati_inputs(*args[:-1]))  # the stages of this QP
     lam = rq._multipliers(signed)
     rq._check_held(signed, rq._rows_at(signed, lam))

@@ -135,6 +135,14 @@ def _signs(signed: list[int]) -> np.ndarray:
     return np.array([1.0 if a > 0 else -1.0 for a in signed])
 
 
+def signed_rows(signed: list[int] | tuple[int, ...], lb: np.ndarray, ub: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of a signed working set, their signs (+1 upper, -1 lower) and the bound each holds."""
+    a = np.asarray(signed, dtype=int)
+    rows = np.abs(a) - 1
+    return rows, np.where(a > 0, 1.0, -1.0), np.where(a > 0, ub[rows], lb[rows])
+
+
 class DenseQP(DualActiveSet):
     """The QP of one Hessian; ``solve(g, lb, ub, G)`` for any gradient and bounds.
 
@@ -201,8 +209,8 @@ class DenseQP(DualActiveSet):
     def _rhs(self, signed: list[int]) -> np.ndarray:
         # for an active upper row: G_i z = ub_i; lower: G_i z = lb_i, with its sign flipped so that
         # every multiplier of the working set is >= 0 at the optimum
-        rows = np.abs(np.array(signed)) - 1
-        return np.where(np.array(signed) > 0, self._Gz0[rows] - self._ub[rows], self._lb[rows] - self._Gz0[rows])
+        rows, sigma, bound = signed_rows(signed, self._lb, self._ub)
+        return sigma * (self._Gz0[rows] - bound)
 
     def _gram(self, signed: list[int]) -> np.ndarray:
         """``sigma G_W H^-1 G_W' sigma``, the working set's system (a fresh array)."""

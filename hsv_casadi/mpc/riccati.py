@@ -48,7 +48,7 @@ import casadi as ca
 import numpy as np
 
 from hsv_casadi.codegen import BufferedCall, compiled
-from hsv_casadi.mpc.qp import DualActiveSet, QPResult
+from hsv_casadi.mpc.qp import DualActiveSet, QPResult, signed_rows
 
 #: the equalities a node holds at most (m = 3 inputs: at most three independent rows in u_k)
 SLOTS = 3
@@ -265,8 +265,7 @@ class RiccatiQP(DualActiveSet):
         row, as the dense solver's large multipliers do; in its answer only the condensed QP holds them."""
         if not signed:
             return
-        held = np.abs(np.array(signed)) - 1
-        bound = np.where(np.array(signed) > 0, self.ub[held], self.lb[held])
+        held, _sigma, bound = signed_rows(signed, self.lb, self.ub)
         off = float(np.max(np.abs(rows[held] - bound)))
         if not off <= HELD:
             raise np.linalg.LinAlgError(f"the stages hold the working set's rows only to {off:.2g}")
@@ -293,8 +292,7 @@ class RiccatiQP(DualActiveSet):
         N, n, m, _nm, n_model, bounded = self.dims
         A, B, d = self._args[0].reshape(N, n, n), self._args[1].reshape(N, n, m), self._args[2].reshape(N, n)
         c0, Cx, Cu = self._args[9].reshape(N, -1), self._args[10].reshape(N, -1, n_model), self._args[11]
-        rows = np.array([abs(a) - 1 for a in signed], dtype=int)
-        sigma = np.where(np.array(signed) > 0, 1.0, -1.0)
+        rows, sigma, bound = signed_rows(signed, self.lb, self.ub)
         stage, kind, index = self.stage[rows], self.kind[rows], self.index[rows]
         order = np.argsort(stage, kind="stable")
         slot = np.empty(rows.size, dtype=int)
@@ -304,10 +302,10 @@ class RiccatiQP(DualActiveSet):
             raise np.linalg.LinAlgError(f"more than {SLOTS} rows of the working set on one node")
         Ce, De = np.zeros((N, SLOTS, n)), np.zeros((N, SLOTS, m))
         ee, se = np.zeros((N, SLOTS)), np.zeros((N, SLOTS))
-        bound = np.where(sigma > 0, self.ub[rows], self.lb[rows])
         mg = kind == 0
         Ce[stage[mg], slot[mg], :n_model] = Cx[stage[mg], index[mg]]
         De[stage[mg], slot[mg]] = Cu.reshape(N, -1, m)[stage[mg], index[mg]]
+        ee[stage[mg], slot[mg]] = bound[mg] - c0[stage[mg], index[mg]]
         st = kind == 1
         if np.any(st):
             s_idx = np.asarray(bounded, dtype=int)[index[st]]
@@ -317,7 +315,6 @@ class RiccatiQP(DualActiveSet):
         ip = kind == 2
         De[stage[ip], slot[ip], index[ip]] = 1.0
         ee[stage[ip], slot[ip]] = bound[ip]
-        ee[stage[mg], slot[mg]] = bound[mg] - c0[stage[mg], index[mg]]
         se[stage, slot] = 1.0
         if not self._loaded:
             self.call.load(0, *self._args)

@@ -399,6 +399,16 @@ class _Tracking(SampledBySettings):
         res = dense.solve(cq.g, cq.lb, cq.ub, G=cq.G)
         return res.z.reshape(N, N_U), cq.free + cq.Gam @ res.z, dense, res
 
+    def riccati_qp(self) -> RiccatiQP:
+        """:meth:`solve_affine`'s QP on the Riccati recursion, with the rows' bounds as they are now
+        in absolute values (the condensed QP's order: the margins held >= the back-off on the nodes
+        0..N-1, the bounded states on 1..N, the inputs on 0..N-1)."""
+        N, nm = self.horizon, len(self.margin_names)
+        backoff = self.settings.margin_backoff
+        lb = np.concatenate([np.full(N * nm, backoff), np.tile(self.x_lo, N), np.tile(self.u_lo, N)])
+        ub = np.concatenate([np.full(N * nm, np.inf), np.tile(self.x_hi, N), np.tile(self.u_hi, N)])
+        return RiccatiQP(N, N_A, N_U, nm, N_X, tuple(self.bounded_state_indices), lb, ub)
+
     def riccati_inputs(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
                        Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
                        Cu: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -625,10 +635,7 @@ class TrackingMPC(_Tracking):
             c = self.margins_hat(xh, uh, ca.DM(self.p))
             jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
             self._margin_jac = BufferedCall(compiled(jac))
-        N, nm = self.horizon, len(self.margin_names)
-        lb = np.concatenate([np.full(N * nm, settings.margin_backoff), np.tile(self.x_lo, N), np.tile(self.u_lo, N)])
-        ub = np.concatenate([np.full(N * nm, np.inf), np.tile(self.x_hi, N), np.tile(self.u_hi, N)])
-        self._riccati = RiccatiQP(N, N_A, N_U, nm, N_X, tuple(self.bounded_state_indices), lb, ub)
+        self._riccati = self.riccati_qp()
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
         self._qp: DualActiveSet | None = None
