@@ -222,6 +222,16 @@ def atmosphere_function() -> ca.Function:
     return ca.Function("us1976", [h], [T, P, rho, a], ["h_ft"], ["T_R", "P_psf", "rho_slug_ft3", "a_ft_s"])
 
 
+@functools.cache
+def _scalar_call() -> Any:
+    """:func:`atmosphere_function` through a FunctionBuffer (:class:`hsv_casadi.codegen.BufferedCall`):
+    one altitude in a few microseconds, where a call with DM conversions takes about 25 (a
+    controller asks for the speed of sound at every sample)."""
+    from hsv_casadi.codegen import BufferedCall
+
+    return BufferedCall(atmosphere_function())
+
+
 def _range_text() -> str:
     return (f"[{H_MIN_FT:g}, {H_MAX_FT:.1f}] ft ([{H_MIN_FT / _FT_PER_KM:g}, "
             f"{H_MAX_FT / _FT_PER_KM:g}] km)")
@@ -274,8 +284,8 @@ def us1976(h_ft: Any) -> tuple[Any, Any, Any, Any]:
     values = np.asarray(h_ft, dtype=float)
     if values.ndim == 0:
         check_altitude(float(values))
-        T, P, rho, a = atmosphere_function()(float(values))
-        return float(T), float(P), float(rho), float(a)
+        T, P, rho, a = _scalar_call()(float(values))
+        return float(T[0]), float(P[0]), float(rho[0]), float(a[0])
     for value in values.ravel():
         check_altitude(value)
     return _evaluate(values, as_dm=False)

@@ -55,3 +55,34 @@ def test_linearize_from_eight_threads_equals_sequential(paper_vehicle, sequentia
     for lin, ref in zip(got, expected * 8, strict=True):
         np.testing.assert_array_equal(lin.A, ref.A)
         np.testing.assert_array_equal(lin.B, ref.B)
+
+
+def test_the_mpcs_single_blas_thread_holds_nested_and_restores_after_threads():
+    """The controllers' steps hold BLAS to one thread (hsv_casadi.mpc.blas.single_threaded_blas):
+    inside, nested too, every BLAS library reports one thread; once the last holder leaves, each
+    has its own count back, also after holds from several threads at once (OpenBLAS's count is
+    not reliably per-process when threads set it, so only the counts left behind are checked)."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from hsv_casadi.mpc.blas import single_threaded_blas
+
+    def counts():
+        return [lib.get_num_threads() for lib in threadpoolctl.ThreadpoolController().lib_controllers
+                if lib.user_api == "blas"]
+
+    before = counts()
+    if not before:
+        pytest.skip("no BLAS library found by threadpoolctl")
+    with single_threaded_blas():
+        with single_threaded_blas():
+            assert counts() == [1] * len(before)
+        assert counts() == [1] * len(before)
+    assert counts() == before
+
+    def held(_):
+        with single_threaded_blas(), single_threaded_blas():
+            return None
+
+    for _ in range(3):
+        with ThreadPoolExecutor(4) as pool:
+            list(pool.map(held, range(16)))
+        assert counts() == before

@@ -176,6 +176,60 @@ def test_a_qp_without_solution_falls_back_on_the_plan_and_says_so(setup):
     assert np.array_equal(step.u, plan.predicted_u[1]) and np.array_equal(step.predicted_u[:-1], plan.predicted_u[1:])
 
 
+@pytest.mark.parametrize("case", ["free", "constrained"])
+def test_the_linear_mpcs_precomputed_maps_give_its_condensed_qp(setup, case):
+    """The linear MPC computes its QP's gradient, bounds, unconstrained minimiser and predicted
+    states by maps fixed at construction: they give the QP the general affine path condenses
+    from the same model (the integrals' offset and the reference's rates as the model's d_k, the
+    target moving at its rates), with the same solution: 1e-9 in the scaled inputs and states.
+    Near the trim with a reference offset the unconstrained minimiser is the solution (one
+    iteration); 3 deg of alpha away, rows are active."""
+    from hsv_casadi.mpc.tracking import N_A, N_U, N_X, _margin_linearisation
+
+    model, tp, _ = setup
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=15))
+    N, dt = c.horizon, c.dt
+    x = np.array(tp.x)
+    if case == "free":
+        x[0] += 5.0
+        ref = {"h": tp.x[0] + 20.0, "V": flight_speed(tp.x) + 2.0, "h_dot": 5.0, "V_dot": 0.5}
+    else:
+        x[2] += math.radians(3.0)
+        ref = {"h": tp.x[0] + 50.0}
+    c.z = np.array([0.02, -0.01])
+    ref_hat, full = c.reference_hat(ref)
+    step = c._step(x, ref_hat, full)
+    assert (step.iterations, step.active) == (1, 0) if case == "free" else step.active > 0
+    # the same QP, assembled as the LPV MPC and the NMPC assemble theirs
+    A, B = c.augment(c.A_trim, c.B_trim, c.C)
+    Q, Q_N = c.weights(c.C), c.lqr(c.A_trim, c.B_trim, c.C)[1]
+    x_t, u_t, xdot_t = c.target(full, ref_hat, x)
+    w = c.output_rows(x)[1][:2] - ref_hat[:2]
+    v = -c.reference_rates_hat(full)
+    d = np.zeros((N, N_A))
+    d[:, N_X:] = dt * (w[None, :] + dt * np.arange(N)[:, None] * v[None, :])
+    a_t = np.zeros((N, N_A))
+    a_t[:, :N_X] = x_t + dt * np.arange(1, N + 1)[:, None] * xdot_t
+    c0, Cx, Cu = _margin_linearisation(c.margins_hat, c.p, np.zeros(N_X), np.zeros(N_U))
+    nm = c0.size
+    cq = c.condensed_qp(np.concatenate([c.scaling.scale_x(x), c.z]), np.broadcast_to(A, (N, N_A, N_A)),
+                        np.broadcast_to(B, (N, N_A, N_U)), d, Q, Q_N, a_t, u_t, np.tile(c0, (N, 1)),
+                        np.broadcast_to(Cx, (N, nm, N_X)), np.broadcast_to(Cu, (N, nm, N_U)))
+    g, lo, hi = c.qp_data(c.theta(x, ref_hat, full))
+    scale = np.abs(cq.g).max()
+    np.testing.assert_allclose(g, cq.g, rtol=0.0, atol=1e-12 * scale)
+    np.testing.assert_allclose(c.G, cq.G, rtol=0.0, atol=1e-12 * np.abs(cq.G).max())
+    finite = np.isfinite(cq.ub)
+    assert np.array_equal(np.isfinite(hi), finite)
+    np.testing.assert_allclose(lo, cq.lb, rtol=0.0, atol=1e-12 * np.abs(cq.lb).max())
+    np.testing.assert_allclose(hi[finite], cq.ub[finite], rtol=0.0, atol=1e-12 * np.abs(cq.ub[finite]).max())
+    res = DenseQP(cq.H).solve(cq.g, cq.lb, cq.ub, G=cq.G, warm=False)
+    assert bool(res.active) == (case == "constrained")
+    np.testing.assert_allclose(c.scaling.scale_u(step.predicted_u.T).T, res.z.reshape(N, N_U), rtol=0.0, atol=1e-9)
+    X = (cq.free + cq.Gam @ res.z)[:, :N_X]
+    np.testing.assert_allclose(c.scaling.scale_x(step.predicted_x.T).T, X, rtol=0.0, atol=1e-9)
+
+
 def test_old_controllers_report_ok(setup):
     model, tp, _ = setup
     assert mpc.ocp(model, tp, horizon=5, method="linear").step(tp.x).status == "ok"

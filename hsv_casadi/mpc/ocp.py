@@ -36,11 +36,10 @@ RK4 step cannot follow the trim's fastest mode (:func:`~hsv_casadi.mpc.discretiz
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -52,6 +51,7 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.blas import single_threaded_blas
 from hsv_casadi.mpc.condense import (
     Prediction,
     gradient,
@@ -68,9 +68,6 @@ from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings, SampledBySettings
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
-
-if TYPE_CHECKING:
-    from threadpoolctl import ThreadpoolController
 
 Method = Literal["linear", "rti", "ipopt"]
 METHODS: tuple[Method, ...] = ("linear", "rti", "ipopt")
@@ -98,27 +95,6 @@ class MPCStep:
     def __post_init__(self) -> None:
         for name in ("u", "predicted_x", "predicted_u"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
-
-
-_BLAS: list[ThreadpoolController | None] = []
-
-
-def single_threaded_blas() -> contextlib.AbstractContextManager[object]:
-    """A context holding BLAS to one thread (threadpoolctl, in the ``mpc`` extra), else a no-op.
-
-    The QP data are small (150 x 400); a multi-threaded BLAS on a shared 2-core machine can
-    stall such a product for 100+ ms while its threads wait for a core, the worst case a
-    real-time loop cannot afford.
-    """
-    if not _BLAS:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS.append(ThreadpoolController())
-        except ImportError:  # pragma: no cover - depends on the environment
-            _BLAS.append(None)
-    ctl = _BLAS[0]
-    return contextlib.nullcontext() if ctl is None else ctl.limit(limits=1, user_api="blas")
 
 
 def augment(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

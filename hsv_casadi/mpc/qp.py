@@ -159,6 +159,9 @@ class DenseQP(DualActiveSet):
         self.V = None if self.G is None else solve_triangular(self.L, self.G.T, lower=True)
         #: G H^-1 G' for constant constraints: the working set's systems and G z without products by G
         self.M = None if self.V is None else self.V.T @ self.V
+        #: H^-1 and G H^-1 for constant constraints: the minimiser and its rows by products alone
+        self.Hinv = None if self.G is None else cho_solve((self.L, True), np.eye(self.n))
+        self.GHinv = None if self.G is None else self.G @ self.Hinv
         # the constraint matrix, the rows at the unconstrained minimiser and the bounds of the solve under way
         self._rows: np.ndarray | None = None
         self._Gz0 = self._lb = self._ub = np.zeros(0)
@@ -169,11 +172,14 @@ class DenseQP(DualActiveSet):
         if G is None:
             raise ValueError("DenseQP.solve: no constraint matrix")
         self._rows = G
-        L = self.L
-        # unconstrained minimiser
-        w0 = solve_triangular(L, -np.asarray(g, dtype=float), lower=True)  # L w0 = -g
-        z0 = solve_triangular(L.T, w0, lower=False)
-        self._Gz0, self._lb, self._ub = G @ z0, lb, ub
+        g = np.asarray(g, dtype=float)
+        if self._constant():  # the unconstrained minimiser and its rows
+            assert self.Hinv is not None and self.GHinv is not None
+            z0, self._Gz0 = -(self.Hinv @ g), -(self.GHinv @ g)
+        else:
+            z0 = solve_triangular(self.L.T, solve_triangular(self.L, -g, lower=True), lower=False)
+            self._Gz0 = G @ z0
+        self._lb, self._ub = lb, ub
         signed, lam, it = self._working_set(lb, ub, warm)
         z = z0 if not signed else z0 - self._hinv_gt(signed, lam)
         return QPResult(z, self.active, it, self._checked(G @ z, lb, ub, it))
@@ -222,7 +228,10 @@ class DenseQP(DualActiveSet):
         return self.M[np.ix_(rows, rows)] * np.outer(sigma, sigma)
 
     def _hinv_gt(self, signed: list[int], lam: np.ndarray) -> np.ndarray:
-        """H^-1 G_W' lam (signed rows), by the Cholesky factor."""
+        """H^-1 G_W' lam (signed rows), by the Cholesky factor (or H^-1 G' for constant rows)."""
+        if self._constant():
+            assert self.GHinv is not None
+            return self.GHinv[[abs(a) - 1 for a in signed]].T @ (_signs(signed) * lam)
         return solve_triangular(self.L.T, self._signed_v(signed) @ lam, lower=False)
 
 

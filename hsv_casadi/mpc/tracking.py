@@ -53,9 +53,10 @@ from hsv_casadi.codegen import BufferedCall, compiled
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.blas import one_blas_thread, single_threaded_blas
 from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows, weighted
 from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear
-from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, single_threaded_blas, stage_function
+from hsv_casadi.mpc.ocp import MPCStep, expand_constraints, stage_function
 from hsv_casadi.mpc.qp import DenseQP, DualActiveSet, QPResult
 from hsv_casadi.mpc.riccati import RiccatiQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
@@ -142,6 +143,7 @@ class _Tracking(SampledBySettings):
     settings: TrackingSettings
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint,
                  settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
         if not isinstance(settings, TrackingSettings):
@@ -272,21 +274,33 @@ class _Tracking(SampledBySettings):
         A, B and the output rows C about the schedule's trim at the reference's Mach and altitude
         (there is a schedule), else about the design trim (the offset of C exact at ``x``)."""
         sc = self.scaling
-        xdot = np.zeros(N_X)
-        xdot[H] = ref["h_dot"] / sc.s_x[H]
-        xdot[U_B] = ref["V_dot"] * math.cos(float(self.trim_point.x[ALPHA])) / sc.s_x[U_B]
         if self.schedule is not None:
+            xdot = self.target_rates(ref)
             pt = self.schedule.at(ref["V"] / speed_of_sound(ref["h"]), ref["h"])
             xs = np.asarray(pt.x, dtype=float)
             Ac, Bc = sc.scale_linear(np.asarray(pt.A), np.asarray(pt.B))
             C, o = self.output_rows(xs)
             x_s, u_s = sc.scale_x(xs), sc.scale_u(pt.u)
-            sol = _target_map(Ac, Bc, C, self.settings.input_weights) @ np.concatenate([xdot, ref_hat - C @ x_s - o])
+            rhs = np.concatenate([xdot, ref_hat - C @ x_s - o])
+            sol = _target_solution(Ac, Bc, C, self.settings.input_weights, rhs)
             return x_s + sol[:N_X], u_s + sol[N_X:], xdot
-        x_hat = sc.scale_x(x)
+        q = self.trim_target_rhs(ref, ref_hat, x, sc.scale_x(x))
+        sol = self._target_map @ q
+        return sol[:N_X], sol[N_X:], q[:N_X]
+
+    def target_rates(self, ref: dict[str, float]) -> np.ndarray:
+        """The scaled state rates the target moves at: the reference's h_dot and V_dot."""
+        xdot = np.zeros(N_X)
+        xdot[H] = ref["h_dot"] / self.scaling.s_x[H]
+        xdot[U_B] = ref["V_dot"] * math.cos(float(self.trim_point.x[ALPHA])) / self.scaling.s_x[U_B]
+        return xdot
+
+    def trim_target_rhs(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray, x_hat: np.ndarray
+                        ) -> np.ndarray:
+        """What the design trim's target map takes (the target (x_t, u_t) = its map times this):
+        the target's state rates and the output errors, the output rows' offset exact at ``x``."""
         y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
-        sol = self._target_map @ np.concatenate([xdot, ref_hat - y_hat + self.C_trim @ x_hat])
-        return sol[:N_X], sol[N_X:], xdot
+        return np.concatenate([self.target_rates(ref), ref_hat - y_hat + self.C_trim @ x_hat])
 
     @serialized
     def step(self, x: npt.ArrayLike, reference: Mapping[str, float] | None = None) -> MPCStep:
@@ -318,15 +332,19 @@ class _Tracking(SampledBySettings):
         that sets it moves the restoring way, by regula falsi on the exact margin (a few evaluations
         of the compiled constraints), as far as needed and no further; its bound is the farthest it
         goes. Returns the input and the margins it moved for."""
-        moved = []
+        moved: list[str] = []
+        at_u = None  # every margin at u (one evaluation while no guard has moved u)
         for row, j, direction in self._guards:
             def margin(v: float, j: int = j, row: int = row, base: np.ndarray = u) -> float:
                 w = base.copy()
                 w[j] = v
                 return float(self._margins(x, w, self.p)[0][row]) - GUARD_CUSHION
-            bad, m_bad = float(u[j]), margin(float(u[j]))
+            if at_u is None:
+                at_u = np.array(self._margins(x, u, self.p)[0], dtype=float)
+            bad, m_bad = float(u[j]), float(at_u[row]) - GUARD_CUSHION
             if not m_bad < 0.0:
                 continue
+            at_u = None
             lo, hi = self.model.bounds[CONTROLS[j]]
             good = float(hi if direction > 0 else lo)
             m_good = margin(good)
@@ -453,6 +471,7 @@ class ScheduledLQR(_Tracking):
     node_spacing = (0.25, 2000.0)
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint,
                  settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
         super().__init__(model, trim_point, settings, schedule)
@@ -504,11 +523,20 @@ class ScheduledLQR(_Tracking):
 
 
 class LinearTrackingMPC(_Tracking):
-    """Linear MPC on the trim's zero-order-hold model, condensed once (see the module docstring)."""
+    """Linear MPC on the trim's zero-order-hold model, condensed once (see the module docstring).
+
+    With the model fixed, everything a step computes before its QP is affine in one vector
+    theta = (a_0, w, v, the target's rates, the output errors) (``trim_target_rhs``): the QP's
+    gradient, its rows' bounds, the unconstrained minimiser and its rows' slacks, the predicted
+    states. Those maps are built here; a step whose unconstrained minimiser meets every row (the
+    common case: then it is the QP's solution) is a few products by them, and a step with
+    active rows solves the QP from the gradient and bounds the maps give.
+    """
 
     kind = "mpc"
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint,
                  settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None) -> None:
         super().__init__(model, trim_point, settings, None)
@@ -531,73 +559,119 @@ class LinearTrackingMPC(_Tracking):
         r = np.diag(self.R)
         Hm = hessian(pred.Gam, A_k, B_k, Q, Q_N, r)
         QGf = weighted(pred.Gam, Q, Q_N)
+        # theta = (a_0, w, v, q) with q = (x_t_dot, output errors): (x_t, u_t) = T q (T the target map)
+        T = self._target_map
+        n_q = T.shape[1]
+        zeros_q = np.zeros((N * N_U, n_q))
+
+        def on_theta(a0: np.ndarray, w: np.ndarray, v: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+            return np.hstack([a0, w, v, np.zeros((a0.shape[0], n_q)) if q is None else q])
+
         # g = QG' (Phi a0 + Psi w + Psi_v v - a_t - k dt a_t_dot) - Rbar u_t
         QGk = QGf.reshape(N, N_A, -1)
-        self._g_a0 = QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A)
-        self._g_w = QGf.T @ Psi[1:].reshape(N * N_A, 2)
-        self._g_v = QGf.T @ Psi_v[1:].reshape(N * N_A, 2)
-        self._g_at = -QGk.sum(axis=0).T
-        self._g_atdot = -np.einsum("k,kab->ba", self.dt * np.arange(1, N + 1), QGk)
-        self._g_ut = -np.kron(np.ones((N, 1)), np.diag(r))
+        g_at = -QGk.sum(axis=0).T[:, :N_X]
+        g_atdot = -np.einsum("k,kab->ba", self.dt * np.arange(1, N + 1), QGk)[:, :N_X]
+        g_q = g_at @ T[:N_X] - np.kron(np.ones((N, 1)), np.diag(r)) @ T[N_X:] + zeros_q
+        g_q[:, :N_X] += g_atdot
+        self._g = on_theta(QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A), QGf.T @ Psi[1:].reshape(N * N_A, 2),
+                           QGf.T @ Psi_v[1:].reshape(N * N_A, 2), g_q)
+        # the rows' bounds lo0 + L theta, hi0 + U theta: margins on 0..N-1, bounded states on 1..N, inputs
         c0, Cx, Cu = _margin_linearisation(self.margins_hat, self.p, np.zeros(N_X), np.zeros(N_U))
         nm = c0.size
-        rows, lo_parts = [], []
+        rows, lo0, hi0, L, Up = [], [], [], [], []
         if nm:
             Cx_k, Cu_k = np.broadcast_to(Cx, (N, nm, N_X)), np.broadcast_to(Cu, (N, nm, N_U))
             rows.append(node_rows(Cx_k, Cu_k, pred.Gam))
-            lo_parts.append(("margins", np.tile(-c0, N), -on_nodes(Cx_k, pred.Phi).reshape(N * nm, N_A),
-                             -on_nodes(Cx_k, Psi).reshape(N * nm, 2), -on_nodes(Cx_k, Psi_v).reshape(N * nm, 2)))
-        self._nm = nm
+            lo0.append(settings.margin_backoff - np.tile(c0, N))
+            hi0.append(np.full(N * nm, np.inf))
+            L.append(on_theta(-on_nodes(Cx_k, pred.Phi).reshape(N * nm, N_A), -on_nodes(Cx_k, Psi).reshape(N * nm, 2),
+                              -on_nodes(Cx_k, Psi_v).reshape(N * nm, 2)))
+            Up.append(np.zeros_like(L[-1]))
         sel = self.bounded_state_indices
         if sel:
             rows.append(state_rows(pred.Gam, sel))
+            free = -on_theta(pred.Phi[1:, sel].reshape(-1, N_A), Psi[1:, sel].reshape(-1, 2),
+                             Psi_v[1:, sel].reshape(-1, 2))
+            lo0.append(np.tile(self.x_lo, N))
+            hi0.append(np.tile(self.x_hi, N))
+            L.append(free)
+            Up.append(free)
         rows.append(np.eye(N * N_U))
+        lo0.append(np.tile(self.u_lo, N))
+        hi0.append(np.tile(self.u_hi, N))
+        L.append(np.zeros((N * N_U, self._g.shape[1])))
+        Up.append(L[-1])
         self.G = np.vstack(rows)
-        self._margin_bounds = lo_parts[0][1:] if nm else None
-        self._Phi, self._Psi, self._Psi_v, self._Gam = pred.Phi, Psi, Psi_v, pred.Gam
         self.qp = DenseQP(Hm, self.G)
+        self._lo0, self._hi0, self._L, self._U = np.concatenate(lo0), np.concatenate(hi0), np.vstack(L), np.vstack(Up)
+        # the unconstrained minimiser z0 = Z theta and the slacks of its rows, S theta + s0 >= 0
+        assert self.qp.Hinv is not None
+        Z = -(self.qp.Hinv @ self._g)
+        GZ = self.G @ Z
+        upper = np.isfinite(self._hi0)
+        self._Z = Z
+        self._S = np.vstack([GZ - self._L, (self._U - GZ)[upper]])
+        self._s0 = np.concatenate([-self._lo0, self._hi0[upper]])
+        # the predicted states (N + 1, n_x) at z0, and their change with z
+        self._X = on_theta(pred.Phi[:, :N_X].reshape(-1, N_A), Psi[:, :N_X].reshape(-1, 2),
+                           Psi_v[:, :N_X].reshape(-1, 2)) + pred.Gam[:, :N_X].reshape(-1, N * N_U) @ Z
+        self._X_z = pred.Gam[:, :N_X].reshape(-1, N * N_U)
 
-    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
-        N, sel = self.horizon, self.bounded_state_indices
+    def theta(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> np.ndarray:
+        """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors)."""
         x_hat = self.scaling.scale_x(x)
         _, o = self.output_rows(x)
-        w = o[:2] - ref_hat[:2]  # the integrals' offset: y_hat - ref_hat = C x_hat + w
-        v = -self.reference_rates_hat(ref)  # its rate along the horizon (the reference moves)
-        x_t, u_t, xdot_t = self.target(ref, ref_hat, x)
-        a0 = np.concatenate([x_hat, self.z])
-        a_t = np.concatenate([x_t, np.zeros(2)])
-        g = (self._g_a0 @ a0 + self._g_w @ w + self._g_v @ v + self._g_at @ a_t
-             + self._g_atdot @ np.concatenate([xdot_t, np.zeros(2)]) + self._g_ut @ u_t)
-        lo, hi = [], []
-        if self._margin_bounds is not None:
-            b0, b_a, b_w, b_v = self._margin_bounds
-            lo.append(self.settings.margin_backoff + b0 + b_a @ a0 + b_w @ w + b_v @ v)
-            hi.append(np.full(b0.size, np.inf))
-        if sel:
-            free = (self._Phi[1:] @ a0 + self._Psi[1:] @ w + self._Psi_v[1:] @ v)[:, sel]
-            lo.append((self.x_lo[None, :] - free).reshape(-1))
-            hi.append((self.x_hi[None, :] - free).reshape(-1))
-        lo.append(np.tile(self.u_lo, N))
-        hi.append(np.tile(self.u_hi, N))
-        try:
-            res = self.qp.solve(g, np.concatenate(lo), np.concatenate(hi))
-        except PhysicsError as exc:
-            return self._hold(x, str(exc))
-        U = res.z.reshape(N, N_U)
-        X = (self._Phi @ a0 + self._Gam @ res.z + self._Psi @ w + self._Psi_v @ v)[:, :N_X]
-        return MPCStep(self.scaling.unscale_u(U[0]), 0.0, res.iterations, len(res.active),
-                       self.scaling.unscale_x(X.T).T, self.scaling.unscale_u(U.T).T)
+        return np.concatenate([x_hat, self.z,
+                               o[:2] - ref_hat[:2],  # w: the integrals' offset, y_hat - ref_hat = C x_hat + w
+                               -self.reference_rates_hat(ref),  # v: its rate along the horizon
+                               self.trim_target_rhs(ref, ref_hat, x, x_hat)])
+
+    def qp_data(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The QP's gradient and its rows' (``self.G``) lower and upper bounds at ``theta``."""
+        return self._g @ theta, self._lo0 + self._L @ theta, self._hi0 + self._U @ theta
+
+    def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
+        N = self.horizon
+        theta = self.theta(x, ref_hat, ref)
+        z0, X = self._Z @ theta, self._X @ theta
+        if float(np.min(self._S @ theta + self._s0)) >= -self.qp.tol:  # z0 meets every row: the solution
+            self.qp.active = ()
+            z, iterations, active = z0, 1, 0
+        else:
+            try:
+                res = self.qp.solve(*self.qp_data(theta))
+            except PhysicsError as exc:
+                return self._hold(x, str(exc))
+            z, iterations, active = res.z, res.iterations, len(res.active)
+            X = X + self._X_z @ (z - z0)
+        U = z.reshape(N, N_U)
+        return MPCStep(self.scaling.unscale_u(U[0]), 0.0, iterations, active,
+                       self.scaling.unscale_x(X.reshape(N + 1, N_X).T).T, self.scaling.unscale_u(U.T).T)
 
 
-def _target_map(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """The weighted least-norm inverse of [[A, B], [C, 0]] (continuous scaled A, B; output rows C):
-    maps (state rates, output errors) to the target's (dx, du) of least |dx|^2 + du' diag(r) du.
-    The system has rank n_x + 2 (the altitude rate is the flight-path angle's): the one free
-    direction trades the inputs that make thrust (A_D, T0), and the input weights ``r`` choose."""
+def _target_system(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[[A, B], [C, 0]] (continuous scaled A, B; output rows C) with its columns weighted by w,
+    and w: the target's (dx, du) of least |dx|^2 + du' diag(r) du is w times the system's
+    least-norm solution. The system has rank n_x + 2 (the altitude rate is the flight-path
+    angle's): the one free direction trades the inputs that make thrust (A_D, T0), and the input
+    weights ``r`` choose."""
     M = np.zeros((N_X + 3, N_X + N_U))
     M[:N_X, :N_X], M[:N_X, N_X:], M[N_X:, :N_X] = Ac, Bc, C
     w = 1.0 / np.sqrt(np.concatenate([np.ones(N_X), r]))
-    return w[:, None] * np.linalg.pinv(M * w[None, :], rcond=1e-10)
+    return M * w[None, :], w
+
+
+def _target_map(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The weighted least-norm inverse of :func:`_target_system`: maps (state rates, output
+    errors) to the target's (dx, du)."""
+    Mw, w = _target_system(Ac, Bc, C, r)
+    return w[:, None] * np.linalg.pinv(Mw, rcond=1e-10)
+
+
+def _target_solution(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """:func:`_target_map` times ``rhs``, by one least-squares solve (half the cost of the map)."""
+    Mw, w = _target_system(Ac, Bc, C, r)
+    return w * np.linalg.lstsq(Mw, rhs, rcond=1e-10)[0]
 
 
 def _margin_linearisation(margins_hat: ca.Function, p: np.ndarray, x_hat: np.ndarray,
@@ -616,6 +690,7 @@ class TrackingMPC(_Tracking):
     """LPV MPC (with a schedule) or RTI NMPC (without): a model that changes every sample."""
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint,
                  settings: TrackingSettings = DEFAULT_TRACKING_SETTINGS, schedule: ScheduleLike | None = None,
                  *, nonlinear: bool = False) -> None:
