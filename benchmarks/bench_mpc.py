@@ -40,7 +40,9 @@ Two parts, one run (benchmarks/README.md):
 
 Targets (benchmarks/README.md): linear MPC step <= 1 ms; NMPC step <= 5 ms median and <= 20 ms worst.
 Targets (faster real-time steps): the RTI step <= 1/4 of the old RTI path's, the linear MPC step
-<= 1/2 of the old linear path's, in the same run.
+<= 1/2 of the old linear path's, in the same run. The old RTI path is measured twice: as it runs
+now (its stages share ``stage_function``'s sensitivities) and as filed (``_rti_as_filed``: its
+stages by CasADi's Jacobian of the RK4 expression, as when the target was set).
 Run ``python benchmarks/bench_mpc.py [--output results.json] [--repeat N]``. Nothing is
 asserted; read the ratios.
 """
@@ -66,6 +68,7 @@ HORIZON, DT = 50, 0.02
 TRANSIT_SECONDS = 30.0  # of the envelope transit, for its QPs with active rows
 LINEAR_TARGET_S, NMPC_MEDIAN_TARGET_S, NMPC_WORST_TARGET_S = 1e-3, 5e-3, 20e-3
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+RTI_AS_FILED = "NMPC, RTI, stages as filed"
 
 
 def _evaluations(model: hsv.VehicleModel, tp: hsv.TrimPoint, repeat: int) -> tuple[list[list[Any]], dict]:
@@ -89,6 +92,25 @@ def _evaluations(model: hsv.VehicleModel, tp: hsv.TrimPoint, repeat: int) -> tup
         out[label] = {k: v * 1e3 for k, v in per.items()} | {"ratios_to_Function": {
             k: v / t_py.median for k, v in per.items()}, "instructions": fn.n_instructions()}
     return rows, out
+
+
+def _rti_as_filed(model: hsv.VehicleModel, tp: hsv.TrimPoint) -> Any:
+    """``ocp(method="rti")`` with its stages built as they were when the real-time targets were
+    set: CasADi's Jacobian of the unrolled RK4 expression (``stage_function`` now carries the
+    stages' sensitivities, ``mpc.discretize.rk4_jacobians``): the baseline of the RTI target,
+    in the same run."""
+    import casadi as ca
+
+    from hsv_casadi.mpc.discretize import rk4
+
+    ctrl = mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="rti")
+    sc = ctrl.scaling
+    xh, uh, p = ca.SX.sym("x_hat", 7), ca.SX.sym("u_hat", 3), ca.SX.sym("p", sc.f_hat.size1_in(2))
+    xk = rk4(sc.f_hat, xh, uh, p, DT)
+    c = ctrl.margins_hat(xh, uh, p)
+    outs = [ca.jacobian(xk, xh), ca.jacobian(xk, uh), xk, c, ca.jacobian(c, xh), ca.jacobian(c, uh)]
+    ctrl.stages = compiled(ca.Function("mpc_stage_expression", [xh, uh, p], ca.cse(outs)).map(HORIZON))
+    return ctrl
 
 
 def _closed_loop_times(s: Any, ctrl: Any, duration: float, x_perturbed: np.ndarray) -> dict[str, np.ndarray]:
@@ -123,12 +145,12 @@ def _tracking_times(s: Any, medians: dict[str, float]) -> tuple[list[list[Any]],
         ctrl = mpc.controller(kind, model, tp, schedule=schedule, settings=settings)
         times = np.asarray(mpc.closed_loop(model, ctrl, tp.x, 2.0, params={"k_aero": 0.9},
                                            reference=reference).solve_times)
-        old = "NMPC, RTI" if kind in ("nmpc", "lpv-mpc") else "linear (condensed QP)"
-        ratio = float(np.median(times)) / medians[old]
+        olds = [RTI_AS_FILED, "NMPC, RTI"] if kind in ("nmpc", "lpv-mpc") else ["linear (condensed QP)"]
+        ratios = {old: float(np.median(times)) / medians[old] for old in olds}
         out[kind] = {"median_ms": float(np.median(times)) * 1e3, "worst_ms": float(times.max()) * 1e3,
-                     "samples": int(times.size), f"median / old {old}": ratio}
+                     "samples": int(times.size)} | {f"median / old {old}": r for old, r in ratios.items()}
         rows.append([kind, times.size, fmt_time(float(np.median(times))), fmt_time(float(times.max())),
-                     f"{ratio:.3f} ({old})"])
+                     "; ".join(f"{r:.3f} ({old})" for old, r in ratios.items())])
     return rows, out
 
 
@@ -197,6 +219,7 @@ def run(repeat: int | None = None) -> dict[str, Any]:
     controllers: list[tuple[str, Any, float]] = [
         ("linear (condensed QP)", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="linear"), 5.0),
         ("NMPC, RTI", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="rti"), 5.0),
+        (RTI_AS_FILED, _rti_as_filed(model, tp), 5.0),
         ("IPOPT, warm-started (baseline)", mpc.ocp(model, tp, horizon=HORIZON, dt=DT, method="ipopt"), 1.0),
     ]
     try:

@@ -61,6 +61,43 @@ def test_rk4_jacobian_converges_to_the_exact_zero_order_hold(setup):
     assert errors[1] < errors[0] / 8 and errors[2] < errors[1] / 8  # fourth order: 16x per halving
 
 
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_rk4_jacobians_by_stage_sensitivities_are_the_expressions_jacobian(setup, substeps):
+    """F_jac's A_d, B_d (the stages' forward sensitivities, rk4_jacobians) against CasADi's
+    Jacobian of the unrolled RK4 expression and against central differences of F, at off-trim
+    states: 1e-12 of the largest entry (round-off), and 1e-4 of each column's largest (the
+    differences' round-off: an 85,000-ft altitude differenced over steps down to 1e-7)."""
+    import casadi as ca
+
+    from hsv_casadi.mpc.discretize import rk4
+
+    model, tp = setup
+    f = model.f
+    x, u, p = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate("xup"))
+    xk = rk4(f, x, u, p, 0.02, substeps)
+    expression = ca.Function("J", [x, u, p], [ca.jacobian(xk, x), ca.jacobian(xk, u)])
+    disc = discretize(model, 0.02, substeps=substeps)
+    rng = np.random.default_rng(substeps)
+    scale_x = np.array([50.0, 5.0, np.radians(0.5), np.radians(0.5), 0.01, 0.01, 0.1])
+    for _ in range(3):
+        x0 = np.asarray(tp.x) + scale_x * rng.standard_normal(7)
+        u0 = np.asarray(tp.u) * (1.0 + 0.01 * rng.standard_normal(3))
+        A_d, B_d, x_next = (np.asarray(v) for v in disc.F_jac(x0, u0, tp.p))
+        A_e, B_e = (np.asarray(v) for v in expression(x0, u0, tp.p))
+        np.testing.assert_array_equal(x_next.ravel(), np.asarray(disc.F(x0, u0, tp.p)).ravel())
+        for mine, theirs in ((A_d, A_e), (B_d, B_e)):
+            np.testing.assert_allclose(mine, theirs, rtol=0.0, atol=1e-12 * np.abs(theirs).max())
+        step = np.concatenate([scale_x, np.abs(u0)]) * 1e-5
+        z0 = np.concatenate([x0, u0])
+
+        def F(z):
+            return np.asarray(disc.F(z[:7], z[7:], tp.p)).ravel()
+
+        fd = np.column_stack([(F(z0 + dz) - F(z0 - dz)) / (2.0 * dz[i]) for i, dz in enumerate(np.diag(step))])
+        J = np.hstack([A_d, B_d])
+        assert np.all(np.abs(J - fd) <= 1e-4 * np.abs(J).max(axis=0)[None, :]), np.abs(J - fd).max(axis=0)
+
+
 def test_bad_sample_times_are_refused(setup):
     model, tp = setup
     with pytest.raises(hsv.InputError, match="sample time"):

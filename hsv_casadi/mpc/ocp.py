@@ -62,7 +62,7 @@ from hsv_casadi.mpc.condense import (
     state_rows,
     weighted,
 )
-from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4
+from hsv_casadi.mpc.discretize import check_sample_time, discretize_linear, rk4, rk4_jacobians
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_SETTINGS, MARGINS, MPCSettings, SampledBySettings
@@ -303,9 +303,9 @@ def stage_function(sc: Scaling, margins_hat: ca.Function, dt: float, substeps: i
     xh = ca.SX.sym("x_hat", N_X)
     uh = ca.SX.sym("u_hat", N_U)
     p = ca.SX.sym("p", sc.f_hat.size1_in(2))
-    xk = rk4(sc.f_hat, xh, uh, p, dt, substeps)
+    xk, A, B = rk4_jacobians(sc.f_hat, xh, uh, p, dt, substeps)
     c = margins_hat(xh, uh, p)
-    outs = [ca.jacobian(xk, xh), ca.jacobian(xk, uh), xk, c, ca.jacobian(c, xh), ca.jacobian(c, uh)]
+    outs = [A, B, xk, c, ca.jacobian(c, xh), ca.jacobian(c, uh)]
     return ca.Function("mpc_stage", [xh, uh, p], ca.cse(outs), ["x_hat", "u_hat", "p"],
                        ["A", "B", "x_hat_next", "c", "C_x", "C_u"])
 

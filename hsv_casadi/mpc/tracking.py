@@ -158,6 +158,7 @@ class _Tracking(SampledBySettings):
         self.y0 = np.array([trim_point.x[H], flight_speed(trim_point.x), trim_point.x[THETA] - trim_point.x[ALPHA]])
         self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
         self.R = np.diag(settings.input_weights)
+        self._weights: tuple[np.ndarray, np.ndarray] | None = None  # :meth:`weights`' fixed parts
         self.constraint_names = expand_constraints(model, settings.constraints)
         self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
         self.margins_hat = scaled_margins(model, sc, self.margin_names)
@@ -210,13 +211,16 @@ class _Tracking(SampledBySettings):
 
     def weights(self, C: np.ndarray) -> np.ndarray:
         """The weight of the augmented state's deviation from its target (N_A x N_A)."""
-        s = self.settings
-        Wy = np.diag([s.weight(n) for n in ("h", "V", "gamma")])
-        Q = np.zeros((N_A, N_A))
-        Q[:N_X, :N_X] = C.T @ Wy @ C
-        for n in ("alpha", "theta", "q", "eta", "eta_dot"):
-            Q[STATES.index(n), STATES.index(n)] += s.weight(n)
-        Q[N_X, N_X], Q[N_X + 1, N_X + 1] = s.weight("h_integral"), s.weight("V_integral")
+        if self._weights is None:  # the settings' parts, once: the outputs' weights and the diagonal
+            s = self.settings
+            diagonal = np.zeros(N_A)
+            for n in ("alpha", "theta", "q", "eta", "eta_dot"):
+                diagonal[STATES.index(n)] = s.weight(n)
+            diagonal[N_X], diagonal[N_X + 1] = s.weight("h_integral"), s.weight("V_integral")
+            self._weights = (np.array([s.weight(n) for n in ("h", "V", "gamma")]), np.diag(diagonal))
+        w_y, Q0 = self._weights
+        Q = Q0.copy()
+        Q[:N_X, :N_X] += (C.T * w_y) @ C
         return Q
 
     def augment(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
