@@ -170,6 +170,7 @@ class _Tracking(SampledBySettings):
         self.x_hi = (hi - sc.x0[sel]) / sc.s_x[sel]
         self.u_lo = sc.scale_u([model.bounds[n][0] for n in CONTROLS])
         self.u_hi = sc.scale_u([model.bounds[n][1] for n in CONTROLS])
+        self._input_bounds = (sc.unscale_u(self.u_lo), sc.unscale_u(self.u_hi))  # internal units
         self.linear_model: LinearModel = linearize(model, trim_point)
         zd = discretize_linear(self.linear_model, self.dt)
         self.A_trim, self.B_trim = sc.scale_linear(zd.A_d, zd.B_d)
@@ -316,13 +317,12 @@ class _Tracking(SampledBySettings):
         with single_threaded_blas():
             out = self._step(xv, ref_hat, ref)
         # the QP meets its bounds to its tolerance; the plant gets inputs inside them exactly
-        u = np.clip(out.u, self.scaling.unscale_u(self.u_lo), self.scaling.unscale_u(self.u_hi))
-        u, guarded = self.guard(xv, u)
-        out = replace(out, u=u, status=out.status if not guarded else f"{out.status}; guarded: {', '.join(guarded)}")
+        u, guarded = self.guard(xv, np.clip(out.u, *self._input_bounds))
         y_hat = (np.array([xv[H], flight_speed(xv)]) - self.y0[:2]) / self.s_y[:2]
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
-        self.u_last = np.array(out.u)
-        self.last = replace(out, solve_time=time.perf_counter() - t0)
+        self.u_last = u
+        status = out.status if not guarded else f"{out.status}; guarded: {', '.join(guarded)}"
+        self.last = replace(out, u=u, status=status, solve_time=time.perf_counter() - t0)
         return self.last
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
