@@ -364,6 +364,37 @@ def test_the_worst_case_search_starts_from_the_worst_draw_and_finds_no_better(re
         worst_case(spec, reference, budget=0)
 
 
+def test_the_search_ranks_plants_the_guard_holds_at_its_cushion_by_how_long_it_acts():
+    """Valid runs whose margin the input guard held at its cushion tie on the margin: the one on
+    which it acted on more samples is the worse, within one cushion; a failed run stays below
+    every valid one; a run without the fraction is scored by its margin."""
+    from hsv_casadi.montecarlo.search import badness
+    from hsv_casadi.mpc.tracking import GUARD_CUSHION
+
+    def run(fraction=None, valid=True, t=float("nan")):
+        m = {"valid": valid, "smallest_margin_value": GUARD_CUSHION, "violation_time_s": t}
+        return m if fraction is None else {**m, "guarded_fraction": fraction}
+
+    assert badness(run(0.4), 300.0) < badness(run(0.1), 300.0) < badness(run(0.0), 300.0) == GUARD_CUSHION
+    assert badness(run(1.0), 300.0) == pytest.approx(0.0) and badness(run(), 300.0) == GUARD_CUSHION
+    assert badness(run(valid=False, t=299.0), 300.0) < -1.0 < badness(run(1.0), 300.0)
+
+
+def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):
+    """run_metrics' guarded_fraction is the share of samples whose status says "guarded"."""
+    import xarray as xr
+
+    from hsv_casadi.simulate.metrics import run_metrics
+
+    status = np.array(["ok", "ok; guarded: combustor_unchoked", "ok", "ok; guarded: diffuser_started"])
+    n = status.size
+    ds = xr.Dataset({"h": ("time", np.zeros(n)), "h_ref": ("time", np.zeros(n)), "V": ("time", np.zeros(n)),
+                     "V_ref": ("time", np.zeros(n)), "step_time": ("time", np.full(n, 1e-3)),
+                     "status": ("time", status)}, coords={"time": 0.02 * np.arange(n)},
+                    attrs={"valid": "yes", "wall_time": 0.1})
+    assert run_metrics(ds, short.settle_time)["guarded_fraction"] == 0.5
+
+
 def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
     """SIGKILL of the command after its first checkpoint; the same command again finishes from the
     checkpoints, and its file holds the uninterrupted runs, bit for bit."""

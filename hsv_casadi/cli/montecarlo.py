@@ -101,6 +101,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
                   f"  smallest margin {_fmt(found['smallest_margin_value'])} ({found['smallest_margin']}); "
                   + ("stays valid" if found["valid"] else
                      f"leaves the valid region at {found['violation_time_s']:g} s ({found['violation']})")
+                  + (f"; the input guard acted on {found['guarded_fraction']:.1%} of its samples"
+                     if found.get("guarded_fraction") else "")
                   + f"; the controller {'survives it' if found['survives'] else 'does not survive it'}"
                   + ("" if found["survives"] else f" (fails {found['failed']})")]
     return Report("\n".join(lines), {**s, "worst_case": found, "output": str(args.montecarlo_output)}), 0

@@ -2,8 +2,9 @@
 
 Averages hide the plant that breaks a controller. :func:`worst_case` minimises, over the box of
 the uncertain parameters, how close the run comes to breaking (:func:`badness`): the smallest
-dimensionless validity margin of a valid run, and below every valid run a failed one, the
-earlier its violation the worse. It starts from the ``starts`` worst runs of a Monte Carlo
+dimensionless validity margin of a valid run (less a share of the input guard's cushion by how
+long the guard had to hold a margin), and below every valid run a failed one, the earlier its
+violation the worse. It starts from the ``starts`` worst runs of a Monte Carlo
 Dataset (or the box's centre without one) and refines the best of them with scipy's bounded
 Nelder-Mead in the box scaled to [0, 1] per parameter, ``budget`` runs in all; every evaluation
 is one :func:`hsv_casadi.montecarlo.chunk.fly` of that plant. The result says which plant was
@@ -20,17 +21,24 @@ import numpy as np
 from hsv_casadi.errors import InputError
 from hsv_casadi.montecarlo.chunk import fly
 from hsv_casadi.montecarlo.spec import MonteCarloSpec
+from hsv_casadi.mpc.tracking import GUARD_CUSHION
 
 #: Runs a search flies unless told (the Monte Carlo's own runs not counted).
 DEFAULT_BUDGET = 24
 
 
 def badness(metrics: dict[str, Any], duration: float) -> float:
-    """Lower is worse: the smallest validity margin of a valid run; a failed run below -1, by
-    how early its violation came (-2 at t = 0, -1 at the end)."""
+    """Lower is worse: the smallest validity margin of a valid run, less GUARD_CUSHION times the
+    fraction of its samples on which the input guard acted (``guarded_fraction``, 0 where not
+    known); a failed run below -1, by how early its violation came (-2 at t = 0, -1 at the end).
+
+    Where the guard holds a margin it leaves exactly its cushion (0.01), so the margins of every
+    plant it works for tie there; how long it had to work (the linearised constraint alone would
+    have broken the margin) ranks them, within one cushion below."""
     if metrics["valid"]:
         m = float(metrics["smallest_margin_value"])
-        return m if math.isfinite(m) else math.inf
+        guarded = float(metrics.get("guarded_fraction", 0.0))
+        return m - GUARD_CUSHION * (guarded if math.isfinite(guarded) else 0.0) if math.isfinite(m) else math.inf
     return -1.0 - (1.0 - float(metrics["violation_time_s"]) / max(duration, 1e-9))
 
 
@@ -84,6 +92,7 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
             "violation": metrics["violation_margin"] or None, "violation_time_s": _num(metrics["violation_time_s"]),
             "altitude_error_ft": _num(metrics["altitude_error_ft"]),
             "speed_error_ft_per_s": _num(metrics["speed_error_ft_per_s"]),
+            "guarded_fraction": _num(metrics["guarded_fraction"]),
             "runs": len(evaluations), "started_from": "the Monte Carlo's worst run" if ds is not None else "the centre"}
 
 

@@ -8,7 +8,8 @@ command line's summary prints and the Monte Carlo keeps per run (docs/simulate.m
 * validity: ``valid`` and, where the plant left the valid region, the time, margin and value;
 * the smallest margin of every limit and when (the validity margins and the bound margins of
   :mod:`hsv_casadi.simulate.plant`), and the smallest of the dimensionless validity margins;
-* the controller's step time: median, 95th percentile and worst [s].
+* the controller's step time: median, 95th percentile and worst [s], and the fraction of the
+  samples whose input the controller's guard moved to keep a margin (its status says "guarded").
 
 :func:`passes` applies the tracking criteria of the maneuvers (:data:`CRITERIA`), :func:`failures` says which fail.
 """
@@ -66,6 +67,8 @@ def run_metrics(ds: Any, settle_time: float) -> dict[str, Any]:
         "step_time_median_s": float(np.median(step)) if step.size else math.nan,
         "step_time_p95_s": float(np.percentile(step, 95)) if step.size else math.nan,
         "step_time_max_s": float(np.max(step)) if step.size else math.nan,
+        "guarded_fraction": float(np.mean(np.char.find(ds.status.values.astype(str), "guarded") >= 0))
+        if ds.status.size else 0.0,
         "samples": int(t.size), "duration_s": float(t[-1]), "wall_time_s": float(ds.attrs["wall_time"]),
     }
 
