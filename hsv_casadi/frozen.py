@@ -12,11 +12,7 @@ _V = TypeVar("_V")
 
 
 def frozen_array(values: npt.ArrayLike) -> np.ndarray:
-    """A float copy of ``values`` that cannot be written to (``values`` itself when it is one
-    already: a read-only float array owning its data, as this returns)."""
-    if type(values) is np.ndarray and values.dtype == np.float64 and not values.flags.writeable \
-            and values.flags.owndata:
-        return values
+    """A float copy of ``values`` that cannot be written to."""
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a

@@ -60,8 +60,9 @@ def test_linearize_from_eight_threads_equals_sequential(paper_vehicle, sequentia
 def test_the_mpcs_single_blas_thread_holds_nested_and_restores_after_threads():
     """The controllers' steps hold BLAS to one thread (hsv_casadi.mpc.blas.single_threaded_blas):
     inside, nested too, every BLAS library reports one thread; once the last holder leaves, each
-    has its own count back, also after holds from several threads at once (OpenBLAS's count is
-    not reliably per-process when threads set it, so only the counts left behind are checked)."""
+    has its own count back, also after holds from several threads at once (OpenBLAS does not
+    reliably report a count set in another thread, so only the counts left behind are checked;
+    the hold restores the counts found, not ones read in a thread, which could be its own 1)."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
     from hsv_casadi.mpc.blas import single_threaded_blas
 

@@ -204,6 +204,23 @@ def test_the_linear_mpcs_precomputed_maps_give_its_condensed_qp(setup, case):
     A, B = c.augment(c.A_trim, c.B_trim, c.C)
     Q, Q_N = c.weights(c.C), c.lqr(c.A_trim, c.B_trim, c.C)[1]
     x_t, u_t, xdot_t = c.target(full, ref_hat, x)
+    # the target, from its definition: the rates and output errors it meets, by hand
+    sc = c.scaling
+    x_hat = sc.scale_x(x)
+    y = np.array([x[0], x[1] / math.cos(x[2]), x[3] - x[2]])
+    y_trim = np.array([tp.x[0], flight_speed(tp.x), tp.x[3] - tp.x[2]])
+    s_y = np.array([sc.s_x[0], sc.s_x[1], sc.s_x[2]])
+    rates = np.zeros(N_X)
+    rates[0] = full["h_dot"] / sc.s_x[0]
+    rates[1] = full["V_dot"] * math.cos(tp.x[2]) / sc.s_x[1]
+    rhs = np.concatenate([rates, ref_hat - (y - y_trim) / s_y + c.C_trim @ x_hat])
+    np.testing.assert_allclose(c.trim_target_rhs(full, ref_hat, x, x_hat), rhs, rtol=1e-12, atol=1e-12)
+    # ... in least squares (the altitude rate is the flight-path angle's: rank n_x + 2 of n_x + 3 rows)
+    Ac, Bc = sc.scale_linear(c.linear_model.A, c.linear_model.B)
+    M = np.block([[Ac, Bc], [c.C_trim, np.zeros((3, N_U))]])
+    r = M @ np.concatenate([x_t, u_t]) - rhs
+    assert np.abs(r).max() <= 1e-3 * np.abs(rhs).max()
+    assert np.abs(M.T @ r).max() <= 1e-10 * np.abs(M).max() * np.abs(rhs).max()
     w = c.output_rows(x)[1][:2] - ref_hat[:2]
     v = -c.reference_rates_hat(full)
     d = np.zeros((N, N_A))

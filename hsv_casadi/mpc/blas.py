@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import threading
 from collections.abc import Callable
 from typing import Any, ParamSpec, TypeVar
@@ -21,18 +22,24 @@ class _OneBLASThread:
     """Holds the BLAS libraries threadpoolctl found to one thread while entered, by their
     ``set_num_threads`` directly: a few microseconds where ``ThreadpoolController.limit`` takes
     about 15 (it inspects every library on each entry), which a sub-millisecond step notices.
-    Nested and concurrent entries share one hold: the first sets one thread, the last restores."""
+
+    Nested and concurrent entries share one hold: the first sets one thread, the last sets back
+    the counts the libraries had when they were found (not the counts read at that entry: this
+    OpenBLAS does not reliably report or take a count set from a thread other than the main one,
+    so a count read there can be the hold's own 1, and a process would stay at one thread). A
+    child forked during a hold starts outside it, with those counts back."""
 
     def __init__(self, libraries: list[Any]) -> None:
         self._libraries = libraries
+        self._counts = [lib.get_num_threads() for lib in libraries]
         self._lock = threading.Lock()
         self._depth = 0
-        self._saved: list[int] = []
+        if hasattr(os, "register_at_fork"):
+            os.register_at_fork(after_in_child=self._forked)
 
     def __enter__(self) -> None:
         with self._lock:
             if self._depth == 0:
-                self._saved = [lib.get_num_threads() for lib in self._libraries]
                 for lib in self._libraries:
                     lib.set_num_threads(1)
             self._depth += 1
@@ -41,8 +48,17 @@ class _OneBLASThread:
         with self._lock:
             self._depth -= 1
             if self._depth == 0:
-                for lib, n in zip(self._libraries, self._saved, strict=True):
-                    lib.set_num_threads(n)
+                self._restore()
+
+    def _restore(self) -> None:
+        for lib, n in zip(self._libraries, self._counts, strict=True):
+            lib.set_num_threads(n)
+
+    def _forked(self) -> None:
+        self._lock = threading.Lock()
+        if self._depth:
+            self._depth = 0
+            self._restore()
 
 
 _BLAS: list[_OneBLASThread | None] = []

@@ -91,9 +91,10 @@ def rk4_jacobians(f: ca.Function, x: ca.SX, u: ca.SX, p: ca.SX, dt: float, subst
     sensitivities of the stages carried along as matrices, each stage's from ``f``'s own
     Jacobians at its point (``dk_i = J_x,i (dx_i) + (0, J_u,i)``, ``dx_i`` the stage point's).
 
-    The same derivatives as ``ca.jacobian`` of :func:`rk4`'s expression (to round-off), in about
-    30 % fewer operations: the Jacobian of ``f`` at four points and small matrix products, where
-    differentiating the nested expression carries ten directions through four copies of ``f``."""
+    The same derivatives as ``ca.jacobian`` of :func:`rk4`'s expression (to round-off), in 38 %
+    fewer SX instructions for the vehicle (17,305 against 27,785; about 30 % less time compiled):
+    the Jacobian of ``f`` at four points and small matrix products, where differentiating the
+    nested expression carries ten directions through four copies of ``f``."""
     xs, us, ps = (ca.SX.sym(n, f.size1_in(i)) for i, n in enumerate(("x", "u", "p")))
     y = f(xs, us, ps)
     f_jac = ca.Function(f"{f.name()}_jacobians", [xs, us, ps], ca.cse([y, ca.jacobian(y, xs), ca.jacobian(y, us)]))

@@ -51,7 +51,7 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.linearize import LinearModel, linearize
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
-from hsv_casadi.mpc.blas import single_threaded_blas
+from hsv_casadi.mpc.blas import one_blas_thread, single_threaded_blas
 from hsv_casadi.mpc.condense import (
     Prediction,
     gradient,
@@ -136,6 +136,7 @@ class _Controller(SampledBySettings):
     settings: MPCSettings
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         if not isinstance(settings, MPCSettings):
             raise InputError(f"settings = {settings!r}: an MPCSettings", argument="settings")
@@ -168,7 +169,6 @@ class _Controller(SampledBySettings):
         self.Q_terminal = self._lqr_cost_to_go() if settings.terminal == "lqr" else self.Q.copy()
         self.z = 0.0  # the integral of the alpha error (scaled), the controller's own state
         self.last: MPCStep | None = None
-        single_threaded_blas()  # finds the BLAS libraries now, not in the first step
 
     def _lqr_cost_to_go(self) -> np.ndarray:
         """The discrete-time LQR cost-to-go of the augmented trim model (Riccati equation)."""
@@ -219,6 +219,7 @@ class LinearMPC(_Controller):
     method = "linear"
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         super().__init__(model, trim_point, settings)
         N = self.horizon
@@ -316,6 +317,7 @@ class NonlinearMPC(_Controller):
     method = "rti"
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS) -> None:
         super().__init__(model, trim_point, settings)
         check_sample_time(self.linear_model, self.dt)
@@ -399,6 +401,7 @@ class IpoptMPC(_Controller):
     method = "ipopt"
 
     @serialized
+    @one_blas_thread
     def __init__(self, model: VehicleModel, trim_point: TrimPoint, settings: MPCSettings = DEFAULT_SETTINGS, *,
                  ipopt_options: Mapping[str, Any] | None = None) -> None:
         super().__init__(model, trim_point, settings)

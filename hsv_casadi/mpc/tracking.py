@@ -186,7 +186,6 @@ class _Tracking(SampledBySettings):
                         if n in self.margin_names]
         #: :meth:`solve_affine`'s QP by the Riccati recursion (the MPCs that change their model)
         self._riccati: RiccatiQP | None = None
-        single_threaded_blas()
 
     name = property(lambda self: self.kind, doc="the controller's kind (``controller(kind, ...)``)")
 
