@@ -381,12 +381,14 @@ def test_the_search_ranks_plants_the_guard_holds_at_its_cushion_by_how_long_it_a
 
 
 def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):
-    """run_metrics' guarded_fraction is the share of samples whose status says "guarded"."""
+    """run_metrics' guarded_fraction is the share of the controller's samples whose status says
+    "guarded" (the last sample, held, and those after a stop not counted)."""
     import xarray as xr
 
     from hsv_casadi.simulate.metrics import run_metrics
 
-    status = np.array(["ok", "ok; guarded: combustor_unchoked", "ok", "ok; guarded: diffuser_started"])
+    status = np.array(["ok", "ok; guarded: combustor_unchoked", "ok", "ok; guarded: diffuser_started", "held",
+                       "not-simulated"])
     n = status.size
     ds = xr.Dataset({"h": ("time", np.zeros(n)), "h_ref": ("time", np.zeros(n)), "V": ("time", np.zeros(n)),
                      "V_ref": ("time", np.zeros(n)), "step_time": ("time", np.full(n, 1e-3)),

@@ -60,30 +60,50 @@ def test_linearize_from_eight_threads_equals_sequential(paper_vehicle, sequentia
 def test_the_mpcs_single_blas_thread_holds_nested_and_restores_after_threads():
     """The controllers' steps hold BLAS to one thread (hsv_casadi.mpc.blas.single_threaded_blas):
     inside, nested too, every BLAS library reports one thread; once the last holder leaves, each
-    has its own count back, also after holds from several threads at once (OpenBLAS does not
-    reliably report a count set in another thread, so only the counts left behind are checked;
-    the hold restores the counts found, not ones read in a thread, which could be its own 1)."""
+    has its count back, also after holds from several threads taken as the package takes them
+    (under its lock), and a child forked inside a hold starts outside it. The counts start at 2
+    here, so a hold that did nothing would show."""
     threadpoolctl = pytest.importorskip("threadpoolctl")
+    import os
+
     from hsv_casadi.mpc.blas import single_threaded_blas
+    from hsv_casadi.threads import LOCK
+
+    libraries = [lib for lib in threadpoolctl.ThreadpoolController().lib_controllers if lib.user_api == "blas"]
+    if not libraries:
+        pytest.skip("no BLAS library found by threadpoolctl")
+    original = [lib.get_num_threads() for lib in libraries]
 
     def counts():
-        return [lib.get_num_threads() for lib in threadpoolctl.ThreadpoolController().lib_controllers
-                if lib.user_api == "blas"]
+        return [lib.get_num_threads() for lib in libraries]
 
-    before = counts()
-    if not before:
-        pytest.skip("no BLAS library found by threadpoolctl")
-    with single_threaded_blas():
+    try:
+        for lib in libraries:
+            lib.set_num_threads(2)
+        two, one = [2] * len(libraries), [1] * len(libraries)
         with single_threaded_blas():
-            assert counts() == [1] * len(before)
-        assert counts() == [1] * len(before)
-    assert counts() == before
+            with single_threaded_blas():
+                assert counts() == one
+            assert counts() == one
+        assert counts() == two
 
-    def held(_):
-        with single_threaded_blas(), single_threaded_blas():
-            return None
+        def held(_):  # (what OpenBLAS reports inside, in a pool's thread, is not reliable)
+            with LOCK, single_threaded_blas(), single_threaded_blas():
+                return None
 
-    for _ in range(3):
         with ThreadPoolExecutor(4) as pool:
             list(pool.map(held, range(16)))
-        assert counts() == before
+        assert counts() == two
+        if hasattr(os, "fork"):
+            with single_threaded_blas():
+                pid = os.fork()
+            if pid == 0:  # the child, past the hold it was forked in: outside it; its own hold works
+                ok = counts() == two
+                with single_threaded_blas():
+                    ok = ok and counts() == one
+                os._exit(0 if ok and counts() == two else 1)
+            assert os.waitpid(pid, 0)[1] == 0
+            assert counts() == two
+    finally:
+        for lib, n in zip(libraries, original, strict=True):
+            lib.set_num_threads(n)

@@ -86,7 +86,7 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
     z, metrics, score = min(evaluations, key=lambda e: e[2])
     survives = bool(metrics["valid"]) and metrics.get("status", "pass") == "pass"
     return {"plant": {u.name: float(lo[k] + z[k] * (hi[k] - lo[k])) for k, u in enumerate(spec.uncertain)},
-            "badness": score, "valid": bool(metrics["valid"]), "survives": survives,
+            "badness": _num(score), "valid": bool(metrics["valid"]), "survives": survives,
             "failed": metrics.get("failed", ""), "smallest_margin": metrics["smallest_margin"],
             "smallest_margin_value": _num(metrics["smallest_margin_value"]),
             "violation": metrics["violation_margin"] or None, "violation_time_s": _num(metrics["violation_time_s"]),
@@ -97,8 +97,9 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
 
 
 def _num(v: Any) -> float | None:
+    """A JSON number, or None for NaN and infinity (JSON has neither)."""
     v = float(v)
-    return None if math.isnan(v) else v
+    return v if math.isfinite(v) else None
 
 
 __all__ = ["DEFAULT_BUDGET", "badness", "worst_case"]

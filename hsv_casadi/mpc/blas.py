@@ -23,35 +23,38 @@ class _OneBLASThread:
     ``set_num_threads`` directly: a few microseconds where ``ThreadpoolController.limit`` takes
     about 15 (it inspects every library on each entry), which a sub-millisecond step notices.
 
-    Nested and concurrent entries share one hold: the first sets one thread, the last sets back
-    the counts the libraries had when they were found (not the counts read at that entry: this
-    OpenBLAS does not reliably report or take a count set from a thread other than the main one,
-    so a count read there can be the hold's own 1, and a process would stay at one thread). A
-    child forked during a hold starts outside it, with those counts back."""
+    Nested entries share one hold: the first reads the counts and sets one thread, the last sets
+    the counts back. The package's steps and constructors take it under the package's lock
+    (:data:`hsv_casadi.threads.LOCK`), one thread at a time; holds from threads at once share it
+    too, but this OpenBLAS does not reliably take or report a count one thread sets while another
+    holds. A child forked during a hold starts outside it, with the counts back."""
 
     def __init__(self, libraries: list[Any]) -> None:
         self._libraries = libraries
-        self._counts = [lib.get_num_threads() for lib in libraries]
         self._lock = threading.Lock()
         self._depth = 0
+        self._saved: list[int] = []
         if hasattr(os, "register_at_fork"):
             os.register_at_fork(after_in_child=self._forked)
 
     def __enter__(self) -> None:
         with self._lock:
             if self._depth == 0:
+                self._saved = [lib.get_num_threads() for lib in self._libraries]
                 for lib in self._libraries:
                     lib.set_num_threads(1)
             self._depth += 1
 
     def __exit__(self, *exc: object) -> None:
         with self._lock:
+            if self._depth == 0:  # a hold that a fork ended in this child
+                return
             self._depth -= 1
             if self._depth == 0:
                 self._restore()
 
     def _restore(self) -> None:
-        for lib, n in zip(self._libraries, self._counts, strict=True):
+        for lib, n in zip(self._libraries, self._saved, strict=True):
             lib.set_num_threads(n)
 
     def _forked(self) -> None:

@@ -32,6 +32,13 @@ def _worst(err: np.ndarray) -> float:
     return float(np.nanmax(err)) if err.size and np.any(np.isfinite(err)) else math.nan
 
 
+def _guarded_fraction(status: np.ndarray) -> float:
+    """The share of the controller's samples (not the last one, held, nor those after a stop)
+    whose status says the input guard moved the input."""
+    stepped = status[(status != "held") & (status != "not-simulated")]
+    return float(np.mean(np.char.find(stepped, "guarded") >= 0)) if stepped.size else 0.0
+
+
 def run_metrics(ds: Any, settle_time: float) -> dict[str, Any]:
     """The figures of one run (see the module docstring); ``settle_time``: when the maneuver's
     references reach their final values [s]."""
@@ -67,8 +74,7 @@ def run_metrics(ds: Any, settle_time: float) -> dict[str, Any]:
         "step_time_median_s": float(np.median(step)) if step.size else math.nan,
         "step_time_p95_s": float(np.percentile(step, 95)) if step.size else math.nan,
         "step_time_max_s": float(np.max(step)) if step.size else math.nan,
-        "guarded_fraction": float(np.mean(np.char.find(ds.status.values.astype(str), "guarded") >= 0))
-        if ds.status.size else 0.0,
+        "guarded_fraction": _guarded_fraction(ds.status.values.astype(str)),
         "samples": int(t.size), "duration_s": float(t[-1]), "wall_time_s": float(ds.attrs["wall_time"]),
     }
 
