@@ -565,7 +565,6 @@ class LinearTrackingMPC(_Tracking):
         # theta = (a_0, w, v, q) with q = (x_t_dot, output errors): (x_t, u_t) = T q (T the target map)
         T = self._target_map
         n_q = T.shape[1]
-        zeros_q = np.zeros((N * N_U, n_q))
 
         def on_theta(a0: np.ndarray, w: np.ndarray, v: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
             return np.hstack([a0, w, v, np.zeros((a0.shape[0], n_q)) if q is None else q])
@@ -574,7 +573,7 @@ class LinearTrackingMPC(_Tracking):
         QGk = QGf.reshape(N, N_A, -1)
         g_at = -QGk.sum(axis=0).T[:, :N_X]
         g_atdot = -np.einsum("k,kab->ba", self.dt * np.arange(1, N + 1), QGk)[:, :N_X]
-        g_q = g_at @ T[:N_X] - np.kron(np.ones((N, 1)), np.diag(r)) @ T[N_X:] + zeros_q
+        g_q = g_at @ T[:N_X] - np.kron(np.ones((N, 1)), np.diag(r)) @ T[N_X:]
         g_q[:, :N_X] += g_atdot
         self._g = on_theta(QGf.T @ pred.Phi[1:].reshape(N * N_A, N_A), QGf.T @ Psi[1:].reshape(N * N_A, 2),
                            QGf.T @ Psi_v[1:].reshape(N * N_A, 2), g_q)
