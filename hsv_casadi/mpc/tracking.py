@@ -196,6 +196,10 @@ class _Tracking(SampledBySettings):
         self.last = None
 
     # outputs, weights and targets ------------------------------------------------------------
+    def outputs_hat(self, x: np.ndarray) -> np.ndarray:
+        """The scaled h, V and gamma errors from the trim's outputs at the state ``x`` (internal units)."""
+        return (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+
     def output_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``C`` (3 x 7) and ``o`` with y_hat = C x_hat + o exact at ``x`` (internal units) and
         linear about it: the scaled h, V and gamma errors from the trim's outputs."""
@@ -206,7 +210,7 @@ class _Tracking(SampledBySettings):
         C[1, U_B] = sc.s_x[U_B] / (math.cos(a) * self.s_y[1])
         C[1, ALPHA] = u_b * math.sin(a) / math.cos(a) ** 2 * sc.s_x[ALPHA] / self.s_y[1]
         C[2, THETA], C[2, ALPHA] = sc.s_x[THETA] / self.s_y[2], -sc.s_x[ALPHA] / self.s_y[2]
-        y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+        y_hat = self.outputs_hat(x)
         return C, y_hat - C @ sc.scale_x(x)
 
     def weights(self, C: np.ndarray) -> np.ndarray:
@@ -303,7 +307,7 @@ class _Tracking(SampledBySettings):
                         ) -> np.ndarray:
         """What the design trim's target map takes (the target (x_t, u_t) = its map times this):
         the target's state rates and the output errors, the output rows' offset exact at ``x``."""
-        y_hat = (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+        y_hat = self.outputs_hat(x)
         return np.concatenate([self.target_rates(ref), ref_hat - y_hat + self.C_trim @ x_hat])
 
     @serialized
@@ -317,7 +321,7 @@ class _Tracking(SampledBySettings):
             out = self._step(xv, ref_hat, ref)
         # the QP meets its bounds to its tolerance; the plant gets inputs inside them exactly
         u, guarded = self.guard(xv, np.clip(out.u, *self._input_bounds))
-        y_hat = (np.array([xv[H], flight_speed(xv)]) - self.y0[:2]) / self.s_y[:2]
+        y_hat = self.outputs_hat(xv)[:2]
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
         self.u_last = u
         status = out.status if not guarded else f"{out.status}; guarded: {', '.join(guarded)}"
