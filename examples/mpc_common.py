@@ -15,6 +15,7 @@ every control bound, state bound and validity margin holds at every sample.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,11 +59,11 @@ def run_open_loop(s: Setup) -> Trajectory:
     return open_loop(s.model, perturbed(s), s.trim.u, DURATION, DT)
 
 
-def run_scenarios(s: Setup, controller: Any) -> dict[str, Trajectory]:
-    """Both closed-loop scenarios at each k_aero of the plant, ``controller.reset()`` before each."""
+def run_scenarios(s: Setup, controller: Any, k_aero: Sequence[float] = K_AERO) -> dict[str, Trajectory]:
+    """Both closed-loop scenarios at each ``k_aero`` of the plant, ``controller.reset()`` before each."""
     runs: dict[str, Trajectory] = {}
     step_ref = {"alpha": s.trim.alpha + PERTURBATION}
-    for k in K_AERO:
+    for k in k_aero:
         plant = {"k_aero": k}
         controller.reset()
         runs[f"perturbation k_aero={k:g}"] = closed_loop(s.model, controller, perturbed(s), DURATION, params=plant)

@@ -41,8 +41,8 @@ def _example(name):
         sys.path.remove(str(EXAMPLES))
 
 
-def _assert_criteria(common, s, runs):
-    assert len(runs) == 6
+def _assert_criteria(common, s, runs, count=6):
+    assert len(runs) == count
     bad = [v for name, tr in runs.items() for v in common.violations(s, name, tr)]
     assert not bad, "\n".join(bad)
     return runs
@@ -73,12 +73,20 @@ def test_nonlinear_mpc_example(common, s):
 
 
 @pytest.mark.slow
-def test_dompc_example(common, s):
+@pytest.mark.parametrize("k_aero", [1.0, 0.9, 1.1])
+def test_dompc_example(common, s, k_aero):
+    """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 5 (0.1 s), not
+    the example's 10: the LQR terminal cost carries the horizon's tail, the closed loop meets the
+    same criteria, and IPOPT's Hessian of the Lagrangian through the RK4 stages (most of a sample's
+    time) costs half.
+    One test per plant, so that the suite's workers share the six scenarios."""
+    assert k_aero in common.K_AERO
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")
         ex = _example("dompc_mpc")
-        _assert_criteria(common, s, common.run_scenarios(s, ex.DoMPCController(s)))
+        runs = common.run_scenarios(s, ex.DoMPCController(s, horizon=5), k_aero=(k_aero,))
+        _assert_criteria(common, s, runs, count=2)
 
 
 def test_plot_writes_a_png(s, tmp_path):
