@@ -296,6 +296,10 @@ def test_summary_reads_the_runs(reference):
     (["--uncertain", "k_aero=0.9:1.1", "--runs", "-3"], "--runs -3"),
     (["--uncertain", "k_aero=0.9:1.1", "--seed", "-1"], "--seed"),
     ([], "--uncertain"),
+    (["--uncertain", "k_aero=0.9:1.1", "--search-aim", "criteria"], "only with --search worst"),
+    (["--uncertain", "k_aero=0.9:1.1", "--search-budget", "5"], "only with --search worst"),
+    (["--uncertain", "k_aero=0.9:1.1", "--search", "worst", "--search-budget", "0"], "--search-budget 0"),
+    (["--uncertain", "k_aero=0.9:1.1", "--search", "worst", "--search-aim", "speed"], "--search-aim"),
 ])
 def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, argv, match):
     """Refused before any run: nothing written."""
@@ -332,9 +336,10 @@ def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
     assert rows[0].startswith("run,") and len(rows) == 2 + 3  # header, units, one row per run
     table = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
                 "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"), "--search", "worst",
-                "--search-budget", "2", "--keep-histories")
+                "--search-budget", "2", "--search-aim", "criteria", "--keep-histories")
     assert table.code == 0 and "success rate" in table.out and "worst runs:" in table.out
-    assert "worst plant found" in table.out and "k_thrust = " in table.out
+    assert "worst plant found by its tracking criteria" in table.out and "k_thrust = " in table.out
+    assert "closest criterion " in table.out
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "again.nc") as ds:
@@ -378,6 +383,54 @@ def test_the_search_ranks_plants_the_guard_holds_at_its_cushion_by_how_long_it_a
     assert badness(run(0.4), 300.0) < badness(run(0.1), 300.0) < badness(run(0.0), 300.0) == GUARD_CUSHION
     assert badness(run(1.0), 300.0) == pytest.approx(0.0) and badness(run(), 300.0) == GUARD_CUSHION
     assert badness(run(valid=False, t=299.0), 300.0) < -1.0 < badness(run(1.0), 300.0)
+
+
+def test_the_criteria_aim_ranks_valid_runs_by_the_criterion_closest_to_its_limit():
+    """Aimed at the criteria, a valid run scores 1 - error / limit of its criterion nearest the
+    limit (the late speed error at 0.49 of 0.5 ft/s: 0.02), whatever its margin; a missed
+    criterion is negative, down to -1; an error not measured counts as missed; a run that left the
+    valid region stays below every valid one."""
+    from hsv_casadi.montecarlo.search import badness, closest_criterion
+
+    def run(late_speed=0.1, altitude=10.0, valid=True, t=float("nan"), margin=0.3):
+        return {"valid": valid, "smallest_margin_value": margin, "violation_time_s": t,
+                "altitude_error_ft": altitude, "speed_error_ft_per_s": 1.0, "late_altitude_error_ft": 1.0,
+                "late_speed_error_ft_per_s": late_speed}
+
+    assert closest_criterion(run(0.49)) == ("late_speed_error_ft_per_s", pytest.approx(0.02))
+    assert closest_criterion(run(0.1, altitude=45.0)) == ("altitude_error_ft", pytest.approx(0.1))
+    assert badness(run(0.49), 300.0, "criteria") == pytest.approx(0.02)
+    assert badness(run(0.49, margin=0.01), 300.0, "criteria") == pytest.approx(0.02)  # the margin plays no part
+    assert badness(run(0.49), 300.0) == 0.3  # aimed at the margin, the margin alone
+    assert badness(run(0.6), 300.0, "criteria") == pytest.approx(-0.2)
+    assert badness(run(5.0), 300.0, "criteria") == badness(run(float("nan")), 300.0, "criteria") == -1.0
+    assert badness(run(valid=False, t=299.0), 300.0, "criteria") < -1.0
+    with pytest.raises(InputError, match="aim"):
+        badness(run(), 300.0, "speed")
+
+
+def test_the_search_aimed_at_the_criteria_starts_from_the_run_closest_to_missing_one(paper_vehicle):
+    """The search aimed at the criteria seeds from the Monte Carlo's run with the least criteria
+    headroom and reports a plant at least as close to missing one, with the criterion it is
+    closest on. A 25.5-s step (its late errors measured from 24.6 s), so that every criterion is."""
+    from hsv_casadi.montecarlo import worst_case
+    from hsv_casadi.montecarlo.search import badness
+    from hsv_casadi.simulate.metrics import CRITERIA
+
+    long = step_maneuver(8.0, altitude=85_000.0, altitude_change=30.0, duration=25.5, start=0.2)
+    ds = montecarlo(long, "mpc", UNCERTAIN, runs=3, seed=3, workers=1, chunk=1)
+    assert np.isfinite(ds.late_speed_error_ft_per_s.values).all()
+    spec = make_spec(long, "mpc", UNCERTAIN, runs=3, seed=3, case=paper_vehicle, chunk=1)
+    found = worst_case(spec, ds, budget=3, aim="criteria")
+    scores = [badness({"valid": not str(ds.failed.values[i]).startswith("valid"),
+                       **{k: float(ds[k].values[i]) for k in ("violation_time_s", *CRITERIA)}},
+                      long.duration, "criteria") for i in range(3)]
+    assert -1.0 < min(scores) < 1.0  # measured, not the floor of an error not measured
+    assert found["aim"] == "criteria" and found["badness"] <= min(scores) + 1e-12
+    assert found["closest_criterion"] in CRITERIA and found["valid"]
+    assert found["criterion_headroom"] == pytest.approx(
+        1.0 - found["criterion_value"] / CRITERIA[found["closest_criterion"]])
+    assert found["badness"] == pytest.approx(max(-1.0, found["criterion_headroom"]))
 
 
 def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):

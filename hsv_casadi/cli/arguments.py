@@ -475,8 +475,11 @@ def add_montecarlo_command(sub: Any) -> None:
                    "references, outputs, margins (about 1 MB per run of a 60-s maneuver)")
     s.add_argument("--search", choices=("worst",), default=None,
                    help="worst: then search the uncertain box for the worst plant (Nelder-Mead from the worst "
-                   "draws on the smallest margin) and say whether the controller survives it")
-    s.add_argument("--search-budget", type=int, default=24, help="runs the --search may fly (default 24)")
+                   "draws) and say whether the controller survives it")
+    s.add_argument("--search-aim", choices=("margin", "criteria"), default=None,
+                   help="what the search makes worst: margin, the smallest validity margin (default); criteria, "
+                   "the headroom of the tracking criterion closest to its limit")
+    s.add_argument("--search-budget", type=int, default=None, help="runs the --search may fly (default 24)")
     s.add_argument("--format", choices=("table", "json"), default="table", help="the summary on stdout")
     s.set_defaults(handler="montecarlo:cmd_montecarlo", output=None)
 

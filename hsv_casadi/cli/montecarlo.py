@@ -14,6 +14,7 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.montecarlo import make_spec, run_spec, summary, worst_case
 from hsv_casadi.montecarlo.run import check_history_output
+from hsv_casadi.montecarlo.search import DEFAULT_BUDGET
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, runner
 from hsv_casadi.sweep.store import CheckpointStore
@@ -34,8 +35,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         raise InputError(f"--chunk {args.chunk}: at least 1")
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: a whole number >= 0")
-    if args.search_budget < 1:
-        raise InputError(f"--search-budget {args.search_budget}: at least 1")
+    for flag, value in (("--search-aim", args.search_aim), ("--search-budget", args.search_budget)):
+        if value is not None and args.search is None:
+            raise InputError(f"{flag} {value}: only with --search worst")
+    budget = DEFAULT_BUDGET if args.search_budget is None else args.search_budget
+    if budget < 1:
+        raise InputError(f"--search-budget {budget}: at least 1")
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
     dataset.require_extra(Path(args.montecarlo_output).suffix.lower())
     dataset.check_output(args.montecarlo_output)
@@ -60,10 +65,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         progress.close()
     found = None
     if args.search == "worst":
-        search_progress = runner.LogProgress(args.search_budget, stream=user_stderr, command="montecarlo --search",
+        search_progress = runner.LogProgress(budget, stream=user_stderr, command="montecarlo --search",
                                              unit="runs")
         try:
-            found = worst_case(spec, ds, budget=args.search_budget, progress=search_progress)
+            found = worst_case(spec, ds, budget=budget, aim=args.search_aim or "margin", progress=search_progress)
         finally:
             search_progress.close()
         ds.attrs["worst_case"] = json.dumps(found)
@@ -97,8 +102,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     ]
     if found is not None:
         plant = ", ".join(f"{k} = {v:.6g}" for k, v in found["plant"].items())
-        lines += ["", f"worst plant found ({found['runs']} runs from {found['started_from']}): {plant}",
+        aimed = "its smallest margin" if found["aim"] == "margin" else "its tracking criteria"
+        lines += ["", f"worst plant found by {aimed} ({found['runs']} runs from {found['started_from']}): {plant}",
                   f"  smallest margin {_fmt(found['smallest_margin_value'])} ({found['smallest_margin']}); "
+                  f"closest criterion {found['closest_criterion']} {_fmt(found['criterion_value'])} of "
+                  f"{found['criterion_limit']:g} (headroom {_fmt(found['criterion_headroom'], '{:.1%}')}); "
                   + ("stays valid" if found["valid"] else
                      f"leaves the valid region at {found['violation_time_s']:g} s ({found['violation']})")
                   + (f"; the input guard acted on {found['guarded_fraction']:.1%} of its samples"
