@@ -72,15 +72,22 @@ def test_nonlinear_mpc_example(common, s):
     _assert_criteria(common, s, common.run_scenarios(s, ex.controller(s)))
 
 
+#: The plants the do-mpc example flies, one test each (those of examples/mpc_common.py).
+DOMPC_PLANTS = (1.0, 0.9, 1.1)
+
+
+def test_the_dompc_tests_fly_every_plant_of_the_examples(common):
+    assert sorted(DOMPC_PLANTS) == sorted(common.K_AERO)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("k_aero", [1.0, 0.9, 1.1])
+@pytest.mark.parametrize("k_aero", DOMPC_PLANTS)
 def test_dompc_example(common, s, k_aero):
     """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 5 (0.1 s), not
     the example's 10: the LQR terminal cost carries the horizon's tail, the closed loop meets the
     same criteria, and IPOPT's Hessian of the Lagrangian through the RK4 stages (most of a sample's
     time) costs half.
     One test per plant, so that the suite's workers share the six scenarios."""
-    assert k_aero in common.K_AERO
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")

@@ -16,7 +16,16 @@ import hsv_casadi.montecarlo.run as mc_run
 from hsv_casadi.errors import InputError, Interrupted
 from hsv_casadi.maneuver import step_maneuver
 from hsv_casadi.model import build_model
-from hsv_casadi.montecarlo import MonteCarloSpec, Uncertain, make_spec, montecarlo, parse_uncertain, summary, wilson
+from hsv_casadi.montecarlo import (
+    MonteCarloSpec,
+    Uncertain,
+    make_spec,
+    montecarlo,
+    parse_uncertain,
+    run_spec,
+    summary,
+    wilson,
+)
 from hsv_casadi.parameters import vehicle_with
 from hsv_casadi.simulate import simulate
 from hsv_casadi.simulate.controllers import build_controller
@@ -336,14 +345,15 @@ def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
     assert rows[0].startswith("run,") and len(rows) == 2 + 3  # header, units, one row per run
     table = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "3", "--uncertain",
                 "k_thrust=0.9:1.1", "--workers", "1", "--output", str(tmp_path / "again.nc"), "--search", "worst",
-                "--search-budget", "2", "--search-aim", "criteria", "--keep-histories")
+                "--search-budget", "2", "--keep-histories")
     assert table.code == 0 and "success rate" in table.out and "worst runs:" in table.out
-    assert "worst plant found by its tracking criteria" in table.out and "k_thrust = " in table.out
-    assert "closest criterion " in table.out
+    assert "worst plant found by its smallest margin" in table.out and "k_thrust = " in table.out
     import xarray as xr
 
     with xr.open_dataset(tmp_path / "again.nc") as ds:
-        assert json.loads(ds.attrs["worst_case"])["plant"]["k_thrust"] > 0
+        found = json.loads(ds.attrs["worst_case"])
+        assert found["plant"]["k_thrust"] > 0 and found["aim"] == "margin"
+        assert found["closest_criterion"] is None  # a 1-s run measures no late error
         assert ds.history_h.dims == ("run", "time") and ds.history_h.shape == (3, 51)
         assert np.isfinite(ds.history_margin_combustor_unchoked.values).all()
 
@@ -418,9 +428,9 @@ def test_the_search_aimed_at_the_criteria_starts_from_the_run_closest_to_missing
     from hsv_casadi.simulate.metrics import CRITERIA
 
     long = step_maneuver(8.0, altitude=85_000.0, altitude_change=30.0, duration=25.5, start=0.2)
-    ds = montecarlo(long, "mpc", UNCERTAIN, runs=3, seed=3, workers=1, chunk=1)
-    assert np.isfinite(ds.late_speed_error_ft_per_s.values).all()
     spec = make_spec(long, "mpc", UNCERTAIN, runs=3, seed=3, case=paper_vehicle, chunk=1)
+    ds = run_spec(spec, workers=1)
+    assert np.isfinite(ds.late_speed_error_ft_per_s.values).all()
     found = worst_case(spec, ds, budget=3, aim="criteria")
     scores = [badness({"valid": not str(ds.failed.values[i]).startswith("valid"),
                        **{k: float(ds[k].values[i]) for k in ("violation_time_s", *CRITERIA)}},
@@ -431,6 +441,69 @@ def test_the_search_aimed_at_the_criteria_starts_from_the_run_closest_to_missing
     assert found["criterion_headroom"] == pytest.approx(
         1.0 - found["criterion_value"] / CRITERIA[found["closest_criterion"]])
     assert found["badness"] == pytest.approx(max(-1.0, found["criterion_headroom"]))
+
+
+def test_the_criteria_aimed_search_seeds_from_the_least_headroom_and_descends_it(monkeypatch, paper_vehicle):
+    """On a synthetic plant whose late speed error grows as k_thrust falls (every margin 0.3 but
+    the first run's, 0.01): aimed at the criteria, the search flies the Monte Carlo's run with the
+    least headroom first (not the one with the smallest margin) and ends at a plant with less."""
+    import xarray as xr
+
+    import hsv_casadi.montecarlo.search as search
+
+    long = step_maneuver(8.0, altitude=85_000.0, altitude_change=30.0, duration=25.5, start=0.2)
+    spec = make_spec(long, "mpc", ["k_aero=0.9:1.1", "k_thrust=0.9:1.1"], runs=4, seed=3, case=paper_vehicle)
+
+    def late_speed(k_thrust):
+        return 0.3 + 0.25 * (1.1 - k_thrust) / 0.2
+
+    def metrics(k_thrust, margin=0.3):
+        return {"valid": True, "status": "pass", "failed": "", "smallest_margin": "combustor_unchoked",
+                "smallest_margin_value": margin, "violation_margin": "", "violation_time_s": float("nan"),
+                "altitude_error_ft": 10.0, "speed_error_ft_per_s": 1.0, "late_altitude_error_ft": 1.0,
+                "late_speed_error_ft_per_s": late_speed(k_thrust), "guarded_fraction": 0.0}
+
+    k_thrust = np.array([1.05, 0.97, 1.08, 1.02])  # run 0 the smallest margin, run 1 the least headroom
+    rows = [metrics(k, 0.01 if i == 0 else 0.3) for i, k in enumerate(k_thrust)]
+    ds = xr.Dataset({"k_aero": ("run", np.full(4, 1.0)), "k_thrust": ("run", k_thrust),
+                     "status": ("run", np.array(["pass"] * 4)), "failed": ("run", np.array([""] * 4)),
+                     **{k: ("run", np.array([r[k] for r in rows])) for k in
+                        ("smallest_margin_value", "violation_time_s", "altitude_error_ft", "speed_error_ft_per_s",
+                         "late_altitude_error_ft", "late_speed_error_ft_per_s")}})
+    flown = []
+
+    def fly(spec, values):
+        flown.append(np.array(values))
+        return metrics(float(values[1]))
+
+    monkeypatch.setattr(search, "fly", fly)
+    found = search.worst_case(spec, ds, budget=12, aim="criteria")
+    np.testing.assert_allclose(flown[0], [1.0, 0.97])
+    assert found["plant"]["k_thrust"] < 0.97 and found["closest_criterion"] == "late_speed_error_ft_per_s"
+    assert found["badness"] == pytest.approx(1.0 - late_speed(found["plant"]["k_thrust"]) / 0.5)
+    flown.clear()
+    search.worst_case(spec, ds, budget=1)  # aimed at the margin, the first run is the one to fly
+    np.testing.assert_allclose(flown[0], [1.0, 1.05])
+
+
+def test_a_criteria_aimed_search_refuses_a_maneuver_too_short_for_late_errors(cli, tmp_path, short, paper_vehicle):
+    """A run shorter than its references' settling plus 20 s measures no late error: every valid
+    plant would tie at the floor, so the search is refused there (the API and the command, before
+    any run)."""
+    from hsv_casadi.montecarlo import worst_case
+
+    spec = make_spec(short, "mpc", UNCERTAIN, runs=2, seed=3, case=paper_vehicle)
+    with pytest.raises(InputError, match=r"late tracking errors are measured from 24\.6 s"):
+        worst_case(spec, None, budget=2, aim="criteria")
+    maneuver = tmp_path / "short.toml"
+    maneuver.write_text('[start]\ncase = "chavez_schmidt_1994"\nmach = 8.0\naltitude_ft = 85000.0\n'
+                        '[run]\nduration_s = 1.0\ndt_s = 0.02\nsubsteps = 4\n')
+    out = tmp_path / "mc.nc"
+    run = cli("montecarlo", "--maneuver", str(maneuver), "--controller", "mpc", "--runs", "2", "--uncertain",
+              "k_thrust=0.9:1.1", "--workers", "1", "--output", str(out), "--search", "worst", "--search-aim",
+              "criteria")
+    assert run.code == 2 and "--search-aim criteria" in run.err and len(run.err.strip().splitlines()) == 1, run.err
+    assert not out.exists()
 
 
 def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):

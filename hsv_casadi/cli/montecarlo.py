@@ -14,7 +14,7 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import load_maneuver
 from hsv_casadi.montecarlo import make_spec, run_spec, summary, worst_case
 from hsv_casadi.montecarlo.run import check_history_output
-from hsv_casadi.montecarlo.search import DEFAULT_BUDGET
+from hsv_casadi.montecarlo.search import DEFAULT_BUDGET, check_aim
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.sweep import check_scheduler, dataset, runner
 from hsv_casadi.sweep.store import CheckpointStore
@@ -46,6 +46,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     dataset.check_output(args.montecarlo_output)
     check_history_output(args.keep_histories, args.montecarlo_output, ("--output", "--keep-histories"))
     maneuver = load_maneuver(args.maneuver)
+    if args.search is not None:
+        check_aim(maneuver, args.search_aim or "margin", label=f"--search-aim {args.search_aim or 'margin'}")
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
     spec = make_spec(maneuver, args.controller, args.uncertain, runs=args.runs, seed=args.seed,
                      distribution=args.distribution, case=vehicle, chunk=args.chunk,
@@ -105,8 +107,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         aimed = "its smallest margin" if found["aim"] == "margin" else "its tracking criteria"
         lines += ["", f"worst plant found by {aimed} ({found['runs']} runs from {found['started_from']}): {plant}",
                   f"  smallest margin {_fmt(found['smallest_margin_value'])} ({found['smallest_margin']}); "
-                  f"closest criterion {found['closest_criterion']} {_fmt(found['criterion_value'])} of "
-                  f"{found['criterion_limit']:g} (headroom {_fmt(found['criterion_headroom'], '{:.1%}')}); "
+                  + ("" if found["closest_criterion"] is None else
+                     f"closest criterion {found['closest_criterion']} {_fmt(found['criterion_value'])} of "
+                     f"{found['criterion_limit']:g} (headroom {_fmt(found['criterion_headroom'], '{:.1%}')}); ")
                   + ("stays valid" if found["valid"] else
                      f"leaves the valid region at {found['violation_time_s']:g} s ({found['violation']})")
                   + (f"; the input guard acted on {found['guarded_fraction']:.1%} of its samples"

@@ -30,12 +30,27 @@ from hsv_casadi.errors import InputError
 from hsv_casadi.montecarlo.chunk import fly
 from hsv_casadi.montecarlo.spec import MonteCarloSpec
 from hsv_casadi.mpc.tracking import GUARD_CUSHION
-from hsv_casadi.simulate.metrics import CRITERIA
+from hsv_casadi.simulate.metrics import CRITERIA, SETTLED_AFTER
 
 #: Runs a search flies unless told (the Monte Carlo's own runs not counted).
 DEFAULT_BUDGET = 24
 #: What a search can aim at (:func:`badness`).
 AIMS = ("margin", "criteria")
+
+
+def check_aim(maneuver: Any, aim: str, label: str | None = None) -> None:
+    """InputError unless ``aim`` is one of :data:`AIMS` and, aimed at the criteria, ``maneuver``
+    lasts long enough for its late errors to be measured (20 s after its references settle):
+    without them every valid run scores the floor and the search sees nothing to descend.
+    ``label``: what the message names (default ``aim = '...'``)."""
+    what = label or f"aim = {aim!r}"
+    if aim not in AIMS:
+        raise InputError(f"{what}: one of {', '.join(AIMS)}", argument="aim")
+    late = float(maneuver.settle_time) + SETTLED_AFTER
+    if aim == "criteria" and not float(maneuver.duration) >= late:
+        raise InputError(f"{what}: {maneuver.name} lasts {maneuver.duration:g} s, and its late tracking errors "
+                         f"are measured from {late:.3g} s ({SETTLED_AFTER:g} s after its references settle); "
+                         "aim at the margin, or fly it longer", argument="aim")
 
 
 def closest_criterion(metrics: dict[str, Any]) -> tuple[str, float]:
@@ -56,7 +71,7 @@ def badness(metrics: dict[str, Any], duration: float, aim: str = "margin") -> fl
     (``guarded_fraction``, 0 where not known); with ``aim="criteria"`` the headroom of its
     criterion closest to its limit (:func:`closest_criterion`), at least -1 (a criterion missed by
     its own size or more). A failed run below -1, by how early its violation came (-2 at t = 0,
-    -1 at the end).
+    just below -1 at the end).
 
     Where the guard holds a margin it leaves exactly its cushion (0.01), so the margins of every
     plant it works for tie there; how long it had to work (the linearised constraint alone would
@@ -64,7 +79,7 @@ def badness(metrics: dict[str, Any], duration: float, aim: str = "margin") -> fl
     if aim not in AIMS:
         raise InputError(f"aim = {aim!r}: one of {', '.join(AIMS)}", argument="aim")
     if not metrics["valid"]:
-        return -1.0 - (1.0 - float(metrics["violation_time_s"]) / max(duration, 1e-9))
+        return -1.0 - max(1.0 - float(metrics["violation_time_s"]) / max(duration, 1e-9), 1e-9)
     if aim == "criteria":
         return max(-1.0, closest_criterion(metrics)[1])
     m = float(metrics["smallest_margin_value"])
@@ -77,8 +92,7 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
     """The worst plant found (see the module docstring) as plain JSON-ready values."""
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
         raise InputError(f"budget = {budget!r}: a whole number of runs >= 1", argument="budget")
-    if aim not in AIMS:
-        raise InputError(f"aim = {aim!r}: one of {', '.join(AIMS)}", argument="aim")
+    check_aim(spec.maneuver, aim)
     lo = np.array([u.low for u in spec.uncertain])
     hi = np.array([u.high for u in spec.uncertain])
     duration = spec.maneuver.duration
@@ -103,6 +117,7 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
             scores.append((badness(m, duration, aim), i))
         for _, i in sorted(scores)[:starts]:
             seeds.append((np.array([float(ds[u.name].values[i]) for u in spec.uncertain]) - lo) / (hi - lo))
+    from_runs = bool(seeds)
     if not seeds:
         seeds = [np.full(len(lo), 0.5)]
     # the seeds' own scores are the Monte Carlo's: refine from the worst with what is left
@@ -116,7 +131,10 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
              options={"maxfev": budget, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-4})
     z, metrics, score = min(evaluations, key=lambda e: e[2])
     survives = bool(metrics["valid"]) and metrics.get("status", "pass") == "pass"
+    criterion: str | None
     criterion, headroom = closest_criterion(metrics)
+    if not math.isfinite(headroom):  # a run that stopped before its late errors: no criterion to name
+        criterion = None
     return {"plant": {u.name: float(lo[k] + z[k] * (hi[k] - lo[k])) for k, u in enumerate(spec.uncertain)},
             "aim": aim, "badness": _num(score), "valid": bool(metrics["valid"]), "survives": survives,
             "failed": metrics.get("failed", ""), "smallest_margin": metrics["smallest_margin"],
@@ -126,10 +144,11 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
             "speed_error_ft_per_s": _num(metrics["speed_error_ft_per_s"]),
             "late_altitude_error_ft": _num(metrics["late_altitude_error_ft"]),
             "late_speed_error_ft_per_s": _num(metrics["late_speed_error_ft_per_s"]),
-            "closest_criterion": criterion, "criterion_value": _num(metrics[criterion]),
-            "criterion_limit": CRITERIA[criterion], "criterion_headroom": _num(headroom),
+            "closest_criterion": criterion, "criterion_value": None if criterion is None else _num(metrics[criterion]),
+            "criterion_limit": None if criterion is None else CRITERIA[criterion],
+            "criterion_headroom": _num(headroom),
             "guarded_fraction": _num(metrics["guarded_fraction"]),
-            "runs": len(evaluations), "started_from": "the Monte Carlo's worst run" if ds is not None else "the centre"}
+            "runs": len(evaluations), "started_from": "the Monte Carlo's worst run" if from_runs else "the centre"}
 
 
 def _num(v: Any) -> float | None:
@@ -138,4 +157,4 @@ def _num(v: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
-__all__ = ["AIMS", "DEFAULT_BUDGET", "badness", "closest_criterion", "worst_case"]
+__all__ = ["AIMS", "DEFAULT_BUDGET", "badness", "check_aim", "closest_criterion", "worst_case"]
