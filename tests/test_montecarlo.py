@@ -29,6 +29,7 @@ from hsv_casadi.montecarlo import (
 from hsv_casadi.parameters import vehicle_with
 from hsv_casadi.simulate import simulate
 from hsv_casadi.simulate.controllers import build_controller
+from hsv_casadi.simulate.metrics import run_metrics
 from hsv_casadi.simulate.run import start_trim
 
 UNCERTAIN = ["k_aero=0.9:1.1", "k_thrust=0.9:1.1", "Iyy=+-10%", "omega=+-5%"]
@@ -138,6 +139,7 @@ def test_each_run_is_the_plants_own_simulation(reference, short, paper_vehicle):
     ds = simulate(model, ctrl, short, params=drawn, trim_point=tp)
     h_err = float(np.nanmax(np.abs(ds.h.values - ds.h_ref.values)))
     assert reference.altitude_error_ft.values[k] == h_err
+    assert reference.guarded_fraction.values[k] == run_metrics(ds, short.settle_time)["guarded_fraction"]
     assert reference.Iyy.values[k] == drawn["Iyy"]
     plant = build_model(vehicle_with(paper_vehicle, {n: drawn[n] for n in ("Iyy", "omega")}))
     rebuilt = simulate(model, ctrl, short, params={n: drawn[n] for n in ("k_aero", "k_thrust")}, trim_point=tp,
@@ -504,6 +506,42 @@ def test_a_criteria_aimed_search_refuses_a_maneuver_too_short_for_late_errors(cl
               "criteria")
     assert run.code == 2 and "--search-aim criteria" in run.err and len(run.err.strip().splitlines()) == 1, run.err
     assert not out.exists()
+
+
+def test_a_checkpoint_from_before_the_guarded_fraction_still_merges(monkeypatch, short, paper_vehicle):
+    """Checkpoints written before the file kept ``guarded_fraction`` still merge: their runs keep
+    every other figure, the fraction NaN; and the search seeds from the file's fractions, a run
+    the guard held longer first among runs tied at the cushion."""
+    import hsv_casadi.montecarlo.search as search
+    from hsv_casadi.montecarlo.chunk import FIGURES, TEXT
+    from hsv_casadi.montecarlo.result import build, merge
+
+    spec = make_spec(short, "mpc", ["k_thrust=0.9:1.1"], runs=3, seed=3, case=paper_vehicle)
+
+    def chunk(i, fraction=None):
+        r = {"index": np.array([i]), **{f: np.array([0.5]) for f in FIGURES}, **{t: np.array([""]) for t in TEXT}}
+        r["status"], r["smallest_margin_value"] = np.array(["pass"]), np.array([0.01])
+        if fraction is None:
+            del r["guarded_fraction"]
+        else:
+            r["guarded_fraction"] = np.array([fraction])
+        return r
+
+    ds = build(spec, merge(spec, {0: chunk(0), 1: chunk(1, 0.02), 2: chunk(2, 0.3)}))
+    assert np.isnan(ds.guarded_fraction.values[0]) and list(ds.guarded_fraction.values[1:]) == [0.02, 0.3]
+    assert list(ds.altitude_error_ft.values) == [0.5] * 3 and ds.guarded_fraction.attrs["units"] == "1"
+    flown = []
+
+    def fly(spec, values):
+        flown.append(float(values[0]))
+        return {"valid": True, "status": "pass", "failed": "", "smallest_margin": "combustor_unchoked",
+                "smallest_margin_value": 0.3, "violation_margin": "", "violation_time_s": float("nan"),
+                **{k: 0.0 for k in ("altitude_error_ft", "speed_error_ft_per_s", "late_altitude_error_ft",
+                                    "late_speed_error_ft_per_s", "guarded_fraction")}}
+
+    monkeypatch.setattr(search, "fly", fly)
+    search.worst_case(spec, ds, budget=1)
+    assert flown[0] == pytest.approx(float(ds.k_thrust.values[2]))
 
 
 def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):

@@ -24,8 +24,8 @@ from hsv_casadi.trim.result import TrimPoint
 
 #: The per-run figures a chunk returns, numbers (float) unless listed in :data:`TEXT`.
 FIGURES = ("violation_time_s", "violation_value", "altitude_error_ft", "speed_error_ft_per_s",
-           "late_altitude_error_ft", "late_speed_error_ft_per_s", "smallest_margin_value", "step_time_median_s",
-           "step_time_p95_s", "step_time_max_s", "wall_time_s")
+           "late_altitude_error_ft", "late_speed_error_ft_per_s", "smallest_margin_value", "guarded_fraction",
+           "step_time_median_s", "step_time_p95_s", "step_time_max_s", "wall_time_s")
 TEXT = ("status", "failed", "violation_margin", "smallest_margin")
 #: What a chunk of a Monte Carlo that keeps its histories returns besides: ``history`` (runs,
 #: variables, samples), every numeric time series of the run's Dataset

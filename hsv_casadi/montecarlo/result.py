@@ -34,11 +34,14 @@ NOT_COMPUTED = "not-computed"
 #: Units of the per-run figures.
 UNITS = {"violation_time_s": "s", "violation_value": "1", "altitude_error_ft": "ft", "speed_error_ft_per_s": "ft/s",
          "late_altitude_error_ft": "ft", "late_speed_error_ft_per_s": "ft/s", "smallest_margin_value": "1",
+         "guarded_fraction": "1",
          "step_time_median_s": "s", "step_time_p95_s": "s", "step_time_max_s": "s", "wall_time_s": "s"}
 
 
 def merge(spec: MonteCarloSpec, results: dict[int, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """One array per figure over all runs; runs not computed are "not-computed" and NaN."""
+    """One array per figure over all runs; runs not computed are "not-computed" and NaN, as is a
+    figure a checkpoint from before it was recorded lacks (``guarded_fraction``: such a Monte
+    Carlo resumes and keeps its runs)."""
     n = spec.runs
     out: dict[str, np.ndarray] = {name: np.full(n, np.nan) for name in FIGURES}
     for name in TEXT:
@@ -46,7 +49,8 @@ def merge(spec: MonteCarloSpec, results: dict[int, dict[str, np.ndarray]]) -> di
     for r in results.values():
         idx = np.asarray(r["index"], dtype=int)
         for name in (*FIGURES, *TEXT):
-            out[name][idx] = r[name]
+            if name in r:
+                out[name][idx] = r[name]
     if spec.keep_histories and results:
         first = next(iter(results.values()))
         out["history"] = np.full((n, *np.shape(first["history"])[1:]), np.nan)

@@ -113,7 +113,8 @@ def worst_case(spec: MonteCarloSpec, ds: Any = None, *, budget: int = DEFAULT_BU
         scores: list[tuple[float, int]] = []
         for i in (int(k) for k in np.flatnonzero(done)):
             m = {"valid": not str(ds.failed.values[i]).startswith("valid"),
-                 **{k: float(ds[k].values[i]) for k in ("smallest_margin_value", "violation_time_s", *CRITERIA)}}
+                 **{k: float(ds[k].values[i]) for k in ("smallest_margin_value", "violation_time_s",
+                                                         "guarded_fraction", *CRITERIA) if k in ds}}
             scores.append((badness(m, duration, aim), i))
         for _, i in sorted(scores)[:starts]:
             seeds.append((np.array([float(ds[u.name].values[i]) for u in spec.uncertain]) - lo) / (hi - lo))
