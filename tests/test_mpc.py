@@ -112,6 +112,25 @@ def test_scaling(setup):
         mpc.scaling(model, tp.x[:3], tp.u)
 
 
+def test_a_finished_step_shares_its_plan_and_copies_its_new_input():
+    """MPCStep.finished: the wall time, and the input and status where given, set on a new step;
+    the plan's read-only arrays shared, the new input a read-only copy, the step itself unchanged."""
+    plan_x, plan_u = np.ones((3, 7)), np.full((2, 3), 2.0)
+    step = mpc.MPCStep(np.array([0.1, 0.2, 2000.0]), 0.0, 3, 1, plan_x, plan_u)
+    u = np.array([0.1, 0.2, 1900.0])
+    done = step.finished(1.5e-4, u=u, status="ok; guarded: combustor_unchoked")
+    u[2] = 0.0
+    assert done.u.tolist() == [0.1, 0.2, 1900.0] and not done.u.flags.writeable
+    assert done.predicted_x is step.predicted_x and done.predicted_u is step.predicted_u
+    assert (done.solve_time, done.status, done.iterations, done.active) == (1.5e-4, "ok; guarded: combustor_unchoked",
+                                                                           3, 1)
+    assert step.solve_time == 0.0 and step.status == "ok" and step.u.tolist() == [0.1, 0.2, 2000.0]
+    timed = step.finished(2e-4)
+    assert timed.u is step.u and timed.status == "ok" and timed.solve_time == 2e-4
+    with pytest.raises(AttributeError):
+        done.u = u  # frozen like every step
+
+
 def test_dense_qp_matches_qpoases():
     rng = np.random.default_rng(3)
     for _ in range(20):

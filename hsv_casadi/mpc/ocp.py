@@ -96,6 +96,19 @@ class MPCStep:
         for name in ("u", "predicted_x", "predicted_u"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
 
+    def finished(self, solve_time: float, u: npt.ArrayLike | None = None, status: str | None = None) -> MPCStep:
+        """This step with its wall time, and the input the plant gets and its status where they
+        changed (a guard moved it): its plan's arrays, read-only copies already, shared rather than
+        copied again as ``dataclasses.replace`` would (a sub-millisecond step notices)."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__["solve_time"] = float(solve_time)
+        if u is not None:
+            new.__dict__["u"] = frozen_array(u)
+        if status is not None:
+            new.__dict__["status"] = status
+        return new
+
 
 def augment(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """A, B of the scaled model (stacked over leading axes, or one pair) with the alpha-error
@@ -203,7 +216,7 @@ class _Controller(SampledBySettings):
         t0 = time.perf_counter()
         with single_threaded_blas():
             out = self._step(np.asarray(x, dtype=float).ravel(), reference)
-        self.last = replace(out, solve_time=time.perf_counter() - t0)
+        self.last = out.finished(time.perf_counter() - t0)
         return self.last
 
     def _step(self, x: np.ndarray, reference: Mapping[str, float] | None) -> MPCStep:

@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import replace
 from typing import NamedTuple, Protocol
 
 import casadi as ca
@@ -200,9 +199,11 @@ class _Tracking(SampledBySettings):
         """The scaled h, V and gamma errors from the trim's outputs at the state ``x`` (internal units)."""
         return (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
 
-    def output_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def output_rows(self, x: np.ndarray, x_hat: np.ndarray | None = None, y_hat: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """``C`` (3 x 7) and ``o`` with y_hat = C x_hat + o exact at ``x`` (internal units) and
-        linear about it: the scaled h, V and gamma errors from the trim's outputs."""
+        linear about it: the scaled h, V and gamma errors from the trim's outputs (``x_hat``,
+        ``y_hat``: x scaled and :meth:`outputs_hat` of x, where the caller has them)."""
         sc = self.scaling
         u_b, a = float(x[U_B]), float(x[ALPHA])
         C = np.zeros((3, N_X))
@@ -210,8 +211,8 @@ class _Tracking(SampledBySettings):
         C[1, U_B] = sc.s_x[U_B] / (math.cos(a) * self.s_y[1])
         C[1, ALPHA] = u_b * math.sin(a) / math.cos(a) ** 2 * sc.s_x[ALPHA] / self.s_y[1]
         C[2, THETA], C[2, ALPHA] = sc.s_x[THETA] / self.s_y[2], -sc.s_x[ALPHA] / self.s_y[2]
-        y_hat = self.outputs_hat(x)
-        return C, y_hat - C @ sc.scale_x(x)
+        y_hat = self.outputs_hat(x) if y_hat is None else y_hat
+        return C, y_hat - C @ (sc.scale_x(x) if x_hat is None else x_hat)
 
     def weights(self, C: np.ndarray) -> np.ndarray:
         """The weight of the augmented state's deviation from its target (N_A x N_A)."""
@@ -303,11 +304,11 @@ class _Tracking(SampledBySettings):
         xdot[U_B] = ref["V_dot"] * math.cos(float(self.trim_point.x[ALPHA])) / self.scaling.s_x[U_B]
         return xdot
 
-    def trim_target_rhs(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray, x_hat: np.ndarray
-                        ) -> np.ndarray:
+    def trim_target_rhs(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray, x_hat: np.ndarray,
+                        y_hat: np.ndarray | None = None) -> np.ndarray:
         """What the design trim's target map takes (the target (x_t, u_t) = its map times this):
         the target's state rates and the output errors, the output rows' offset exact at ``x``."""
-        y_hat = self.outputs_hat(x)
+        y_hat = self.outputs_hat(x) if y_hat is None else y_hat
         return np.concatenate([self.target_rates(ref), ref_hat - y_hat + self.C_trim @ x_hat])
 
     @serialized
@@ -325,7 +326,7 @@ class _Tracking(SampledBySettings):
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
         self.u_last = u
         status = out.status if not guarded else f"{out.status}; guarded: {', '.join(guarded)}"
-        self.last = replace(out, u=u, status=status, solve_time=time.perf_counter() - t0)
+        self.last = out.finished(time.perf_counter() - t0, u=u, status=status)
         return self.last
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
@@ -625,12 +626,12 @@ class LinearTrackingMPC(_Tracking):
 
     def theta(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> np.ndarray:
         """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors)."""
-        x_hat = self.scaling.scale_x(x)
-        _, o = self.output_rows(x)
+        x_hat, y_hat = self.scaling.scale_x(x), self.outputs_hat(x)
+        _, o = self.output_rows(x, x_hat, y_hat)
         return np.concatenate([x_hat, self.z,
                                o[:2] - ref_hat[:2],  # w: the integrals' offset, y_hat - ref_hat = C x_hat + w
                                -self.reference_rates_hat(ref),  # v: its rate along the horizon
-                               self.trim_target_rhs(ref, ref_hat, x, x_hat)])
+                               self.trim_target_rhs(ref, ref_hat, x, x_hat, y_hat)])
 
     def qp_data(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The QP's gradient and its rows' (``self.G``) lower and upper bounds at ``theta``."""
