@@ -42,7 +42,8 @@ from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.linearize import LinearModel, linearize
-from hsv_casadi.model import VehicleModel, build_model
+from hsv_casadi.model import VehicleModel
+from hsv_casadi.model.shared import shared_model
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
@@ -127,14 +128,14 @@ def resolve(args: argparse.Namespace) -> Where:
         if spec_given:
             raise InputError(f"{', '.join(spec_given)} specify a trim; give its flight condition too "
                              "(e.g. --mach 8 --altitude 85000ft)")
-        return Where(vehicle, build_model(vehicle, freestream="fixed"), case_point(vehicle, args), None)
+        return Where(vehicle, shared_model(vehicle, freestream="fixed"), case_point(vehicle, args), None)
     overrides = [flag for dest, flag in _POINT_FLAGS.items() if getattr(args, dest) is not None]
     if overrides:
         raise InputError(f"{', '.join(overrides)}: overrides of the case's point (no trim); at a trim fix a "
                          "variable with --fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
     condition = flight_condition(vehicle, args)
     spec = trim_spec(vehicle, condition, args)
-    model = build_model(vehicle, freestream=condition.source)
+    model = shared_model(vehicle, freestream=condition.source)
     tp = require_converged(trim(model, condition, spec))
     return Where(vehicle, model, trim_operating_point(tp), tp)
 

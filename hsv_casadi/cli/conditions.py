@@ -14,7 +14,8 @@ from hsv_casadi.cli.arguments import FIX_UNITS, TARGET_UNITS
 from hsv_casadi.cli.options import load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.flight import FlightCondition
-from hsv_casadi.model import VehicleModel, build_model
+from hsv_casadi.model import VehicleModel
+from hsv_casadi.model.shared import shared_model
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.trim import TrimPoint, TrimSpec, steady_spec, trim
 from hsv_casadi.units import parse_quantity
@@ -105,7 +106,7 @@ def solve_trim(args: argparse.Namespace) -> tuple[Vehicle, VehicleModel, TrimPoi
     vehicle = load_vehicle(args.case)
     condition = flight_condition(vehicle, args)
     spec = trim_spec(vehicle, condition, args)
-    model = build_model(vehicle, freestream=condition.source)
+    model = shared_model(vehicle, freestream=condition.source)
     return vehicle, model, trim(model, condition, spec)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from hsv_casadi.cli.options import load_vehicle, parse_mach, parse_number
 from hsv_casadi.errors import InputError
 from hsv_casadi.maneuver import Maneuver, load_maneuver, step_maneuver
-from hsv_casadi.model import build_model
+from hsv_casadi.model.shared import shared_model
 from hsv_casadi.model.vehicle import STATE_UNITS, STATES
 from hsv_casadi.output import Report, format_table
 from hsv_casadi.plots.figures import check_image
@@ -150,7 +150,7 @@ def cmd_simulate(args: argparse.Namespace) -> tuple[Report, int]:
         if importlib.util.find_spec("matplotlib") is None:
             raise InputError("--plot needs matplotlib: pip install 'hsv-casadi[plot]'")
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
-    model = build_model(vehicle)
+    model = shared_model(vehicle)
     tp = start_trim(model, maneuver)
     try:
         controller = build_controller(args.controller, model, tp, dt=maneuver.dt, maneuver=maneuver)

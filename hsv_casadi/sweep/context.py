@@ -8,16 +8,17 @@ its trims reads.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 import hsv_casadi.codegen as codegen
-from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.model.shared import shared_model
+from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.parameters import Vehicle
 from hsv_casadi.sweep.evaluate import PointEvaluator
 from hsv_casadi.sweep.feasibility import BatchedFeasibility
-from hsv_casadi.sweep.grid import SweepSpec, case_hash
+from hsv_casadi.sweep.grid import SweepSpec
 from hsv_casadi.sweep.layout import INPUT
 from hsv_casadi.trim import Trimmer, trimmer_for
 from hsv_casadi.trim.batched import BatchedTrim
@@ -49,22 +50,16 @@ class VehicleTools:
 
 @dataclass
 class WorkerContext:
-    """Per-process cache of models, keyed by the case's hash; each model keeps its
-    :class:`VehicleTools` (``model.derived``), one set per code-generation switch
-    (:func:`hsv_casadi.codegen.enabled`).
+    """A process's sweep tools: the model of a case (:func:`hsv_casadi.model.shared.shared_model`,
+    keyed by the case's content) keeps its :class:`VehicleTools` (``model.derived``), one set per
+    code-generation switch (:func:`hsv_casadi.codegen.enabled`).
 
     Keyed by content, not by model: a worker is sent the specification (the case's numbers),
-    not a model, and finds here the model it built for that case.
+    not a model, and finds the model it built for that case.
     """
 
-    models: dict[str, VehicleModel] = field(default_factory=dict)
-
     def for_vehicle(self, vehicle: Vehicle) -> VehicleTools:
-        key = case_hash(vehicle)
-        model = self.models.get(key)
-        if model is None:
-            model = build_model(vehicle, freestream="atmosphere")
-            self.models[key] = model
+        model = shared_model(vehicle, freestream="atmosphere")
         return model.derived(("sweep tools", codegen.enabled()),
                              lambda: VehicleTools(model, BatchedTrim.build(model), PointEvaluator(model)))
 

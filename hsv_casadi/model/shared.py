@@ -1,0 +1,56 @@
+"""One model per vehicle and freestream mode in a process, built on first use.
+
+Building the graph takes about 0.2 s, and the first trim on a model about 0.4 s more (its
+compiled Functions found and loaded, their cache keys hashed from the serialised graphs, the
+trim's Functions traced). A process that asks again for the same vehicle gets the model it built,
+with every tool its ``derived`` cache holds: a sweep's worker for each of its chunks, and the
+command line called in-process more than once (a test suite, a notebook or a script driving
+``hsv_casadi.cli.main``). A command run from the shell builds its model once either way.
+
+Keyed by the case's content (:func:`hsv_casadi.parameters.case_hash`, not the object), the
+freestream mode and the code-generation cache directory (a model's compiled tools were found
+there); the :data:`MAX_MODELS` used last are kept.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import hsv_casadi.codegen as codegen
+from hsv_casadi.flight import FreestreamMode
+from hsv_casadi.model.vehicle import VehicleModel, build_model
+from hsv_casadi.parameters import Vehicle, case_hash
+from hsv_casadi.threads import serialized
+
+#: How many models a process keeps (each a few MB with its tools).
+MAX_MODELS = 8
+
+_MODELS: OrderedDict[tuple[str, str, str], VehicleModel] = OrderedDict()
+
+
+@serialized
+def shared_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamMode.ATMOSPHERE) -> VehicleModel:
+    """:func:`~hsv_casadi.model.vehicle.build_model` of ``vehicle``, or the model this process
+    built for the same case, freestream mode and code-generation cache (see the module docstring)."""
+    try:
+        mode = FreestreamMode(freestream)
+    except ValueError:
+        return build_model(vehicle, freestream=freestream)  # refuses it, naming it
+    key = (case_hash(vehicle), mode.value, str(codegen.cache_dir()))
+    model = _MODELS.get(key)
+    if model is None:
+        model = build_model(vehicle, freestream=mode)
+        _MODELS[key] = model
+        while len(_MODELS) > MAX_MODELS:
+            _MODELS.popitem(last=False)
+    else:
+        _MODELS.move_to_end(key)
+    return model
+
+
+def forget_models() -> None:
+    """Drop the models this process keeps (the next :func:`shared_model` builds afresh)."""
+    _MODELS.clear()
+
+
+__all__ = ["MAX_MODELS", "forget_models", "shared_model"]
