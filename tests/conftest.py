@@ -17,7 +17,7 @@ from hsv_casadi.case_file import load_case
 from hsv_casadi.cli import main
 from hsv_casadi.derivatives import stability_derivatives
 from hsv_casadi.flight import FlightCondition
-from hsv_casadi.model import build_model
+from hsv_casadi.model.shared import shared_model
 from hsv_casadi.parameters import (
     Controls,
     ElasticMode,
@@ -65,8 +65,9 @@ def paper_vehicle() -> Vehicle:
 
 @pytest.fixture(scope="session")
 def paper_model(paper_vehicle):
-    """The fixed-freestream model graph of the paper's vehicle, built once per session."""
-    return build_model(paper_vehicle, freestream="fixed")
+    """The fixed-freestream model graph of the paper's vehicle, built once per session: the
+    process's model of the case (``shared_model``), which the in-process command line uses too."""
+    return shared_model(paper_vehicle, freestream="fixed")
 
 
 @pytest.fixture(scope="session")
@@ -89,8 +90,9 @@ def cli(capsys):
 
 @pytest.fixture(scope="session")
 def paper_atm_model(paper_vehicle):
-    """The atmosphere-mode model graph of the paper's vehicle, built once per session."""
-    return build_model(paper_vehicle, freestream="atmosphere")
+    """The atmosphere-mode model graph of the paper's vehicle, built once per session: the
+    process's model of the case (``shared_model``), which the in-process command line uses too."""
+    return shared_model(paper_vehicle, freestream="atmosphere")
 
 
 #: The trim envelope of the tests: Mach 5-12 x 60/75/90/110 kft (28 points).
