@@ -83,16 +83,18 @@ def test_the_dompc_tests_fly_every_plant_of_the_examples(common):
 @pytest.mark.slow
 @pytest.mark.parametrize("k_aero", DOMPC_PLANTS)
 def test_dompc_example(common, s, k_aero):
-    """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 5 (0.1 s), not
-    the example's 10: the LQR terminal cost carries the horizon's tail, the closed loop meets the
-    same criteria, and IPOPT's Hessian of the Lagrangian through the RK4 stages (most of a sample's
-    time) costs half.
-    One test per plant, so that the suite's workers share the six scenarios."""
+    """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 3 (0.06 s), not
+    the example's 10: what is tested is our model in do-mpc (its right-hand side, margins as
+    nonlinear constraints, bounds, scaling, the LQR terminal cost carrying the horizon's tail),
+    which closes the loop to the same criteria at any horizon, and IPOPT's Hessian of the
+    Lagrangian through the RK4 stages (most of a sample's time) grows with it: the six scenarios
+    take 25 s at horizon 3, 40 s at 5, 84 s at 10. One test per plant, so that the suite's
+    workers share them."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")
         ex = _example("dompc_mpc")
-        runs = common.run_scenarios(s, ex.DoMPCController(s, horizon=5), k_aero=(k_aero,))
+        runs = common.run_scenarios(s, ex.DoMPCController(s, horizon=3), k_aero=(k_aero,))
         _assert_criteria(common, s, runs, count=2)
 
 
