@@ -53,3 +53,16 @@ def test_the_command_line_in_process_trims_on_the_kept_model(cli, monkeypatch):
         run = cli("trim", "--mach", "8", "--altitude", altitude)
         assert run.code == 0, run.err
     assert built == [1]
+
+
+def test_a_kept_model_trims_on_the_vm_when_generated_c_is_off(paper_atm_model):
+    """A model keeps one Trimmer per code-generation setting: a trim with generated C off runs on
+    the VM even after trims with it on (a Trimmer's Functions bind compiled C or the VM once)."""
+    from hsv_casadi.codegen import use_generated_c
+    from hsv_casadi.trim.solve import trimmer_for
+
+    on = trimmer_for(paper_atm_model)
+    with use_generated_c(False):
+        off = trimmer_for(paper_atm_model)
+        assert off is not on and trimmer_for(paper_atm_model) is off
+    assert trimmer_for(paper_atm_model) is on

@@ -7,6 +7,11 @@ with every tool its ``derived`` cache holds: a sweep's worker for each of its ch
 command line called in-process more than once (a test suite, a notebook or a script driving
 ``hsv_casadi.cli.main``). A command run from the shell builds its model once either way.
 
+A kept model remembers how many trims it has solved (a model's second trim may take the compiled
+path its first did not: the two agree to about 1e-11, docs/conventions.md "same result"); where
+a result must not depend on what ran before in the process to the last bit, as a Monte Carlo's
+runs must not (the same file whatever the workers), build the model afresh with ``build_model``.
+
 Keyed by the case's content (:func:`hsv_casadi.parameters.case_hash`, not the object), the
 freestream mode and the code-generation cache directory (a model's compiled tools were found
 there); the :data:`MAX_MODELS` used last are kept.
@@ -22,7 +27,7 @@ from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle, case_hash
 from hsv_casadi.threads import serialized
 
-#: How many models a process keeps (each a few MB with its tools).
+#: How many models a process keeps (each about 6 MB of graph, 20-30 MB with its trim's and sweep's tools).
 MAX_MODELS = 8
 
 _MODELS: OrderedDict[tuple[str, str, str], VehicleModel] = OrderedDict()
@@ -36,7 +41,7 @@ def shared_model(vehicle: Vehicle, freestream: FreestreamMode | str = Freestream
         mode = FreestreamMode(freestream)
     except ValueError:
         return build_model(vehicle, freestream=freestream)  # refuses it, naming it
-    key = (case_hash(vehicle), mode.value, str(codegen.cache_dir()))
+    key = (case_hash(vehicle), mode.value, str(codegen.cache_dir().resolve()))
     model = _MODELS.get(key)
     if model is None:
         model = build_model(vehicle, freestream=mode)

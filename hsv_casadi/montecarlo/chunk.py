@@ -1,11 +1,13 @@
 """One chunk of a Monte Carlo: its runs flown one after another in one process.
 
 A process builds what every run shares once per specification (:func:`context`): the nominal
-model (the process's model of the case, :func:`hsv_casadi.model.shared.shared_model`), the start
-trim, the schedule of a scheduled controller (trimmed in this process, one worker) and the
-controller. Each run then draws its plant (:meth:`MonteCarloSpec.draws`): the force scales and
-the vehicle parameters alike go into the plant's p, so every run flies on the one compiled
-plant, and the run's figures are those of :func:`hsv_casadi.simulate.metrics.run_metrics`.
+model (its own, not the process's shared one: a shared model's start trim could take the
+compiled path where a fresh worker's takes the VM's, 1e-11 apart, and the file must be the same
+bit for bit whatever the workers), the start trim, the schedule of a scheduled controller
+(trimmed in this process, one worker) and the controller. Each run then draws its plant
+(:meth:`MonteCarloSpec.draws`): the force scales and the vehicle parameters alike go into the
+plant's p, so every run flies on the one compiled plant, and the run's figures are those of
+:func:`hsv_casadi.simulate.metrics.run_metrics`.
 """
 
 from __future__ import annotations
@@ -15,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from hsv_casadi.model.shared import shared_model
-from hsv_casadi.model.vehicle import VehicleModel
+from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.montecarlo.spec import MonteCarloSpec
 from hsv_casadi.simulate.controllers import SCHEDULED, build_controller, schedule_for
 from hsv_casadi.simulate.metrics import failures, run_metrics
@@ -54,7 +55,7 @@ def context(spec: MonteCarloSpec) -> Context:
     if _CONTEXT and _CONTEXT[0].key == key:
         return _CONTEXT[0]
     _CONTEXT.clear()
-    model = shared_model(spec.vehicle)
+    model = build_model(spec.vehicle)  # afresh: the start trim must not depend on the process's past
     tp = start_trim(model, spec.maneuver)
     schedule = schedule_for(model, spec.maneuver, tp, workers=1) if spec.controller in SCHEDULED else None
     ctrl = build_controller(spec.controller, model, tp, dt=spec.maneuver.dt, schedule=schedule)

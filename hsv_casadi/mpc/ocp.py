@@ -99,7 +99,8 @@ class MPCStep:
     def finished(self, solve_time: float, u: npt.ArrayLike | None = None, status: str | None = None) -> MPCStep:
         """This step with its wall time, and the input the plant gets and its status where they
         changed (a guard moved it): its plan's arrays, read-only copies already, shared rather than
-        copied again as ``dataclasses.replace`` would (a sub-millisecond step notices)."""
+        copied again as ``dataclasses.replace`` would (a sub-millisecond step notices). It does not
+        run ``__init__``: the new input is frozen here as ``__post_init__`` would."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new.__dict__["solve_time"] = float(solve_time)

@@ -400,8 +400,9 @@ class Trimmer:
                             warm=WarmData(s.copy(), lam, None) if np.all(np.isfinite(lam)) else None)
 
 def trimmer_for(model: VehicleModel) -> Trimmer:
-    """The Trimmer of a model (one NLP per model), kept on the model (``model.derived``)."""
-    return model.derived("trimmer", lambda: Trimmer(model))
+    """The Trimmer of a model (one NLP per model and code-generation setting: its Functions bind
+    compiled C or the VM once), kept on the model (``model.derived``)."""
+    return model.derived(("trimmer", enabled()), lambda: Trimmer(model))
 
 
 def trim(model: VehicleModel, condition: FlightCondition, spec: TrimSpec | None = None, *,
