@@ -1,6 +1,6 @@
 """One model per vehicle and freestream mode in a process, built on first use.
 
-Building the graph takes about 0.2 s, and the first trim on a model about 0.4 s more (its
+Building the graph takes 0.06-0.2 s (idle to loaded), and the first trim on a model about 0.4 s more (its
 compiled Functions found and loaded, their cache keys hashed from the serialised graphs, the
 trim's Functions traced). A process that asks again for the same vehicle gets the model it built,
 with every tool its ``derived`` cache holds: a sweep's worker for each of its chunks, and the

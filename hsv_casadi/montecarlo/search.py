@@ -11,9 +11,9 @@ two ways to break (``aim``):
   negative past it): where the guard holds every plant at its cushion the margins tie, and a
   plant that keeps its margins can still miss a late tracking error;
 
-and below every valid run a failed one, the earlier its violation the worse. It starts from the
-``starts`` worst runs of a Monte Carlo
-Dataset (or the box's centre without one) and refines the best of them with scipy's bounded
+and below every valid run a failed one, the earlier its violation the worse. It ranks the
+``starts`` worst runs of a Monte Carlo Dataset and starts from the worst of them (the box's
+centre without one), refining it with scipy's bounded
 Nelder-Mead in the box scaled to [0, 1] per parameter, ``budget`` runs in all; every evaluation
 is one :func:`hsv_casadi.montecarlo.chunk.fly` of that plant. The result says which plant was
 worst, its figures, and whether the controller survives it (valid and every criterion met).

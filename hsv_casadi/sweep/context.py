@@ -1,8 +1,9 @@
 """What the phases of a chunk share: the worker's tools per vehicle, and the chunk's points.
 
-A worker builds, per vehicle, the model, its batched trim Functions, the point evaluator
-(generated C, :func:`hsv_casadi.codegen.compiled`) and its single-point :class:`Trimmer`
-once (:class:`WorkerContext`); a chunk's points (:class:`ChunkPoints`) are what every phase of
+A worker takes, per vehicle, the process's model of it (:func:`hsv_casadi.model.shared.shared_model`)
+and builds its batched trim Functions, the point evaluator (generated C,
+:func:`hsv_casadi.codegen.compiled`) and its single-point :class:`Trimmer` once, kept on the
+model (:class:`WorkerContext`); a chunk's points (:class:`ChunkPoints`) are what every phase of
 its trims reads.
 """
 

@@ -217,7 +217,7 @@ class Trimmer:
 
     def _precompile(self, form: str, objective: str) -> bool:
         """Whether the compiled trim of this form can run now: its library is cached, or this is
-        the process's second trim or later (then it and the report's are compiled together, in
+        this model's second trim or later (then it and the report's are compiled together, in
         parallel, once: a few seconds on a new machine, which one command-line trim does not wait
         for; it takes the Python Newton path on the VM)."""
         key = (form, objective)
