@@ -39,6 +39,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         if value is not None and args.search is None:
             raise InputError(f"{flag} {value}: only with --search worst")
     budget = DEFAULT_BUDGET if args.search_budget is None else args.search_budget
+    aim = args.search_aim or "margin"
     if budget < 1:
         raise InputError(f"--search-budget {budget}: at least 1")
     scheduler = None if args.scheduler is None else check_scheduler(args.scheduler)
@@ -47,7 +48,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
     check_history_output(args.keep_histories, args.montecarlo_output, ("--output", "--keep-histories"))
     maneuver = load_maneuver(args.maneuver)
     if args.search is not None:
-        check_aim(maneuver, args.search_aim or "margin", label=f"--search-aim {args.search_aim or 'margin'}")
+        check_aim(maneuver, aim, label=f"--search-aim {aim}")
     vehicle = load_vehicle(maneuver.case if args.case is None else args.case)
     spec = make_spec(maneuver, args.controller, args.uncertain, runs=args.runs, seed=args.seed,
                      distribution=args.distribution, case=vehicle, chunk=args.chunk,
@@ -70,7 +71,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> tuple[Report, int]:
         search_progress = runner.LogProgress(budget, stream=user_stderr, command="montecarlo --search",
                                              unit="runs")
         try:
-            found = worst_case(spec, ds, budget=budget, aim=args.search_aim or "margin", progress=search_progress)
+            found = worst_case(spec, ds, budget=budget, aim=aim, progress=search_progress)
         finally:
             search_progress.close()
         ds.attrs["worst_case"] = json.dumps(found)
