@@ -131,6 +131,19 @@ def test_a_finished_step_shares_its_plan_and_copies_its_new_input():
         done.u = u  # frozen like every step
 
 
+def test_an_owning_step_freezes_the_arrays_it_is_handed_without_copying():
+    """MPCStep.owning: the caller's fresh arrays become the step's, read-only where they are;
+    anything but float64 is refused (``__init__`` would have converted it)."""
+    u, plan_x, plan_u = np.array([0.1, 0.2, 2000.0]), np.ones((3, 7)), np.full((2, 3), 2.0)
+    step = mpc.MPCStep.owning(u, 4, 2, plan_x, plan_u)
+    assert step.u is u and step.predicted_x is plan_x and step.predicted_u is plan_u
+    assert not (u.flags.writeable or plan_x.flags.writeable or plan_u.flags.writeable)
+    assert (step.solve_time, step.iterations, step.active, step.status) == (0.0, 4, 2, "ok")
+    assert step.finished(1e-4).solve_time == 1e-4
+    with pytest.raises(TypeError, match="predicted_u is int64"):
+        mpc.MPCStep.owning(np.zeros(3), 1, 0, np.ones((3, 7)), np.ones((2, 3), dtype=np.int64))
+
+
 def test_dense_qp_matches_qpoases():
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -271,6 +284,26 @@ def test_settings_object_or_fields_by_name(setup):
     with pytest.raises(hsv.InputError, match="constraints") as err:
         mpc.MPCSettings(constraints="margins")  # type: ignore[arg-type]
     assert err.value.argument == "constraints"
+
+
+def test_a_closed_loop_holds_blas_at_one_thread_once_for_all_its_steps(setup, monkeypatch):
+    """closed_loop takes the BLAS hold once around its samples (each step's own hold nests in it
+    and sets nothing): the libraries' thread count is set twice per library for the run (one
+    thread, then the count back), not twice per step."""
+    pytest.importorskip("threadpoolctl")
+    from hsv_casadi.mpc import blas
+
+    hold = blas.single_threaded_blas()
+    if not isinstance(hold, blas._OneBLASThread):
+        pytest.skip("no BLAS library found by threadpoolctl")
+    model, tp = setup
+    c = mpc.ocp(model, tp, horizon=10, method="linear")
+    calls: list[int] = []
+    for lib in hold._libraries:
+        monkeypatch.setattr(lib, "set_num_threads", lambda n, set_=lib.set_num_threads: calls.append(n) or set_(n))
+    run = mpc.closed_loop(model, c, _perturbed(tp), 0.1)
+    assert len(run.solve_times) == 5
+    assert calls[:len(hold._libraries)] == [1] * len(hold._libraries) and len(calls) == 2 * len(hold._libraries)
 
 
 def test_plant_parameters_by_name(setup, paper_vehicle):

@@ -96,6 +96,21 @@ class MPCStep:
         for name in ("u", "predicted_x", "predicted_u"):
             object.__setattr__(self, name, frozen_array(getattr(self, name)))
 
+    @classmethod
+    def owning(cls, u: np.ndarray, iterations: int, active: int, predicted_x: np.ndarray, predicted_u: np.ndarray,
+               status: str = "ok") -> MPCStep:
+        """A step of arrays its caller made for it and hands over (float arrays nothing else
+        writes to): made read-only where they are, not copied as ``__init__`` copies them; the
+        solve time 0 until :meth:`finished`."""
+        new = object.__new__(cls)
+        for name, a in (("u", u), ("predicted_x", predicted_x), ("predicted_u", predicted_u)):
+            if a.dtype != np.float64:
+                raise TypeError(f"MPCStep.owning: {name} is {a.dtype}, not float64")
+            a.setflags(write=False)
+            new.__dict__[name] = a
+        new.__dict__.update(solve_time=0.0, iterations=int(iterations), active=int(active), status=status)
+        return new
+
     def finished(self, solve_time: float, u: npt.ArrayLike | None = None, status: str | None = None) -> MPCStep:
         """This step with its wall time, and the input the plant gets and its status where they
         changed (a guard moved it): its plan's arrays, read-only copies already, shared rather than

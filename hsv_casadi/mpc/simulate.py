@@ -22,6 +22,7 @@ from hsv_casadi.codegen import BufferedCall
 from hsv_casadi.frozen import frozen_array
 from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.blas import single_threaded_blas
 from hsv_casadi.mpc.discretize import step_function
 from hsv_casadi.trim.result import TrimPoint
 
@@ -110,14 +111,15 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
     X[0] = np.asarray(x0, dtype=float)
     times: list[float] = []
     aref = np.full(K + 1, float(controller.trim_point.alpha))
-    for k in range(K):
-        ref = reference(k * dt) if reference is not None else None
-        if ref and "alpha" in ref:
-            aref[k] = ref["alpha"]
-        step = controller.step(X[k], ref)
-        U[k] = step.u
-        times.append(step.solve_time)
-        X[k + 1] = F(X[k], U[k], p)[0]
+    with single_threaded_blas():  # once for the run: a step's own hold nested in it costs nothing
+        for k in range(K):
+            ref = reference(k * dt) if reference is not None else None
+            if ref and "alpha" in ref:
+                aref[k] = ref["alpha"]
+            step = controller.step(X[k], ref)
+            U[k] = step.u
+            times.append(step.solve_time)
+            X[k + 1] = F(X[k], U[k], p)[0]
     aref[K] = aref[K - 1]
     return _finish(model, np.arange(K + 1) * dt, X, U, times, p, aref)
 

@@ -66,6 +66,7 @@ from hsv_casadi.trim.result import TrimPoint
 #: the signals a reference may name: altitude [ft], flight speed [ft/s], flight-path angle [rad],
 #: and the rates of the altitude and speed references [ft/s, ft/s^2] (fed forward)
 REFERENCE_NAMES = ("h", "V", "gamma", "h_dot", "V_dot")
+_REFERENCE_SET = frozenset(REFERENCE_NAMES)
 H, U_B, ALPHA, THETA = (STATES.index(n) for n in ("h", "u", "alpha", "theta"))
 N_X, N_U = len(STATES), len(CONTROLS)
 #: the prediction's state: the model's seven, then the integrals of the h and V errors
@@ -156,6 +157,7 @@ class _Tracking(SampledBySettings):
         #: the trim's outputs h [ft], V [ft/s], gamma [rad] and their scales (the scaled errors' units)
         self.y0 = np.array([trim_point.x[H], flight_speed(trim_point.x), trim_point.x[THETA] - trim_point.x[ALPHA]])
         self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
+        self._cos_alpha_trim = math.cos(float(trim_point.x[ALPHA]))
         self.R = np.diag(settings.input_weights)
         self._weights: tuple[np.ndarray, np.ndarray] | None = None  # :meth:`weights`' fixed parts
         self.constraint_names = expand_constraints(model, settings.constraints)
@@ -197,7 +199,17 @@ class _Tracking(SampledBySettings):
     # outputs, weights and targets ------------------------------------------------------------
     def outputs_hat(self, x: np.ndarray) -> np.ndarray:
         """The scaled h, V and gamma errors from the trim's outputs at the state ``x`` (internal units)."""
-        return (np.array([x[H], flight_speed(x), x[THETA] - x[ALPHA]]) - self.y0) / self.s_y
+        return np.array(self._output_terms(x)[:3])
+
+    def _output_terms(self, x: np.ndarray) -> tuple[float, float, float, float, float]:
+        """:meth:`outputs_hat` and the entries C[1, U_B], C[1, ALPHA] of :meth:`output_rows`' C,
+        the two that depend on ``x`` (the others: C[0, H] = 1, C[2, THETA] and C[2, ALPHA]
+        constant), as floats: the one place the outputs are defined."""
+        sc, y0, s_y = self.scaling, self.y0, self.s_y
+        u_b, a = float(x[U_B]), float(x[ALPHA])
+        cos_a = math.cos(a)
+        return ((float(x[H]) - y0[0]) / s_y[0], (u_b / cos_a - y0[1]) / s_y[1], (float(x[THETA]) - a - y0[2]) / s_y[2],
+                sc.s_x[U_B] / (cos_a * s_y[1]), u_b * math.sin(a) / cos_a ** 2 * sc.s_x[ALPHA] / s_y[1])
 
     def output_rows(self, x: np.ndarray, x_hat: np.ndarray | None = None, y_hat: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
@@ -205,13 +217,12 @@ class _Tracking(SampledBySettings):
         linear about it: the scaled h, V and gamma errors from the trim's outputs (``x_hat``,
         ``y_hat``: x scaled and :meth:`outputs_hat` of x, where the caller has them)."""
         sc = self.scaling
-        u_b, a = float(x[U_B]), float(x[ALPHA])
+        *y, c_u, c_a = self._output_terms(x)
         C = np.zeros((3, N_X))
         C[0, H] = 1.0
-        C[1, U_B] = sc.s_x[U_B] / (math.cos(a) * self.s_y[1])
-        C[1, ALPHA] = u_b * math.sin(a) / math.cos(a) ** 2 * sc.s_x[ALPHA] / self.s_y[1]
+        C[1, U_B], C[1, ALPHA] = c_u, c_a
         C[2, THETA], C[2, ALPHA] = sc.s_x[THETA] / self.s_y[2], -sc.s_x[ALPHA] / self.s_y[2]
-        y_hat = self.outputs_hat(x) if y_hat is None else y_hat
+        y_hat = np.array(y) if y_hat is None else y_hat
         return C, y_hat - C @ (sc.scale_x(x) if x_hat is None else x_hat)
 
     def weights(self, C: np.ndarray) -> np.ndarray:
@@ -255,7 +266,7 @@ class _Tracking(SampledBySettings):
         """The scaled h, V, gamma references, and the reference complete in internal units (the
         rates 0 where not given, gamma the climb the altitude rate asks for where not given)."""
         ref = dict(reference or {})
-        unknown = set(ref) - set(REFERENCE_NAMES)
+        unknown = ref.keys() - _REFERENCE_SET
         if unknown:
             raise InputError(f"reference: {sorted(unknown)[0]!r} cannot be commanded; the references are "
                              f"'h' [ft], 'V' [ft/s], 'gamma' [rad], 'h_dot' [ft/s] and 'V_dot' [ft/s^2]",
@@ -301,7 +312,7 @@ class _Tracking(SampledBySettings):
         """The scaled state rates the target moves at: the reference's h_dot and V_dot."""
         xdot = np.zeros(N_X)
         xdot[H] = ref["h_dot"] / self.scaling.s_x[H]
-        xdot[U_B] = ref["V_dot"] * math.cos(float(self.trim_point.x[ALPHA])) / self.scaling.s_x[U_B]
+        xdot[U_B] = ref["V_dot"] * self._cos_alpha_trim / self.scaling.s_x[U_B]
         return xdot
 
     def trim_target_rhs(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray, x_hat: np.ndarray,
@@ -321,7 +332,8 @@ class _Tracking(SampledBySettings):
         with single_threaded_blas():
             out = self._step(xv, ref_hat, ref)
         # the QP meets its bounds to its tolerance; the plant gets inputs inside them exactly
-        u, guarded = self.guard(xv, np.clip(out.u, *self._input_bounds))
+        lo, hi = self._input_bounds
+        u, guarded = self.guard(xv, np.minimum(np.maximum(out.u, lo), hi))
         y_hat = self.outputs_hat(xv)[:2]
         self.z = self.z + self.dt * (y_hat - ref_hat[:2])
         self.u_last = u
@@ -404,7 +416,7 @@ class _Tracking(SampledBySettings):
         N = self.horizon
         for name, value in (("state", a0), ("model", A), ("model", B), ("model", d), ("margins", c0),
                             ("margins", Cx), ("margins", Cu)):
-            if not np.all(np.isfinite(value)):
+            if not np.isfinite(value).all():
                 raise PhysicsError(f"the MPC's QP: its {name} is not finite (NaN or inf)", limit="finite")
         active = qp.active if qp is not None else ()
         rq = self._riccati
@@ -616,22 +628,35 @@ class LinearTrackingMPC(_Tracking):
         Z = -(self.qp.Hinv @ self._g)
         GZ = self.G @ Z
         upper = np.isfinite(self._hi0)
-        self._Z = Z
-        self._S = np.vstack([GZ - self._L, (self._U - GZ)[upper]])
+        S = np.vstack([GZ - self._L, (self._U - GZ)[upper]])
         self._s0 = np.concatenate([-self._lo0, self._hi0[upper]])
-        # the predicted states (N + 1, n_x) at z0, and their change with z
-        self._X = on_theta(pred.Phi[:, :N_X].reshape(-1, N_A), Psi[:, :N_X].reshape(-1, 2),
-                           Psi_v[:, :N_X].reshape(-1, 2)) + pred.Gam[:, :N_X].reshape(-1, N * N_U) @ Z
-        self._X_z = pred.Gam[:, :N_X].reshape(-1, N * N_U)
+        # the predicted states (N + 1, n_x) at z0, and their change with z, in internal units less the
+        # scaling's offsets (the scales folded into the maps)
+        s_X = np.tile(self.scaling.s_x, N + 1)[:, None]
+        X = on_theta(pred.Phi[:, :N_X].reshape(-1, N_A), Psi[:, :N_X].reshape(-1, 2),
+                     Psi_v[:, :N_X].reshape(-1, 2)) + pred.Gam[:, :N_X].reshape(-1, N * N_U) @ Z
+        self._X_z = s_X * pred.Gam[:, :N_X].reshape(-1, N * N_U)
+        #: a step's products in one: z0, the predicted states and the slacks
+        self._step_map = np.vstack([Z, s_X * X, S])
+        sc = self.scaling
+        self._x0_tiled, self._s_u_tiled, self._u0_tiled = np.tile(sc.x0, N + 1), np.tile(sc.s_u, N), np.tile(sc.u0, N)
 
     def theta(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> np.ndarray:
-        """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors)."""
-        x_hat, y_hat = self.scaling.scale_x(x), self.outputs_hat(x)
-        _, o = self.output_rows(x, x_hat, y_hat)
-        return np.concatenate([x_hat, self.z,
-                               o[:2] - ref_hat[:2],  # w: the integrals' offset, y_hat - ref_hat = C x_hat + w
-                               -self.reference_rates_hat(ref),  # v: its rate along the horizon
-                               self.trim_target_rhs(ref, ref_hat, x, x_hat, y_hat)])
+        """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors), in
+        floats where they are scalars (a step's few microseconds): w = o[:2] - ref_hat[:2] with the
+        offset o of :meth:`output_rows` (its rows h and V: y_hat - C x_hat), v the references'
+        rates, then :meth:`trim_target_rhs`."""
+        x_hat = self.scaling.scale_x(x)
+        y_h, y_v, y_g, c_u, c_a = self._output_terms(x)
+        s_y, s_x, t = self.s_y, self.scaling.s_x, self.C_trim @ x_hat
+        h_dot, v_dot = ref["h_dot"], ref["V_dot"]
+        tail = np.zeros(4 + N_X + 3)
+        tail[0] = y_h - x_hat[H] - ref_hat[0]  # w
+        tail[1] = y_v - (c_u * x_hat[U_B] + c_a * x_hat[ALPHA]) - ref_hat[1]
+        tail[2], tail[3] = -h_dot / s_y[0], -v_dot / s_y[1]  # v
+        tail[4 + H], tail[4 + U_B] = h_dot / s_x[H], v_dot * self._cos_alpha_trim / s_x[U_B]  # target_rates
+        tail[4 + N_X:] = ref_hat - (y_h, y_v, y_g) + t  # the output errors
+        return np.concatenate([x_hat, self.z, tail])
 
     def qp_data(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The QP's gradient and its rows' (``self.G``) lower and upper bounds at ``theta``."""
@@ -640,8 +665,10 @@ class LinearTrackingMPC(_Tracking):
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
         N = self.horizon
         theta = self.theta(x, ref_hat, ref)
-        z0, X = self._Z @ theta, self._X @ theta
-        if float(np.min(self._S @ theta + self._s0)) >= -self.qp.tol:  # z0 meets every row: the solution
+        n_z, n_X = N * N_U, (N + 1) * N_X
+        y = self._step_map @ theta  # z0, the predicted states (unscaled, less the offsets), the slacks
+        z0, X = y[:n_z], y[n_z:n_z + n_X]
+        if float((y[n_z + n_X:] + self._s0).min()) >= -self.qp.tol:  # z0 meets every row: the solution
             self.qp.active = ()
             z, iterations, active = z0, 1, 0
         else:
@@ -651,9 +678,9 @@ class LinearTrackingMPC(_Tracking):
                 return self._hold(x, str(exc))
             z, iterations, active = res.z, res.iterations, len(res.active)
             X = X + self._X_z @ (z - z0)
-        U = z.reshape(N, N_U)
-        return MPCStep(self.scaling.unscale_u(U[0]), 0.0, iterations, active,
-                       self.scaling.unscale_x(X.reshape(N + 1, N_X).T).T, self.scaling.unscale_u(U.T).T)
+        U = self._u0_tiled + self._s_u_tiled * z
+        return MPCStep.owning(U[:N_U].copy(), iterations, active, (X + self._x0_tiled).reshape(N + 1, N_X),
+                              U.reshape(N, N_U))
 
 
 def _target_system(Ac: np.ndarray, Bc: np.ndarray, C: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -787,5 +814,5 @@ class TrackingMPC(_Tracking):
         if self.nonlinear:  # the guess of the next sample: this plan, shifted by one
             self._xbar[:-1], self._xbar[-1] = X[1:], X[-1]
             self._ubar[:-1], self._ubar[-1] = U[1:], U[-1]
-        return MPCStep(sc.unscale_u(U[0]), 0.0, res.iterations, len(res.active), sc.unscale_x(X.T).T,
-                       sc.unscale_u(U.T).T)
+        return MPCStep.owning(sc.unscale_u(U[0]), res.iterations, len(res.active), sc.unscale_x(X.T).T,
+                              sc.unscale_u(U.T).T)

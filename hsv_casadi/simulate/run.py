@@ -37,6 +37,7 @@ from hsv_casadi.linearize import linearize
 from hsv_casadi.maneuver import Maneuver
 from hsv_casadi.model.params import parameter_vector
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
+from hsv_casadi.mpc.blas import single_threaded_blas
 from hsv_casadi.mpc.discretize import check_sample_time
 from hsv_casadi.simulate.controllers import SimulatedController
 from hsv_casadi.simulate.history import NOT_SIMULATED, Run, history
@@ -109,39 +110,42 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     sample = BufferedCall(plant.sample)  # called every sample: its results without DM conversions
     wall = time.perf_counter()
     last = 0
-    for k in range(K + 1):
-        x = X[k]
-        last = k
-        if controller is None:
-            u, status[k] = u_prev, "ok"
-        elif k == K:  # the last sample: no step follows it, the input is the one held into it
-            u, status[k] = u_prev, "held"
-        else:
-            ref = {name: float(values[k]) for name, values in commanded.items()}
-            try:
-                out = controller.step(x, ref)
-                u, step_time[k] = np.asarray(out.u, dtype=float).ravel(), float(out.solve_time)
-                status[k] = str(getattr(out, "status", "ok"))
-            except PhysicsError as exc:
-                u, status[k] = u_prev, f"failed: {exc}"
-        U[k] = u
-        x_next = np.full(len(STATES), np.nan)
-        if np.all(np.isfinite(x)) and np.all(np.isfinite(u)):
-            g, x_next = sample(x, u, p)
-            G[k] = g
-        broken = ~(G[k] >= 0.0)
-        if not np.all(np.isfinite(x)):
-            violation = (float(times[k]), "state", math.nan)
-        elif np.any(broken):
-            j = int(np.argmax(broken))
-            violation = (float(times[k]), plant.limit_names[j], float(G[k, j]))
-        if progress is not None:
-            progress(k + 1, K + 1)
-        if violation is not None:
-            break
-        if k < K:
-            X[k + 1] = x_next
-        u_prev = u
+    # BLAS at one thread for the whole flight: the controllers' steps hold it each, which costs a
+    # step 10-20 us; nested in this hold, nothing
+    with single_threaded_blas():
+        for k in range(K + 1):
+            x = X[k]
+            last = k
+            if controller is None:
+                u, status[k] = u_prev, "ok"
+            elif k == K:  # the last sample: no step follows it, the input is the one held into it
+                u, status[k] = u_prev, "held"
+            else:
+                ref = {name: float(values[k]) for name, values in commanded.items()}
+                try:
+                    out = controller.step(x, ref)
+                    u, step_time[k] = np.asarray(out.u, dtype=float).ravel(), float(out.solve_time)
+                    status[k] = str(getattr(out, "status", "ok"))
+                except PhysicsError as exc:
+                    u, status[k] = u_prev, f"failed: {exc}"
+            U[k] = u
+            x_next = np.full(len(STATES), np.nan)
+            if np.all(np.isfinite(x)) and np.all(np.isfinite(u)):
+                g, x_next = sample(x, u, p)
+                G[k] = g
+            broken = ~(G[k] >= 0.0)
+            if not np.all(np.isfinite(x)):
+                violation = (float(times[k]), "state", math.nan)
+            elif np.any(broken):
+                j = int(np.argmax(broken))
+                violation = (float(times[k]), plant.limit_names[j], float(G[k, j]))
+            if progress is not None:
+                progress(k + 1, K + 1)
+            if violation is not None:
+                break
+            if k < K:
+                X[k + 1] = x_next
+            u_prev = u
     n = last + 1
     Y = np.full((K + 1, 5), np.nan)
     rows = np.flatnonzero(np.all(np.isfinite(X[:n]), axis=1) & np.all(np.isfinite(U[:n]), axis=1))
