@@ -5,7 +5,7 @@ RTI path's and the tracking linear MPC's for at most half of the old linear path
 when the targets were set*. ``bench_mpc.py`` measures the old paths as they run now, and they
 share what made the new ones faster (the dense QP, the BLAS hold, the stages' sensitivities; it
 rebuilds only the old stages). This one measures the old paths of the commit the targets were set
-on (``--commit``, default :data:`AS_FILED`, the code landed on 2026-12-17 before that work began),
+on (``--commit``, default :data:`AS_FILED`, main as it stood when they were filed on 2026-12-17),
 checked out in a temporary git worktree, against today's tree:
 
 * each round runs ``_as_filed_probe.py`` in a fresh interpreter on the old tree, then on
@@ -38,7 +38,8 @@ from typing import Any
 
 from _common import check_output, fmt_time, machine, print_table, write_json
 
-#: the code the faster-steps targets were set against (landed 2026-12-17, before that work)
+#: the code the faster-steps targets were set against: main as it stood when they were filed on
+#: 2026-12-17 (its last commit from 2026-12-15), before any of that work
 AS_FILED = "a4dd97a72bb4aef9f390aaa6149cad90e6c8c173"
 ROOT = Path(__file__).resolve().parents[1]
 PROBE = Path(__file__).resolve().parent / "_as_filed_probe.py"
