@@ -504,3 +504,13 @@ def test_a_qp_of_a_state_that_is_not_finite_says_so(setup):
     bad[2] = np.nan
     with pytest.raises(hsv.PhysicsError, match="state is not finite"):
         solve(bad, *rest)
+    # an infinite entry of the model, and of the margins (the one sum checked first, then each part)
+    A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, qp = rest
+    A_inf = np.array(A)
+    A_inf[3, 1, 2] = np.inf
+    with pytest.raises(hsv.PhysicsError, match="model is not finite"):
+        solve(a0, A_inf, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu, qp)
+    Cu_inf = np.array(Cu)
+    Cu_inf[0, 0, 0] = -np.inf
+    with pytest.raises(hsv.PhysicsError, match="margins is not finite"):
+        solve(a0, A, B, d, Q, Q_N, a_t, u_t, c0, Cx, Cu_inf, qp)

@@ -414,10 +414,14 @@ class _Tracking(SampledBySettings):
         its result. By the Riccati recursion over the stages (:mod:`hsv_casadi.mpc.riccati`) where
         the controller has it and the working set fits it, else condensed and solved densely."""
         N = self.horizon
-        for name, value in (("state", a0), ("model", A), ("model", B), ("model", d), ("margins", c0),
-                            ("margins", Cx), ("margins", Cu)):
-            if not np.isfinite(value).all():
-                raise PhysicsError(f"the MPC's QP: its {name} is not finite (NaN or inf)", limit="finite")
+        parts = (("state", a0), ("model", A), ("model", B), ("model", d), ("margins", c0), ("margins", Cx),
+                 ("margins", Cu))
+        # one sum first (NaN and inf carry through it; these entries are far from overflowing), each
+        # part only where it is not finite, to name the one that is not
+        if not math.isfinite(sum(float(v.sum()) for _name, v in parts)):
+            for name, value in parts:
+                if not np.isfinite(value).all():
+                    raise PhysicsError(f"the MPC's QP: its {name} is not finite (NaN or inf)", limit="finite")
         active = qp.active if qp is not None else ()
         rq = self._riccati
         # the stages, unless the last QP went dense with a working set they cannot hold (it would
@@ -814,5 +818,6 @@ class TrackingMPC(_Tracking):
         if self.nonlinear:  # the guess of the next sample: this plan, shifted by one
             self._xbar[:-1], self._xbar[-1] = X[1:], X[-1]
             self._ubar[:-1], self._ubar[-1] = U[1:], U[-1]
-        return MPCStep.owning(sc.unscale_u(U[0]), res.iterations, len(res.active), sc.unscale_x(X.T).T,
-                              sc.unscale_u(U.T).T)
+        # internal units, as sc.unscale_x / unscale_u form them (x0 + s x), without their transposes
+        return MPCStep.owning(sc.u0 + sc.s_u * U[0], res.iterations, len(res.active), sc.x0 + sc.s_x * X,
+                              sc.u0 + sc.s_u * U)
