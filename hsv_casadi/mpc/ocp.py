@@ -99,9 +99,11 @@ class MPCStep:
     @classmethod
     def owning(cls, u: np.ndarray, iterations: int, active: int, predicted_x: np.ndarray, predicted_u: np.ndarray,
                status: str = "ok") -> MPCStep:
-        """A step of arrays its caller made for it and hands over (float arrays nothing else
-        writes to): made read-only where they are, not copied as ``__init__`` copies them; the
-        solve time 0 until :meth:`finished`."""
+        """A step of arrays its caller made for it and hands over: made read-only where they are,
+        not copied as ``__init__`` copies them; the solve time 0 until :meth:`finished`. The
+        caller's contract: float64 arrays (checked) that nothing else holds or writes to, nor
+        their base where they are views (not checked: the controllers pass results of arithmetic
+        on the step's own temporaries)."""
         new = object.__new__(cls)
         for name, a in (("u", u), ("predicted_x", predicted_x), ("predicted_u", predicted_u)):
             if a.dtype != np.float64:

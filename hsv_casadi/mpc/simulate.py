@@ -100,7 +100,8 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
     """Run ``controller.step(x, reference(t))`` against the nonlinear plant for ``duration`` [s].
 
     ``params``: the plant's parameters by name (``model.p_names``), the others the controller's
-    own (``controller.p``, its trim's).
+    own (``controller.p``, its trim's). The samples run under one hold of BLAS at one thread,
+    process-wide (:func:`hsv_casadi.mpc.blas.single_threaded_blas`; docs/simulate.md §2).
     """
     dt = controller.dt
     K = round(duration / dt)
@@ -111,7 +112,7 @@ def closed_loop(model: VehicleModel, controller: SampledController, x0: npt.Arra
     X[0] = np.asarray(x0, dtype=float)
     times: list[float] = []
     aref = np.full(K + 1, float(controller.trim_point.alpha))
-    with single_threaded_blas():  # once for the run: a step's own hold nested in it costs nothing
+    with single_threaded_blas():  # once for the run: a step's own hold nested in it sets nothing
         for k in range(K):
             ref = reference(k * dt) if reference is not None else None
             if ref and "alpha" in ref:

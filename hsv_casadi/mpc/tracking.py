@@ -640,8 +640,10 @@ class LinearTrackingMPC(_Tracking):
         X = on_theta(pred.Phi[:, :N_X].reshape(-1, N_A), Psi[:, :N_X].reshape(-1, 2),
                      Psi_v[:, :N_X].reshape(-1, 2)) + pred.Gam[:, :N_X].reshape(-1, N * N_U) @ Z
         self._X_z = s_X * pred.Gam[:, :N_X].reshape(-1, N * N_U)
-        #: a step's products in one: z0, the predicted states and the slacks
-        self._step_map = np.vstack([Z, s_X * X, S])
+        # three products, not one stacked: BLAS's kernels take rows in blocks, and a row's sum (so
+        # its last bit) depends on where in the matrix it sits; the inputs and the slacks that
+        # decide the QP keep their rows as they had them
+        self._Z, self._X, self._S = Z, s_X * X, S
         sc = self.scaling
         self._x0_tiled, self._s_u_tiled, self._u0_tiled = np.tile(sc.x0, N + 1), np.tile(sc.s_u, N), np.tile(sc.u0, N)
 
@@ -669,10 +671,8 @@ class LinearTrackingMPC(_Tracking):
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
         N = self.horizon
         theta = self.theta(x, ref_hat, ref)
-        n_z, n_X = N * N_U, (N + 1) * N_X
-        y = self._step_map @ theta  # z0, the predicted states (unscaled, less the offsets), the slacks
-        z0, X = y[:n_z], y[n_z:n_z + n_X]
-        if float((y[n_z + n_X:] + self._s0).min()) >= -self.qp.tol:  # z0 meets every row: the solution
+        z0, X = self._Z @ theta, self._X @ theta  # X: the predicted states unscaled, less the offsets
+        if float((self._S @ theta + self._s0).min()) >= -self.qp.tol:  # z0 meets every row: the solution
             self.qp.active = ()
             z, iterations, active = z0, 1, 0
         else:

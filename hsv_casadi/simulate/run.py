@@ -73,7 +73,8 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     vehicle differs from the controller's in what p does not hold (its geometry, its engine: the
     vehicle parameters mass, Iyy, x_cg, omega, zeta and m_bar are entries of p, given in
     ``params``), built with the same freestream mode; it starts from the same state and its graph
-    runs on CasADi's virtual machine (a graph per vehicle is not worth compiling).
+    runs on CasADi's virtual machine (a graph per vehicle is not worth compiling). The samples
+    run under one hold of BLAS at one thread, process-wide (docs/simulate.md §2).
     """
     if not isinstance(maneuver, Maneuver):
         raise InputError(f"maneuver = {maneuver!r}: a Maneuver (hsv.load_maneuver)", argument="maneuver")
@@ -110,8 +111,8 @@ def simulate(model: VehicleModel, controller: SimulatedController | None, maneuv
     sample = BufferedCall(plant.sample)  # called every sample: its results without DM conversions
     wall = time.perf_counter()
     last = 0
-    # BLAS at one thread for the whole flight: the controllers' steps hold it each, which costs a
-    # step 10-20 us; nested in this hold, nothing
+    # BLAS at one thread for the whole flight, process-wide (docs/simulate.md §2): the controllers'
+    # steps hold it each, which costs a step 4-16 us; nested in this hold, nothing
     with single_threaded_blas():
         for k in range(K + 1):
             x = X[k]
