@@ -11,6 +11,7 @@ import re
 
 import numpy as np
 import pytest
+from cli_run import invoke
 
 import hsv_casadi.montecarlo.run as mc_run
 from hsv_casadi.errors import InputError, Interrupted
@@ -596,9 +597,9 @@ def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
     assert not out.exists()
     kept = len(list(tmp_path.glob(".mc.*.sweep/chunk_*.npz")))
     assert 1 <= kept < 6
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert f"resumed from {kept} checkpointed chunks" in done.stdout
+    done = invoke(*cmd[3:])  # the same command again, in this process: what resumes is on disk
+    assert done.code == 0, done.err
+    assert f"resumed from {kept} checkpointed chunks" in done.out
     uninterrupted = montecarlo(load_short(maneuver), "mpc", UNCERTAIN, runs=6, seed=3, workers=1, chunk=1)
     with xr.open_dataset(out) as resumed:
         assert differences(uninterrupted, resumed) == []

@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from cli_run import assert_one_line_failure, interrupt_sweep_after
+from cli_run import assert_one_line_failure, interrupt_sweep_after, invoke
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.io import loadmat
@@ -461,10 +461,15 @@ def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not killed.exists() and len(chunks) >= 2
-    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    kept = len(list(tmp_path.glob(".killed.*.sweep/chunk_*.npz")))  # (more may have landed after the glob)
+    # the same command again, and the uninterrupted one, in this process (the kill needs the child;
+    # what resumes is the checkpoints on disk, whoever reads them)
+    resumed = invoke("sweep", *args, "--output", str(killed))
+    assert resumed.code == 0, resumed.err
+    assert f"resumed from {kept} checkpointed chunks" in resumed.out + resumed.err
     assert not list(tmp_path.glob(".killed.*.sweep"))  # checkpoints removed once written
     whole = tmp_path / "whole.nc"
-    subprocess.run([*cmd[:-1], str(whole)], env=env, check=True, capture_output=True)
+    assert invoke("sweep", *args, "--output", str(whole)).code == 0
     a = xr.open_dataset(killed, engine="h5netcdf").load()
     b = xr.open_dataset(whole, engine="h5netcdf").load()
     assert dataset.same_result(a, b) == []

@@ -60,8 +60,8 @@ class StandInSchedule:
 
 
 @pytest.fixture(scope="module")
-def setup(paper_vehicle):
-    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+def setup(paper_atm_model):
+    model = paper_atm_model  # the session's model (conftest.py): its trims and compiled tools shared
     tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
     schedule = StandInSchedule(model, [7.9, 8.0, 8.1], [84e3, 85e3, 86e3])
     return model, tp, schedule
