@@ -38,8 +38,8 @@ def paper_lin(paper_vehicle, paper_derivatives):
 
 
 @pytest.fixture(scope="module")
-def atm(paper_vehicle):
-    return hsv.build_model(paper_vehicle, freestream="atmosphere")
+def atm(paper_atm_model):
+    return paper_atm_model  # the session's model (conftest.py)
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,8 @@ from hsv_casadi.trim.nlp import CONTROL_SCALES
 
 
 @pytest.fixture(scope="module")
-def atm_model(paper_vehicle):
-    return hsv.build_model(paper_vehicle, freestream="atmosphere")
+def atm_model(paper_atm_model):
+    return paper_atm_model  # the session's model (conftest.py)
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,8 @@ FUNCTIONS = ("f", "F", "F_jac", "f_jac", "y", "constraints")
 
 
 @pytest.fixture(scope="module")
-def setup(paper_vehicle):
-    model = hsv.build_model(paper_vehicle, freestream="atmosphere")
+def setup(paper_atm_model):
+    model = paper_atm_model  # the session's model (conftest.py)
     tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85e3))
     return model, tp
 

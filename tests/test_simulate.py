@@ -28,8 +28,8 @@ START = {"mach": 8.0, "altitude": 85_000.0}
 
 
 @pytest.fixture(scope="module")
-def model():
-    return hsv.build_model(hsv.load_case())
+def model(paper_atm_model):
+    return paper_atm_model  # the session's model of the shipped case (conftest.py), the atmosphere's
 
 
 @pytest.fixture(scope="module")

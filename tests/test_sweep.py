@@ -39,8 +39,8 @@ DEG = math.pi / 180
 
 
 @pytest.fixture(scope="module")
-def atm_model(paper_vehicle):
-    return hsv.build_model(paper_vehicle, freestream="atmosphere")
+def atm_model(paper_atm_model):
+    return paper_atm_model  # the session's model (conftest.py)
 
 
 # -- ranges -------------------------------------------------------------------------------------
