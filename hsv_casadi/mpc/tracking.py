@@ -159,6 +159,7 @@ class _Tracking(SampledBySettings):
         self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
         self._cos_alpha_trim = math.cos(float(trim_point.x[ALPHA]))
         self.R = np.diag(settings.input_weights)
+        self._r = np.array(settings.input_weights, dtype=float)  # R's diagonal, as the Riccati QP takes it
         self._weights: tuple[np.ndarray, np.ndarray] | None = None  # :meth:`weights`' fixed parts
         self.constraint_names = expand_constraints(model, settings.constraints)
         self.margin_names = tuple(n for n in self.constraint_names if n in model.constraint_names)
@@ -287,12 +288,13 @@ class _Tracking(SampledBySettings):
         """The rates of the scaled h and V references [1/s]."""
         return np.array([ref["h_dot"], ref["V_dot"]]) / self.s_y[:2]
 
-    def target(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def target(self, ref: dict[str, float], ref_hat: np.ndarray, x: np.ndarray, x_hat: np.ndarray | None = None,
+               y_hat: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The scaled target (x_t, u_t) and the rate of x_t: the least-norm solution of
         A dx + B du = (h_dot, u_dot, 0, ...), C dx = (output errors) with the continuous scaled
         A, B and the output rows C about the schedule's trim at the reference's Mach and altitude
-        (there is a schedule), else about the design trim (the offset of C exact at ``x``)."""
+        (there is a schedule), else about the design trim (the offset of C exact at ``x``;
+        ``x_hat``, ``y_hat``: x scaled and :meth:`outputs_hat` of x, where the caller has them)."""
         sc = self.scaling
         if self.schedule is not None:
             xdot = self.target_rates(ref)
@@ -304,7 +306,7 @@ class _Tracking(SampledBySettings):
             rhs = np.concatenate([xdot, ref_hat - C @ x_s - o])
             sol = _target_solution(Ac, Bc, C, self.settings.input_weights, rhs)
             return x_s + sol[:N_X], u_s + sol[N_X:], xdot
-        q = self.trim_target_rhs(ref, ref_hat, x, sc.scale_x(x))
+        q = self.trim_target_rhs(ref, ref_hat, x, sc.scale_x(x) if x_hat is None else x_hat, y_hat)
         sol = self._target_map @ q
         return sol[:N_X], sol[N_X:], q[:N_X]
 
@@ -455,7 +457,7 @@ class _Tracking(SampledBySettings):
                        Q_N: np.ndarray, a_t: np.ndarray, u_t: np.ndarray, c0: np.ndarray, Cx: np.ndarray,
                        Cu: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`solve_affine`'s QP as the inputs of :meth:`hsv_casadi.mpc.riccati.RiccatiQP.solve`."""
-        return (A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), np.diag(self.R), a_t.ravel(), u_t,
+        return (A.ravel(), B.ravel(), d.ravel(), a0, Q.ravel(), Q_N.ravel(), self._r, a_t.ravel(), u_t,
                 c0.ravel(), Cx.ravel(), Cu.ravel())
 
     def condensed_qp(self, a0: np.ndarray, A: np.ndarray, B: np.ndarray, d: np.ndarray, Q: np.ndarray,
@@ -789,7 +791,8 @@ class TrackingMPC(_Tracking):
         N, sc = self.horizon, self.scaling
         x_hat = sc.scale_x(x)
         A, B, d, c0, Cx, Cu = self._model(x, x_hat)
-        C, o = self.output_rows(x)
+        y_hat = self.outputs_hat(x)
+        C, o = self.output_rows(x, x_hat, y_hat)
         Aa = np.zeros((N, N_A, N_A))
         Aa[:, :N_X, :N_X] = A
         Aa[:, N_X:, :N_X] = self.dt * C[:2]
@@ -800,7 +803,7 @@ class TrackingMPC(_Tracking):
         da[:, :N_X] = d
         ahead = self.dt * np.arange(N + 1)  # the time of each node from now [s]
         da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2] - ahead[:N, None] * self.reference_rates_hat(ref)[None, :])
-        x_t, u_t, xdot_t = self.target(ref, ref_hat, x)
+        x_t, u_t, xdot_t = self.target(ref, ref_hat, x, x_hat, y_hat)
         a0 = np.concatenate([x_hat, self.z])
         a_t = np.zeros((N, N_A))
         a_t[:, :N_X] = x_t[None, :] + ahead[1:, None] * xdot_t[None, :]
