@@ -41,10 +41,10 @@ def test_modes_table_classifies_the_papers_point(cli):
     assert "2.309, -2.454" in line and " 2.38 " in line
 
 
-def test_modes_json_at_the_trim_matches_the_api(modes_trim_json, paper_vehicle, paper_atm_model):
+def test_modes_json_at_the_trim_matches_the_api(modes_trim_json, paper_vehicle):
     from hsv_casadi.analysis import classify_modes, paper_coordinates
 
-    model = paper_atm_model
+    model = hsv.build_model(paper_vehicle, freestream="atmosphere")  # its own: the command's is the shared one
     tp = hsv.trim(model, hsv.FlightCondition.from_mach_altitude(8.0, 85_000.0))
     cls = classify_modes(paper_coordinates(hsv.linearize(model, tp), paper_vehicle.elastic.dtau1))
     rows = modes_trim_json["classified_modes"]

@@ -562,7 +562,7 @@ def test_the_guarded_fraction_counts_the_samples_the_guard_moved(short):
     assert run_metrics(ds, short.settle_time)["guarded_fraction"] == 0.5
 
 
-def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
+def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path, monkeypatch):
     """SIGKILL of the command after its first checkpoint; the same command again finishes from the
     checkpoints, and its file holds the uninterrupted runs, bit for bit."""
     import os
@@ -597,9 +597,19 @@ def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path):
     assert not out.exists()
     kept = len(list(tmp_path.glob(".mc.*.sweep/chunk_*.npz")))
     assert 1 <= kept < 6
-    done = invoke(*cmd[3:])  # the same command again, in this process: what resumes is on disk
+    # the same command again, in this process (what resumes is on disk): only the runs the
+    # checkpoints do not hold are flown
+    real, computed = mc_run.run_chunk, []
+
+    def counted(spec, start, stop):
+        computed.append(start)
+        return real(spec, start, stop)
+
+    monkeypatch.setattr(mc_run, "run_chunk", counted)
+    done = invoke(*cmd[3:])
     assert done.code == 0, done.err
     assert f"resumed from {kept} checkpointed chunks" in done.out
+    assert len(computed) == 6 - kept
     uninterrupted = montecarlo(load_short(maneuver), "mpc", UNCERTAIN, runs=6, seed=3, workers=1, chunk=1)
     with xr.open_dataset(out) as resumed:
         assert differences(uninterrupted, resumed) == []

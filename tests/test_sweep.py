@@ -39,8 +39,8 @@ DEG = math.pi / 180
 
 
 @pytest.fixture(scope="module")
-def atm_model(paper_atm_model):
-    return paper_atm_model  # the session's model (conftest.py)
+def atm_model(paper_vehicle):
+    return hsv.build_model(paper_vehicle, freestream="atmosphere")
 
 
 # -- ranges -------------------------------------------------------------------------------------
@@ -441,7 +441,7 @@ def test_ctrl_c_writes_a_valid_partial_file(cli, tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
+def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path, monkeypatch):
     import xarray as xr
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -461,15 +461,27 @@ def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not killed.exists() and len(chunks) >= 2
-    kept = len(list(tmp_path.glob(".killed.*.sweep/chunk_*.npz")))  # (more may have landed after the glob)
+    kept = len(list(tmp_path.glob(".killed.*.sweep/chunk_*.npz")))  # the child (no pool at --workers 1) is gone
+    assert kept < 8, "the killed sweep had finished its 8 chunks"
     # the same command again, and the uninterrupted one, in this process (the kill needs the child;
-    # what resumes is the checkpoints on disk, whoever reads them)
+    # what resumes is the checkpoints on disk, whoever reads them): the resume computes only the
+    # chunks the checkpoints do not hold
+    real, computed = runner.solve_chunk, []
+
+    def counted(spec, start, stop):
+        computed.append(start)
+        return real(spec, start, stop)
+
+    monkeypatch.setattr(runner, "solve_chunk", counted)
     resumed = invoke("sweep", *args, "--output", str(killed))
     assert resumed.code == 0, resumed.err
-    assert f"resumed from {kept} checkpointed chunks" in resumed.out + resumed.err
+    assert f"resumed from {kept} checkpointed chunks" in resumed.out
+    assert len(computed) == 8 - kept
     assert not list(tmp_path.glob(".killed.*.sweep"))  # checkpoints removed once written
     whole = tmp_path / "whole.nc"
-    assert invoke("sweep", *args, "--output", str(whole)).code == 0
+    uninterrupted = invoke("sweep", *args, "--output", str(whole))
+    assert uninterrupted.code == 0, uninterrupted.err
+    assert len(computed) == 8 - kept + 8
     a = xr.open_dataset(killed, engine="h5netcdf").load()
     b = xr.open_dataset(whole, engine="h5netcdf").load()
     assert dataset.same_result(a, b) == []
