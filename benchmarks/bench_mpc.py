@@ -42,7 +42,8 @@ Targets (benchmarks/README.md): linear MPC step <= 1 ms; NMPC step <= 5 ms media
 Targets (faster real-time steps): the RTI step <= 1/4 of the old RTI path's, the linear MPC step
 <= 1/2 of the old linear path's, in the same run. The old RTI path is measured twice: as it runs
 now (its stages share ``stage_function``'s sensitivities) and as filed (``_rti_as_filed``: its
-stages by CasADi's Jacobian of the RK4 expression, as when the target was set).
+stages by CasADi's Jacobian of the RK4 expression, as when the target was set);
+``bench_as_filed.py`` runs the old paths of the code as it was then, beside today's.
 Run ``python benchmarks/bench_mpc.py [--output results.json] [--repeat N]``. Nothing is
 asserted; read the ratios.
 """
