@@ -650,21 +650,15 @@ class LinearTrackingMPC(_Tracking):
         self._x0_tiled, self._s_u_tiled, self._u0_tiled = np.tile(sc.x0, N + 1), np.tile(sc.s_u, N), np.tile(sc.u0, N)
 
     def theta(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> np.ndarray:
-        """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors), in
-        floats where they are scalars (a step's few microseconds): w = o[:2] - ref_hat[:2] with the
-        offset o of :meth:`output_rows` (its rows h and V: y_hat - C x_hat), v the references'
-        rates, then :meth:`trim_target_rhs`."""
+        """What a step's QP is affine in: (a_0, w, v, the target's rates, the output errors): w =
+        o[:2] - ref_hat[:2] with the offset o of :meth:`output_rows` (its rows h and V, y_hat -
+        C x_hat, in floats from the entries of C that vary), v the references' rates, then
+        :meth:`trim_target_rhs`."""
         x_hat = self.scaling.scale_x(x)
         y_h, y_v, y_g, c_u, c_a = self._output_terms(x)
-        s_y, s_x, t = self.s_y, self.scaling.s_x, self.C_trim @ x_hat
-        h_dot, v_dot = ref["h_dot"], ref["V_dot"]
-        tail = np.zeros(4 + N_X + 3)
-        tail[0] = y_h - x_hat[H] - ref_hat[0]  # w
-        tail[1] = y_v - (c_u * x_hat[U_B] + c_a * x_hat[ALPHA]) - ref_hat[1]
-        tail[2], tail[3] = -h_dot / s_y[0], -v_dot / s_y[1]  # v
-        tail[4 + H], tail[4 + U_B] = h_dot / s_x[H], v_dot * self._cos_alpha_trim / s_x[U_B]  # target_rates
-        tail[4 + N_X:] = ref_hat - (y_h, y_v, y_g) + t  # the output errors
-        return np.concatenate([x_hat, self.z, tail])
+        w = (y_h - x_hat[H] - ref_hat[0], y_v - (c_u * x_hat[U_B] + c_a * x_hat[ALPHA]) - ref_hat[1])
+        return np.concatenate([x_hat, self.z, w, -self.reference_rates_hat(ref),
+                               self.trim_target_rhs(ref, ref_hat, x, x_hat, np.array((y_h, y_v, y_g)))])
 
     def qp_data(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The QP's gradient and its rows' (``self.G``) lower and upper bounds at ``theta``."""
