@@ -10,7 +10,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import solve_discrete_are
 
@@ -340,6 +340,7 @@ def test_plant_parameters_by_name(setup, paper_vehicle):
 @given(name=st.text(min_size=1, max_size=12).filter(lambda s: s not in ("k_aero", "k_thrust", "k_exhaust")))
 def test_unknown_parameter_names_are_refused(setup, name):
     model, tp = setup
+    assume(name not in model.p_names)  # the vehicle's parameters (mass, Iyy, ...) are known names too
     with pytest.raises(hsv.InputError, match="unknown parameter") as err:
         mpc.open_loop(model, tp.x, tp.u, 0.04, 0.02, params={name: 1.0})
     assert err.value.argument == "params" and repr(name) in str(err.value)
