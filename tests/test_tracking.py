@@ -12,6 +12,7 @@ import pytest
 
 import hsv_casadi as hsv
 from hsv_casadi import mpc
+from hsv_casadi.mpc.ocp import stage_function
 from hsv_casadi.mpc.qp import DenseQP
 from hsv_casadi.mpc.riccati import SLOTS, RiccatiQP
 from hsv_casadi.mpc.tracking import flight_speed
@@ -318,6 +319,31 @@ def _dense(c, solve, args, active=()):
         return solve(*args[:-1], warm)
     finally:
         c._riccati = riccati
+
+
+def test_the_nmpcs_compiled_stages_are_the_rk4_stages_augmented(setup):
+    """The NMPC's model over the horizon comes from one compiled call in the layout its QP takes
+    (tracking_stages): node by node it is stage_function's RK4 step, Jacobians and margins (CasADi's
+    virtual machine), augmented with the integrals' rows, d and c0 the offsets of the affine model
+    about the guess: 1e-12 of each entry's scale, at a random guess off the trim."""
+    model, tp, _ = setup
+    c = mpc.controller("nmpc", model, tp, settings=mpc.TrackingSettings(horizon=25))
+    N, nm = c.horizon, len(c.margin_names)
+    rng = np.random.default_rng(3)
+    xbar, ubar, e = rng.normal(0.0, 0.3, (N, 7)), rng.normal(0.0, 0.3, (N, 3)), rng.normal(0.0, 1e-3, (N, 2))
+    C, _ = c.output_rows(np.asarray(tp.x))
+    A, B, d, c0, Cx, Cu = c.stages(xbar.T, ubar.T, c.p, C[:2], e.T)
+    stage = stage_function(c.scaling, c.margins_hat, c.dt)
+    for k in range(N):
+        A_k, B_k, xn, g, Gx, Gu = (np.asarray(v, float) for v in stage(xbar[k], ubar[k], c.p))
+        Aa, Ba = c.augment(A_k, B_k, C)
+        expected = (Aa, Ba, np.concatenate([xn.ravel() - A_k @ xbar[k] - B_k @ ubar[k], e[k]]),
+                    g.ravel() - Gx @ xbar[k] - Gu @ ubar[k], Gx, Gu)
+        got = (A.reshape(N, 9, 9)[k], B.reshape(N, 9, 3)[k], d.reshape(N, 9)[k], c0.reshape(N, nm)[k],
+               Cx.reshape(N, nm, 7)[k], Cu.reshape(N, nm, 3)[k])
+        for name, value, want in zip(("A", "B", "d", "c0", "C_x", "C_u"), got, expected, strict=True):
+            np.testing.assert_allclose(value, want, rtol=0.0, atol=1e-12 * max(1.0, np.abs(want).max()),
+                                       err_msg=f"node {k}: {name}")
 
 
 @pytest.mark.parametrize("kind", ["lpv-mpc", "nmpc"])

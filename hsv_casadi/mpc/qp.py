@@ -114,7 +114,7 @@ class DualActiveSet:
 
     def _checked(self, Gz: np.ndarray, lb: np.ndarray, ub: np.ndarray, it: int) -> float:
         """The largest violation of the rows ``Gz`` at the solution; raises beyond :data:`ACCEPTED_VIOLATION`."""
-        violation = float(max(np.max(Gz - ub, initial=0.0), np.max(lb - Gz, initial=0.0)))
+        violation = max(float(np.maximum(Gz - ub, lb - Gz).max()), 0.0) if Gz.size else 0.0  # NaN stays NaN
         if not violation <= ACCEPTED_VIOLATION:  # an infeasible QP: the working set's systems broke down
             self.active = ()
             raise PhysicsError(f"the MPC's QP has no solution within its constraints (a row broken by "

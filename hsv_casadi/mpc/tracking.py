@@ -60,6 +60,7 @@ from hsv_casadi.mpc.qp import DenseQP, DualActiveSet, QPResult
 from hsv_casadi.mpc.riccati import RiccatiQP
 from hsv_casadi.mpc.scaling import Scaling, scaled_margins, scaling
 from hsv_casadi.mpc.settings import DEFAULT_TRACKING_SETTINGS, SampledBySettings, TrackingSettings
+from hsv_casadi.reciprocals import shared_reciprocals
 from hsv_casadi.threads import serialized
 from hsv_casadi.trim.result import TrimPoint
 
@@ -720,6 +721,38 @@ def _margin_linearisation(margins_hat: ca.Function, p: np.ndarray, x_hat: np.nda
     return cv.ravel() - Cx @ x_hat - Cu @ u_hat, Cx, Cu
 
 
+def tracking_stages(sc: Scaling, margins_hat: ca.Function, dt: float, horizon: int) -> ca.Function:
+    """The NMPC's model over the horizon as its QP takes it:
+    ``(x_bar (n_x x N), u_bar (n_u x N), p, C (2 x n_x), e (2 x N)) -> (A, B, d, c0, C_x, C_u)``,
+    the augmented scaled model a_{k+1} = A_k a_k + B_k u_k + d_k affine about the guess
+    (x_bar_k, u_bar_k) (:func:`~hsv_casadi.mpc.ocp.stage_function`'s RK4 step and its Jacobians,
+    the integrals' rows z_{k+1} = z_k + dt C x_k + e_k) and the margins c0_k + C_x,k x_k +
+    C_u,k u_k, each output one column: the nodes in turn, each node's matrix row by row (the
+    (N, ...) C-ordered arrays :meth:`_Tracking.solve_affine` takes, without a transpose or a
+    copy in NumPy). Its divisions by a shared denominator are products with the reciprocal
+    (:func:`~hsv_casadi.reciprocals.shared_reciprocals`): the stage's values within about 1e-14
+    of the model's, 5-10 % less time compiled."""
+    stage = stage_function(sc, margins_hat, dt)
+    xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
+    p, C, e = ca.SX.sym("p", stage.size1_in(2)), ca.SX.sym("C", 2, N_X), ca.SX.sym("e", 2)
+    A, B, xn, c, Cx, Cu = stage(xh, uh, p)
+    Aa = ca.SX(N_A, N_A)
+    Aa[:N_X, :N_X], Aa[N_X:, :N_X], Aa[N_X:, N_X:] = A, dt * C, ca.SX.eye(2)
+    Ba = ca.SX(N_A, N_U)
+    Ba[:N_X, :] = B
+    d = ca.vertcat(xn - ca.mtimes(A, xh) - ca.mtimes(B, uh), e)
+    c0 = c - ca.mtimes(Cx, xh) - ca.mtimes(Cu, uh)
+    rows = [ca.vec(ca.densify(m).T) for m in (Aa, Ba)] + [d, c0] + [ca.vec(ca.densify(m).T) for m in (Cx, Cu)]
+    # the model's divisions by a shared denominator as products with its reciprocal (a rounding
+    # apart, a tenth off the compiled stage's time: hsv_casadi.reciprocals)
+    node = shared_reciprocals(ca.Function("tracking_stage", [xh, uh, p, C, e], ca.cse(rows)))
+    X, U = ca.MX.sym("x_bar", N_X, horizon), ca.MX.sym("u_bar", N_U, horizon)
+    P, Cm, E = ca.MX.sym("p", p.numel()), ca.MX.sym("C", 2, N_X), ca.MX.sym("e", 2, horizon)
+    outs = node.map(horizon)(X, U, P, Cm, E)
+    return ca.Function("tracking_stages", [X, U, P, Cm, E], [ca.vec(o) for o in outs],
+                       ["x_bar", "u_bar", "p", "C", "e"], ["A", "B", "d", "c0", "C_x", "C_u"])
+
+
 class TrackingMPC(_Tracking):
     """LPV MPC (with a schedule) or RTI NMPC (without): a model that changes every sample."""
 
@@ -738,13 +771,14 @@ class TrackingMPC(_Tracking):
         sc = self.scaling
         if nonlinear:
             check_sample_time(self.linear_model, self.dt)
-            self.stages = BufferedCall(compiled(stage_function(sc, self.margins_hat, self.dt).map(self.horizon)))
+            self.stages = BufferedCall(compiled(tracking_stages(sc, self.margins_hat, self.dt, self.horizon)))
         else:
             xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
             c = self.margins_hat(xh, uh, ca.DM(self.p))
             jac = ca.Function("margin_jac", [xh, uh], ca.cse([c, ca.jacobian(c, xh), ca.jacobian(c, uh)]))
             self._margin_jac = BufferedCall(compiled(jac))
         self._riccati = self.riccati_qp()
+        self._ahead = self.dt * np.arange(self.horizon + 1)  # the time of each node from now [s]
         self._xbar = np.zeros((self.horizon + 1, N_X))
         self._ubar = np.zeros((self.horizon, N_U))
         self._qp: DualActiveSet | None = None
@@ -755,48 +789,40 @@ class TrackingMPC(_Tracking):
         self._ubar[:] = 0.0
         self._qp = None
 
-    def _model(self, x: np.ndarray, x_hat: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(A_k, B_k, d_k) of the scaled model over the horizon and the margins' (c0_k, Cx_k, Cu_k)."""
+    def _model(self, x: np.ndarray, x_hat: np.ndarray, C: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(A_k, B_k, d_k) of the augmented scaled model over the horizon (the integrators' rows
+        from the output rows ``C`` and their offsets ``e``, (N, 2)) and the margins' (c0_k, Cx_k, Cu_k)."""
         N, sc = self.horizon, self.scaling
         nm = len(self.margin_names)
         if self.nonlinear:
-            xbar, ubar = self._xbar, self._ubar
+            xbar = self._xbar
             xbar[0] = x_hat
-            A_s, B_s, xn, c, Cx, Cu = self.stages(xbar[:N].T, ubar.T, self.p)
-            A = A_s.reshape(N_X, N, N_X).transpose(1, 0, 2)
-            B = B_s.reshape(N_X, N, N_U).transpose(1, 0, 2)
-            d = xn.T - np.matmul(A, xbar[:N, :, None])[..., 0] - np.matmul(B, ubar[:, :, None])[..., 0]
-            Cx_k = Cx.reshape(nm, N, N_X).transpose(1, 0, 2)
-            Cu_k = Cu.reshape(nm, N, N_U).transpose(1, 0, 2)
-            c0 = c.T - np.matmul(Cx_k, xbar[:N, :, None])[..., 0] - np.matmul(Cu_k, ubar[:, :, None])[..., 0]
-            return A, B, d, c0, Cx_k, Cu_k
+            A, B, d, c0, Cx, Cu = self.stages(xbar[:N].T, self._ubar.T, self.p, C[:2], e.T)
+            return (A.reshape(N, N_A, N_A), B.reshape(N, N_A, N_U), d.reshape(N, N_A), c0.reshape(N, nm),
+                    Cx.reshape(N, nm, N_X), Cu.reshape(N, nm, N_U))
         assert self.schedule is not None
         pt = self.schedule.at(flight_speed(x) / speed_of_sound(x[H]), float(x[H]))
         A1, B1 = sc.scale_linear(*zoh(np.asarray(pt.A), np.asarray(pt.B), self.dt))
         xs, us = sc.scale_x(pt.x), sc.scale_u(pt.u)
-        d1 = xs - A1 @ xs - B1 @ us
+        da = np.empty((N, N_A))
+        da[:, :N_X] = xs - A1 @ xs - B1 @ us
+        da[:, N_X:] = e
         u_hat = sc.scale_u(self.u_last)
         cv, Cx1, Cu1 = self._margin_jac(x_hat, u_hat)
         c01 = cv.ravel() - Cx1 @ x_hat - Cu1 @ u_hat
-        return (np.broadcast_to(A1, (N, N_X, N_X)), np.broadcast_to(B1, (N, N_X, N_U)), np.tile(d1, (N, 1)),
+        Aa, Ba = self.augment(A1, B1, C)
+        return (np.broadcast_to(Aa, (N, N_A, N_A)), np.broadcast_to(Ba, (N, N_A, N_U)), da,
                 np.tile(c01, (N, 1)), np.broadcast_to(Cx1, (N, nm, N_X)), np.broadcast_to(Cu1, (N, nm, N_U)))
 
     def _step(self, x: np.ndarray, ref_hat: np.ndarray, ref: dict[str, float]) -> MPCStep:
         N, sc = self.horizon, self.scaling
         x_hat = sc.scale_x(x)
-        A, B, d, c0, Cx, Cu = self._model(x, x_hat)
         y_hat = self.outputs_hat(x)
         C, o = self.output_rows(x, x_hat, y_hat)
-        Aa = np.zeros((N, N_A, N_A))
-        Aa[:, :N_X, :N_X] = A
-        Aa[:, N_X:, :N_X] = self.dt * C[:2]
-        Aa[:, N_X:, N_X:] = np.eye(2)
-        Ba = np.zeros((N, N_A, N_U))
-        Ba[:, :N_X] = B
-        da = np.zeros((N, N_A))
-        da[:, :N_X] = d
-        ahead = self.dt * np.arange(N + 1)  # the time of each node from now [s]
-        da[:, N_X:] = self.dt * (o[:2] - ref_hat[:2] - ahead[:N, None] * self.reference_rates_hat(ref)[None, :])
+        ahead = self._ahead
+        # the integrators' offsets: z_{k+1} = z_k + dt (C x_k + o - the reference at node k)
+        e = self.dt * (o[:2] - ref_hat[:2] - ahead[:N, None] * self.reference_rates_hat(ref)[None, :])
+        Aa, Ba, da, c0, Cx, Cu = self._model(x, x_hat, C, e)
         x_t, u_t, xdot_t = self.target(ref, ref_hat, x, x_hat, y_hat)
         a0 = np.concatenate([x_hat, self.z])
         a_t = np.zeros((N, N_A))
