@@ -565,6 +565,9 @@ class BufferedCall:
         if type(value) is np.ndarray and value.ndim == 1 and value.size == s1 * s2 and 1 in (s1, s2):
             self._flat[i][...] = value  # a vector for a vector: the common case, without reshaping
             return
+        if type(value) is np.ndarray and value.shape == (s1, s2):  # a matrix of the input's shape
+            a.T[...] = value
+            return
         v = np.asarray(value, dtype=float)
         vector = v.ndim <= 1 or min(v.shape) == 1
         if v.shape == (s1, s2) or (vector and 1 in (s1, s2) and v.size == s1 * s2):

@@ -158,6 +158,8 @@ class _Tracking(SampledBySettings):
         #: the trim's outputs h [ft], V [ft/s], gamma [rad] and their scales (the scaled errors' units)
         self.y0 = np.array([trim_point.x[H], flight_speed(trim_point.x), trim_point.x[THETA] - trim_point.x[ALPHA]])
         self.s_y = np.array([sc.s_x[H], sc.s_x[U_B], sc.s_x[ALPHA]])
+        self._y0_floats = tuple(float(v) for v in self.y0)  # as floats, for :meth:`reference_hat`
+        self._s_y_floats = tuple(float(v) for v in self.s_y)
         self._cos_alpha_trim = math.cos(float(trim_point.x[ALPHA]))
         self.R = np.diag(settings.input_weights)
         self._r = np.array(settings.input_weights, dtype=float)  # R's diagonal, as the Riccati QP takes it
@@ -267,23 +269,25 @@ class _Tracking(SampledBySettings):
     def reference_hat(self, reference: Mapping[str, float] | None) -> tuple[np.ndarray, dict[str, float]]:
         """The scaled h, V, gamma references, and the reference complete in internal units (the
         rates 0 where not given, gamma the climb the altitude rate asks for where not given)."""
-        ref = dict(reference or {})
-        unknown = ref.keys() - _REFERENCE_SET
-        if unknown:
-            raise InputError(f"reference: {sorted(unknown)[0]!r} cannot be commanded; the references are "
-                             f"'h' [ft], 'V' [ft/s], 'gamma' [rad], 'h_dot' [ft/s] and 'V_dot' [ft/s^2]",
-                             argument="reference")
-        full = {n: float(ref.get(n, self.y0[i])) for i, n in enumerate(REFERENCE_NAMES[:2])}
-        full["h_dot"], full["V_dot"] = float(ref.get("h_dot", 0.0)), float(ref.get("V_dot", 0.0))
+        ref = reference or {}
+        if not _REFERENCE_SET.issuperset(ref):
+            raise InputError(f"reference: {sorted(set(ref) - _REFERENCE_SET)[0]!r} cannot be commanded; the "
+                             f"references are 'h' [ft], 'V' [ft/s], 'gamma' [rad], 'h_dot' [ft/s] and 'V_dot' "
+                             f"[ft/s^2]", argument="reference")
+        (h0, V0, gamma0), (s_h, s_V, s_gamma) = self._y0_floats, self._s_y_floats
+        h, V = float(ref.get("h", h0)), float(ref.get("V", V0))
+        h_dot, V_dot = float(ref.get("h_dot", 0.0)), float(ref.get("V_dot", 0.0))
         if "gamma" in ref:
-            full["gamma"] = float(ref["gamma"])
+            gamma = float(ref["gamma"])
         elif "h_dot" in ref:
-            full["gamma"] = math.asin(max(-1.0, min(1.0, full["h_dot"] / full["V"])))
+            gamma = math.asin(max(-1.0, min(1.0, h_dot / V)))
         else:
-            full["gamma"] = float(self.y0[2])
-        if not all(math.isfinite(v) for v in full.values()):
-            raise InputError(f"reference = {ref!r}: every value must be finite", argument="reference")
-        return (np.array([full[n] for n in REFERENCE_NAMES[:3]]) - self.y0) / self.s_y, full
+            gamma = gamma0
+        if not (math.isfinite(h) and math.isfinite(V) and math.isfinite(h_dot) and math.isfinite(V_dot)
+                and math.isfinite(gamma)):
+            raise InputError(f"reference = {dict(ref)!r}: every value must be finite", argument="reference")
+        full = {"h": h, "V": V, "h_dot": h_dot, "V_dot": V_dot, "gamma": gamma}
+        return np.array(((h - h0) / s_h, (V - V0) / s_V, (gamma - gamma0) / s_gamma)), full
 
     def reference_rates_hat(self, ref: dict[str, float]) -> np.ndarray:
         """The rates of the scaled h and V references [1/s]."""
