@@ -155,6 +155,24 @@ def test_bad_input_is_named(setup):
     assert err.value.argument == "settings"
 
 
+def test_references_are_completed_scaled_and_checked(setup):
+    """A reference is completed (missing h, V: the trim's; rates 0; gamma the climb h_dot asks
+    for, or the trim's) and scaled by the outputs' scales; a value that is not finite in any signal
+    is refused by name, before anything is solved."""
+    model, tp, _ = setup
+    c = mpc.controller("mpc", model, tp, settings=mpc.TrackingSettings(horizon=5))
+    h0, V0, g0 = c.y0
+    ref_hat, full = c.reference_hat({"h": h0 + 100.0, "h_dot": 12.0})
+    assert full == {"h": h0 + 100.0, "V": V0, "h_dot": 12.0, "V_dot": 0.0, "gamma": math.asin(12.0 / V0)}
+    np.testing.assert_array_equal(ref_hat, (np.array([h0 + 100.0, V0, math.asin(12.0 / V0)]) - c.y0) / c.s_y)
+    assert c.reference_hat(None)[1]["gamma"] == g0 and not c.reference_hat({})[0].any()
+    for name in ("h", "V", "gamma", "h_dot", "V_dot"):
+        for bad in (math.nan, math.inf, -math.inf):
+            with pytest.raises(hsv.InputError, match="every value must be finite") as err:
+                c.step(tp.x, {name: bad})
+            assert err.value.argument == "reference"
+
+
 def test_a_qp_without_solution_falls_back_on_the_plan_and_says_so(setup):
     """A QP stopped before it converges (one active-set iteration allowed, a 3 deg alpha
     perturbation): the step does not raise; it applies the trim's input without a plan, the
