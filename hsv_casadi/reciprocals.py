@@ -9,7 +9,10 @@ take about 28 % of its compiled time. :func:`shared_reciprocals` rebuilds an SX 
 reciprocal per denominator used more than once and products in place of its divisions: the same
 function to a rounding (each quotient within an ulp or two of the original's), for code that is
 evaluated often and whose last bits matter to nobody (a controller's prediction model, not the
-plant or the trim).
+plant or the trim). The reciprocal is written 2 / (2 b), which is 1 / b exactly (doubling is exact)
+while |b| <= DBL_MAX / 2; a * (1 / b) is a / b to an ulp or two while 1 / b is a normal number
+(about 5.6e-309 < |b| < 2^1022) and as infinite as it where b is 0. The vehicle's denominators
+are 0.01 to 1.1e12 at the trim.
 """
 
 from __future__ import annotations
@@ -29,6 +32,10 @@ def shared_reciprocals(fn: ca.Function) -> ca.Function:
     ops = [fn.instruction_id(k) for k in range(n)]
     args = [fn.instruction_input(k) for k in range(n)]
     res = [fn.instruction_output(k) for k in range(n)]
+    for k in range(n):  # a call of another Function (or any instruction of several results) is not replayed
+        if ops[k] == ca.OP_CALL or (ops[k] != ca.OP_OUTPUT and len(res[k]) != 1):
+            raise ValueError(f"shared_reciprocals: {fn.name()} calls another Function (instruction {k}); "
+                             "inline it first (SX Functions called on SX symbols are)")
     # a work slot is reused: a denominator is (slot, how many times the slot was written before)
     written: Counter[int] = Counter()
     denominators: list[tuple[int, int] | None] = [None] * n

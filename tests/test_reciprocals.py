@@ -63,3 +63,24 @@ def test_an_mx_function_is_refused():
     x = ca.MX.sym("x")
     with pytest.raises(TypeError, match="not an SX Function"):
         shared_reciprocals(ca.Function("f", [x], [x / (x + 1.0)]))
+
+
+def test_a_function_that_calls_another_is_refused():
+    y = ca.SX.sym("y", 2)
+    inner = ca.Function("inner", [y], [y[0] * y[1]], {"never_inline": True})
+    x = ca.SX.sym("x", 2)
+    with pytest.raises(ValueError, match="calls another Function"):
+        shared_reciprocals(ca.Function("outer", [x], [inner(x) / x[1] + x[0] / x[1]]))
+
+
+def test_sparse_inputs_and_outputs_keep_their_pattern():
+    x = ca.SX.sym("x", ca.Sparsity.lower(3))
+    out = ca.SX(3, 3)
+    out[0, 0], out[2, 1] = x[0, 0] / x[2, 2], x[1, 0] / x[2, 2]
+    fn = ca.Function("sparse", [x], [out, ca.SX(2, 2)])
+    rewritten = shared_reciprocals(fn)
+    assert rewritten.sparsity_in(0) == fn.sparsity_in(0)
+    assert rewritten.sparsity_out(0) == fn.sparsity_out(0) and rewritten.sparsity_out(1) == fn.sparsity_out(1)
+    value = ca.DM(ca.Sparsity.lower(3), [1.0, 2.0, 3.0, 4.0, 5.0, 8.0])
+    for a, b in zip(fn(value), rewritten(value), strict=True):
+        np.testing.assert_allclose(np.asarray(ca.densify(b)), np.asarray(ca.densify(a)), rtol=1e-15)
