@@ -21,7 +21,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "hsv_casadi"
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("hsv_casadi.version", "hsv_casadi.errors", "hsv_casadi.units", "hsv_casadi.frozen",
               "hsv_casadi.parameters", "hsv_casadi.case_file", "hsv_casadi.atmosphere", "hsv_casadi.flight",
-              "hsv_casadi.codegen", "hsv_casadi.reciprocals", "hsv_casadi.output", "hsv_casadi.threads", "hsv_casadi.names")),
+              "hsv_casadi.codegen", "hsv_casadi.reciprocals", "hsv_casadi.output", "hsv_casadi.threads",
+              "hsv_casadi.names")),
     ("model", ("hsv_casadi.model", "hsv_casadi.analytic")),
     ("trim", ("hsv_casadi.trim", "hsv_casadi.maneuver")),
     ("linearize", ("hsv_casadi.linearize", "hsv_casadi.derivatives", "hsv_casadi.statespace")),
