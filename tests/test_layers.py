@@ -10,6 +10,8 @@ is itself tested on synthetic bad imports, so that a violation cannot pass unsee
 from __future__ import annotations
 
 import ast
+import functools
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 
 import pytest
@@ -64,7 +66,7 @@ def _type_checking_nodes(tree: ast.AST) -> set[int]:
     return out
 
 
-def imports(module: str, source: str, modules: set[str]) -> list[tuple[int, str, str, bool]]:
+def imports(module: str, source: str, modules: AbstractSet[str]) -> list[tuple[int, str, str, bool]]:
     """(line, imported module of the package, name imported from it or "", only for type checking)."""
     tree = ast.parse(source)
     typing_only = _type_checking_nodes(tree)
@@ -93,11 +95,18 @@ def imports(module: str, source: str, modules: set[str]) -> list[tuple[int, str,
     return out
 
 
-def _is_package(module: str, modules: set[str]) -> bool:
+@functools.lru_cache(maxsize=None)
+def _imports_of(module: str, source: str, modules: frozenset[str]) -> tuple[tuple[int, str, str, bool], ...]:
+    """:func:`imports`, parsed once per module, source and package (the checks below see the same
+    sources again and again, each with one module changed)."""
+    return tuple(imports(module, source, set(modules)))
+
+
+def _is_package(module: str, modules: AbstractSet[str]) -> bool:
     return any(m.startswith(module + ".") for m in modules)
 
 
-def _resolve(name: str, modules: set[str]) -> str:
+def _resolve(name: str, modules: AbstractSet[str]) -> str:
     while name and name not in modules:
         name = name.rpartition(".")[0]
     return name
@@ -105,7 +114,7 @@ def _resolve(name: str, modules: set[str]) -> str:
 
 def violations(sources: dict[str, str]) -> list[str]:
     """Every breach of the layer order, every import of the package root and every import cycle."""
-    modules = set(sources)
+    modules = frozenset(sources)
     found = []
     edges: dict[str, set[str]] = {m: set() for m in modules}
     for module, source in sorted(sources.items()):
@@ -113,7 +122,7 @@ def violations(sources: dict[str, str]) -> list[str]:
         if mine < 0:
             found.append(f"{module}: in no layer; give it one in tests/test_layers.py")
             continue
-        for line, target, name, typing_only in imports(module, source, modules):
+        for line, target, name, typing_only in _imports_of(module, source, modules):
             where = f"{module}:{line}"
             if target == ROOT and module != ROOT:
                 spelled = f"from hsv_casadi import {name}" if name else "import hsv_casadi"
@@ -197,12 +206,12 @@ def _public_names(source: str) -> set[str] | None:
 def private_imports(sources: dict[str, str], importer: str = "hsv_casadi.cli") -> list[str]:
     """Names the ``importer`` package takes from elsewhere in the package that are not public:
     a leading underscore, or missing from the source module's ``__all__``."""
-    modules = set(sources)
+    modules = frozenset(sources)
     found = []
     for module, source in sorted(sources.items()):
         if not (module == importer or module.startswith(importer + ".")):
             continue
-        for line, target, name, _ in imports(module, source, modules):
+        for line, target, name, _ in _imports_of(module, source, modules):
             if not name or target.startswith(importer):
                 continue
             public = _public_names(sources.get(target, ""))
