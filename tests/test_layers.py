@@ -95,7 +95,7 @@ def imports(module: str, source: str, modules: AbstractSet[str]) -> list[tuple[i
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _imports_of(module: str, source: str, modules: frozenset[str]) -> tuple[tuple[int, str, str, bool], ...]:
     """:func:`imports`, parsed once per module, source and package (the checks below see the same
     sources again and again, each with one module changed)."""
