@@ -789,10 +789,13 @@ def test_directory_outputs_are_created_when_their_parent_exists(tmp_path, monkey
     assert "--output DIR" in usage and "[--output DIR]" not in usage
 
 
-def test_report_into_a_new_directory_as_the_readme_shows(tmp_path, monkeypatch):
+def test_a_report_over_an_earlier_one_needs_force(tmp_path, monkeypatch):
+    """A directory that holds a report is refused without --force, before any work and without
+    touching it (writing a report into a new directory: test_cli_analysis.py's end-to-end test)."""
     pytest.importorskip("matplotlib")
     monkeypatch.chdir(tmp_path)
-    run = invoke("report", "--output", "out/")
-    assert run.code == 0, run.err
-    assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "modes_paper.png").is_file()
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "report.md").write_text("an earlier report")
     assert_one_line_failure(invoke("report", "--output", "out/"), 2, "report.md", "--force")
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["report.md"]
+    assert (tmp_path / "out" / "report.md").read_text() == "an earlier report"

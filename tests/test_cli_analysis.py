@@ -141,7 +141,8 @@ def _numbers(text: str) -> list[float]:
 
 
 def test_report_end_to_end(tmp_path):
-    """`hsv-casadi report` as a separate process: files exist, PNGs valid, numbers equal the API's."""
+    """`hsv-casadi report` as a separate process, into a directory it creates (``--output out/``,
+    as the README shows): files exist, PNGs valid, numbers equal the API's."""
     from hsv_casadi.analysis.report import reproduction
     from hsv_casadi.plots.report import pct
 
@@ -153,12 +154,13 @@ def test_report_end_to_end(tmp_path):
     ds["altitude"].attrs["units"] = "ft"
     ds.to_netcdf(sweep, engine="h5netcdf")
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
-    proc = subprocess.run([sys.executable, "-m", "hsv_casadi", "report", "--output", str(tmp_path), "--sweep",
-                           str(sweep)], capture_output=True, text=True, env=env, timeout=300)
+    proc = subprocess.run([sys.executable, "-m", "hsv_casadi", "report", "--output", "out/", "--sweep",
+                           str(sweep)], capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    page = (tmp_path / "report.md").read_text()
+    out = tmp_path / "out"
+    page = (out / "report.md").read_text()
     for name in ("modes_paper.png", "modes_trim.png", "zeros_delta_h.png", "envelope.png"):
-        _png(tmp_path / name)
+        _png(out / name)
         assert f"({name})" in page
     assert "3 of 4 points trimmed" in page
     rep = reproduction()
