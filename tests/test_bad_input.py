@@ -711,6 +711,9 @@ def test_an_unknown_scheduler_host_or_a_closed_port_is_refused_without_dask_s_ti
         return real(host, *args, **kwargs)
 
     monkeypatch.setattr(socket, "getaddrinfo", resolver)
+    from hsv_casadi.sweep import runner
+
+    monkeypatch.setattr(runner, "PROBE_SECONDS", 0.3)  # the refused port's retries: 2 s by default
     with socket.socket() as free:  # a port nothing listens on once this socket is closed
         free.bind(("127.0.0.1", 0))
         port = free.getsockname()[1]

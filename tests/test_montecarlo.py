@@ -254,12 +254,15 @@ def test_dask_equals_local(reference, short):
     assert differences(reference, ds) == []
 
 
-def test_a_host_port_scheduler_is_probed_as_tcp(short):
+def test_a_host_port_scheduler_is_probed_as_tcp(short, monkeypatch):
     """The API takes HOST:PORT as the command does (tcp:// added), so a closed port is refused
     naming it, not handed to Dask unprobed."""
     import socket
 
     pytest.importorskip("distributed")
+    from hsv_casadi.sweep import runner
+
+    monkeypatch.setattr(runner, "PROBE_SECONDS", 0.3)  # the refused port's retries: 2 s by default
     with socket.socket() as free:
         free.bind(("127.0.0.1", 0))
         port = free.getsockname()[1]
