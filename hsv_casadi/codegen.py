@@ -41,6 +41,7 @@ import sys
 import tempfile
 import threading
 import time
+import weakref
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -114,10 +115,28 @@ def find_compiler() -> str | None:
     return None
 
 
+#: The hash of each Function's serialised graph, per Function object while it lives: a Function is
+#: immutable, and serialising a trim's KKT Function takes about 0.1 s, which every trim of a model
+#: and every evaluator built over it would otherwise pay again to find its cached library.
+_GRAPH_HASHES: weakref.WeakKeyDictionary[ca.Function, Any] = weakref.WeakKeyDictionary()
+_GRAPH_HASHES_LOCK = threading.Lock()
+
+
+def _graph_hash(fn: ca.Function) -> Any:
+    """A copy of the SHA-256 state after ``fn``'s serialised graph (computed once per Function)."""
+    with _GRAPH_HASHES_LOCK:
+        h = _GRAPH_HASHES.get(fn)
+    if h is None:
+        h = hashlib.sha256()
+        h.update(fn.serialize().encode())
+        with _GRAPH_HASHES_LOCK:
+            _GRAPH_HASHES[fn] = h
+    return h.copy()
+
+
 def graph_key(fn: ca.Function, compiler: str) -> str:
     """The cache key of a Function: its serialised graph, the CasADi version, compiler and flags."""
-    h = hashlib.sha256()
-    h.update(fn.serialize().encode())
+    h = _graph_hash(fn)
     h.update(ca.CasadiMeta.version().encode())
     h.update(os.path.basename(compiler).encode())
     h.update(" ".join(CFLAGS).encode())

@@ -3,6 +3,7 @@ or where the one switch (``codegen.use_generated_c``) turns generated C off."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
@@ -58,6 +59,34 @@ def test_one_compilation_per_graph(cache, atm):
     other = ca.Function("f", [ca.SX.sym("x")], [ca.SX.sym("x") * 0 + 1])
     assert codegen.library_for(other) != lib  # another graph, another key
     assert not list(cache.glob(".build_*"))  # no build left-overs
+
+
+def test_a_functions_graph_is_serialised_once_for_its_key(monkeypatch):
+    """The key hashes the serialised graph with the CasADi version, the compiler and the flags (so
+    a cache written before stays valid), serialising each Function object once: a trim's KKT
+    Function takes about 0.1 s, and every trim of a model asks for its key. Another object with
+    the same graph has the same key; another graph has its own."""
+    x = ca.SX.sym("x")
+    fn = ca.Function("g", [x], [ca.sin(x) * 2])
+    real = ca.Function.serialize
+    calls: list[str] = []
+
+    def counted(self, *args):
+        calls.append(self.name())
+        return real(self, *args)
+
+    monkeypatch.setattr(ca.Function, "serialize", counted)
+    cc = "/usr/bin/gcc"
+    key = codegen.graph_key(fn, cc)
+    h = hashlib.sha256()
+    for part in (real(fn), ca.CasadiMeta.version(), "gcc", " ".join(codegen.CFLAGS)):
+        h.update(part.encode())
+    assert key == h.hexdigest()[:24]
+    assert [codegen.graph_key(fn, cc) for _ in range(3)] == [key] * 3 and calls == ["g"]
+    assert codegen.graph_key(fn, "/usr/bin/clang") != key and calls == ["g"]
+    twin = ca.Function("g", [x], [ca.sin(x) * 2])
+    assert codegen.graph_key(twin, cc) == key and calls == ["g", "g"]
+    assert codegen.graph_key(ca.Function("g", [x], [ca.cos(x) * 2]), cc) != key
 
 
 def test_mapped_c_equals_mapped_vm(cache, atm):

@@ -89,6 +89,16 @@ def test_every_command_names_a_handler_that_exists():
         assert callable(cli.handler(name)), (command, name)
 
 
+def test_the_parser_is_built_once_and_one_command_leaves_nothing_for_the_next(cli):
+    """``main`` parses with one parser per process; an option given twice in one command is
+    refused, and the same option given once in the next is taken."""
+    assert hsv_casadi.cli._parser() is hsv_casadi.cli._parser()
+    twice = cli("trim", "--mach", "8", "--mach", "9", "--altitude", "85kft")
+    assert twice.code == 2 and "given twice" in twice.err
+    once = cli("trim", "--mach", "8", "--altitude", "85kft", "--format", "json")
+    assert once.code == 0 and json.loads(once.out)["status"] == "converged"
+
+
 def test_long_commands_say_what_they_compile_and_others_hold_it_back(cli, tmp_path, monkeypatch):
     """A sweep (or schedule, montecarlo) says on stderr which generated C it compiles and where it
     is cached, terminal or not; a short command off a terminal keeps stderr for its one line."""

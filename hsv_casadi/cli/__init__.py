@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import importlib
 import io
 import os
@@ -23,6 +24,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +46,16 @@ def _value_options(parser: argparse.ArgumentParser) -> set[str]:
     return out
 
 
-def _join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
+@functools.cache
+def _parser() -> tuple[argparse.ArgumentParser, frozenset[str]]:
+    """The parser and its options that take a value, built once per process: parsing does not
+    change an argparse parser, and building this one (some 250 arguments) takes about 6 ms, which
+    a program calling :func:`main` many times would otherwise pay on every call."""
+    parser = build_parser()
+    return parser, frozenset(_value_options(parser))
+
+
+def _join_negative_values(argv: Sequence[str], options: AbstractSet[str]) -> list[str]:
     """``--alpha -1deg`` -> ``--alpha=-1deg``: argparse takes '-1deg' for an option otherwise."""
     out: list[str] = []
     args = list(argv)
@@ -123,10 +134,10 @@ def _written(args: argparse.Namespace) -> str | None:
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
+    parser, options = _parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = parser.parse_args(_join_negative_values(argv, _value_options(parser)))
+        args = parser.parse_args(_join_negative_values(argv, options))
     except SystemExit as exc:
         return int(exc.code or 0)
     except OSError as exc:  # --help or --version on a stdout that takes nothing (a full device)
