@@ -15,6 +15,7 @@ import pytest
 from cli_run import assert_one_line_failure, interrupt_sweep_after
 
 from hsv_casadi.sweep import dataset, store
+from hsv_casadi.sweep.dataset import NETCDF
 
 xr = pytest.importorskip("xarray")
 
@@ -42,7 +43,7 @@ def _leftovers(directory: Path) -> list[str]:
 @pytest.mark.parametrize("fill_kb", [0, 40])
 def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb):
     """With no room at all the checkpoint fails; with room for the checkpoints the final .nc
-    does (h5py writing there crashed the interpreter)."""
+    does (h5py writing there crashed the interpreter; netCDF-C's write is an OSError)."""
     with small_disk(tmp_path / "disk", 64) as disk:
         filler = disk / "filler"
         with open(filler, "wb") as fh:  # leave fill_kb free
@@ -91,7 +92,7 @@ def test_a_damaged_checkpoint_is_named_discarded_and_recomputed(cli, tmp_path, m
     whole = tmp_path / "whole.nc"
     assert cli("sweep", *GRID, "--output", str(whole)).code == 0
 
-    a, b = (xr.open_dataset(p, engine="h5netcdf").load() for p in (out, whole))
+    a, b = (xr.open_dataset(p, **NETCDF).load() for p in (out, whole))
     assert dataset.same_result(a, b) == []
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from hsv_casadi.cli import main
+from hsv_casadi.sweep.dataset import NETCDF
 
 xr = pytest.importorskip("xarray")
 
@@ -92,7 +93,7 @@ def test_any_number_of_interrupts_ends_with_a_partial_file_and_keeps_a_finished_
     assert out.read_bytes() == before, "the finished file was replaced"
     partial = tmp_path / "envelope.partial.nc"
     assert f"written to {partial}" in message and "rerun the same command to resume" in message
-    ds = xr.open_dataset(partial, engine="h5netcdf").load()
+    ds = xr.open_dataset(partial, **NETCDF).load()
     assert ds.attrs["complete"] == "no" and ds.sizes["mach"] == 8
     assert "not-computed" in set(ds.status.values.ravel())
     assert not _alive(workers)

@@ -32,6 +32,7 @@ from hsv_casadi.simulate import simulate
 from hsv_casadi.simulate.controllers import build_controller
 from hsv_casadi.simulate.metrics import run_metrics
 from hsv_casadi.simulate.run import start_trim
+from hsv_casadi.sweep.dataset import NETCDF
 
 UNCERTAIN = ["k_aero=0.9:1.1", "k_thrust=0.9:1.1", "Iyy=+-10%", "omega=+-5%"]
 FIGURES = ("altitude_error_ft", "speed_error_ft_per_s", "smallest_margin_value", "violation_time_s")
@@ -184,7 +185,7 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, kept, s
                    keep_histories=histories)
     import xarray as xr
 
-    with xr.open_dataset(out) as partial:
+    with xr.open_dataset(out, **NETCDF) as partial:
         assert partial.attrs["complete"] == "no"
         assert list(partial.status.values).count("not-computed") == 3
         if histories:  # the finished run's history is in the partial file, the others NaN
@@ -201,7 +202,7 @@ def test_an_interrupted_run_resumes_to_the_uninterrupted_file(reference, kept, s
     assert sorted(calls) == [1, 2, 3]  # the first chunk came from its checkpoint
     assert ds.attrs["complete"] == "yes"
     assert differences(expected, ds) == []
-    with xr.open_dataset(out) as final:
+    with xr.open_dataset(out, **NETCDF) as final:
         assert differences(expected, final) == []
     assert not any(p.name.endswith(".sweep") for p in tmp_path.iterdir())  # the checkpoints are removed
 
@@ -356,7 +357,7 @@ def test_the_command_writes_the_runs_and_prints_the_summary(cli, tmp_path):
     assert "worst plant found by its smallest margin" in table.out and "k_thrust = " in table.out
     import xarray as xr
 
-    with xr.open_dataset(tmp_path / "again.nc") as ds:
+    with xr.open_dataset(tmp_path / "again.nc", **NETCDF) as ds:
         found = json.loads(ds.attrs["worst_case"])
         assert found["plant"]["k_thrust"] > 0 and found["aim"] == "margin"
         assert found["closest_criterion"] is None  # a 1-s run measures no late error
@@ -614,7 +615,7 @@ def test_a_killed_monte_carlo_resumes_to_the_uninterrupted_file(tmp_path, monkey
     assert f"resumed from {kept} checkpointed chunks" in done.out
     assert len(computed) == 6 - kept
     uninterrupted = montecarlo(load_short(maneuver), "mpc", UNCERTAIN, runs=6, seed=3, workers=1, chunk=1)
-    with xr.open_dataset(out) as resumed:
+    with xr.open_dataset(out, **NETCDF) as resumed:
         assert differences(uninterrupted, resumed) == []
 
 

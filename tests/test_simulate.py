@@ -22,6 +22,7 @@ from hsv_casadi.mpc import closed_loop, ocp
 from hsv_casadi.mpc.discretize import step_function
 from hsv_casadi.simulate import KINDS, build_controller, plant_functions, start_trim, violation_text, write
 from hsv_casadi.simulate.history import STATE_VARIABLES
+from hsv_casadi.sweep.dataset import NETCDF
 
 DEG = math.pi / 180.0
 START = {"mach": 8.0, "altitude": 85_000.0}
@@ -255,7 +256,7 @@ def test_a_sample_time_the_integrator_cannot_follow_is_bad_input(model, trim_poi
 def test_the_history_is_written_as_netcdf_csv_and_npz(tmp_path: Path, diverging):
     xr = pytest.importorskip("xarray")
     nc = write(diverging, tmp_path / "run.nc")
-    back = xr.load_dataset(nc, engine="h5netcdf")
+    back = xr.load_dataset(nc, **NETCDF)
     assert back.attrs["valid"] == "no" and back.attrs["violation_margin"] == "combustor_unchoked"
     assert np.array_equal(back.alpha.values, diverging.alpha.values, equal_nan=True)
     assert back.status.values.tolist() == diverging.status.values.tolist()
@@ -306,7 +307,7 @@ def test_cli_a_run_that_leaves_the_valid_region_exits_1_with_the_file_written_an
     assert "combustor_unchoked = -" in line and f"written to {out}, marked valid = no" in line
     payload = json.loads(run.out)
     assert payload["valid"] == "no" and payload["violation"]["margin"] == "combustor_unchoked"
-    ds = xr.load_dataset(out, engine="h5netcdf")
+    ds = xr.load_dataset(out, **NETCDF)
     assert ds.attrs["valid"] == "no" and ds.attrs["violation_margin"] == "combustor_unchoked"
 
 
@@ -373,7 +374,7 @@ def test_cli_scheduled_controllers_build_their_schedule_over_the_maneuver(tmp_pa
     out = tmp_path / "run.nc"
     run = invoke(*CLI_START, "--altitude-step", "50ft", "--controller", "lpv-mpc", "--output", str(out))
     assert run.code == 0, run.err
-    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    ds = xr.open_dataset(out, **NETCDF).load()
     assert ds.attrs["valid"] == "yes" and set(ds.status.values[:-1]) == {"ok"}
 
 

@@ -30,6 +30,7 @@ from hsv_casadi.cli import main
 from hsv_casadi.errors import InputError
 from hsv_casadi.parameters import vehicle_with
 from hsv_casadi.sweep import dataset, make_spec, run_spec, runner
+from hsv_casadi.sweep.dataset import NETCDF
 from hsv_casadi.sweep.grid import parse_range
 from hsv_casadi.trim.batched import BatchedTrim, inequality_names, scaled_conditions, state_of
 from hsv_casadi.units import UnitError
@@ -300,8 +301,11 @@ def test_files_round_trip(small_local, tmp_path):
     import xarray as xr
 
     nc = dataset.write(small_local, tmp_path / "e.nc")
-    back = xr.open_dataset(nc, engine="h5netcdf").load()
+    back = xr.open_dataset(nc, **NETCDF).load()
     assert dataset.same_result(small_local, back) == []
+    # the same file to another reader (HDF5 through h5py), complex eigenvalues included
+    xr.testing.assert_identical(xr.open_dataset(nc, engine="h5netcdf").load(), back)
+    assert back.eigenvalues.dtype == np.complex128
     assert back.alpha.attrs["units"] == "rad"
     npz = np.load(dataset.write(small_local, tmp_path / "e.npz"))
     np.testing.assert_array_equal(npz["A"], small_local.A.values)
@@ -371,7 +375,7 @@ def test_cli_sweeps_fixed_controls_and_the_min_fuel_objective(cli, tmp_path):
     run = cli("sweep", "--mach", "7,8", "--altitude", "85kft", "--fix", "A_D=0.25,0.35", "--output", str(out),
               "--workers", "1", "--format", "json")
     assert run.code == 0, run.err
-    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    ds = xr.open_dataset(out, **NETCDF).load()
     assert ds.status.dims == ("mach", "altitude", "A_D") and np.all(ds.status.values == "converged")
     # a larger diffuser area ratio takes more heat for the same thrust at these points
     assert np.all(ds.T0.sel(A_D=0.35).values > ds.T0.sel(A_D=0.25).values)
@@ -429,14 +433,14 @@ def test_ctrl_c_writes_a_valid_partial_file(cli, tmp_path, monkeypatch):
               "--workers", "1", "--chunk", "1")
     assert run.code == 130
     assert "rerun the same command to resume" in run.err
-    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    ds = xr.open_dataset(out, **NETCDF).load()
     assert ds.attrs["complete"] == "no"
     assert list(ds.status.values.ravel()) == ["converged", "not-computed", "not-computed"]
     monkeypatch.setattr(runner, "iterate_chunks", real)
     run = cli("sweep", "--mach", "7,8,9", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out),
               "--workers", "1", "--chunk", "1")
     assert run.code == 0 and "resumed from 1 checkpointed chunks" in run.out
-    ds = xr.open_dataset(out, engine="h5netcdf").load()
+    ds = xr.open_dataset(out, **NETCDF).load()
     assert ds.attrs["complete"] == "yes" and np.all(ds.status.values == "converged")
 
 
@@ -482,8 +486,8 @@ def test_a_killed_sweep_resumes_and_equals_an_uninterrupted_one(tmp_path, monkey
     uninterrupted = invoke("sweep", *args, "--output", str(whole))
     assert uninterrupted.code == 0, uninterrupted.err
     assert len(computed) == 8 - kept + 8
-    a = xr.open_dataset(killed, engine="h5netcdf").load()
-    b = xr.open_dataset(whole, engine="h5netcdf").load()
+    a = xr.open_dataset(killed, **NETCDF).load()
+    b = xr.open_dataset(whole, **NETCDF).load()
     assert dataset.same_result(a, b) == []
     assert set(a.status.values.ravel()) >= {"converged", "combustor-choked"}
 
@@ -523,12 +527,13 @@ def test_run_spec_refuses_a_bad_output_before_work(paper_vehicle, tmp_path):
         run_spec(spec, output=str(tmp_path / "none" / "e.nc"))
 
 
-def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path):
-    """Without h5py (h5netcdf >= 1.8 no longer pulls it in) a .nc sweep is refused before any work."""
+def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path, capsys):
+    """Without netCDF4 a .nc sweep is refused before any work, naming what to install."""
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else real(name, *a))
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "netCDF4" else real(name, *a))
     out = tmp_path / "e.nc"
     assert main(["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out)]) == 2
+    assert "netCDF4" in capsys.readouterr().err
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from hsv_casadi.analysis.modes import PAIR_FREQUENCY
 from hsv_casadi.errors import InputError
 from hsv_casadi.plots.figures import check_image, new_figure, save_image
+from hsv_casadi.sweep.dataset import NETCDF
 from hsv_casadi.trim.status import TrimStatus
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ def read_netcdf(source: str | Path, what: str | None = None) -> xr.Dataset:
     if not Path(source).is_file():
         raise InputError(f"{what}: no such file")
     try:
-        return xr.open_dataset(source, engine="h5netcdf").load()
+        return xr.open_dataset(source, **NETCDF).load()
     except (OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"{what}: not a sweep NetCDF file ({first})") from None

@@ -160,7 +160,7 @@ class Schedule:
         if not p.is_file():
             raise InputError(f"{p}: no such file", argument="path")
         try:
-            with xr.open_dataset(p, engine="h5netcdf") as opened:
+            with xr.open_dataset(p, **sweep_dataset.NETCDF) as opened:
                 ds = opened.load()
         except (OSError, ValueError) as exc:
             raise InputError(f"{p}: not a NetCDF file ({exc})", argument="path") from None

@@ -5,8 +5,8 @@ Dimensions: ``mach``, ``altitude``, any swept parameter, then ``state``, ``contr
 order). Every variable is named without units and carries a CF-style ``units`` attribute
 (internal units: ft, s, rad, R; ``1`` for dimensionless); the case, its hash, the
 specification and the package versions are global attributes. Writers, each atomic
-(:func:`hsv_casadi.output.atomic.write_atomic`): ``.nc`` (NetCDF4 through h5netcdf, no
-system library), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per point).
+(:func:`hsv_casadi.output.atomic.write_atomic`): ``.nc`` (NetCDF4 through netCDF4-python,
+the netCDF-C library in its wheel: :data:`NETCDF`), ``.npz``, ``.mat`` and ``.csv`` in long format (one row per point).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import importlib.util
-import io
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -61,9 +60,18 @@ def _cf(unit: str) -> str:
     return _CF.get(unit, unit).replace("lb/", "lbf/").replace("(lb", "(lbf").replace("lbff", "lbf")
 
 
+#: How every ``.nc`` file of the package is written and read: netCDF4-python (xarray's
+#: ``netcdf4`` engine), complex values (the eigenvalues) as the compound type {r, i} that h5netcdf
+#: writes and reads too. It writes a sweep's 80 variables in about a tenth of h5netcdf's time
+#: (0.1 s against 0.7 s for a small sweep) and reads it in a fifth; the files are the same to both.
+#: Written to the temporary file itself: netCDF-C's in-memory files list the variables in
+#: alphabetical order, not in the Dataset's, and on a full disk it raises where h5py crashed.
+NETCDF: dict[str, Any] = {"engine": "netcdf4", "auto_complex": True}
+
+
 def require_extra(suffix: str = ".nc") -> None:
     """Refuse (one line, exit 2) a sweep when the ``sweep`` extra is missing, before any work."""
-    needed = ["xarray"] + (["h5netcdf", "h5py"] if suffix == ".nc" else [])
+    needed = ["xarray"] + (["netCDF4"] if suffix == ".nc" else [])
     missing = [m for m in needed if importlib.util.find_spec(m) is None]
     if missing:
         raise InputError(f"sweeps need {', '.join(missing)}: pip install 'hsv-casadi[sweep]'")
@@ -228,13 +236,8 @@ def write(ds: xr.Dataset, path: str | Path) -> Path:
 
     def dump(tmp: Path) -> None:
         if suffix == ".nc":
-            # built in memory and written by Python: h5py writing straight to a full disk crashes
-            # the interpreter (SIGSEGV) instead of raising, and leaves its temporary file behind
-            buffer = io.BytesIO()
             with _local_write_lock():
-                ds.to_netcdf(buffer, engine="h5netcdf")
-            with open(tmp, "wb") as fh:
-                fh.write(buffer.getbuffer())
+                ds.to_netcdf(tmp, **NETCDF)
         elif suffix == ".csv":
             cols = flat_columns(ds)
             with open(tmp, "w", newline="") as fh:
