@@ -83,18 +83,19 @@ def test_the_dompc_tests_fly_every_plant_of_the_examples(common):
 @pytest.mark.slow
 @pytest.mark.parametrize("k_aero", DOMPC_PLANTS)
 def test_dompc_example(common, s, k_aero):
-    """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 3 (0.06 s), not
+    """do-mpc's MPC meets the criteria in both scenarios at each plant; at horizon 2 (0.04 s), not
     the example's 10: what is tested is our model in do-mpc (its right-hand side, margins as
-    nonlinear constraints, bounds, scaling, the LQR terminal cost carrying the horizon's tail),
-    which closes the loop to the same criteria at any horizon, and IPOPT's Hessian of the
-    Lagrangian through the RK4 stages (most of a sample's time) grows with it: the six scenarios
-    take 25 s at horizon 3, 40 s at 5, 84 s at 10. One test per plant, so that the suite's
-    workers share them."""
+    nonlinear constraints on a predicted state, bounds, scaling, the LQR terminal cost carrying
+    the horizon's tail), which closes the loop to the same criteria at any horizon, and IPOPT's
+    Hessian of the Lagrangian through the RK4 stages (most of a sample's time: 267,000 SX
+    instructions at horizon 3, against 10,400 for the constraints) grows with it: the six
+    scenarios take 13 s at horizon 1, 20 s at 2, 28 s at 3, 40 s at 5, 84 s at 10. One test per
+    plant, so that the suite's workers share them."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")
         ex = _example("dompc_mpc")
-        runs = common.run_scenarios(s, ex.DoMPCController(s, horizon=3), k_aero=(k_aero,))
+        runs = common.run_scenarios(s, ex.DoMPCController(s, horizon=2), k_aero=(k_aero,))
         _assert_criteria(common, s, runs, count=2)
 
 

@@ -84,7 +84,10 @@ def test_generated_c_builds_and_matches(setup, tmp_path):
     header = (tmp_path / "hsv_model.h").read_text()
     for n in FUNCTIONS:
         assert f"int {n}(const casadi_real** arg" in header
-    lib = build_c(tmp_path)
+    assert "CFLAGS ?= -O2 -fPIC -fno-math-errno" in (tmp_path / "Makefile").read_text()
+    # the generated C at -O0 (1.2 s to compile against 6.6 at the Makefile's -O2): what is tested
+    # is that it builds and computes the model, not how fast
+    lib = build_c(tmp_path, cflags="-O0 -fPIC -fno-math-errno")
     x, u = _points(tp)
     fns = model_functions(model, 0.02)
     for n in FUNCTIONS:

@@ -206,10 +206,12 @@ def c_scale(model):
 
 def test_ipopt_fallback_stabilises(setup):
     model, tp = setup
-    c = mpc.ocp(model, tp, horizon=10, dt=0.02, method="ipopt")
+    # a 5-sample horizon (the error falls to 0.20 of its start in 1 s at horizons 3, 5 and 10; each
+    # sample is one IPOPT solve, whose time grows with the horizon: 1.4, 2.2 and 3.8 s)
+    c = mpc.ocp(model, tp, horizon=5, dt=0.02, method="ipopt")
     tr = mpc.closed_loop(model, c, _perturbed(tp, math.radians(0.5), 0.0), 1.0)
     err = np.abs(tr.state("alpha") - tp.alpha)
-    assert err[-1] < 0.3 * err[0]  # a 10-sample horizon: slower than the 50-sample RTI, but stable
+    assert err[-1] < 0.3 * err[0]  # slower than the 50-sample RTI, but stable
     assert tr.margins.min() >= 0.0
 
 

@@ -247,13 +247,16 @@ def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[s
     return Exported(target, tuple(files), manifest)
 
 
-def build_c(directory: str | os.PathLike[str], make: str | None = None) -> Path:
-    """Run ``make`` in an exported C directory; returns the shared library (raises on failure)."""
+def build_c(directory: str | os.PathLike[str], make: str | None = None, cflags: str | None = None) -> Path:
+    """Run ``make`` in an exported C directory; returns the shared library (raises on failure).
+    ``cflags`` replaces the Makefile's CFLAGS (``-O2 -fPIC -fno-math-errno``; keep ``-fPIC``):
+    ``-O0`` builds the model's C in a fifth of the time, where its speed does not matter."""
     d = Path(directory)
     make = make or shutil.which("make")
     if make is None:
         raise InputError("make is not installed")
-    result = subprocess.run([make, "-s", "-C", str(d)], capture_output=True, text=True, check=False)
+    flags = [] if cflags is None else [f"CFLAGS={cflags}"]
+    result = subprocess.run([make, "-s", "-C", str(d), *flags], capture_output=True, text=True, check=False)
     if result.returncode != 0:
         raise InputError(f"building {d / ('lib' + C_NAME + '.so')} failed: {result.stderr.strip()[-300:]}")
     return d / f"lib{C_NAME}.so"
