@@ -98,6 +98,18 @@ def test_rk4_jacobians_by_stage_sensitivities_are_the_expressions_jacobian(setup
         assert np.all(np.abs(J - fd) <= 1e-4 * np.abs(J).max(axis=0)[None, :]), np.abs(J - fd).max(axis=0)
 
 
+def test_a_discretisation_is_built_once_per_sample_time_method_and_substeps(setup):
+    model, tp = setup
+    d = discretize(model, 0.02)
+    assert discretize(model, 0.02) is d and discretize(model, 0.02, "rk4", 1) is d
+    others = [discretize(model, 0.01), discretize(model, 0.02, "euler"), discretize(model, 0.02, substeps=2)]
+    assert all(o is not d for o in others) and len({id(o) for o in others}) == 3
+    assert [(o.dt, o.method, o.substeps) for o in others] == [(0.01, "rk4", 1), (0.02, "euler", 1), (0.02, "rk4", 2)]
+    x = np.asarray(tp.x) + np.array([0.0, 0.0, 0.01, 0.0, 0.02, 0.0, 0.0])  # off the trim: the steps differ
+    steps = [np.asarray(o.F(x, tp.u, tp.p)).ravel() for o in (d, *others)]
+    assert min(np.abs(a - steps[0]).max() for a in steps[1:]) > 1e-6  # each its own step
+
+
 def test_bad_sample_times_are_refused(setup):
     model, tp = setup
     with pytest.raises(hsv.InputError, match="sample time"):

@@ -130,10 +130,17 @@ def step_function(model: VehicleModel, dt: float, substeps: int = 1) -> ca.Funct
 
 
 def discretize(model: VehicleModel, dt: float, method: Method = "rk4", substeps: int = 1) -> DiscreteModel:
-    """The nonlinear model stepped over ``dt`` by ``substeps`` RK4 (or explicit Euler) steps."""
+    """The nonlinear model stepped over ``dt`` by ``substeps`` RK4 (or explicit Euler) steps,
+    built once per (dt, method, substeps) and kept on the model (a controller's construction
+    asks for it; building it takes about 0.1 s)."""
     _check_dt(dt, substeps)
     if method not in ("rk4", "euler"):
         raise InputError(f"method = {method!r}: use 'rk4' or 'euler'", argument="method")
+    return model.derived(("discretize", float(dt), method, int(substeps)),
+                         lambda: _discretize(model, float(dt), method, int(substeps)))
+
+
+def _discretize(model: VehicleModel, dt: float, method: Method, substeps: int) -> DiscreteModel:
     f = model.f
     x = ca.SX.sym("x", f.size1_in(0))
     u = ca.SX.sym("u", f.size1_in(1))
