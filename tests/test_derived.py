@@ -81,3 +81,20 @@ def test_nothing_outside_the_model_keeps_it_alive(paper_vehicle):
     del model
     gc.collect()
     assert ref() is None
+
+
+def test_models_of_one_case_share_the_batched_trims_graphs_and_nothing_else(paper_vehicle):
+    """The batched trims' per-point Functions (immutable graphs) are shared by the models of one
+    case and freestream mode in the process (keyed by content): a model built afresh traces and
+    hashes none of them again. Each model keeps its own trimmer and evaluators, so two fresh
+    models' first trims are the same to the bit; another case, or the other freestream mode, has
+    its own Functions."""
+    one, two = _model(paper_vehicle), _model(paper_vehicle)
+    a, b = trimmer_for(one).batched, trimmer_for(two).batched
+    assert a is not b and a.kkt_point() is b.kkt_point() and a.square_point() is b.square_point()
+    first, second = hsv.trim(one, CONDITION), hsv.trim(two, CONDITION)
+    assert first.converged and np.array_equal(first.x, second.x) and np.array_equal(first.u, second.u)
+    longer = dataclasses.replace(paper_vehicle, geometry=dataclasses.replace(paper_vehicle.geometry, length=151.0))
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
+    for other in (_model(longer), fixed):
+        assert trimmer_for(other).batched.kkt_point() is not a.kkt_point()

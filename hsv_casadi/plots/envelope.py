@@ -19,7 +19,6 @@ import numpy as np
 from hsv_casadi.analysis.modes import PAIR_FREQUENCY
 from hsv_casadi.errors import InputError
 from hsv_casadi.plots.figures import check_image, new_figure, save_image
-from hsv_casadi.sweep.dataset import NETCDF
 from hsv_casadi.trim.status import TrimStatus
 
 if TYPE_CHECKING:
@@ -52,6 +51,8 @@ def read_netcdf(source: str | Path, what: str | None = None) -> xr.Dataset:
         raise InputError(f"{what}: reading a NetCDF file needs xarray: pip install 'hsv-casadi[sweep]'") from None
     if not Path(source).is_file():
         raise InputError(f"{what}: no such file")
+    from hsv_casadi.sweep.dataset import NETCDF  # here: importing the sweep package costs 0.5-0.9 s
+
     try:
         return xr.open_dataset(source, **NETCDF).load()
     except (OSError, ValueError) as exc:

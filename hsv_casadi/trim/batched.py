@@ -30,6 +30,7 @@ neighbours; its final acceptance uses the model's own f and constraints
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,6 +43,8 @@ from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.limits import VARIABLE_SCALES
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.names import SWEEP_OBJECTIVES
+from hsv_casadi.parameters import case_hash
+from hsv_casadi.threads import LOCK
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, trim_rows
 
 #: Unrolled Newton steps of the square trim, and of the KKT system.
@@ -268,6 +271,17 @@ def square_name(fixed: str, near: bool = False) -> str:
     return ("trim_square" if fixed == "T0" else f"trim_square_{fixed}") + ("_near" if near else "")
 
 
+#: How many per-point Functions :data:`_SHARED_POINTS` keeps (a case has about ten).
+MAX_SHARED_POINTS = 64
+
+#: The batched trims' per-point Functions (and their packed forms) by case content, freestream
+#: mode and name, shared by every model of the same case in the process: a model built afresh (a
+#: Monte Carlo's context, a model per thread) would otherwise trace its KKT Function again and
+#: serialise it for its cache key, 0.25 s of its first trim. A Function is immutable, so the
+#: models share no state through it. The :data:`MAX_SHARED_POINTS` used last are kept.
+_SHARED_POINTS: OrderedDict[tuple[str, str, str], tuple[ca.Function, ca.Function]] = OrderedDict()
+
+
 @dataclass
 class BatchedTrim:
     """The batched trim Functions of one model, built, mapped and compiled on first use (once
@@ -287,8 +301,17 @@ class BatchedTrim:
         """The per-point Function the evaluator of ``key`` compiles (built and traced once; a
         single trim compiles it ahead, with the report, :meth:`hsv_casadi.trim.solve.Trimmer`)."""
         if key not in self._points:
-            fn = build()
-            self._points[key] = (fn, BlockEvaluator.point_function(fn))
+            shared = (case_hash(self.model.vehicle), str(self.model.freestream_mode), key)
+            with LOCK:
+                found = _SHARED_POINTS.get(shared)
+                if found is None:
+                    fn = build()
+                    found = _SHARED_POINTS[shared] = (fn, BlockEvaluator.point_function(fn))
+                    while len(_SHARED_POINTS) > MAX_SHARED_POINTS:
+                        _SHARED_POINTS.popitem(last=False)
+                else:
+                    _SHARED_POINTS.move_to_end(shared)
+            self._points[key] = found
         return self._points[key][1]
 
     def square_point(self, fixed: str = "T0") -> ca.Function:
