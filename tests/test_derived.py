@@ -98,3 +98,26 @@ def test_models_of_one_case_share_the_batched_trims_graphs_and_nothing_else(pape
     fixed = hsv.build_model(paper_vehicle, freestream="fixed")
     for other in (_model(longer), fixed):
         assert trimmer_for(other).batched.kkt_point() is not a.kkt_point()
+
+
+def test_shared_graphs_are_keyed_by_case_mode_and_key_and_bounded(paper_vehicle, monkeypatch):
+    from hsv_casadi.model import shared
+
+    monkeypatch.setattr(shared, "_GRAPHS", type(shared._GRAPHS)())
+    monkeypatch.setattr(shared, "MAX_GRAPHS", 3)
+    one, two = _model(paper_vehicle), _model(paper_vehicle)
+    fixed = hsv.build_model(paper_vehicle, freestream="fixed")
+    built: list[str] = []
+
+    def build(name):
+        built.append(name)
+        return (name,)
+
+    a = shared.shared_graph(one, "k", lambda: build("a"))
+    assert shared.shared_graph(two, "k", lambda: build("b")) is a and built == ["a"]
+    assert shared.shared_graph(fixed, "k", lambda: build("c")) == ("c",)
+    assert shared.shared_graph(one, "other", lambda: build("d")) == ("d",)
+    shared.shared_graph(one, "k", lambda: build("e"))  # used last: kept
+    shared.shared_graph(one, "more", lambda: build("f"))  # the fourth: the least recently used goes
+    assert len(shared._GRAPHS) == 3 and shared.shared_graph(two, "k", lambda: build("g")) is a
+    assert shared.shared_graph(fixed, "k", lambda: build("h")) == ("h",) and built == ["a", "c", "d", "f", "h"]

@@ -339,6 +339,31 @@ def _dense(c, solve, args, active=()):
         c._riccati = riccati
 
 
+def test_the_nmpcs_stages_are_traced_once_per_case_trim_and_horizon(setup, paper_vehicle, monkeypatch):
+    """A second NMPC on the same trim and horizon, on this model or on one built afresh from the
+    case, takes the stages already traced (0.7 s each); another horizon traces its own."""
+    model, tp, _ = setup
+    traced: list[int] = []
+    real = mpc.tracking.tracking_stages
+
+    def counted(sc, margins_hat, dt, horizon):
+        traced.append(horizon)
+        return real(sc, margins_hat, dt, horizon)
+
+    monkeypatch.setattr(mpc.tracking, "tracking_stages", counted)
+    from hsv_casadi.model import shared
+
+    monkeypatch.setattr(shared, "_GRAPHS", type(shared._GRAPHS)())  # none traced yet in this process
+    fresh = hsv.build_model(paper_vehicle, freestream="atmosphere")
+    settings = mpc.TrackingSettings(horizon=25)  # the horizons of the other tests: their C is compiled
+    first = mpc.controller("nmpc", model, tp, settings=settings)
+    again = mpc.controller("nmpc", fresh, tp, settings=settings)
+    mpc.controller("nmpc", model, tp, settings=mpc.TrackingSettings(horizon=20))
+    assert traced == [25, 20]
+    x = np.asarray(tp.x) + np.array([0.0, 1.0, 0.002, 0.0, 0.001, 0.0, 0.0])
+    assert np.array_equal(first.step(x).u, again.step(x).u)
+
+
 def test_the_nmpcs_compiled_stages_are_the_rk4_stages_augmented(setup):
     """The NMPC's model over the horizon comes from one compiled call in the layout its QP takes
     (tracking_stages): node by node it is stage_function's RK4 step, Jacobians and margins (CasADi's

@@ -15,17 +15,23 @@ runs must not (the same file whatever the workers), build the model afresh with 
 Keyed by the case's content (:func:`hsv_casadi.parameters.case_hash`, not the object), the
 freestream mode and the code-generation cache directory (a model's compiled tools were found
 there); the :data:`MAX_MODELS` used last are kept.
+
+:func:`shared_graph` keeps, for every model of a case, the graphs derived from it that take long
+to trace: immutable CasADi Functions, so a model built afresh shares them without sharing any
+state (its trimmer, evaluators and counts stay its own).
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any, TypeVar
 
 import hsv_casadi.codegen as codegen
 from hsv_casadi.flight import FreestreamMode
 from hsv_casadi.model.vehicle import VehicleModel, build_model
 from hsv_casadi.parameters import Vehicle, case_hash
-from hsv_casadi.threads import serialized
+from hsv_casadi.threads import LOCK, serialized
 
 #: How many models a process keeps (each about 6 MB of graph, 20-30 MB with its trim's and sweep's tools).
 MAX_MODELS = 8
@@ -58,4 +64,30 @@ def forget_models() -> None:
     _MODELS.clear()
 
 
-__all__ = ["MAX_MODELS", "forget_models", "shared_model"]
+#: How many graphs :func:`shared_graph` keeps (a case's trims and controllers need about ten).
+MAX_GRAPHS = 64
+
+_GRAPHS: OrderedDict[tuple[str, str, Hashable], Any] = OrderedDict()
+_G = TypeVar("_G")
+
+
+def shared_graph(model: VehicleModel, key: Hashable, build: Callable[[], _G]) -> _G:
+    """What ``build()`` returns for ``model``'s case and freestream mode and ``key``, built the
+    first time any model of the case asks: immutable graphs only (CasADi Functions, or tuples
+    of them), which depend on nothing but the model's graph and what ``key`` names. A Monte
+    Carlo's context and a model per thread are built afresh, so that no result depends on what
+    ran before in the process; they still need not trace the trim's KKT Function (0.1 s, and as
+    long again to serialise it for its cache key) or the NMPC's stages (0.7 s) again. The
+    :data:`MAX_GRAPHS` used last are kept."""
+    full = (case_hash(model.vehicle), str(model.freestream_mode), key)
+    with LOCK:  # graph construction is not reentrant
+        if full in _GRAPHS:
+            _GRAPHS.move_to_end(full)
+            return _GRAPHS[full]
+        value = _GRAPHS[full] = build()
+        while len(_GRAPHS) > MAX_GRAPHS:
+            _GRAPHS.popitem(last=False)
+        return value
+
+
+__all__ = ["MAX_GRAPHS", "MAX_MODELS", "forget_models", "shared_graph", "shared_model"]

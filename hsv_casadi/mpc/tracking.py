@@ -51,6 +51,7 @@ from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BufferedCall, compiled
 from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, linearize
+from hsv_casadi.model.shared import shared_graph
 from hsv_casadi.model.vehicle import CONTROLS, STATES, VehicleModel
 from hsv_casadi.mpc.blas import one_blas_thread, single_threaded_blas
 from hsv_casadi.mpc.condense import gradient, hessian, node_rows, on_nodes, predict, state_rows, weighted
@@ -775,7 +776,10 @@ class TrackingMPC(_Tracking):
         sc = self.scaling
         if nonlinear:
             check_sample_time(self.linear_model, self.dt)
-            self.stages = BufferedCall(compiled(tracking_stages(sc, self.margins_hat, self.dt, self.horizon)))
+            # traced once per case, trim, margins, dt and horizon in the process (0.7 s: shared_graph)
+            key = ("tracking stages", tuple(sc.x0), tuple(sc.u0), tuple(self.margin_names), self.dt, self.horizon)
+            stages = shared_graph(model, key, lambda: tracking_stages(sc, self.margins_hat, self.dt, self.horizon))
+            self.stages = BufferedCall(compiled(stages))
         else:
             xh, uh = ca.SX.sym("x_hat", N_X), ca.SX.sym("u_hat", N_U)
             c = self.margins_hat(xh, uh, ca.DM(self.p))

@@ -30,7 +30,6 @@ neighbours; its final acceptance uses the model's own f and constraints
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,10 +40,9 @@ import numpy as np
 from hsv_casadi.atmosphere import us1976
 from hsv_casadi.codegen import BlockEvaluator
 from hsv_casadi.model.limits import VARIABLE_SCALES
+from hsv_casadi.model.shared import shared_graph
 from hsv_casadi.model.vehicle import VehicleModel
 from hsv_casadi.names import SWEEP_OBJECTIVES
-from hsv_casadi.parameters import case_hash
-from hsv_casadi.threads import LOCK
 from hsv_casadi.trim.nlp import CONTROL_SCALES, TRIM_CONSTRAINTS, trim_rows
 
 #: Unrolled Newton steps of the square trim, and of the KKT system.
@@ -271,17 +269,6 @@ def square_name(fixed: str, near: bool = False) -> str:
     return ("trim_square" if fixed == "T0" else f"trim_square_{fixed}") + ("_near" if near else "")
 
 
-#: How many per-point Functions :data:`_SHARED_POINTS` keeps (a case has about ten).
-MAX_SHARED_POINTS = 64
-
-#: The batched trims' per-point Functions (and their packed forms) by case content, freestream
-#: mode and name, shared by every model of the same case in the process: a model built afresh (a
-#: Monte Carlo's context, a model per thread) would otherwise trace its KKT Function again and
-#: serialise it for its cache key, 0.25 s of its first trim. A Function is immutable, so the
-#: models share no state through it. The :data:`MAX_SHARED_POINTS` used last are kept.
-_SHARED_POINTS: OrderedDict[tuple[str, str, str], tuple[ca.Function, ca.Function]] = OrderedDict()
-
-
 @dataclass
 class BatchedTrim:
     """The batched trim Functions of one model, built, mapped and compiled on first use (once
@@ -301,17 +288,12 @@ class BatchedTrim:
         """The per-point Function the evaluator of ``key`` compiles (built and traced once; a
         single trim compiles it ahead, with the report, :meth:`hsv_casadi.trim.solve.Trimmer`)."""
         if key not in self._points:
-            shared = (case_hash(self.model.vehicle), str(self.model.freestream_mode), key)
-            with LOCK:
-                found = _SHARED_POINTS.get(shared)
-                if found is None:
-                    fn = build()
-                    found = _SHARED_POINTS[shared] = (fn, BlockEvaluator.point_function(fn))
-                    while len(_SHARED_POINTS) > MAX_SHARED_POINTS:
-                        _SHARED_POINTS.popitem(last=False)
-                else:
-                    _SHARED_POINTS.move_to_end(shared)
-            self._points[key] = found
+            def both() -> tuple[ca.Function, ca.Function]:
+                fn = build()
+                return fn, BlockEvaluator.point_function(fn)
+
+            # the same Functions for every model of the case (hsv_casadi.model.shared.shared_graph)
+            self._points[key] = shared_graph(self.model, ("batched trim", key), both)
         return self._points[key][1]
 
     def square_point(self, fixed: str = "T0") -> ca.Function:
