@@ -74,11 +74,12 @@ class DoMPCController:
         c.settings.t_step = DT
         c.settings.store_full_solution = False
         # IPOPT from the previous sample's solution and multipliers (do-mpc passes them as the initial
-        # guess), with a small initial barrier and a 1e-6 tolerance: 7 iterations a sample instead of
-        # 12, the same closed loop (the criteria of examples/mpc_common.py)
+        # guess), with a small initial barrier, the adaptive barrier update and a 1e-6 tolerance: the
+        # same closed loop (the criteria of examples/mpc_common.py) in fewer iterations a sample
+        # (at horizon 2, 3.0 instead of 3.9 with the monotone update, and 21 % less time)
         c.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0,
-                                  "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3, "ipopt.tol": 1e-6,
-                                  "ipopt.acceptable_tol": 1e-4}
+                                  "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
+                                  "ipopt.mu_strategy": "adaptive", "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4}
         c.set_objective(lterm=m.aux["stage_cost"], mterm=m.aux["terminal_cost"])
         c.set_rterm(delta=0.0, A_D=0.0, T0=0.0)
         for n in CONTROLS:

@@ -89,8 +89,9 @@ def test_dompc_example(common, s, k_aero):
     the horizon's tail), which closes the loop to the same criteria at any horizon, and IPOPT's
     Hessian of the Lagrangian through the RK4 stages (most of a sample's time: 267,000 SX
     instructions at horizon 3, against 10,400 for the constraints) grows with it: the six
-    scenarios take 13 s at horizon 1, 20 s at 2, 28 s at 3, 40 s at 5, 84 s at 10. One test per
-    plant, so that the suite's workers share them."""
+    scenarios take 16 s at horizon 2 and 75 s at 10 (with IPOPT's monotone barrier update instead
+    of the example's adaptive one: 13 s at 1, 20 s at 2, 28 s at 3, 40 s at 5, 93 s at 10). One
+    test per plant, so that the suite's workers share them."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # do-mpc: its optional PyTorch part; casadi's numpy-mode notice
         pytest.importorskip("do_mpc")
