@@ -96,7 +96,9 @@ def test_models_of_one_case_share_the_batched_trims_graphs_and_nothing_else(pape
     assert first.converged and np.array_equal(first.x, second.x) and np.array_equal(first.u, second.u)
     longer = dataclasses.replace(paper_vehicle, geometry=dataclasses.replace(paper_vehicle.geometry, length=151.0))
     fixed = hsv.build_model(paper_vehicle, freestream="fixed")
-    for other in (_model(longer), fixed):
+    copy = dataclasses.replace(one)  # assembled, not built: it may hold other Functions
+    assert copy.graph_source == "" and one.graph_source.endswith(" atmosphere")
+    for other in (_model(longer), fixed, copy):
         assert trimmer_for(other).batched.kkt_point() is not a.kkt_point()
 
 
@@ -104,6 +106,7 @@ def test_shared_graphs_are_keyed_by_case_mode_and_key_and_bounded(paper_vehicle,
     from hsv_casadi.model import shared
 
     monkeypatch.setattr(shared, "_GRAPHS", type(shared._GRAPHS)())
+    monkeypatch.setattr(shared, "_MODELS", type(shared._MODELS)())  # the session's kept models stay kept
     monkeypatch.setattr(shared, "MAX_GRAPHS", 3)
     one, two = _model(paper_vehicle), _model(paper_vehicle)
     fixed = hsv.build_model(paper_vehicle, freestream="fixed")
@@ -121,3 +124,7 @@ def test_shared_graphs_are_keyed_by_case_mode_and_key_and_bounded(paper_vehicle,
     shared.shared_graph(one, "more", lambda: build("f"))  # the fourth: the least recently used goes
     assert len(shared._GRAPHS) == 3 and shared.shared_graph(two, "k", lambda: build("g")) is a
     assert shared.shared_graph(fixed, "k", lambda: build("h")) == ("h",) and built == ["a", "c", "d", "f", "h"]
+    copy = dataclasses.replace(one)  # not made by build_model: nothing shared, nothing kept
+    assert shared.shared_graph(copy, "k", lambda: build("i")) == ("i",) and len(shared._GRAPHS) == 3
+    shared.forget_models()
+    assert len(shared._GRAPHS) == 0

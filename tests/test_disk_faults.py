@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from cli_run import assert_one_line_failure, interrupt_sweep_after
 
+from hsv_casadi.errors import InputError
 from hsv_casadi.sweep import dataset, store
 from hsv_casadi.sweep.dataset import NETCDF
 
@@ -40,11 +41,12 @@ def _leftovers(directory: Path) -> list[str]:
     return sorted(p.name for p in directory.iterdir() if ".part" in p.name or p.name.endswith(".probe"))
 
 
-@pytest.mark.parametrize("fill_kb", [0, 40])
-def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb):
-    """With no room at all the checkpoint fails; with room for the checkpoints the final .nc
-    does (h5py writing there crashed the interpreter; netCDF-C's write is an OSError)."""
-    with small_disk(tmp_path / "disk", 64) as disk:
+@pytest.mark.parametrize(("fill_kb", "fails_at"), [(0, "cannot save a checkpoint"), (70, "--output")])
+def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb, fails_at):
+    """With no room at all the checkpoint fails; with room for the checkpoints (70 KB) the final
+    .nc does (h5py writing there crashed the interpreter; netCDF-C's "HDF error" is said as the
+    full disk it is)."""
+    with small_disk(tmp_path / "disk", 512) as disk:
         filler = disk / "filler"
         with open(filler, "wb") as fh:  # leave fill_kb free
             while True:
@@ -61,8 +63,9 @@ def test_a_full_disk_is_one_line_and_leaves_no_temporary_file(tmp_path, fill_kb)
         proc = subprocess.run([sys.executable, "-m", "hsv_casadi", "sweep", *GRID, "--output", str(out)],
                               capture_output=True, text=True, env=env, check=False)
         assert proc.returncode == 2, proc.stderr
-        assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-        assert "No space left on device" in proc.stderr
+        lines = proc.stderr.strip().splitlines()  # a progress line before, where the sweep got to its end
+        assert "Traceback" not in proc.stderr and [ln for ln in lines if "error:" in ln] == lines[-1:], proc.stderr
+        assert "No space left on device" in lines[-1] and fails_at in lines[-1], proc.stderr
         assert not out.exists() and _leftovers(disk) == []
 
 
@@ -112,3 +115,17 @@ def test_long_output_names_that_pass_the_check_also_checkpoint(cli, tmp_path, le
     run = cli("sweep", *GRID, "--output", str(out))
     assert run.code == 0, run.err
     assert out.exists() and not list(tmp_path.glob(".*.sweep"))
+
+
+def test_a_netcdf_library_error_with_room_on_the_disk_is_one_line_naming_it(tmp_path, monkeypatch):
+    """netCDF-C's failures come as RuntimeError ("NetCDF: HDF error"); with room on the disk it is
+    said as what it is, an input error for the --output path, and nothing is left behind."""
+    xr = pytest.importorskip("xarray")
+
+    def failing(self, *args, **kwargs):
+        raise RuntimeError("NetCDF: HDF error")
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", failing)
+    with pytest.raises(InputError, match=r"--output .*x\.nc: cannot write \(NetCDF: HDF error\)"):
+        dataset.write(xr.Dataset({"a": ("x", [1.0])}), tmp_path / "x.nc")
+    assert list(tmp_path.iterdir()) == []

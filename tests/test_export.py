@@ -88,6 +88,8 @@ def test_generated_c_builds_and_matches(setup, tmp_path):
     # the generated C at -O0 (1.2 s to compile against 6.6 at the Makefile's -O2): what is tested
     # is that it builds and computes the model, not how fast
     lib = build_c(tmp_path, cflags="-O0 -fPIC -fno-math-errno")
+    with pytest.raises(hsv.InputError, match="failed"):  # the flags are the compiler's: a bad one fails the build
+        build_c(tmp_path, cflags="-fPIC -fno-such-flag")
     x, u = _points(tp)
     fns = model_functions(model, 0.02)
     for n in FUNCTIONS:

@@ -537,6 +537,19 @@ def test_a_missing_sweep_extra_is_one_line_exit_2(monkeypatch, tmp_path, capsys)
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_a_too_old_netcdf4_or_xarray_is_refused_naming_the_version_needed(monkeypatch, tmp_path, capsys):
+    """netCDF4 < 1.7 has no complex values (auto_complex), xarray < 2025.10.1 cannot pass them:
+    refused before any work, naming the version found and the one needed."""
+    real = dataset._version
+    for module, old in (("netCDF4", "1.6.5"), ("xarray", "2025.9.0")):
+        monkeypatch.setattr(dataset, "_version", lambda m, module=module, old=old: old if m == module else real(m))
+        out = tmp_path / "e.nc"
+        assert main(["sweep", "--mach", "8", "--altitude", "85kft", "--fix", "T0=2000R", "--output", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"{module} {old} (>= " in err and len(err.strip().splitlines()) == 1, err
+        assert list(tmp_path.iterdir()) == []
+
+
 # -- mode frequencies: the classification of hsv_casadi.analysis.modes ------------------------------
 
 def test_the_sweeps_mode_frequencies_are_those_of_the_mode_classification(paper_vehicle, atm_model):

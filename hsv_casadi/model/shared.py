@@ -60,14 +60,16 @@ def shared_model(vehicle: Vehicle, freestream: FreestreamMode | str = Freestream
 
 
 def forget_models() -> None:
-    """Drop the models this process keeps (the next :func:`shared_model` builds afresh)."""
+    """Drop the models and graphs this process keeps (the next :func:`shared_model` and
+    :func:`shared_graph` build afresh)."""
     _MODELS.clear()
+    _GRAPHS.clear()
 
 
 #: How many graphs :func:`shared_graph` keeps (a case's trims and controllers need about ten).
 MAX_GRAPHS = 64
 
-_GRAPHS: OrderedDict[tuple[str, str, Hashable], Any] = OrderedDict()
+_GRAPHS: OrderedDict[tuple[str, Hashable], Any] = OrderedDict()  # by (graph source, key)
 _G = TypeVar("_G")
 
 
@@ -78,8 +80,12 @@ def shared_graph(model: VehicleModel, key: Hashable, build: Callable[[], _G]) ->
     Carlo's context and a model per thread are built afresh, so that no result depends on what
     ran before in the process; they still need not trace the trim's KKT Function (0.1 s, and as
     long again to serialise it for its cache key) or the NMPC's stages (0.7 s) again. The
-    :data:`MAX_GRAPHS` used last are kept."""
-    full = (case_hash(model.vehicle), str(model.freestream_mode), key)
+    :data:`MAX_GRAPHS` used last are kept. A model not made by ``build_model`` (its
+    ``graph_source`` empty: a ``dataclasses.replace`` copy may hold other Functions) builds its own."""
+    if not model.graph_source:
+        with LOCK:
+            return build()
+    full = (model.graph_source, key)
     with LOCK:  # graph construction is not reentrant
         if full in _GRAPHS:
             _GRAPHS.move_to_end(full)

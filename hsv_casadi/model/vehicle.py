@@ -61,7 +61,7 @@ from hsv_casadi.model.limits import (
 from hsv_casadi.model.nozzle import exhaust_loads
 from hsv_casadi.model.structure import elastic_acceleration
 from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
-from hsv_casadi.parameters import EvaluationPoint, Vehicle, vehicle_value
+from hsv_casadi.parameters import EvaluationPoint, Vehicle, case_hash, vehicle_value
 from hsv_casadi.threads import LOCK, serialized
 
 STATES = ("h", "u", "alpha", "theta", "q", "eta", "eta_dot")
@@ -145,6 +145,10 @@ class VehicleModel:
     constraint_names: tuple[str, ...]
     bounds: dict[str, tuple[float, float]]
     variable_scales: dict[str, float]
+    #: What ``build_model`` built the graph from: the case's content hash and the freestream mode
+    #: (the key of :func:`hsv_casadi.model.shared.shared_graph`); empty for a model assembled
+    #: otherwise, such as a ``dataclasses.replace`` copy, which may hold other Functions.
+    graph_source: str = field(default="", init=False, repr=False, compare=False)
 
     @property
     def constraint_units(self) -> tuple[str, ...]:
@@ -360,5 +364,7 @@ def build_model(vehicle: Vehicle, freestream: FreestreamMode | str = FreestreamM
     names = CONSTRAINTS if atmosphere else FIXED_FREESTREAM_CONSTRAINTS
     g = ca.vertcat(*constraint_margins(checks_d, h, vehicle.limits, vehicle.gas.gamma, atmosphere=atmosphere))
     constraints = ca.Function("constraints", [x, u, p], [ca.cse(g)], ["x", "u", "p"], ["g"])
-    return VehicleModel(vehicle, mode, forces, forces_jacobian, f, outputs, constraints, p_names, names,
-                        variable_bounds(vehicle.limits, atmosphere=atmosphere), dict(VARIABLE_SCALES))
+    model = VehicleModel(vehicle, mode, forces, forces_jacobian, f, outputs, constraints, p_names, names,
+                         variable_bounds(vehicle.limits, atmosphere=atmosphere), dict(VARIABLE_SCALES))
+    object.__setattr__(model, "graph_source", f"{case_hash(vehicle)} {mode.value}")
+    return model

@@ -131,8 +131,8 @@ def step_function(model: VehicleModel, dt: float, substeps: int = 1) -> ca.Funct
 
 def discretize(model: VehicleModel, dt: float, method: Method = "rk4", substeps: int = 1) -> DiscreteModel:
     """The nonlinear model stepped over ``dt`` by ``substeps`` RK4 (or explicit Euler) steps,
-    built once per (dt, method, substeps) and kept on the model (a controller's construction
-    asks for it; building it takes about 0.1 s)."""
+    built once per (dt, method, substeps) and kept on the model (building it takes about 0.1 s:
+    exports, do-mpc models and tests ask for the same one again and again)."""
     _check_dt(dt, substeps)
     if method not in ("rk4", "euler"):
         raise InputError(f"method = {method!r}: use 'rk4' or 'euler'", argument="method")

@@ -249,13 +249,14 @@ def export(model: VehicleModel, point: TrimPoint, directory: str | os.PathLike[s
 
 def build_c(directory: str | os.PathLike[str], make: str | None = None, cflags: str | None = None) -> Path:
     """Run ``make`` in an exported C directory; returns the shared library (raises on failure).
-    ``cflags`` replaces the Makefile's CFLAGS (``-O2 -fPIC -fno-math-errno``; keep ``-fPIC``):
-    ``-O0`` builds the model's C in a fifth of the time, where its speed does not matter."""
+    ``cflags`` replaces the Makefile's CFLAGS (``-O2 -fPIC -fno-math-errno``; keep ``-fPIC``), and
+    the library is rebuilt with them: ``-O0`` builds the model's C in a fifth of the time, where
+    its speed does not matter."""
     d = Path(directory)
     make = make or shutil.which("make")
     if make is None:
         raise InputError("make is not installed")
-    flags = [] if cflags is None else [f"CFLAGS={cflags}"]
+    flags = [] if cflags is None else ["-B", f"CFLAGS={cflags}"]
     result = subprocess.run([make, "-s", "-C", str(d), *flags], capture_output=True, text=True, check=False)
     if result.returncode != 0:
         raise InputError(f"building {d / ('lib' + C_NAME + '.so')} failed: {result.stderr.strip()[-300:]}")

@@ -55,7 +55,7 @@ def read_netcdf(source: str | Path, what: str | None = None) -> xr.Dataset:
 
     try:
         return xr.open_dataset(source, **NETCDF).load()
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RuntimeError) as exc:  # netCDF-C raises RuntimeError reading bad data
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(f"{what}: not a sweep NetCDF file ({first})") from None
 

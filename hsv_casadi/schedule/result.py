@@ -162,7 +162,7 @@ class Schedule:
         try:
             with xr.open_dataset(p, **sweep_dataset.NETCDF) as opened:
                 ds = opened.load()
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RuntimeError) as exc:  # netCDF-C: RuntimeError on bad data
             raise InputError(f"{p}: not a NetCDF file ({exc})", argument="path") from None
         text = str(ds.attrs.get("schedule_variables", ""))
         if not text:

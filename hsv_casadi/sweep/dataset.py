@@ -13,8 +13,12 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
+import importlib.metadata
 import importlib.util
+import itertools
 import json
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -75,6 +79,35 @@ def require_extra(suffix: str = ".nc") -> None:
     missing = [m for m in needed if importlib.util.find_spec(m) is None]
     if missing:
         raise InputError(f"sweeps need {', '.join(missing)}: pip install 'hsv-casadi[sweep]'")
+    old = [f"{m} {v} (>= {'.'.join(map(str, least))} needed)" for m in needed
+           if (least := _LEAST[m]) > _release(v := _version(m))]
+    if old:
+        raise InputError(f"sweeps need newer {', '.join(old)}: pip install -U 'hsv-casadi[sweep]'")
+
+
+#: The oldest versions the .nc files need: netCDF4's complex values (auto_complex), and
+#: xarray's netcdf4 engine taking them.
+_LEAST = {"xarray": (2025, 10, 1), "netCDF4": (1, 7)}
+
+
+def _version(module: str) -> str:
+    try:
+        return importlib.metadata.version(module)
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - importable, not installed
+        return "0"
+
+
+def _release(version: str) -> tuple[int, ...]:
+    """The leading numbers of a version string ("2025.10.1rc1" -> (2025, 10, 1))."""
+    out = []
+    for part in version.split("."):
+        digits = "".join(itertools.takewhile(str.isdigit, part))
+        if not digits:
+            break
+        out.append(int(digits))
+        if len(digits) < len(part):
+            break
+    return tuple(out)
 
 
 def build(spec: SweepSpec, data: dict[str, np.ndarray], *, complete: bool = True) -> xr.Dataset:
@@ -229,6 +262,19 @@ def _local_write_lock() -> contextlib.AbstractContextManager[object]:
     return dask.config.set(scheduler="synchronous")
 
 
+def _netcdf_os_error(exc: Exception, tmp: Path, ds: xr.Dataset) -> OSError:
+    """netCDF-C's failure to write ``tmp`` as the OSError it is: "NetCDF: HDF error" (or a
+    "Permission denied" at creation) where the disk filled up is ENOSPC, else EIO naming it."""
+    try:
+        st = os.statvfs(tmp.parent)
+        full = st.f_bavail * st.f_frsize < ds.nbytes + (1 << 16)
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    return OSError(errno.EIO, str(exc) if "NetCDF" in str(exc) else f"NetCDF: {exc}")
+
+
 def write(ds: xr.Dataset, path: str | Path) -> Path:
     """Write the Dataset atomically; the format follows the suffix."""
     p = check_output(str(path))
@@ -237,7 +283,10 @@ def write(ds: xr.Dataset, path: str | Path) -> Path:
     def dump(tmp: Path) -> None:
         if suffix == ".nc":
             with _local_write_lock():
-                ds.to_netcdf(tmp, **NETCDF)
+                try:
+                    ds.to_netcdf(tmp, **NETCDF)
+                except (RuntimeError, PermissionError) as exc:
+                    raise _netcdf_os_error(exc, tmp, ds) from exc
         elif suffix == ".csv":
             cols = flat_columns(ds)
             with open(tmp, "w", newline="") as fh:
