@@ -37,6 +37,19 @@ from hsv_casadi.threads import LOCK, serialized
 MAX_MODELS = 8
 
 _MODELS: OrderedDict[tuple[str, str, str], VehicleModel] = OrderedDict()
+_K = TypeVar("_K", bound=Hashable)
+_G = TypeVar("_G")
+
+
+def _kept(kept: OrderedDict[_K, _G], key: _K, build: Callable[[], _G], limit: int) -> _G:
+    """``kept[key]``, built first if absent; the ``limit`` used last stay (the caller holds LOCK)."""
+    if key in kept:
+        kept.move_to_end(key)
+        return kept[key]
+    value = kept[key] = build()
+    while len(kept) > limit:
+        kept.popitem(last=False)
+    return value
 
 
 @serialized
@@ -48,15 +61,7 @@ def shared_model(vehicle: Vehicle, freestream: FreestreamMode | str = Freestream
     except ValueError:
         return build_model(vehicle, freestream=freestream)  # refuses it, naming it
     key = (case_hash(vehicle), mode.value, str(codegen.cache_dir().resolve()))
-    model = _MODELS.get(key)
-    if model is None:
-        model = build_model(vehicle, freestream=mode)
-        _MODELS[key] = model
-        while len(_MODELS) > MAX_MODELS:
-            _MODELS.popitem(last=False)
-    else:
-        _MODELS.move_to_end(key)
-    return model
+    return _kept(_MODELS, key, lambda: build_model(vehicle, freestream=mode), MAX_MODELS)
 
 
 def forget_models() -> None:
@@ -70,7 +75,6 @@ def forget_models() -> None:
 MAX_GRAPHS = 64
 
 _GRAPHS: OrderedDict[tuple[str, Hashable], Any] = OrderedDict()  # by (graph source, key)
-_G = TypeVar("_G")
 
 
 def shared_graph(model: VehicleModel, key: Hashable, build: Callable[[], _G]) -> _G:
@@ -82,18 +86,10 @@ def shared_graph(model: VehicleModel, key: Hashable, build: Callable[[], _G]) ->
     long again to serialise it for its cache key) or the NMPC's stages (0.7 s) again. The
     :data:`MAX_GRAPHS` used last are kept. A model not made by ``build_model`` (its
     ``graph_source`` empty: a ``dataclasses.replace`` copy may hold other Functions) builds its own."""
-    if not model.graph_source:
-        with LOCK:
-            return build()
-    full = (model.graph_source, key)
     with LOCK:  # graph construction is not reentrant
-        if full in _GRAPHS:
-            _GRAPHS.move_to_end(full)
-            return _GRAPHS[full]
-        value = _GRAPHS[full] = build()
-        while len(_GRAPHS) > MAX_GRAPHS:
-            _GRAPHS.popitem(last=False)
-        return value
+        if not model.graph_source:
+            return build()
+        return _kept(_GRAPHS, (model.graph_source, key), build, MAX_GRAPHS)
 
 
 __all__ = ["MAX_GRAPHS", "MAX_MODELS", "forget_models", "shared_graph", "shared_model"]
