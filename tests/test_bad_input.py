@@ -22,7 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hsv_casadi as hsv
-import hsv_casadi.cli.analysis as cli_analysis
+import hsv_casadi.cli.derivatives as cli_derivatives
 from hsv_casadi.case_file import load_case
 from hsv_casadi.errors import AtmosphereError, CaseFileError, InputError, PhysicsError
 from hsv_casadi.flight import FlightCondition
@@ -407,7 +407,7 @@ def test_ctrl_c_in_handler(monkeypatch):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli_analysis, "cmd_derivatives", interrupted)
+    monkeypatch.setattr(cli_derivatives, "cmd_derivatives", interrupted)
     run = invoke("derivatives")
     assert_one_line_failure(run, 130, "interrupted")
 
@@ -417,7 +417,7 @@ def test_casadi_output_held_back(monkeypatch):
 
     import casadi as ca
 
-    real = cli_analysis.cmd_derivatives
+    real = cli_derivatives.cmd_derivatives
 
     def noisy(args):
         x = ca.MX.sym("x")
@@ -429,7 +429,7 @@ def test_casadi_output_held_back(monkeypatch):
         print("plain stderr", file=sys.stderr)
         return real(args)
 
-    monkeypatch.setattr(cli_analysis, "cmd_derivatives", noisy)
+    monkeypatch.setattr(cli_derivatives, "cmd_derivatives", noisy)
     run = invoke("derivatives")
     assert run.code == 0 and run.err == "", run.err
     assert "|>" not in run.out and "plain" not in run.out and run.out.startswith("Stability")
@@ -442,7 +442,7 @@ def test_casadi_output_held_back_on_failure(monkeypatch):
         print("CasADi - WARNING(noise)", file=sys.stderr)
         raise PhysicsError("the combustor chokes")
 
-    monkeypatch.setattr(cli_analysis, "cmd_derivatives", noisy)
+    monkeypatch.setattr(cli_derivatives, "cmd_derivatives", noisy)
     run = invoke("derivatives")
     assert_one_line_failure(run, 1, "no answer: the combustor chokes")
 

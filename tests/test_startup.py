@@ -47,6 +47,20 @@ def test_a_command_that_runs_loads_what_it_needs():
     assert out["code"] == 0 and "casadi" in out["heavy"]
 
 
+def test_derivatives_at_the_case_point_starts_without_scipy():
+    """Table 5 needs the model and its Jacobian, not the analysis package: ``derivatives`` imports
+    neither scipy nor hsv_casadi.analysis (0.9 s of a start without a bytecode cache); ``modes``
+    does."""
+    code = ("import contextlib, io\nfrom hsv_casadi.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    out = {{'code': main([{argv}])}}\n"
+            "out['analysis'] = 'hsv_casadi.analysis' in sys.modules")
+    table5 = _loaded(code.format(argv="'derivatives', '--format', 'json'"))
+    assert table5["code"] == 0 and table5["heavy"] == ["numpy", "casadi"] and not table5["analysis"], table5
+    modes = _loaded(code.format(argv="'modes', '--format', 'json'"))
+    assert modes["code"] == 0 and "scipy" in modes["heavy"] and modes["analysis"]
+
+
 def test_import_hsv_casadi_is_lazy():
     out = _loaded("import hsv_casadi\nout = {'before': [m for m in ('numpy', 'scipy', 'casadi') if m in sys.modules]}\n"
                   "hsv_casadi.build_model\nout['version'] = hsv_casadi.__version__")

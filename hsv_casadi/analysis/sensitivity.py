@@ -43,9 +43,10 @@ from hsv_casadi.errors import InputError, PhysicsError
 from hsv_casadi.linearize import LinearModel, jacobian_function, jacobian_model, linearize
 from hsv_casadi.model.vehicle import VehicleModel, vehicle_values
 from hsv_casadi.names import FORCE_SCALES, VEHICLE_PARAMETERS
-from hsv_casadi.parameters import Controls, EvaluationPoint, Vehicle
+from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.statespace import nonlinear_state_space, paper_state_space
 from hsv_casadi.trim import TrimPoint, require_converged, trim
+from hsv_casadi.trim.result import trim_operating_point
 
 #: Command-line names of the scale factors, in p's order.
 SCALE_NAMES = ("aero", "thrust", "exhaust")
@@ -326,12 +327,6 @@ def force_sensitivity(family: LinearFamily, scales: np.ndarray | Sequence[float]
                                            zeta1, _pct(zeta1, zeta0), 100.0 * dzeta / zeta0,
                                            "-Re z / |z| of the complex zero pair"))
     return Sensitivity(k1, family.description, family.retrim, tuple(rows), w0, w1, dw, zeros, z1m, dz_all, cls)
-
-
-def trim_operating_point(tp: TrimPoint) -> EvaluationPoint:
-    """The paper's operating point (freestream, alpha, q, eta, eta_dot, controls) of a trim."""
-    return EvaluationPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
-                          controls=Controls(tp.delta, tp.A_D, tp.T0), q=tp.q, eta=tp.eta, eta_dot=tp.eta_dot)
 
 
 def family_at_trim(model: VehicleModel, tp: TrimPoint, *, kind: str = "nonlinear", retrim: bool = False

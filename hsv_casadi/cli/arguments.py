@@ -205,7 +205,7 @@ def add_analysis_commands(sub: Any) -> None:
     add_case_option(d)
     add_analysis_point_options(d)
     add_output_options(d, suffixes=".json, .csv, .npz, .mat")
-    d.set_defaults(handler="analysis:cmd_derivatives")
+    d.set_defaults(handler="derivatives:cmd_derivatives")
 
     m = sub.add_parser("modes", help="open-loop modes: classified, with frequency, damping and eigenvectors",
                        description="Open-loop modes of the linear model (Eqs. 73-81 by default) at the case's "

@@ -8,11 +8,10 @@ the result objects; they convert units and lay out, and compute nothing.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hsv_casadi.analysis import Mode, modal_analysis
 from hsv_casadi.derivatives import Derivatives
 from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.linearize import LinearModel, sorted_eigenvalues
@@ -22,6 +21,9 @@ from hsv_casadi.parameters import EvaluationPoint, Vehicle
 from hsv_casadi.trim import RESIDUAL_TOLERANCE
 from hsv_casadi.trim.result import TrimPoint, margin_info
 from hsv_casadi.trim.spec import CONDITIONS, TrimSpec, describe_fixed
+
+if TYPE_CHECKING:
+    from hsv_casadi.analysis import Mode
 
 
 def point_json(point: EvaluationPoint) -> dict:
@@ -295,6 +297,14 @@ def _below_floor(vehicle: Vehicle, tp: TrimPoint, key: str, value: float) -> flo
     return 0.0 if abs(scaled) <= RESIDUAL_TOLERANCE else value
 
 
+def _modes(lin: LinearModel) -> list[Mode]:
+    """The trim's modes (the analysis package, with scipy.linalg, imported only for a report
+    that shows them: ``derivatives`` starts without it)."""
+    from hsv_casadi.analysis import modal_analysis
+
+    return modal_analysis(lin)
+
+
 def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Report:
     c = tp.condition
     src = ("US 1976 atmosphere" if c.source is FreestreamMode.ATMOSPHERE else "freestream set directly")
@@ -357,7 +367,7 @@ def trim_report(vehicle: Vehicle, tp: TrimPoint, lin: LinearModel | None) -> Rep
         eig = sorted_eigenvalues(lin.A)
         parts += ["", "Eigenvalues of the linearization at the trim (exact Jacobian"
                   + (", atmosphere in the graph)" if c.source is FreestreamMode.ATMOSPHERE else ")"),
-                  mode_table(modal_analysis(lin))]
+                  mode_table(_modes(lin))]
         payload["linear_model"] = signal_json(lin)
         payload["eigenvalue_order"] = EIGENVALUE_ORDER
         payload["eigenvalues"] = [[float(s.real), float(s.imag)] for s in eig]

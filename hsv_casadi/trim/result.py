@@ -19,6 +19,7 @@ from hsv_casadi.flight import FlightCondition, FreestreamMode
 from hsv_casadi.frozen import FrozenDict, frozen_array, frozen_mapping, same_arrays
 from hsv_casadi.model.limits import CONSTRAINT_TABLE
 from hsv_casadi.model.vehicle import CHECKS, STATIONS, VehicleModel
+from hsv_casadi.parameters import Controls, EvaluationPoint
 from hsv_casadi.trim.diagnosis import RESIDUAL_TOLERANCE, diagnose
 from hsv_casadi.trim.layout import STATE_SLICE, W, split_w
 from hsv_casadi.trim.newton import WarmData
@@ -213,5 +214,12 @@ def badness(tp: TrimPoint) -> float:
     return tp.residual_norm + viol
 
 
+def trim_operating_point(tp: TrimPoint) -> EvaluationPoint:
+    """The paper's operating point (freestream, alpha, q, eta, eta_dot, controls) of a trim."""
+    return EvaluationPoint(freestream=tp.condition.freestream(), alpha=tp.alpha,
+                          controls=Controls(tp.delta, tp.A_D, tp.T0), q=tp.q, eta=tp.eta, eta_dot=tp.eta_dot)
+
+
 __all__ = ["BOUNDED", "STATE_SLICE", "VARIABLES", "TrimPoint", "assemble", "badness", "bound_margins", "classify",
-           "margin_definitions", "margin_info", "margin_names", "margin_units"]
+           "margin_definitions", "margin_info", "margin_names", "margin_units", "trim_operating_point"]
+
