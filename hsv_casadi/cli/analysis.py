@@ -1,4 +1,5 @@
-"""The analysis commands: ``derivatives``, ``modes``, ``zeros``, ``sensitivity`` and ``report``.
+"""The analysis commands: ``modes``, ``zeros``, ``sensitivity`` and ``report`` (``derivatives`` is
+:mod:`hsv_casadi.cli.derivatives`, which starts without the analysis package).
 
 Each works at the case's operating point (the paper's, with --mach/--alpha/--delta/--ad/--t0/
 --q/--eta/--eta-dot overrides) or at a trim: a flight condition (--altitude, --velocity,

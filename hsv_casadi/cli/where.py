@@ -22,21 +22,21 @@ from hsv_casadi.trim.result import trim_operating_point
 from hsv_casadi.units import parse_quantity
 
 #: Options that make a command trim first (a flight condition).
-CONDITION_DESTS = ("altitude", "velocity", "dynamic_pressure", "pressure", "temperature")
+_CONDITION_DESTS = ("altitude", "velocity", "dynamic_pressure", "pressure", "temperature")
 #: Trim-specification options, meaningful only with a flight condition.
-SPEC_DESTS = ("flight_path", "load_factor", "objective")
+_SPEC_DESTS = ("flight_path", "load_factor", "objective")
 #: Point overrides of the case's operating point (no trim).
-POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "ad": "--ad", "t0": "--t0", "q": "--q", "eta": "--eta",
+_POINT_FLAGS = {"alpha": "--alpha", "delta": "--delta", "ad": "--ad", "t0": "--t0", "q": "--q", "eta": "--eta",
                 "eta_dot": "--eta-dot"}
 
 
-def given(args: argparse.Namespace, dest: str) -> bool:
+def _given(args: argparse.Namespace, dest: str) -> bool:
     return dest in getattr(args, "_given", set())
 
 
 def wants_trim(args: argparse.Namespace) -> bool:
     """A flight condition was given (so the command trims first)."""
-    return any(getattr(args, d) is not None for d in CONDITION_DESTS) or bool(args.case_freestream)
+    return any(getattr(args, d) is not None for d in _CONDITION_DESTS) or bool(args.case_freestream)
 
 
 def case_point(vehicle: Vehicle, args: argparse.Namespace) -> EvaluationPoint:
@@ -94,13 +94,13 @@ def resolve(args: argparse.Namespace) -> Where:
     """Trim first when a flight condition is given, else the case's (overridden) point."""
     vehicle = load_vehicle(args.case)
     if not wants_trim(args):
-        spec_given = [f"--{d.replace('_', '-')}" for d in SPEC_DESTS if given(args, d)]
+        spec_given = [f"--{d.replace('_', '-')}" for d in _SPEC_DESTS if _given(args, d)]
         spec_given += [f"--{d}" for d in ("fix", "free", "target") if getattr(args, d)]
         if spec_given:
             raise InputError(f"{', '.join(spec_given)} specify a trim; give its flight condition too "
                              "(e.g. --mach 8 --altitude 85000ft)")
         return Where(vehicle, shared_model(vehicle, freestream="fixed"), case_point(vehicle, args), None)
-    overrides = [flag for dest, flag in POINT_FLAGS.items() if getattr(args, dest) is not None]
+    overrides = [flag for dest, flag in _POINT_FLAGS.items() if getattr(args, dest) is not None]
     if overrides:
         raise InputError(f"{', '.join(overrides)}: overrides of the case's point (no trim); at a trim fix a "
                          "variable with --fix NAME=VALUE instead (e.g. --fix alpha=-2deg)")
@@ -111,4 +111,4 @@ def resolve(args: argparse.Namespace) -> Where:
     return Where(vehicle, model, trim_operating_point(tp), tp)
 
 
-__all__ = ["CONDITION_DESTS", "POINT_FLAGS", "SPEC_DESTS", "Where", "case_point", "given", "resolve", "wants_trim"]
+__all__ = ["Where", "case_point", "resolve", "wants_trim"]
